@@ -1,0 +1,227 @@
+//! Direction conversions: spherical angles, Rusinkiewicz half/difference angles and the MERL
+//! index mapping (`formats.md`, section 1).
+
+use glam::DVec3;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The cosine floor of `models/README.md`: z components are raised to this before any
+/// arithmetic, which bounds every 1/cos factor.
+pub const COS_MIN: f64 = 1e-6;
+
+/// (sin θ cos φ, sin θ sin φ, cos θ).
+pub fn from_angles(theta: f64, phi: f64) -> DVec3 {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    DVec3::new(st * cp, st * sp, ct)
+}
+
+/// (θ, φ) of a unit vector; θ from atan2 so that it keeps its digits near the pole.
+pub fn to_angles(v: DVec3) -> (f64, f64) {
+    let theta = v.x.hypot(v.y).atan2(v.z);
+    (theta, v.y.atan2(v.x))
+}
+
+/// The full Rodrigues rotation v cos θ + a(a·v)(1 − cos θ) + (a × v) sin θ, term by term as
+/// the MERL reference code forms it, so that bin indices agree with it at bin edges.
+fn rodrigues(v: DVec3, axis: DVec3, angle: f64) -> DVec3 {
+    let (s, c) = angle.sin_cos();
+    v * c + axis * (axis.dot(v) * (1.0 - c)) + axis.cross(v) * s
+}
+
+fn rot_z(v: DVec3, angle: f64) -> DVec3 {
+    rodrigues(v, DVec3::Z, angle)
+}
+
+fn rot_y(v: DVec3, angle: f64) -> DVec3 {
+    rodrigues(v, DVec3::Y, angle)
+}
+
+/// Rusinkiewicz half/difference angles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HalfDiff {
+    pub theta_h: f64,
+    pub phi_h: f64,
+    pub theta_d: f64,
+    pub phi_d: f64,
+}
+
+/// Standard → half/difference, in the reference code's order of operations (the incoming
+/// vector is rotated; acos arguments clamped).
+pub fn std_to_half_diff(wi: DVec3, wo: DVec3) -> HalfDiff {
+    let h = (wi + wo).normalize();
+    let theta_h = h.z.clamp(-1.0, 1.0).acos();
+    let phi_h = h.y.atan2(h.x);
+    let d = rot_y(rot_z(wi, -phi_h), -theta_h);
+    let theta_d = d.z.clamp(-1.0, 1.0).acos();
+    let phi_d = d.y.atan2(d.x);
+    HalfDiff {
+        theta_h,
+        phi_h,
+        theta_d,
+        phi_d,
+    }
+}
+
+/// Half/difference → (wi, wo), with φh = 0: d from (θd, φd), wi = rot_y(d, θh),
+/// wo = 2(wi·h)h − wi.
+pub fn half_diff_to_std(theta_h: f64, theta_d: f64, phi_d: f64) -> (DVec3, DVec3) {
+    let d = from_angles(theta_d, phi_d);
+    let wi = rot_y(d, theta_h);
+    let h = DVec3::new(theta_h.sin(), 0.0, theta_h.cos());
+    let wo = 2.0 * wi.dot(h) * h - wi;
+    (wi, wo)
+}
+
+/// The MERL table layout: 90 θh bins, 90 θd bins, 180 φd bins.
+pub mod merl {
+    use super::*;
+
+    pub const N_THETA_H: usize = 90;
+    pub const N_THETA_D: usize = 90;
+    pub const N_PHI_D: usize = 180;
+    pub const LEN: usize = N_THETA_H * N_THETA_D * N_PHI_D;
+    /// Channel scales: a stored value times its scale is the BRDF in 1/sr.
+    pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
+    /// Bins whose lower-edge sample has wi_z or wo_z below this are invalid (`formats.md`).
+    pub const INVALID_Z: f64 = 1e-12;
+
+    /// θh index: non-linear, computed as int(sqrt(θh/(π/2)·90·90)) in that order.
+    pub fn theta_h_index(theta_h: f64) -> usize {
+        if theta_h <= 0.0 {
+            return 0;
+        }
+        let i = (theta_h / FRAC_PI_2 * 90.0 * 90.0).sqrt() as i64;
+        i.clamp(0, 89) as usize
+    }
+
+    pub fn theta_d_index(theta_d: f64) -> usize {
+        ((theta_d / FRAC_PI_2 * 90.0) as i64).clamp(0, 89) as usize
+    }
+
+    /// φd index, folding negative φd by π (reciprocity).
+    pub fn phi_d_index(phi_d: f64) -> usize {
+        let p = if phi_d < 0.0 { phi_d + PI } else { phi_d };
+        ((p / PI * 180.0) as i64).clamp(0, 179) as usize
+    }
+
+    /// C-order flat index, φd fastest.
+    pub fn flat(i_h: usize, i_d: usize, i_phi: usize) -> usize {
+        i_phi + N_PHI_D * i_d + N_PHI_D * N_THETA_D * i_h
+    }
+
+    /// (i_h, i_d, i_φ) of a flat index.
+    pub fn unflat(ind: usize) -> (usize, usize, usize) {
+        (
+            ind / (N_PHI_D * N_THETA_D),
+            (ind / N_PHI_D) % N_THETA_D,
+            ind % N_PHI_D,
+        )
+    }
+
+    /// The bin of a direction pair.
+    pub fn index_of(wi: DVec3, wo: DVec3) -> (usize, usize, usize) {
+        let hd = std_to_half_diff(wi, wo);
+        (
+            theta_h_index(hd.theta_h),
+            theta_d_index(hd.theta_d),
+            phi_d_index(hd.phi_d),
+        )
+    }
+
+    /// The bin's lower edge (the project's sampling rule `bin_lower_edge`).
+    pub fn lower_edge_angles(i_h: usize, i_d: usize, i_phi: usize) -> (f64, f64, f64) {
+        let t = i_h as f64 / 90.0;
+        (
+            t * t * FRAC_PI_2,
+            i_d as f64 / 90.0 * FRAC_PI_2,
+            i_phi as f64 / 180.0 * PI,
+        )
+    }
+
+    /// The bin's centre, which maps back to the same bin exactly.
+    pub fn center_angles(i_h: usize, i_d: usize, i_phi: usize) -> (f64, f64, f64) {
+        let t = (i_h as f64 + 0.5) / 90.0;
+        (
+            t * t * FRAC_PI_2,
+            (i_d as f64 + 0.5) / 90.0 * FRAC_PI_2,
+            (i_phi as f64 + 0.5) / 180.0 * PI,
+        )
+    }
+
+    /// The sample directions of a bin, or `None` when the bin is invalid.
+    pub fn bin_directions(ind: usize) -> Option<(DVec3, DVec3)> {
+        let (i, j, k) = unflat(ind);
+        let (th, td, pd) = lower_edge_angles(i, j, k);
+        let (wi, wo) = half_diff_to_std(th, td, pd);
+        (wi.z >= INVALID_Z && wo.z >= INVALID_Z).then_some((wi, wo))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn deg(x: f64) -> f64 {
+        x.to_radians()
+    }
+
+    #[test]
+    fn worked_examples_of_formats_md() {
+        // (θi, φi, θo, φo) in degrees → (i_h, i_d, i_φ), ind: the table of formats.md §1.
+        let cases = [
+            ((0.0, 0.0, 0.0, 0.0), (0, 0, 0), 0),
+            ((30.0, 0.0, 30.0, 180.0), (0, 30, 90), 5490),
+            ((45.0, 0.0, 45.0, 90.0), (56, 29, 90), 912510),
+            ((60.0, 20.0, 10.0, 250.0), (49, 33, 15), 799755),
+        ];
+        for ((ti, pi, to, po), idx, ind) in cases {
+            let wi = from_angles(deg(ti), deg(pi));
+            let wo = from_angles(deg(to), deg(po));
+            let got = merl::index_of(wi, wo);
+            assert_eq!(got, idx, "{ti} {pi} {to} {po}");
+            assert_eq!(merl::flat(got.0, got.1, got.2), ind);
+        }
+        // The fourth row's angles, quoted to 10 digits in formats.md.
+        let hd = std_to_half_diff(
+            from_angles(deg(60.0), deg(20.0)),
+            from_angles(deg(10.0), deg(250.0)),
+        );
+        assert!((hd.theta_h.to_degrees() - 27.2901880421).abs() < 1e-9);
+        assert!((hd.theta_d.to_degrees() - 33.3439618406).abs() < 1e-9);
+        assert!((hd.phi_d.to_degrees() - 15.8781320065).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bin_centres_round_trip_everywhere() {
+        for ind in 0..merl::LEN {
+            let (i, j, k) = merl::unflat(ind);
+            assert_eq!(merl::flat(i, j, k), ind);
+            let (th, td, pd) = merl::center_angles(i, j, k);
+            let (wi, wo) = half_diff_to_std(th, td, pd);
+            assert_eq!(merl::index_of(wi, wo), (i, j, k), "bin {ind}");
+        }
+    }
+
+    #[test]
+    fn invalid_bin_count_matches_formats_md() {
+        // formats.md: 346,570 invalid bins and 1,111,430 valid ones.
+        let valid = (0..merl::LEN)
+            .filter(|&i| merl::bin_directions(i).is_some())
+            .count();
+        assert_eq!(valid, 1_111_430);
+    }
+
+    #[test]
+    fn angles_round_trip() {
+        for &(t, p) in &[(0.3, 1.2), (1.5, -2.0), (1e-9, 0.5), (0.7, 3.0)] {
+            let (t2, p2) = to_angles(from_angles(t, p));
+            assert!((t - t2).abs() < 1e-15 && (p - p2).abs() < 1e-14);
+        }
+        let (wi, wo) = half_diff_to_std(0.4, 0.9, 2.1);
+        let hd = std_to_half_diff(wi, wo);
+        assert!((hd.theta_h - 0.4).abs() < 1e-14);
+        assert!((hd.theta_d - 0.9).abs() < 1e-14);
+        assert!((hd.phi_d - 2.1).abs() < 1e-14);
+        assert!(hd.phi_h.abs() < 1e-14);
+    }
+}

@@ -1,0 +1,28 @@
+//! `brdf`: the evaluation core of `reflectance`.
+//!
+//! Models (one per file in [`models`], microfacet pieces in [`microfacet`]), direction sets
+//! and conversions ([`directions`], [`geometry`]), the batch driver ([`evaluate`]),
+//! quadrature and special functions. No async, no HTTP.
+
+pub mod directions;
+pub mod evaluate;
+pub mod geometry;
+pub mod microfacet;
+pub mod model;
+pub mod models;
+pub mod params;
+pub mod special;
+
+pub use directions::{Directions, DirectionsInput, FieldError};
+pub use evaluate::{eval_pair, evaluate, evaluate_into, EvalError, EvalOptions, Precision};
+pub use model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+pub use params::{ParamError, ParamInput, ParamSpec, ParamValue, Params};
+
+/// Validates raw parameters against a model's catalogue and prepares the evaluator.
+pub fn prepare<'a, I>(model: &dyn Model, params: I) -> Result<Box<dyn Brdf>, Vec<ParamError>>
+where
+    I: IntoIterator<Item = (&'a str, &'a ParamInput)>,
+{
+    let resolved = Params::resolve(model.info().parameters, params)?;
+    model.prepare(&resolved).map_err(|e| vec![e])
+}

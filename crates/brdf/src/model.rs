@@ -1,0 +1,137 @@
+//! The one trait every model implements, and the description each model publishes.
+
+use crate::params::{ParamError, ParamSpec, Params};
+use glam::DVec3;
+use serde::Serialize;
+
+/// A term of a BRDF that a request can ask for on its own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Component {
+    Diffuse,
+    Specular,
+    Retro,
+}
+
+impl Component {
+    pub const ALL: [Component; 3] = [Component::Diffuse, Component::Specular, Component::Retro];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Component::Diffuse => "diffuse",
+            Component::Specular => "specular",
+            Component::Retro => "retro",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Component> {
+        Component::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    const fn bit(self) -> u8 {
+        match self {
+            Component::Diffuse => 1,
+            Component::Specular => 2,
+            Component::Retro => 4,
+        }
+    }
+}
+
+/// A set of components (a bit set, cheap to copy into inner loops).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Components(u8);
+
+impl Components {
+    pub const NONE: Components = Components(0);
+
+    pub fn of(list: &[Component]) -> Components {
+        Components(list.iter().fold(0, |m, c| m | c.bit()))
+    }
+
+    pub fn has(self, c: Component) -> bool {
+        self.0 & c.bit() != 0
+    }
+
+    pub fn with(self, c: Component) -> Components {
+        Components(self.0 | c.bit())
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// The members, in the order diffuse, specular, retro.
+    pub fn list(self) -> Vec<Component> {
+        Component::ALL
+            .into_iter()
+            .filter(|c| self.has(*c))
+            .collect()
+    }
+}
+
+/// What a model says about itself; the server publishes it as it is.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelInfo {
+    pub name: &'static str,
+    pub title: &'static str,
+    pub citation: &'static str,
+    pub components: &'static [Component],
+    pub isotropic: bool,
+    /// True when every variant is reciprocal; a prepared instance says so per variant.
+    pub reciprocal: bool,
+    pub parameters: &'static [ParamSpec],
+}
+
+impl ModelInfo {
+    pub fn all_components(&self) -> Components {
+        Components::of(self.components)
+    }
+}
+
+/// A model: a description and a factory for per-request evaluators.
+pub trait Model: Send + Sync {
+    fn info(&self) -> &'static ModelInfo;
+
+    /// Does the per-request work once (normalisations, tables, Fresnel indices) and returns
+    /// an evaluator. `params` has been validated against `info().parameters`; a model may
+    /// still refuse combinations that its catalogue cannot express.
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError>;
+}
+
+/// A prepared BRDF: pure functions of the direction pair, shared across threads.
+///
+/// Callers do not use this trait directly; they go through [`crate::evaluate`], which applies
+/// the horizon rule and the cosine floor (`models/README.md`) before calling it, so that every
+/// direction a model sees has `z >= COS_MIN` and is unit length up to that floor.
+pub trait Brdf: Send + Sync {
+    /// f(wi, wo) per channel (r, g, b) in 1/sr, summed over the requested components.
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3];
+
+    /// Batch form. Models may override it with a vectorised loop; the result must equal
+    /// calling [`Brdf::eval`] pair by pair.
+    fn eval_batch(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f64; 3]]) {
+        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+            *o = self.eval(*a, *b, components);
+        }
+    }
+
+    /// Whether this parameter set is reciprocal (`phong` original and `guo_retro` are not).
+    fn reciprocal(&self) -> bool;
+
+    /// The `fast` path (f32 arithmetic), if this model has one. Directions are given in f64
+    /// so that sharp lobes can form their sums and differences before rounding.
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        None
+    }
+}
+
+/// The f32 evaluation path of a model (`precision: "fast"`).
+pub trait FastBrdf: Send + Sync {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    );
+}

@@ -1,0 +1,77 @@
+//! Lambertian diffuse reflection: f = ρ/π (J. H. Lambert, *Photometria*, 1760; `lambert.md`).
+
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use glam::DVec3;
+
+pub struct Lambert;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "lambert",
+    title: "Lambertian diffuse reflection",
+    citation: "J. H. Lambert, Photometria, 1760",
+    components: &[Component::Diffuse],
+    isotropic: true,
+    reciprocal: true,
+    parameters: &[ParamSpec::rgb(
+        "albedo",
+        0.5,
+        0.0,
+        1.0,
+        "directional-hemispherical reflectance rho; f = rho/pi",
+    )],
+};
+
+impl Model for Lambert {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let value = super::lambertian(params.rgb("albedo"));
+        Ok(Box::new(Prepared {
+            value,
+            value_f32: value.map(|v| v as f32),
+        }))
+    }
+}
+
+struct Prepared {
+    value: [f64; 3],
+    value_f32: [f32; 3],
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, _wi: DVec3, _wo: DVec3, components: Components) -> [f64; 3] {
+        if components.has(Component::Diffuse) {
+            self.value
+        } else {
+            [0.0; 3]
+        }
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        _wi: &[DVec3],
+        _wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let v = if components.has(Component::Diffuse) {
+            self.value_f32
+        } else {
+            [0.0; 3]
+        };
+        out.fill(v);
+    }
+}

@@ -1,0 +1,1 @@
+//! Special functions the models need to full double accuracy.
