@@ -11,12 +11,14 @@ pub mod microfacet;
 pub mod model;
 pub mod models;
 pub mod params;
+pub mod quadrature;
 pub mod special;
 
 pub use directions::{Directions, DirectionsInput, FieldError};
 pub use evaluate::{eval_pair, evaluate, evaluate_into, EvalError, EvalOptions, Precision};
 pub use model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 pub use params::{ParamError, ParamInput, ParamSpec, ParamValue, Params};
+pub use quadrature::{Estimate, Lobe, LobeAxis, Rule};
 
 /// Validates raw parameters against a model's catalogue and prepares the evaluator.
 pub fn prepare<'a, I>(model: &dyn Model, params: I) -> Result<Box<dyn Brdf>, Vec<ParamError>>

@@ -1,6 +1,7 @@
 //! The one trait every model implements, and the description each model publishes.
 
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::quadrature::Lobe;
 use glam::DVec3;
 use serde::Serialize;
 
@@ -122,6 +123,15 @@ pub trait Brdf: Send + Sync {
     /// so that sharp lobes can form their sums and differences before rounding.
     fn fast(&self) -> Option<&dyn FastBrdf> {
         None
+    }
+
+    /// Where `component`'s lobe lies for `channel` (0, 1, 2), so that albedo and LUT
+    /// quadrature place their nodes there (`formats.md`, section 4). Each requested component
+    /// is integrated alone with the rule its lobe asks for. The default, a smooth lobe, is
+    /// right for diffuse terms; models with sharp lobes override it.
+    fn lobe(&self, component: Component, channel: usize) -> Lobe<'_> {
+        let _ = (component, channel);
+        Lobe::Diffuse
     }
 }
 

@@ -1,0 +1,675 @@
+//! Deterministic hemispherical quadrature with an error estimate (`formats.md`, section 4).
+//!
+//! Gauss–Legendre nodes are computed here by Newton's method on the three-term recurrence of
+//! the Legendre polynomials (Golub–Welsch would need an eigen-solver; Newton from the
+//! Tricomi-style initial guess cos(π(k − ¼)/(n + ½)) converges in a handful of steps).
+//!
+//! An integral ∫ g(v) cos θv dωv over the upper hemisphere of the free direction v is computed
+//! as a product rule: an outer "radial" variable that is the polar angle of v (or of the half
+//! vector h) about the lobe's axis, and an inner azimuth. For every ring of the outer rule the
+//! part of the ring above the horizon is one arc, found in closed form, and the azimuth rule is
+//! laid on that arc only, so the integrand the rule sees has no jump at the horizon.
+//! The error estimate is |rule − the same rule with half the nodes in each dimension|.
+
+use crate::microfacet::Distribution;
+use glam::DVec3;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// A Gauss–Legendre rule on [−1, 1], nodes ascending.
+#[derive(Clone, Debug)]
+pub struct GaussLegendre {
+    pub nodes: Vec<f64>,
+    pub weights: Vec<f64>,
+}
+
+impl GaussLegendre {
+    /// The n-point rule (n ≥ 1), computed once per process and shared.
+    pub fn get(n: usize) -> Arc<GaussLegendre> {
+        static CACHE: OnceLock<Mutex<HashMap<usize, Arc<GaussLegendre>>>> = OnceLock::new();
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        if let Some(rule) = cache.lock().unwrap_or_else(|e| e.into_inner()).get(&n) {
+            return rule.clone();
+        }
+        // Computed outside the lock: two threads may both compute it, harmlessly.
+        let rule = Arc::new(GaussLegendre::compute(n.max(1)));
+        cache
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .entry(n)
+            .or_insert(rule)
+            .clone()
+    }
+
+    /// Newton on P_n with P_n' = n(x P_n − P_{n−1})/(x² − 1); w = 2/((1 − x²) P_n'²).
+    pub fn compute(n: usize) -> GaussLegendre {
+        let mut nodes = vec![0.0; n];
+        let mut weights = vec![0.0; n];
+        let nf = n as f64;
+        for i in 0..n.div_ceil(2) {
+            // The (i+1)-th largest root.
+            let mut x = (PI * (i as f64 + 0.75) / (nf + 0.5)).cos();
+            let mut dp = 1.0;
+            for iteration in 0..100 {
+                let (p, p_prev) = legendre_pair(n, x);
+                dp = nf * (x * p - p_prev) / (x * x - 1.0);
+                let dx = p / dp;
+                x -= dx;
+                if dx.abs() <= 1e-15 * x.abs().max(1e-3) || iteration == 99 {
+                    // One more evaluation of P_n' at the converged root for the weight.
+                    let (p, p_prev) = legendre_pair(n, x);
+                    dp = nf * (x * p - p_prev) / (x * x - 1.0);
+                    break;
+                }
+            }
+            if n % 2 == 1 && i == n / 2 {
+                x = 0.0;
+                let (p, p_prev) = legendre_pair(n, x);
+                dp = nf * (x * p - p_prev) / (x * x - 1.0);
+            }
+            let w = 2.0 / ((1.0 - x * x) * dp * dp);
+            nodes[n - 1 - i] = x;
+            nodes[i] = -x;
+            weights[n - 1 - i] = w;
+            weights[i] = w;
+        }
+        GaussLegendre { nodes, weights }
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// (node, weight) pairs mapped to [a, b].
+    pub fn on(&self, a: f64, b: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let mid = 0.5 * (a + b);
+        let half = 0.5 * (b - a);
+        self.nodes
+            .iter()
+            .zip(&self.weights)
+            .map(move |(x, w)| (mid + half * x, half * w))
+    }
+}
+
+/// (P_n(x), P_{n−1}(x)) by the recurrence j P_j = (2j − 1) x P_{j−1} − (j − 1) P_{j−2}.
+fn legendre_pair(n: usize, x: f64) -> (f64, f64) {
+    let mut p_prev = 1.0;
+    let mut p = x;
+    for j in 2..=n {
+        let jf = j as f64;
+        let next = ((2.0 * jf - 1.0) * x * p - (jf - 1.0) * p_prev) / jf;
+        p_prev = p;
+        p = next;
+    }
+    (p, p_prev)
+}
+
+/// Where a component's lobe is, so the integrator can put its nodes there.
+#[derive(Clone, Copy)]
+pub enum Lobe<'a> {
+    /// Smooth over the hemisphere: a modest rule in cos²θ.
+    Diffuse,
+    /// f ∝ D(h) of this distribution: integrate over h through D's inverse CDF.
+    Microfacet(&'a dyn Distribution),
+    /// A lobe about an axis, falling to 1/e of its peak at the polar angle `width` (radians)
+    /// from it; heavy tails are fine (the radial panels are graded geometrically).
+    Peaked { axis: LobeAxis, width: f64 },
+}
+
+impl std::fmt::Debug for Lobe<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Lobe::Diffuse => write!(f, "Diffuse"),
+            Lobe::Microfacet(_) => write!(f, "Microfacet"),
+            Lobe::Peaked { axis, width } => write!(f, "Peaked({axis:?}, {width})"),
+        }
+    }
+}
+
+impl Lobe<'_> {
+    /// Whether two lobes give the same nodes (so channels can share one integration).
+    pub fn same_as(&self, other: &Lobe<'_>) -> bool {
+        match (self, other) {
+            (Lobe::Diffuse, Lobe::Diffuse) => true,
+            (Lobe::Microfacet(a), Lobe::Microfacet(b)) => {
+                std::ptr::addr_eq(*a as *const dyn Distribution, *b as *const dyn Distribution)
+            }
+            (Lobe::Peaked { axis: a, width: w }, Lobe::Peaked { axis: b, width: v }) => {
+                a == b && w == v
+            }
+            _ => false,
+        }
+    }
+}
+
+/// The axis of a peaked lobe, in terms of the fixed direction u of the integral.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LobeAxis {
+    /// About the mirror direction R(u) (`phong`, `low_smooth`).
+    Mirror,
+    /// The half vector about the normal (`blinn_phong`, `ward`, `ashikhmin_shirley`).
+    Half,
+    /// About u itself: light returned towards where it came from (`guo_retro`'s retro lobe).
+    Retro,
+}
+
+/// Node counts of a product rule. `radial` is the total over the outer variable (split among
+/// panels for peaked lobes), `azimuthal` the nodes on each ring's arc.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Rule {
+    pub radial: usize,
+    pub azimuthal: usize,
+}
+
+impl Rule {
+    pub const fn new(radial: usize, azimuthal: usize) -> Rule {
+        Rule { radial, azimuthal }
+    }
+
+    /// Half the nodes in each dimension (at least 1): the rule the error estimate compares with.
+    pub fn halved(self) -> Rule {
+        Rule {
+            radial: (self.radial / 2).max(1),
+            azimuthal: (self.azimuthal / 2).max(1),
+        }
+    }
+
+    pub fn doubled(self) -> Rule {
+        Rule {
+            radial: self.radial * 2,
+            azimuthal: self.azimuthal * 2,
+        }
+    }
+
+    /// Integrand evaluations of one estimate (the rule and its halved companion), an upper
+    /// bound used for work limits.
+    pub fn evaluations(self) -> u64 {
+        let h = self.halved();
+        (self.radial * self.azimuthal + h.radial * h.azimuthal) as u64
+    }
+}
+
+/// A value per channel with its error estimate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Estimate {
+    pub value: [f64; 3],
+    pub error: [f64; 3],
+}
+
+impl Estimate {
+    pub fn max_error(&self) -> f64 {
+        self.error.iter().fold(0.0, |m, e| m.max(*e))
+    }
+
+    pub fn add(&mut self, other: &Estimate) {
+        for c in 0..3 {
+            self.value[c] += other.value[c];
+            self.error[c] += other.error[c];
+        }
+    }
+}
+
+/// Which geometry the outer variable describes.
+#[derive(Clone, Copy)]
+enum Space {
+    /// v itself, in polar coordinates about `axis`.
+    Direct { axis: DVec3 },
+    /// The half vector h of (u, v) about the normal; v = 2(u·h)h − u, dωv = 4(u·h) dωh.
+    Half,
+}
+
+/// How the outer variable's nodes are placed.
+#[derive(Clone, Copy)]
+enum Radial<'a> {
+    /// t = cos²β on [0, 1] (dω = dt dψ / (2 cos β)).
+    CosSquared,
+    /// u = sin²(πt/2), tan²θh = D⁻¹(u): D cos θh dωh = area·du dφ/(2π). The sin² map keeps
+    /// both ends of u smooth (√u and √(1 − u) are analytic in t).
+    InverseCdf(&'a dyn Distribution),
+    /// β on panels [0, w], [w, 2w], [2w, 4w], … up to `max`.
+    Graded { width: f64, max: f64 },
+}
+
+/// One ring of the outer rule: the polar angle (as cos, sin) and the weight of the ring
+/// including the Jacobian dω/(d(outer) dψ).
+struct Ring {
+    cos: f64,
+    sin: f64,
+    weight: f64,
+}
+
+/// The outer rule's rings. `partial` and `end` are polar angles of the outer variable: rings
+/// beyond `partial` are only partly above the horizon and rings beyond `end` not at all. The
+/// ring integral has an algebraic kink at each, so both are panel edges.
+fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
+    let mut out = Vec::new();
+    match radial {
+        Radial::CosSquared => {
+            let gl = GaussLegendre::get(n);
+            for (t, w) in gl.on(0.0, 1.0) {
+                let cos = t.sqrt();
+                out.push(Ring {
+                    cos,
+                    sin: (1.0 - t).sqrt(),
+                    weight: w / (2.0 * cos),
+                });
+            }
+        }
+        Radial::InverseCdf(d) => {
+            let area = d.projected_area();
+            let u_partial = cdf_at(d, partial);
+            let u_end = cdf_at(d, end);
+            let mut panels = vec![(0.0, u_partial)];
+            if u_end > u_partial {
+                panels.push((u_partial, u_end));
+            }
+            for (lo, hi) in panels {
+                if !(hi > lo) {
+                    continue;
+                }
+                let gl = GaussLegendre::get(panel_nodes(n, hi - lo, u_end));
+                for (t, w) in gl.on(0.0, 1.0) {
+                    // u = lo + (hi − lo) sin²(πt/2): nodes cluster at both panel ends, and
+                    // √u, √(1 − u) stay analytic in t on the outer panels.
+                    let (s, c) = (FRAC_PI_2 * t).sin_cos();
+                    let u = lo + (hi - lo) * s * s;
+                    let du_dt = (hi - lo) * PI * s * c;
+                    let tan2 = d.sample_tan2(u);
+                    if !tan2.is_finite() || tan2 < 0.0 {
+                        continue;
+                    }
+                    let cos = 1.0 / (1.0 + tan2).sqrt();
+                    let sin = (tan2 / (1.0 + tan2)).sqrt();
+                    let density = d.d(tan2) * cos;
+                    if !(density > 0.0) || !density.is_finite() {
+                        continue;
+                    }
+                    out.push(Ring {
+                        cos,
+                        sin,
+                        weight: w * area * du_dt / (2.0 * PI * density),
+                    });
+                }
+            }
+        }
+        Radial::Graded { width, max } => {
+            let end = end.min(max);
+            let mut edges = vec![0.0];
+            let mut e = width.max(1e-9);
+            while e < end * 0.75 {
+                edges.push(e);
+                e *= 2.0;
+            }
+            edges.push(end);
+            if partial > 0.0 && partial < end {
+                // Replace the nearest edge by the breakpoint when they are close, else insert.
+                let k = edges.partition_point(|x| *x < partial);
+                let near = |x: f64| (x - partial).abs() < 0.1 * partial;
+                if k < edges.len() - 1 && k > 0 && near(edges[k]) {
+                    edges[k] = partial;
+                } else if k > 1 && near(edges[k - 1]) {
+                    edges[k - 1] = partial;
+                } else {
+                    edges.insert(k, partial);
+                }
+            }
+            let panels = edges.len() - 1;
+            let per_panel = n.div_ceil(panels).max(2);
+            let gl = GaussLegendre::get(per_panel);
+            for p in 0..panels {
+                for (beta, w) in gl.on(edges[p], edges[p + 1]) {
+                    let (sin, cos) = beta.sin_cos();
+                    out.push(Ring {
+                        cos,
+                        sin,
+                        weight: w * sin,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Nodes for an inverse-CDF panel holding `len` of the total `total` probability: its share of
+/// `n`, but at least a quarter of it, since a thin panel can still hold the lobe's shoulder.
+fn panel_nodes(n: usize, len: f64, total: f64) -> usize {
+    let share = (n as f64 * len / total.max(1e-300)).ceil() as usize;
+    share.max(n / 4).clamp(1, n.max(1))
+}
+
+/// The CDF of D cos θh at the polar angle θ, by bisection on the sampler (monotone in u).
+fn cdf_at(d: &dyn Distribution, theta: f64) -> f64 {
+    if theta >= FRAC_PI_2 {
+        return 1.0;
+    }
+    if theta <= 0.0 {
+        return 0.0;
+    }
+    let target = theta.tan().powi(2);
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        let t = d.sample_tan2(mid);
+        if t < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The arc {ψ : A + B cos ψ + C sin ψ > 0}, as (start, length). With `symmetric` the caller has
+/// C = 0 and integrates over [0, π] only.
+fn arc(a: f64, b: f64, c: f64, symmetric: bool) -> Option<(f64, f64)> {
+    let full = if symmetric { PI } else { 2.0 * PI };
+    let r = if symmetric { b.abs() } else { b.hypot(c) };
+    if a >= r {
+        return Some((0.0, full));
+    }
+    if a <= -r {
+        return None;
+    }
+    let delta = (-a / r).clamp(-1.0, 1.0).acos();
+    if symmetric {
+        if b >= 0.0 {
+            Some((0.0, delta))
+        } else {
+            Some((PI - delta, delta))
+        }
+    } else {
+        let psi0 = c.atan2(b);
+        Some((psi0 - delta, 2.0 * delta))
+    }
+}
+
+/// ∫ g(v) v_z dωv over the upper hemisphere with one rule (no error estimate).
+/// `fixed` is u, the direction held fixed. `symmetric` may be set when u_y = 0 and g is even
+/// in v_y: the azimuth then runs over half the circle, doubled.
+fn integrate_once<G>(lobe: &Lobe<'_>, fixed: DVec3, symmetric: bool, rule: Rule, g: &G) -> [f64; 3]
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let u = fixed;
+    let (space, radial) = match *lobe {
+        Lobe::Diffuse => (Space::Direct { axis: DVec3::Z }, Radial::CosSquared),
+        Lobe::Microfacet(d) => (Space::Half, Radial::InverseCdf(d)),
+        Lobe::Peaked { axis, width } => match axis {
+            LobeAxis::Mirror => (
+                Space::Direct {
+                    axis: DVec3::new(-u.x, -u.y, u.z).normalize(),
+                },
+                Radial::Graded { width, max: PI },
+            ),
+            LobeAxis::Retro => (
+                Space::Direct {
+                    axis: u.normalize(),
+                },
+                Radial::Graded { width, max: PI },
+            ),
+            LobeAxis::Half => (
+                Space::Half,
+                Radial::Graded {
+                    width,
+                    max: FRAC_PI_2,
+                },
+            ),
+        },
+    };
+    let symmetry_factor = if symmetric { 2.0 } else { 1.0 };
+    let gl_phi = GaussLegendre::get(rule.azimuthal);
+    let mut sum = [0.0f64; 3];
+    match space {
+        Space::Direct { axis } => {
+            // t2 ⟂ the plane of axis and y-ish so that t2 = +y when the axis is in the x–z
+            // plane; then ψ → −ψ is v_y → −v_y.
+            let mut t1 = DVec3::Y.cross(axis);
+            if t1.length_squared() < 1e-24 {
+                t1 = DVec3::X;
+            }
+            let t1 = t1.normalize();
+            let t2 = axis.cross(t1);
+            // Rings about the axis are whole up to π/2 − θa and gone beyond π/2 + θa.
+            let theta_a = axis.x.hypot(axis.y).atan2(axis.z);
+            let partial = FRAC_PI_2 - theta_a;
+            let end = FRAC_PI_2 + theta_a;
+            for ring in rings(radial, rule.radial, partial, end) {
+                // v_z = cos β a_z + sin β (cos ψ t1_z + sin ψ t2_z).
+                let a = ring.cos * axis.z;
+                let b = ring.sin * t1.z;
+                let c = if symmetric { 0.0 } else { ring.sin * t2.z };
+                let Some((start, len)) = arc(a, b, c, symmetric) else {
+                    continue;
+                };
+                let mut ring_sum = [0.0f64; 3];
+                for (psi, w) in gl_phi.on(start, start + len) {
+                    let (sp, cp) = psi.sin_cos();
+                    let v = axis * ring.cos + (t1 * cp + t2 * sp) * ring.sin;
+                    if v.z <= 0.0 {
+                        continue;
+                    }
+                    let val = g(v);
+                    let wz = w * v.z;
+                    for ch in 0..3 {
+                        ring_sum[ch] += val[ch] * wz;
+                    }
+                }
+                for ch in 0..3 {
+                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                }
+            }
+        }
+        Space::Half => {
+            // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
+            let theta_u = u.x.hypot(u.y).atan2(u.z);
+            let partial = 0.25 * PI - 0.5 * theta_u;
+            let end = (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2);
+            for ring in rings(radial, rule.radial, partial, end) {
+                // v_z > 0 ⇔ u_z cos 2θh + 2 cos θh sin θh (u_x cos φ + u_y sin φ) > 0.
+                let cos2 = ring.cos * ring.cos - ring.sin * ring.sin;
+                let s2 = 2.0 * ring.cos * ring.sin;
+                let a = u.z * cos2;
+                let b = s2 * u.x;
+                let c = if symmetric { 0.0 } else { s2 * u.y };
+                let Some((start, len)) = arc(a, b, c, symmetric) else {
+                    continue;
+                };
+                let mut ring_sum = [0.0f64; 3];
+                for (phi, w) in gl_phi.on(start, start + len) {
+                    let (sp, cp) = phi.sin_cos();
+                    let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
+                    let u_dot_h = u.dot(h);
+                    if u_dot_h <= 0.0 {
+                        continue;
+                    }
+                    let v = h * (2.0 * u_dot_h) - u;
+                    if v.z <= 0.0 {
+                        continue;
+                    }
+                    let val = g(v);
+                    let wz = w * v.z * 4.0 * u_dot_h;
+                    for ch in 0..3 {
+                        ring_sum[ch] += val[ch] * wz;
+                    }
+                }
+                for ch in 0..3 {
+                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                }
+            }
+        }
+    }
+    sum
+}
+
+/// ∫ g(v) cos θv dωv over the upper hemisphere of v, with u = `fixed` held fixed, nodes placed
+/// for `lobe`, and the error estimate |rule − halved rule| per channel.
+///
+/// `g` must be 0 wherever the lobe's geometry is invalid only through the horizon (it is
+/// never called with v_z ≤ 0). Set `symmetric` only when u_y = 0 and g(v) is even in v_y
+/// (isotropic models with u in the x–z plane).
+pub fn integrate<G>(lobe: &Lobe<'_>, fixed: DVec3, symmetric: bool, rule: Rule, g: &G) -> Estimate
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let symmetric = symmetric && fixed.y == 0.0;
+    let fine = integrate_once(lobe, fixed, symmetric, rule, g);
+    let coarse = integrate_once(lobe, fixed, symmetric, rule.halved(), g);
+    let mut error = [0.0; 3];
+    for c in 0..3 {
+        error[c] = (fine[c] - coarse[c]).abs();
+    }
+    Estimate { value: fine, error }
+}
+
+/// ∫ D(h) cos θh dωh over the upper hemisphere of h through D's inverse CDF: `projected_area()`
+/// for a correct sampler, up to the rule's error. The normalisation test of `models/README.md`.
+pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
+    let once = |rule: Rule| -> f64 {
+        let mut sum = 0.0;
+        let gl_phi = GaussLegendre::get(rule.azimuthal);
+        let phi_sum: f64 = gl_phi.on(0.0, 2.0 * PI).map(|(_, w)| w).sum();
+        // Rings from the sampler: weight = dωh/(dt dφ); the integrand is D cos θh.
+        for ring in rings(Radial::InverseCdf(d), rule.radial, FRAC_PI_2, FRAC_PI_2) {
+            let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
+            sum += d.d(tan2) * ring.cos * ring.weight * phi_sum;
+        }
+        sum
+    };
+    let fine = once(rule);
+    let coarse = once(rule.halved());
+    Estimate {
+        value: [fine; 3],
+        error: [(fine - coarse).abs(); 3],
+    }
+}
+
+/// ∫ D(h) cos θh dωh on a plain graded θh grid (independent of the sampler): checks the sampler
+/// and D against each other. `width` is where D has fallen to 1/e (about the roughness).
+pub fn projected_area_direct(d: &dyn Distribution, width: f64, rule: Rule) -> Estimate {
+    let once = |rule: Rule| -> f64 {
+        let mut sum = 0.0;
+        for ring in rings(
+            Radial::Graded {
+                width,
+                max: FRAC_PI_2,
+            },
+            rule.radial,
+            FRAC_PI_2,
+            FRAC_PI_2,
+        ) {
+            if ring.cos <= 0.0 {
+                continue;
+            }
+            let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
+            sum += d.d(tan2) * ring.cos * ring.weight * 2.0 * PI;
+        }
+        sum
+    };
+    let fine = once(rule);
+    let coarse = once(rule.halved());
+    Estimate {
+        value: [fine; 3],
+        error: [(fine - coarse).abs(); 3],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn five_point_rule_matches_the_tables() {
+        // Abramowitz & Stegun, table 25.4 (n = 5).
+        let gl = GaussLegendre::compute(5);
+        let x = [
+            -0.906_179_845_938_664,
+            -0.538_469_310_105_683,
+            0.0,
+            0.538_469_310_105_683,
+            0.906_179_845_938_664,
+        ];
+        let w = [
+            0.236_926_885_056_189,
+            0.478_628_670_499_366,
+            0.568_888_888_888_889,
+            0.478_628_670_499_366,
+            0.236_926_885_056_189,
+        ];
+        for i in 0..5 {
+            assert!((gl.nodes[i] - x[i]).abs() < 1e-14, "{i}");
+            assert!((gl.weights[i] - w[i]).abs() < 1e-14, "{i}");
+        }
+    }
+
+    #[test]
+    fn exact_for_polynomials_up_to_degree_2n_minus_1() {
+        for n in [1usize, 2, 3, 7, 20, 64, 301, 1536] {
+            let gl = GaussLegendre::compute(n);
+            let total: f64 = gl.weights.iter().sum();
+            assert!((total - 2.0).abs() < 1e-13, "n = {n}: {total}");
+            let deg = (2 * n - 2).min(40);
+            let approx: f64 = gl
+                .nodes
+                .iter()
+                .zip(&gl.weights)
+                .map(|(x, w)| w * x.powi(deg as i32))
+                .sum();
+            let exact = 2.0 / (deg as f64 + 1.0);
+            assert!(
+                (approx - exact).abs() < 1e-13,
+                "n = {n}: {approx} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn arcs() {
+        assert_eq!(arc(1.0, 0.5, 0.0, true), Some((0.0, PI)));
+        assert_eq!(arc(-1.0, 0.5, 0.0, true), None);
+        let (s, l) = arc(0.0, 1.0, 0.0, true).unwrap();
+        assert!((s - 0.0).abs() < 1e-15 && (l - FRAC_PI_2).abs() < 1e-15);
+        let (s, l) = arc(0.0, -1.0, 0.0, true).unwrap();
+        assert!((s - FRAC_PI_2).abs() < 1e-15 && (l - FRAC_PI_2).abs() < 1e-15);
+        let (s, l) = arc(0.0, 0.0, 1.0, false).unwrap();
+        assert!((s - 0.0).abs() < 1e-15 && (l - PI).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cosine_integral_of_one_is_pi() {
+        let u = DVec3::new(0.6, 0.0, 0.8);
+        for lobe in [
+            Lobe::Diffuse,
+            Lobe::Peaked {
+                axis: LobeAxis::Mirror,
+                width: 0.1,
+            },
+            Lobe::Peaked {
+                axis: LobeAxis::Retro,
+                width: 0.01,
+            },
+            Lobe::Peaked {
+                axis: LobeAxis::Half,
+                width: 0.05,
+            },
+        ] {
+            for sym in [false, true] {
+                let e = integrate(&lobe, u, sym, Rule::new(256, 128), &|_v: DVec3| [1.0; 3]);
+                assert!(
+                    (e.value[0] - PI).abs() < 1e-6,
+                    "{lobe:?} sym {sym}: {:?}",
+                    e
+                );
+            }
+        }
+    }
+}
