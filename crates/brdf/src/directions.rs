@@ -59,7 +59,7 @@ impl Axis {
         }
     }
 
-    fn validate(&self, pointer: &str, errors: &mut Vec<FieldError>) {
+    pub fn validate(&self, pointer: &str, errors: &mut Vec<FieldError>) {
         match self {
             Axis::Range { start, stop, count } => {
                 if !start.is_finite() {

@@ -4,6 +4,7 @@
 //! and conversions ([`directions`], [`geometry`]), the batch driver ([`evaluate`]),
 //! quadrature and special functions. No async, no HTTP.
 
+pub mod albedo;
 pub mod directions;
 pub mod evaluate;
 pub mod geometry;

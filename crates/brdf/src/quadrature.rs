@@ -553,19 +553,26 @@ pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
     }
 }
 
-/// ∫ D(h) cos θh dωh on a plain graded θh grid (independent of the sampler): checks the sampler
-/// and D against each other. `width` is where D has fallen to 1/e (about the roughness).
-pub fn projected_area_direct(d: &dyn Distribution, width: f64, rule: Rule) -> Estimate {
+/// ∫ D(h) cos θh dωh over θh ∈ [0, θmax] on a plain graded θh grid, independent of the
+/// sampler: with θmax = π/2 it checks D's normalisation, and with θmax = θ(u) from
+/// `sample_tan2(u)` it checks the sampler (the result must be u·area). `width` is where D has
+/// fallen to 1/e (about the roughness).
+pub fn projected_area_direct(
+    d: &dyn Distribution,
+    width: f64,
+    theta_max: f64,
+    rule: Rule,
+) -> Estimate {
     let once = |rule: Rule| -> f64 {
         let mut sum = 0.0;
         for ring in rings(
             Radial::Graded {
                 width,
-                max: FRAC_PI_2,
+                max: theta_max,
             },
             rule.radial,
-            FRAC_PI_2,
-            FRAC_PI_2,
+            theta_max,
+            theta_max,
         ) {
             if ring.cos <= 0.0 {
                 continue;

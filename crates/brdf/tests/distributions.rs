@@ -1,0 +1,230 @@
+//! Normalisation of the microfacet distributions (∫ D cos θh dωh = 1), their samplers, Lambert's
+//! albedo, and the single-scattering albedo tables of `cook_torrance.md` (reference: that spec,
+//! computed there by double-precision quadrature cross-checked with a coarser rule).
+
+use brdf::albedo::{albedo_with_rule, Over};
+use brdf::microfacet::beckmann::Beckmann;
+use brdf::microfacet::ggx::Ggx;
+use brdf::microfacet::shadowing::{smith_correlated, v_cavity};
+use brdf::microfacet::{Distribution, HalfVector, SmithLambda};
+use brdf::quadrature::{projected_area, projected_area_direct, Lobe, Rule};
+use brdf::{Brdf, Component, Components};
+use glam::DVec3;
+
+const ROUGHNESS: [f64; 5] = [1e-4, 0.05, 0.3, 1.0, 2.0];
+
+fn distributions(r: f64) -> Vec<(&'static str, Box<dyn Distribution>)> {
+    vec![
+        ("beckmann", Box::new(Beckmann::new(r))),
+        ("ggx", Box::new(Ggx::new(r))),
+    ]
+}
+
+#[test]
+fn every_distribution_integrates_to_one() {
+    for r in ROUGHNESS {
+        for (name, d) in distributions(r) {
+            // Independent of the sampler: a graded θh grid.
+            let e = projected_area_direct(
+                d.as_ref(),
+                r.min(1.0),
+                std::f64::consts::FRAC_PI_2,
+                Rule::new(512, 1),
+            );
+            println!(
+                "{name} r = {r}: ∫ D cos = {:.12} (estimate {:.1e})",
+                e.value[0], e.error[0]
+            );
+            assert!(
+                (e.value[0] - 1.0).abs() < 1e-6,
+                "{name} r = {r}: {}",
+                e.value[0]
+            );
+            assert!(e.error[0] < 1e-6, "{name} r = {r}: estimate {}", e.error[0]);
+            // Through the sampler (exact by construction when D and its inverse CDF agree).
+            let s = projected_area(d.as_ref(), Rule::new(256, 8));
+            assert!(
+                (s.value[0] - 1.0).abs() < 1e-9,
+                "{name} r = {r}: {}",
+                s.value[0]
+            );
+        }
+    }
+}
+
+#[test]
+fn samplers_invert_the_cdf() {
+    for r in ROUGHNESS {
+        for (name, d) in distributions(r) {
+            for u in [0.1, 0.5, 0.9, 0.999] {
+                let theta = d.sample_tan2(u).sqrt().atan();
+                let e = projected_area_direct(d.as_ref(), r.min(1.0), theta, Rule::new(512, 1));
+                assert!(
+                    (e.value[0] - u).abs() < 1e-7,
+                    "{name} r = {r} u = {u}: {}",
+                    e.value[0]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn lambert_albedo_is_its_parameter() {
+    let model = brdf::models::find("lambert").expect("lambert");
+    for rho in [0.0, 0.25, 1.0] {
+        let p = [("albedo".to_string(), brdf::ParamInput::Number(rho))];
+        let b = brdf::prepare(model, p.iter().map(|(k, v)| (k.as_str(), v))).unwrap();
+        for theta in [0.0, 0.5, 1.2, 1.5707] {
+            let wo = brdf::geometry::from_angles(theta, 0.0);
+            let e = albedo_with_rule(
+                b.as_ref(),
+                wo,
+                Components::of(&[Component::Diffuse]),
+                Over::Incident,
+                true,
+                Rule::new(16, 8),
+            );
+            for c in 0..3 {
+                assert!((e.value[c] - rho).abs() < 1e-14, "{rho} {theta}: {:?}", e);
+                assert!(e.error[c] < 1e-14);
+            }
+        }
+    }
+}
+
+/// cook_torrance's specular lobe with F = 1 assembled from the lead's pieces, so the albedo
+/// tables test the pieces and the quadrature independently of the model file.
+struct Pieces<D: Distribution + SmithLambda> {
+    d: D,
+    smith: bool,
+}
+
+impl<D: Distribution + SmithLambda> Brdf for Pieces<D> {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        if !components.has(Component::Specular) {
+            return [0.0; 3];
+        }
+        let hv = HalfVector::new(wi, wo);
+        let g = if self.smith {
+            smith_correlated(&self.d, wi, wo)
+        } else {
+            v_cavity(wi, wo, &hv)
+        };
+        [self.d.d(hv.tan2_theta_h) * g / (4.0 * wi.z * wo.z); 3]
+    }
+    fn reciprocal(&self) -> bool {
+        true
+    }
+    fn lobe(&self, _c: Component, _ch: usize) -> Lobe<'_> {
+        Lobe::Microfacet(&self.d)
+    }
+}
+
+/// `cook_torrance.md`, "Albedo tables": rows r, columns μ = 1, 0.75, 0.5, 0.25, 0.1.
+const MU: [f64; 5] = [1.0, 0.75, 0.5, 0.25, 0.1];
+const R: [f64; 5] = [0.10, 0.25, 0.50, 0.75, 1.00];
+const BECKMANN_V_CAVITY: [[f64; 5]; 5] = [
+    [1.0000, 1.0000, 0.9991, 0.9672, 0.9342],
+    [0.9994, 0.9826, 0.9430, 0.9265, 0.9615],
+    [0.8924, 0.8687, 0.8869, 0.9365, 0.9739],
+    [0.6503, 0.7396, 0.8489, 0.9293, 0.9722],
+    [0.4534, 0.6077, 0.7917, 0.9097, 0.9650],
+];
+const BECKMANN_SMITH: [[f64; 5]; 5] = [
+    [1.0000, 1.0000, 0.9998, 0.9720, 0.9129],
+    [1.0000, 0.9907, 0.9466, 0.9052, 0.9351],
+    [0.9430, 0.8801, 0.8694, 0.9074, 0.9550],
+    [0.6946, 0.7596, 0.8283, 0.9044, 0.9582],
+    [0.4616, 0.6241, 0.7666, 0.8848, 0.9528],
+];
+const GGX_SMITH: [[f64; 5]; 5] = [
+    [0.9883, 0.9831, 0.9692, 0.9216, 0.8835],
+    [0.9158, 0.8915, 0.8573, 0.8401, 0.8916],
+    [0.6878, 0.6821, 0.6983, 0.7652, 0.8601],
+    [0.4639, 0.5014, 0.5646, 0.6802, 0.8107],
+    [0.3069, 0.3645, 0.4507, 0.5976, 0.7602],
+];
+
+fn wo_of(mu: f64) -> DVec3 {
+    DVec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu)
+}
+
+fn check_table(name: &str, table: &[[f64; 5]; 5], make: &dyn Fn(f64) -> Box<dyn Brdf>) {
+    let rule = Rule::new(128, 64);
+    let spec = Components::of(&[Component::Specular]);
+    let mut worst: f64 = 0.0;
+    let mut worst_est: f64 = 0.0;
+    for (i, r) in R.iter().enumerate() {
+        let b = make(*r);
+        for (j, mu) in MU.iter().enumerate() {
+            let e = albedo_with_rule(b.as_ref(), wo_of(*mu), spec, Over::Incident, true, rule);
+            let diff = (e.value[0] - table[i][j]).abs();
+            worst = worst.max(diff);
+            worst_est = worst_est.max(e.error[0]);
+            assert!(
+                diff < 1.5e-4,
+                "{name} r = {r} μ = {mu}: {} vs {}",
+                e.value[0],
+                table[i][j]
+            );
+        }
+    }
+    println!("{name}: worst |E − table| = {worst:.2e}, worst estimate {worst_est:.2e} at {rule:?}");
+}
+
+#[test]
+fn cook_torrance_albedo_tables_from_pieces() {
+    check_table("beckmann + v_cavity", &BECKMANN_V_CAVITY, &|r| {
+        Box::new(Pieces {
+            d: Beckmann::new(r),
+            smith: false,
+        })
+    });
+    check_table("beckmann + smith", &BECKMANN_SMITH, &|r| {
+        Box::new(Pieces {
+            d: Beckmann::new(r),
+            smith: true,
+        })
+    });
+    check_table("ggx + smith", &GGX_SMITH, &|r| {
+        Box::new(Pieces {
+            d: Ggx::new(r),
+            smith: true,
+        })
+    });
+}
+
+/// E_avg = 2∫₀¹ E(μ) μ dμ with `smith` (`cook_torrance.md`).
+#[test]
+fn cook_torrance_e_avg_from_pieces() {
+    let beckmann = [0.9953, 0.9712, 0.8934, 0.7845, 0.6637];
+    let ggx = [0.9720, 0.8823, 0.7002, 0.5363, 0.4091];
+    let rule = Rule::new(96, 48);
+    let spec = Components::of(&[Component::Specular]);
+    let gl = brdf::quadrature::GaussLegendre::get(24);
+    for (k, r) in [0.1, 0.25, 0.5, 0.75, 1.0].iter().enumerate() {
+        let bs: [Box<dyn Brdf>; 2] = [
+            Box::new(Pieces {
+                d: Beckmann::new(*r),
+                smith: true,
+            }),
+            Box::new(Pieces {
+                d: Ggx::new(*r),
+                smith: true,
+            }),
+        ];
+        for (b, expect) in bs.iter().zip([beckmann[k], ggx[k]]) {
+            let avg: f64 = gl
+                .on(0.0, 1.0)
+                .map(|(mu, w)| {
+                    2.0 * w
+                        * mu
+                        * albedo_with_rule(b.as_ref(), wo_of(mu), spec, Over::Incident, true, rule)
+                            .value[0]
+                })
+                .sum();
+            assert!((avg - expect).abs() < 1.5e-4, "r = {r}: {avg} vs {expect}");
+        }
+    }
+}
