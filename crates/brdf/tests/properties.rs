@@ -159,9 +159,31 @@ struct Stats {
     values: u64,
     fast_worst: f64,
     fast_where: String,
+    /// Property violations (the first few of each kind are kept).
+    failures: Vec<String>,
+    failure_count: usize,
+}
+
+impl Stats {
+    fn fail(&mut self, msg: String) {
+        self.failure_count += 1;
+        if self.failures.len() < 6 {
+            self.failures.push(msg);
+        }
+    }
+}
+
+/// Records a failure instead of stopping, so one run lists every model's problems.
+macro_rules! check {
+    ($stats:expr, $cond:expr, $($fmt:tt)+) => {
+        if !$cond {
+            $stats.fail(format!($($fmt)+));
+        }
+    };
 }
 
 fn check_pair(
+    stats: &mut Stats,
     name: &str,
     brdf: &dyn Brdf,
     wi: DVec3,
@@ -196,7 +218,12 @@ fn check_set(
     let what = describe(set);
     let brdf = match brdf::prepare(model, set.iter().map(|(k, v)| (k.as_str(), v))) {
         Ok(b) => b,
-        Err(e) => panic!("{name}: parameters inside the documented range refused: {e:?} [{what}]"),
+        Err(e) => {
+            stats.fail(format!(
+                "{name}: parameters inside the documented range refused: {e:?} [{what}]"
+            ));
+            return;
+        }
     };
     let sets = component_sets(model);
     let all = model.info().all_components();
@@ -211,13 +238,14 @@ fn check_set(
             _ => random_direction(rng, k % 4 != 0),
         };
         for comps in &sets {
-            let f = check_pair(name, brdf.as_ref(), wi, wo, *comps, &what);
+            let f = check_pair(stats, name, brdf.as_ref(), wi, wo, *comps, &what);
             stats.values += 3;
             if brdf.reciprocal() && wi.z > 0.0 && wo.z > 0.0 {
                 let g = eval_pair(brdf.as_ref(), wo, wi, *comps);
                 for c in 0..3 {
                     let scale = f[c].abs().max(g[c].abs());
-                    assert!(
+                    check!(
+                        stats,
                         (f[c] - g[c]).abs() <= 1e-12 * scale,
                         "{name} reciprocity {comps:?} wi={wi} wo={wo}: {} vs {} [{what}]",
                         f[c],
@@ -242,17 +270,23 @@ fn check_set(
         let horizon = DVec3::new(phi_i.cos(), phi_i.sin(), 0.0);
         for comps in &sets {
             for swap in [false, true] {
-                let ev = |d: DVec3| {
+                let mut ev = |d: DVec3| {
                     let (wi, wo) = if swap { (other, d) } else { (d, other) };
-                    check_pair(name, brdf.as_ref(), wi, wo, *comps, &what)
+                    check_pair(stats, name, brdf.as_ref(), wi, wo, *comps, &what)
                 };
                 let (fa, fb, ff) = (ev(near), ev(nearer), ev(floor));
-                assert_eq!(ev(horizon), [0.0; 3], "{name}: exactly 90° must give 0");
+                let at_horizon = ev(horizon);
+                check!(
+                    stats,
+                    at_horizon == [0.0; 3],
+                    "{name}: exactly 90° must give 0"
+                );
                 for c in 0..3 {
                     let jump = (ff[c] - fa[c]).abs();
                     let variation = (fa[c] - fb[c]).abs();
                     let scale = fa[c].max(fb[c]).max(ff[c]);
-                    assert!(
+                    check!(
+                        stats,
                         jump <= 2.0 * variation + 1e-6 * scale + 1e-300,
                         "{name} {comps:?} grazing jump (swap {swap}) other={other}: 89.999° {}, \
                          89.9999° {}, floor {} [{what}]",
@@ -302,6 +336,7 @@ const PAIRS: usize = 48;
 #[test]
 fn every_model_is_finite_nonnegative_reciprocal_and_continuous() {
     let mut report = Vec::new();
+    let mut failures = Vec::new();
     for (m, model) in brdf::models::MODELS.iter().enumerate() {
         let info = model.info();
         let mut rng = Rng(0x5EED_0000 + m as u64);
@@ -342,17 +377,23 @@ fn every_model_is_finite_nonnegative_reciprocal_and_continuous() {
             "{:<18} {:>9} values checked; fast worst rel. error {:.3e} {}",
             info.name, stats.values, stats.fast_worst, stats.fast_where
         ));
-        if !stats.fast_where.is_empty() {
-            assert!(
-                stats.fast_worst <= 1e-4,
+        if stats.fast_worst > 1e-4 {
+            failures.push(format!(
                 "{}: fast path relative error {:e} at {}",
+                info.name, stats.fast_worst, stats.fast_where
+            ));
+        }
+        if stats.failure_count > 0 {
+            failures.push(format!(
+                "{}: {} property violations, first: \n    {}",
                 info.name,
-                stats.fast_worst,
-                stats.fast_where
-            );
+                stats.failure_count,
+                stats.failures.join("\n    ")
+            ));
         }
     }
     println!("{}", report.join("\n"));
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }
 
 #[test]
