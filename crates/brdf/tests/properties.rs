@@ -282,14 +282,20 @@ fn check_set(
                     "{name}: exactly 90° must give 0"
                 );
                 for c in 0..3 {
+                    // The step from 89.9999° to the floor must not exceed the model's own
+                    // variation from 89.999° to 89.9999°, measured absolutely or, for lobes
+                    // that change by orders of magnitude there, in logarithms.
                     let jump = (ff[c] - fa[c]).abs();
                     let variation = (fa[c] - fb[c]).abs();
                     let scale = fa[c].max(fb[c]).max(ff[c]);
+                    let log_ok = fa[c] > 0.0
+                        && ff[c] > 0.0
+                        && (ff[c] / fa[c]).ln().abs() <= 2.0 * (fa[c] / fb[c]).ln().abs();
                     check!(
                         stats,
-                        jump <= 2.0 * variation + 1e-6 * scale + 1e-300,
-                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: 89.999° {}, \
-                         89.9999° {}, floor {} [{what}]",
+                        jump <= 2.0 * variation + 1e-6 * scale + 1e-300 || log_ok,
+                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: 89.999° {:e}, \
+                         89.9999° {:e}, floor {:e} [{what}]",
                         fb[c],
                         fa[c],
                         ff[c]
@@ -330,8 +336,8 @@ fn check_set(
     let _ = all;
 }
 
-const RANDOM_SETS: usize = 48;
-const PAIRS: usize = 48;
+const RANDOM_SETS: usize = 160;
+const PAIRS: usize = 64;
 
 #[test]
 fn every_model_is_finite_nonnegative_reciprocal_and_continuous() {
