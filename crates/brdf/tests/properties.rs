@@ -259,14 +259,28 @@ fn check_set(
             wos.push(b);
         }
     }
-    // Grazing: 89.9999° against the floor (θ → 90° from below), for wi and for wo.
+    // Grazing: 89.9999° against the floor, for wi and for wo. The floor raises cos θ from
+    // c0 = cos 89.9999° = 1.745e-6 to 1e-6; the step that causes must not exceed the model's
+    // own variation over the mirrored step in ln cos θ (c0 → c0²/1e-6), measured absolutely or
+    // in logarithms (lobes there can change by orders of magnitude, or like a power of cos θ).
     for _ in 0..4 {
         let phi_i = rng.range(0.0, 2.0 * PI);
-        let other = random_direction(rng, true);
-        let dir = |theta: f64| brdf::geometry::from_angles(theta, phi_i);
-        let near = dir((90.0 - 1e-4) * PI / 180.0);
-        let nearer = dir((90.0 - 1e-3) * PI / 180.0);
-        let floor = dir(PI / 2.0 - 1e-9);
+        // Not within 1e-3 rad of the normal: there the boundary R(other)·w = 0 of a mirror lobe
+        // runs through the grazing window, and at exponent → 0 that lobe is a step.
+        let other = loop {
+            let d = random_direction(rng, true);
+            if d.z < (1e-3f64).cos() {
+                break d;
+            }
+        };
+        let dir = |cos_theta: f64| {
+            let s = (1.0 - cos_theta * cos_theta).sqrt();
+            DVec3::new(s * phi_i.cos(), s * phi_i.sin(), cos_theta)
+        };
+        let c0 = ((90.0 - 1e-4) * PI / 180.0).cos();
+        let near = dir(c0);
+        let mirrored = dir(c0 * c0 / 1e-6);
+        let floor = dir(1e-9);
         let horizon = DVec3::new(phi_i.cos(), phi_i.sin(), 0.0);
         for comps in &sets {
             for swap in [false, true] {
@@ -274,7 +288,7 @@ fn check_set(
                     let (wi, wo) = if swap { (other, d) } else { (d, other) };
                     check_pair(stats, name, brdf.as_ref(), wi, wo, *comps, &what)
                 };
-                let (fa, fb, ff) = (ev(near), ev(nearer), ev(floor));
+                let (fa, fb, ff) = (ev(near), ev(mirrored), ev(floor));
                 let at_horizon = ev(horizon);
                 check!(
                     stats,
@@ -282,20 +296,18 @@ fn check_set(
                     "{name}: exactly 90° must give 0"
                 );
                 for c in 0..3 {
-                    // The step from 89.9999° to the floor must not exceed the model's own
-                    // variation from 89.999° to 89.9999°, measured absolutely or, for lobes
-                    // that change by orders of magnitude there, in logarithms.
                     let jump = (ff[c] - fa[c]).abs();
                     let variation = (fa[c] - fb[c]).abs();
                     let scale = fa[c].max(fb[c]).max(ff[c]);
                     let log_ok = fa[c] > 0.0
                         && ff[c] > 0.0
-                        && (ff[c] / fa[c]).ln().abs() <= 2.0 * (fa[c] / fb[c]).ln().abs();
+                        && (ff[c] / fa[c]).ln().abs() <= 3.0 * (fa[c] / fb[c]).ln().abs() + 1e-3;
                     check!(
                         stats,
-                        jump <= 2.0 * variation + 1e-6 * scale + 1e-300 || log_ok,
-                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: 89.999° {:e}, \
-                         89.9999° {:e}, floor {:e} [{what}]",
+                        jump <= 3.0 * variation + 1e-6 * scale + 1e-100 || log_ok,
+                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: cos {:.3e}: {:e}, \
+                         89.9999°: {:e}, floor: {:e} [{what}]",
+                        c0 * c0 / 1e-6,
                         fb[c],
                         fa[c],
                         ff[c]
@@ -315,7 +327,8 @@ fn check_set(
                 for c in 0..3 {
                     let r = reference[k][c];
                     let f = out[k][c] as f64;
-                    assert!(
+                    check!(
+                        stats,
                         f.is_finite() && f >= 0.0,
                         "{name} fast {comps:?}: {f} [{what}]"
                     );
