@@ -260,9 +260,12 @@ fn check_set(
         }
     }
     // Grazing: 89.9999° against the floor, for wi and for wo. The floor raises cos θ from
-    // c0 = cos 89.9999° = 1.745e-6 to 1e-6; the step that causes must not exceed the model's
-    // own variation over the mirrored step in ln cos θ (c0 → c0²/1e-6), measured absolutely or
-    // in logarithms (lobes there can change by orders of magnitude, or like a power of cos θ).
+    // c0 = cos 89.9999° = 1.745e-6 to 1e-6, a step of ln 1.745 in ln cos θ. The change of ln f
+    // it causes must stay within the model's own variation over the four equal ln cos θ steps
+    // above c0 (×3, plus 25 %): lobes there change like powers of cos θ, by orders of
+    // magnitude, and both-grazing pairs have kinks (max, min of the cosines), but nothing may
+    // jump out of scale, turn non-finite or vanish.
+    let ratio = 1e-6f64.recip() * ((90.0 - 1e-4) * PI / 180.0).cos();
     for _ in 0..4 {
         let phi_i = rng.range(0.0, 2.0 * PI);
         // Not within 1e-3 rad of the normal: there the boundary R(other)·w = 0 of a mirror lobe
@@ -277,10 +280,6 @@ fn check_set(
             let s = (1.0 - cos_theta * cos_theta).sqrt();
             DVec3::new(s * phi_i.cos(), s * phi_i.sin(), cos_theta)
         };
-        let c0 = ((90.0 - 1e-4) * PI / 180.0).cos();
-        let near = dir(c0);
-        let mirrored = dir(c0 * c0 / 1e-6);
-        let floor = dir(1e-9);
         let horizon = DVec3::new(phi_i.cos(), phi_i.sin(), 0.0);
         for comps in &sets {
             for swap in [false, true] {
@@ -288,7 +287,9 @@ fn check_set(
                     let (wi, wo) = if swap { (other, d) } else { (d, other) };
                     check_pair(stats, name, brdf.as_ref(), wi, wo, *comps, &what)
                 };
-                let (fa, fb, ff) = (ev(near), ev(mirrored), ev(floor));
+                let floor = ev(dir(1e-9));
+                let stencil: Vec<[f64; 3]> =
+                    (0..6).map(|j| ev(dir(1e-6 * ratio.powi(j + 1)))).collect();
                 let at_horizon = ev(horizon);
                 check!(
                     stats,
@@ -296,21 +297,25 @@ fn check_set(
                     "{name}: exactly 90° must give 0"
                 );
                 for c in 0..3 {
-                    let jump = (ff[c] - fa[c]).abs();
-                    let variation = (fa[c] - fb[c]).abs();
-                    let scale = fa[c].max(fb[c]).max(ff[c]);
-                    let log_ok = fa[c] > 0.0
-                        && ff[c] > 0.0
-                        && (ff[c] / fa[c]).ln().abs() <= 3.0 * (fa[c] / fb[c]).ln().abs() + 1e-3;
+                    let f0 = stencil[0][c];
+                    let ff = floor[c];
+                    let ok = if ff.max(f0) <= 1e-100 {
+                        true
+                    } else if ff > 0.0 && f0 > 0.0 {
+                        let own = stencil
+                            .windows(2)
+                            .map(|w| (w[0][c] / w[1][c]).ln().abs())
+                            .fold(0.0f64, |m, x| if x.is_nan() { m } else { m.max(x) });
+                        (ff / f0).ln().abs() <= 3.0 * own + 1.25f64.ln()
+                    } else {
+                        false
+                    };
                     check!(
                         stats,
-                        jump <= 3.0 * variation + 1e-6 * scale + 1e-100 || log_ok,
-                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: cos {:.3e}: {:e}, \
-                         89.9999°: {:e}, floor: {:e} [{what}]",
-                        c0 * c0 / 1e-6,
-                        fb[c],
-                        fa[c],
-                        ff[c]
+                        ok,
+                        "{name} {comps:?} grazing jump (swap {swap}) other={other}: floor {ff:e}, \
+                         89.9999° {f0:e}, above: {:?} [{what}]",
+                        stencil.iter().map(|v| v[c]).collect::<Vec<_>>()
                     );
                 }
             }
