@@ -93,7 +93,7 @@ pub fn albedo_with_rule(
     }
     for component in components.list() {
         let only = Components::of(&[component]);
-        let lobes: [Lobe<'_>; 3] = [0, 1, 2].map(|ch| brdf.lobe(component, ch));
+        let lobes: [Lobe<'_>; 3] = [0, 1, 2].map(|ch| brdf.integration_lobe(component, ch));
         let mut done = [false; 3];
         for ch in 0..3 {
             if done[ch] {

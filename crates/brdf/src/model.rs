@@ -129,7 +129,7 @@ pub trait Brdf: Send + Sync {
     /// quadrature place their nodes there (`formats.md`, section 4). Each requested component
     /// is integrated alone with the rule its lobe asks for. The default, a smooth lobe, is
     /// right for diffuse terms; models with sharp lobes override it.
-    fn lobe(&self, component: Component, channel: usize) -> Lobe<'_> {
+    fn integration_lobe(&self, component: Component, channel: usize) -> Lobe<'_> {
         let _ = (component, channel);
         Lobe::Diffuse
     }

@@ -116,7 +116,7 @@ impl<D: Distribution + SmithLambda> Brdf for Pieces<D> {
     fn reciprocal(&self) -> bool {
         true
     }
-    fn lobe(&self, _c: Component, _ch: usize) -> Lobe<'_> {
+    fn integration_lobe(&self, _c: Component, _ch: usize) -> Lobe<'_> {
         Lobe::Microfacet(&self.d)
     }
 }
