@@ -5,8 +5,10 @@
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
 
 pub mod beckmann;
+pub mod corner_cube;
 pub mod fresnel;
 pub mod ggx;
+pub mod refraction;
 pub mod shadowing;
 
 use glam::DVec3;
