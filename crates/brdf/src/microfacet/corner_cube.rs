@@ -24,12 +24,23 @@ static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
 
 fn parse(csv: &str) -> Vec<f64> {
     let mut values = Vec::with_capacity(ENTRIES);
-    for (k, line) in csv.lines().skip(1).filter(|l| !l.trim().is_empty()).enumerate() {
+    for (k, line) in csv
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .enumerate()
+    {
         let (theta, era) = line
             .split_once(',')
             .expect("corner-cube table: every row is `theta_t_deg,era`");
-        let theta: f64 = theta.trim().parse().expect("corner-cube table: θt is a number");
-        let era: f64 = era.trim().parse().expect("corner-cube table: E is a number");
+        let theta: f64 = theta
+            .trim()
+            .parse()
+            .expect("corner-cube table: θt is a number");
+        let era: f64 = era
+            .trim()
+            .parse()
+            .expect("corner-cube table: E is a number");
         // The rows must be exactly the grid k·0.1°, or interpolation by index would be wrong.
         assert!(
             (theta - k as f64 * STEP_DEG).abs() < 1e-9,
@@ -38,7 +49,11 @@ fn parse(csv: &str) -> Vec<f64> {
         );
         values.push(era);
     }
-    assert_eq!(values.len(), ENTRIES, "corner-cube table: wrong number of rows");
+    assert_eq!(
+        values.len(),
+        ENTRIES,
+        "corner-cube table: wrong number of rows"
+    );
     values
 }
 

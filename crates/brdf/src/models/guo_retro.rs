@@ -388,8 +388,8 @@ fn eval_f32<const AS_PORTED: bool>(
     let mut out = [surface; 3];
     if want_diffuse {
         let common = t_in * t_out * g.one_minus_era;
-        for ch in 0..3 {
-            out[ch] += k.diffuse_scale[ch] * common;
+        for (o, scale) in out.iter_mut().zip(k.diffuse_scale) {
+            *o += scale * common;
         }
     }
     out
