@@ -922,3 +922,66 @@ fn fast_path_matches_reference() {
         assert!(worst.0 <= 1e-4, "{lobe}: {}", worst.1);
     }
 }
+
+/// The f32 path at every parameter's min and max and at the trap directions (normal, grazing,
+/// the floor, wi = wo, mirror pairs).
+#[test]
+fn fast_path_extremes() {
+    let mut dirs: Vec<DVec3> = vec![DVec3::Z, DVec3::X, DVec3::new(0.0, -1.0, 1e-9)];
+    for t in [
+        1e-4, 1.0, 30.0, 54.7356, 60.0, 65.4, 80.0, 89.0, 89.99, 89.9999,
+    ] {
+        for p in [0.0, 90.0, 180.0, 251.0] {
+            dirs.push(deg(t, p));
+        }
+    }
+    let mut worst = 0.0f64;
+    for kd in [0.0, 1.0] {
+        for alpha in [1e-3, 1.0] {
+            for eta in [1.1, 3.0] {
+                for ks in [0.0, 1.0] {
+                    for lobe in LOBES {
+                        let b = make([kd; 3], alpha, eta, ks, lobe);
+                        let fast = b.fast().unwrap();
+                        let (mut wi, mut wo) = (Vec::new(), Vec::new());
+                        for &a in &dirs {
+                            for &c in &dirs {
+                                let mirror = DVec3::new(-c.x, -c.y, c.z);
+                                for (x, y) in [(a, c), (c, c), (mirror, c)] {
+                                    if let Some((x, y)) = brdf::evaluate::above_horizon(x, y) {
+                                        wi.push(x);
+                                        wo.push(y);
+                                    }
+                                }
+                            }
+                        }
+                        for comps in component_sets() {
+                            let mut out = vec![[0.0f32; 3]; wi.len()];
+                            fast.eval_batch_f32(&wi, &wo, comps, &mut out);
+                            for k in 0..wi.len() {
+                                let r = b.eval(wi[k], wo[k], comps);
+                                for (ch, &f) in out[k].iter().enumerate() {
+                                    let f = f as f64;
+                                    assert!(f.is_finite() && f >= 0.0);
+                                    if r[ch] > 1e-30 {
+                                        let rel = ((f - r[ch]) / r[ch]).abs();
+                                        worst = worst.max(rel);
+                                        assert!(
+                                            rel <= 1e-4,
+                                            "{} {} α {alpha} η {eta} {lobe} {:?}: {:e} vs {f:e}",
+                                            wi[k],
+                                            wo[k],
+                                            comps.list(),
+                                            r[ch]
+                                        );
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("guo_retro fast at the extremes: worst rel error {worst:e}");
+}

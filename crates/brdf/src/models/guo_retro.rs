@@ -101,6 +101,7 @@ impl Model for GuoRetro {
         let prepared = Prepared {
             ks,
             alpha2: alpha * alpha,
+            inv_alpha2: 1.0 / (alpha * alpha),
             beckmann: Beckmann::new(alpha),
             interface,
             lobe_width,
@@ -108,12 +109,9 @@ impl Model for GuoRetro {
             fast: FastConstants {
                 ks: ks as f32,
                 inv_alpha: (1.0 / alpha) as f32,
-                alpha2: (alpha * alpha) as f32,
-                inv_alpha2: (1.0 / (alpha * alpha)) as f32,
                 inv_pi_alpha2: (1.0 / (PI * alpha * alpha)) as f32,
                 eta2: interface.eta2 as f32,
                 eta2_minus_1: interface.eta2_minus_1 as f32,
-                inv_eta: (1.0 / eta) as f32,
                 diffuse_scale: diffuse_scale.map(|v| v as f32),
             },
         };
@@ -126,18 +124,16 @@ impl Model for GuoRetro {
 struct FastConstants {
     ks: f32,
     inv_alpha: f32,
-    alpha2: f32,
-    inv_alpha2: f32,
     inv_pi_alpha2: f32,
     eta2: f32,
     eta2_minus_1: f32,
-    inv_eta: f32,
     diffuse_scale: [f32; 3],
 }
 
 struct Prepared {
     ks: f64,
     alpha2: f64,
+    inv_alpha2: f64,
     beckmann: Beckmann,
     interface: Interface,
     lobe_width: LobeWidth,
@@ -278,7 +274,9 @@ fn transmittance_f32(eta2: f32, eta2_minus_1: f32, c: f32) -> f32 {
     2.0 * c * g * (1.0 / (s * s) + eta2 / (p * p))
 }
 
-/// The f64 geometry of one pair, rounded to f32.
+/// The f64 geometry of one pair, rounded to f32. The two lobe exponents are formed here too:
+/// with e up to 104, an f32 exponent argument carrying the few roundings of α_o² would cost
+/// e·3e-7 ≈ 3e-5 in relative error, while one rounding of the f64 value costs e·6e-8.
 struct Geometry {
     ci: f32,
     co: f32,
@@ -286,26 +284,38 @@ struct Geometry {
     sin2_o: f32,
     tan2_h: f32,
     cos_d: f32,
-    /// tan²θ′ about wi, or a huge value when wi·wo ≤ 0 (the lobe is then cut).
+    /// tan²θh/α².
+    exponent_h: f32,
+    /// tan²θ′ about wi (clamped to 1e30).
     tan2_p: f32,
+    /// tan²θ′/α_o², or 1e30 when wi·wo ≤ 0 (the lobe is then cut).
+    exponent_p: f32,
+    /// η cos θt and 1/α_o².
+    eta_ct: f32,
+    inv_alpha_o2: f32,
     era: f32,
     one_minus_era: f32,
 }
 
 #[inline(always)]
-fn geometry(interface: &Interface, wi: DVec3, wo: DVec3) -> Geometry {
+fn geometry(p: &Prepared, wi: DVec3, wo: DVec3) -> Geometry {
     let big_h = wi + wo;
     let hz2 = big_h.z * big_h.z;
     let h_len = big_h.length();
+    let tan2_h = (big_h.x * big_h.x + big_h.y * big_h.y) / hz2;
     let sin2_i = wi.x * wi.x + wi.y * wi.y;
     let sin2_o = wo.x * wo.x + wo.y * wo.y;
+    let eta_ct = p.interface.eta_cos_t(sin2_i);
+    let inv_alpha_o2 = 1.0 / p.alpha_o2(wi.z, eta_ct);
     let cos_p = wi.dot(wo);
-    let tan2_p = if cos_p > 0.0 {
-        (wi.cross(wo).length_squared() / (cos_p * cos_p)).min(1e30)
+    let (tan2_p, exponent_p) = if cos_p > 0.0 {
+        let t = wi.cross(wo).length_squared() / (cos_p * cos_p);
+        (t.min(1e30), (t * inv_alpha_o2).min(1e30))
     } else {
-        1e30
+        (1e30, 1e30)
     };
-    let (k, below, above) = corner_cube::position(interface.theta_t(sin2_i));
+    // θt = atan2(sin θi, η cos θt) (the factor 1/η cancels).
+    let (k, below, above) = corner_cube::position(sin2_i.sqrt().atan2(eta_ct));
     let table = corner_cube::table();
     let era = table[k] * below + table[k + 1] * above;
     Geometry {
@@ -313,10 +323,14 @@ fn geometry(interface: &Interface, wi: DVec3, wo: DVec3) -> Geometry {
         co: wo.z as f32,
         sin2_i: sin2_i as f32,
         sin2_o: sin2_o as f32,
-        tan2_h: ((big_h.x * big_h.x + big_h.y * big_h.y) / hz2) as f32,
-        // ½(wi·h + wo·h) = |H|/2 for unit directions; the symmetric form as in HalfVector.
+        tan2_h: tan2_h as f32,
+        // ½(wi·h + wo·h), the symmetric form of HalfVector.
         cos_d: (0.5 * (wi.dot(big_h) + wo.dot(big_h)) / h_len) as f32,
+        exponent_h: (tan2_h * p.inv_alpha2).min(1e30) as f32,
         tan2_p: tan2_p as f32,
+        exponent_p: exponent_p as f32,
+        eta_ct: eta_ct as f32,
+        inv_alpha_o2: inv_alpha_o2 as f32,
         era: era as f32,
         one_minus_era: (1.0 - era) as f32,
     }
@@ -338,7 +352,7 @@ fn eval_f32<const AS_PORTED: bool>(
 
     let mut surface = 0.0f32;
     if want_specular {
-        let e = g.tan2_h * k.inv_alpha2;
+        let e = g.exponent_h;
         let half = libm::expf(-0.5 * e);
         let one_t = 1.0 + g.tan2_h;
         let rest = k.ks
@@ -356,17 +370,9 @@ fn eval_f32<const AS_PORTED: bool>(
     let t_in = transmittance_f32(k.eta2, k.eta2_minus_1, g.ci);
     let t_out = transmittance_f32(k.eta2, k.eta2_minus_1, g.co);
     if want_retro {
-        let eta_ct = (k.eta2 - g.sin2_i).sqrt();
-        let alpha_o2 = if AS_PORTED {
-            let s = g.ci + eta_ct;
-            let ct = eta_ct * k.inv_eta;
-            k.alpha2 * s * s * (1.0 / ct + inv_ci)
-        } else {
-            let d = k.eta2_minus_1 / (eta_ct + g.ci);
-            2.0 * k.alpha2 * d * d * inv_ci
-        };
-        let inv_alpha_o2 = 1.0 / alpha_o2;
-        let e = g.tan2_p * inv_alpha_o2;
+        let eta_ct = g.eta_ct;
+        let inv_alpha_o2 = g.inv_alpha_o2;
+        let e = g.exponent_p;
         let half = libm::expf(-0.5 * e);
         let one_t = 1.0 + g.tan2_p;
         // a at θt: 1/(α tan θt) = η ct/(α sin θi).
@@ -410,7 +416,7 @@ impl Prepared {
         );
         let k = self.fast;
         for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
-            let g = geometry(&self.interface, *a, *b);
+            let g = geometry(self, *a, *b);
             *o = eval_f32::<AS_PORTED>(&k, &g, want);
         }
     }
