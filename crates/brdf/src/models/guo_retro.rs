@@ -237,9 +237,10 @@ impl Prepared {
 }
 
 // ---------------------------------------------------------------------------------------------
-// f32 path. The direction-derived quantities (tan²θh, cos θd, tan²θ′ from the cross product, the
-// position in the E table and E itself) are formed in f64 and rounded once; everything after
-// that is f32. Exponentials are split as exp(−e/2)·P·exp(−e/2) so that no intermediate becomes
+// f32 path. The direction-derived quantities (tan²θh, cos θd, tan²θ′ from the cross product,
+// η cos θt, α_o², the two lobe exponents, the position in the E table and E itself) are formed
+// in f64 and rounded once; everything after that (G1 with erfc, Fresnel, transmittances, the
+// exponentials and all products) is f32. Exponentials are split as exp(−e/2)·P·exp(−e/2) so that no intermediate becomes
 // subnormal while the result is a normal f32.
 
 /// f32 exponent cut: beyond it the lobe is below 1e-30 for every parameter in range.
