@@ -425,7 +425,7 @@ mod tests {
             phi_o: ax(&[1.0, 2.0]),
         });
         assert_eq!(g.shape(), [2, 1, 3, 2]);
-        let (wi, wo) = g.pair(1 * 6 + 2 * 2 + 1);
+        let (wi, wo) = g.pair(6 + 2 * 2 + 1);
         assert!((wi - from_angles(0.2, 0.0)).length() < 1e-15);
         assert!((wo - from_angles(0.5, 2.0)).length() < 1e-15);
     }
