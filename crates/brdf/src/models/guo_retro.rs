@@ -206,6 +206,23 @@ impl Brdf for Prepared {
         diffuse.map(|d| d + surface)
     }
 
+    /// Specular: Beckmann over h. Retro: a lobe about the light direction whose width α_o is
+    /// at least about 0.8α (normal incidence, `derived`) and grows towards grazing.
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => crate::quadrature::Lobe::Microfacet(&self.beckmann),
+            Component::Retro => crate::quadrature::Lobe::Peaked {
+                axis: crate::quadrature::LobeAxis::Retro,
+                width: 0.7 * self.alpha2.sqrt(),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         false
     }
