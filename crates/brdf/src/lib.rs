@@ -8,6 +8,7 @@ pub mod albedo;
 pub mod directions;
 pub mod evaluate;
 pub mod geometry;
+pub mod lut;
 pub mod microfacet;
 pub mod model;
 pub mod models;

@@ -265,15 +265,26 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
             let area = d.projected_area();
             let u_partial = cdf_at(d, partial);
             let u_end = cdf_at(d, end);
-            let mut panels = vec![(0.0, u_partial)];
-            if u_end > u_partial {
-                panels.push((u_partial, u_end));
+            // Breakpoints: the horizon transitions, and a geometric grading of the tail in
+            // 1 − u (factors of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the
+            // lobe, where grazing light enters, in a sliver of u next to 1.
+            let mut edges = vec![0.0, u_partial, u_end];
+            let mut tail = 0.125;
+            while tail >= 1e-9 {
+                if 1.0 - tail < u_end {
+                    edges.push(1.0 - tail);
+                }
+                tail *= 0.125;
             }
+            edges.sort_by(|a, b| a.total_cmp(b));
+            edges.dedup();
+            let panels: Vec<(f64, f64)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
+            let count = panels.len();
             for (lo, hi) in panels {
                 if !(hi > lo) {
                     continue;
                 }
-                let gl = GaussLegendre::get(panel_nodes(n, hi - lo, u_end));
+                let gl = GaussLegendre::get(panel_nodes(n, hi - lo, u_end, count));
                 for (t, w) in gl.on(0.0, 1.0) {
                     // u = lo + (hi − lo) sin²(πt/2): nodes cluster at both panel ends, and
                     // √u, √(1 − u) stay analytic in t on the outer panels.
@@ -338,10 +349,12 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
 }
 
 /// Nodes for an inverse-CDF panel holding `len` of the total `total` probability: its share of
-/// `n`, but at least a quarter of it, since a thin panel can still hold the lobe's shoulder.
-fn panel_nodes(n: usize, len: f64, total: f64) -> usize {
+/// `n`, but at least n/8 (a thin panel can still hold the lobe's shoulder or the grazing part
+/// of its tail); halving n halves every panel, so the error estimate compares like with like.
+fn panel_nodes(n: usize, len: f64, total: f64, panels: usize) -> usize {
     let share = (n as f64 * len / total.max(1e-300)).ceil() as usize;
-    share.max(n / 4).clamp(1, n.max(1))
+    let floor = if panels <= 2 { n / 4 } else { n / 8 };
+    share.max(floor).clamp(1, n.max(1))
 }
 
 /// The CDF of D cos θh at the polar angle θ, by bisection on the sampler (monotone in u).
@@ -579,6 +592,48 @@ pub fn projected_area_direct(
             }
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             sum += d.d(tan2) * ring.cos * ring.weight * 2.0 * PI;
+        }
+        sum
+    };
+    let fine = once(rule);
+    let coarse = once(rule.halved());
+    Estimate {
+        value: [fine; 3],
+        error: [(fine - coarse).abs(); 3],
+    }
+}
+
+/// ∫ D(h) max(0, u·h) dωh over the upper hemisphere of h (through D's inverse CDF, the azimuth
+/// on the arc where u·h > 0). For a normalised D with Smith Λ it equals cos θu (1 + Λ(u)): the
+/// visible-area identity behind the weak white furnace test (Heitz 2014).
+pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Estimate {
+    let theta_u = u.x.hypot(u.y).atan2(u.z);
+    let symmetric = u.y == 0.0;
+    let once = |rule: Rule| -> f64 {
+        let gl_phi = GaussLegendre::get(rule.azimuthal);
+        let factor = if symmetric { 2.0 } else { 1.0 };
+        let mut sum = 0.0;
+        for ring in rings(
+            Radial::InverseCdf(d),
+            rule.radial,
+            FRAC_PI_2 - theta_u,
+            FRAC_PI_2,
+        ) {
+            let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
+            let dval = d.d(tan2);
+            let a = u.z * ring.cos;
+            let b = u.x * ring.sin;
+            let c = if symmetric { 0.0 } else { u.y * ring.sin };
+            let Some((start, len)) = arc(a, b, c, symmetric) else {
+                continue;
+            };
+            let mut ring_sum = 0.0;
+            for (phi, w) in gl_phi.on(start, start + len) {
+                let (sp, cp) = phi.sin_cos();
+                let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
+                ring_sum += w * u.dot(h).max(0.0);
+            }
+            sum += ring_sum * dval * ring.weight * factor;
         }
         sum
     };

@@ -1,0 +1,332 @@
+//! Lookup tables (`formats.md`, section 3): the DFG reference table, Kulla–Conty energy
+//! compensation, the weak white furnace (Heitz 2014), honest error estimates, and the request
+//! path end to end.
+
+use brdf::lut::{
+    albedo_average, dfg_point, weak_white_furnace, Dtype, LutKind, LutRequest, Mapping,
+    DEFAULT_RULE,
+};
+use brdf::microfacet::beckmann::Beckmann;
+use brdf::microfacet::ggx::Ggx;
+use brdf::microfacet::shadowing::smith_correlated;
+use brdf::microfacet::{Distribution, HalfVector, SmithLambda};
+use brdf::quadrature::{GaussLegendre, Lobe, Rule};
+use brdf::{Brdf, Component, Components, ParamInput};
+use glam::DVec3;
+use std::sync::atomic::AtomicBool;
+
+/// `cook_torrance` with F = 1 and height-correlated Smith G, from the pieces (the model file
+/// is tested against the same numbers through the request path once it is registered).
+struct SmithF1<D: Distribution + SmithLambda>(D);
+
+impl<D: Distribution + SmithLambda> Brdf for SmithF1<D> {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        if !components.has(Component::Specular) {
+            return [0.0; 3];
+        }
+        let hv = HalfVector::new(wi, wo);
+        [self.0.d(hv.tan2_theta_h) * smith_correlated(&self.0, wi, wo) / (4.0 * wi.z * wo.z); 3]
+    }
+    fn reciprocal(&self) -> bool {
+        true
+    }
+    fn integration_lobe(&self, _c: Component, _ch: usize) -> Lobe<'_> {
+        Lobe::Microfacet(&self.0)
+    }
+}
+
+/// `formats.md` §3 reference values (Filament convention: ggx, smith, α = p²), tolerance 2e-4:
+/// (p, μ, B, A + B, A).
+const REFERENCE: [(f64, f64, f64, f64, f64); 12] = [
+    (0.25, 0.1, 0.3916, 0.8968, 0.5051),
+    (0.25, 0.5, 0.0326, 0.9883, 0.9557),
+    (0.25, 1.0, 0.0000, 0.9957, 0.9957),
+    (0.50, 0.1, 0.1397, 0.8916, 0.7519),
+    (0.50, 0.5, 0.0223, 0.8573, 0.8349),
+    (0.50, 1.0, 0.0000, 0.9158, 0.9158),
+    (0.75, 0.1, 0.0526, 0.8484, 0.7958),
+    (0.75, 0.5, 0.0085, 0.6632, 0.6547),
+    (0.75, 1.0, 0.0000, 0.6269, 0.6268),
+    (1.00, 0.1, 0.0239, 0.7602, 0.7363),
+    (1.00, 0.5, 0.0030, 0.4507, 0.4477),
+    (1.00, 1.0, 0.0000, 0.3069, 0.3068),
+];
+
+#[test]
+fn dfg_reference_table() {
+    let mut worst: f64 = 0.0;
+    for (p, mu, b, y, a) in REFERENCE {
+        let brdf = SmithF1(Ggx::new(p * p));
+        let pt = dfg_point(&brdf, None, mu, 0, DEFAULT_RULE);
+        for (got, want, what) in [
+            (pt.bias, b, "B"),
+            (pt.scale + pt.bias, y, "A+B"),
+            (pt.scale, a, "A"),
+        ] {
+            worst = worst.max((got - want).abs());
+            assert!(
+                (got - want).abs() < 2e-4,
+                "p = {p}, μ = {mu}: {what} = {got} vs {want}"
+            );
+        }
+    }
+    println!(
+        "DFG reference table: worst deviation {worst:.2e} at the default rule {DEFAULT_RULE:?}"
+    );
+}
+
+#[test]
+fn smooth_limit() {
+    // α → 0: E → 1 and B → (1 − μ)⁵.
+    let brdf = SmithF1(Ggx::new(1e-4));
+    for mu in [0.05, 0.3, 0.7, 1.0] {
+        let pt = dfg_point(&brdf, None, mu, 0, DEFAULT_RULE);
+        let bias = (1.0f64 - mu).powi(5);
+        assert!(
+            (pt.scale + pt.bias - 1.0).abs() < 1e-4,
+            "μ = {mu}: E = {}",
+            pt.scale + pt.bias
+        );
+        assert!(
+            (pt.bias - bias).abs() < 1e-4,
+            "μ = {mu}: B = {} vs {bias}",
+            pt.bias
+        );
+    }
+}
+
+/// Kulla & Conty 2017: f_ms(μo, μi) = (1 − E(μo))(1 − E(μi))/(π(1 − E_avg)) has albedo
+/// 1 − E(μo), so E + E_ms = 1 in a white furnace with F = 1.
+#[test]
+fn kulla_conty_compensation_closes_the_furnace() {
+    for r in [0.3, 0.7, 1.0] {
+        let brdf = SmithF1(Ggx::new(r));
+        let n = 32;
+        let gl = GaussLegendre::get(n);
+        let nodes: Vec<(f64, f64)> = gl.on(0.0, 1.0).collect();
+        let e: Vec<f64> = nodes
+            .iter()
+            .map(|(mu, _)| {
+                let p = dfg_point(&brdf, None, *mu, 0, DEFAULT_RULE);
+                p.scale + p.bias
+            })
+            .collect();
+        let e_avg: f64 = nodes
+            .iter()
+            .zip(&e)
+            .map(|((mu, w), e)| 2.0 * w * mu * e)
+            .sum();
+        let from_lib = albedo_average(&brdf, 0, DEFAULT_RULE, n).value[0];
+        assert!((e_avg - from_lib).abs() < 1e-12, "{e_avg} vs {from_lib}");
+        for (k, (_mu_o, _)) in nodes.iter().enumerate() {
+            // ∫ f_ms cos θi dωi = 2π ∫ f_ms μi dμi, on the same μ nodes.
+            let e_ms: f64 = nodes
+                .iter()
+                .zip(&e)
+                .map(|((mu_i, w), e_i)| {
+                    let f_ms = (1.0 - e[k]) * (1.0 - e_i) / (std::f64::consts::PI * (1.0 - e_avg));
+                    2.0 * std::f64::consts::PI * w * f_ms * mu_i
+                })
+                .sum();
+            assert!(
+                (e[k] + e_ms - 1.0).abs() < 1e-12,
+                "r = {r}: E + E_ms = {}",
+                e[k] + e_ms
+            );
+        }
+    }
+}
+
+/// Heitz 2014: ∫ D(h) G1(wo) / (4|cos θo|) dωi = 1 over the whole sphere of wi, for every
+/// normalised distribution, at every roughness and view angle of the default 128 × 128 DFG
+/// table (texel centres, roughness direct on [0, 1] and perceptual) and at the 32 × 32
+/// albedo table's, to 1e-4.
+#[test]
+fn weak_white_furnace_holds_for_every_table_texel() {
+    let rule = Rule::new(48, 24);
+    let mut worst: f64 = 0.0;
+    let mut worst_at = (0.0, 0.0, "");
+    let sizes = [128usize, 32];
+    for n in sizes {
+        for j in 0..n {
+            let r = (j as f64 + 0.5) / n as f64;
+            for p in [r, r * r] {
+                let p = p.max(1e-4);
+                let ds: [(&str, Box<dyn Fn(DVec3) -> f64>); 2] = [
+                    ("beckmann", {
+                        let d = Beckmann::new(p);
+                        Box::new(move |wo| weak_white_furnace(&d, &d, wo, rule).value[0])
+                    }),
+                    ("ggx", {
+                        let d = Ggx::new(p);
+                        Box::new(move |wo| weak_white_furnace(&d, &d, wo, rule).value[0])
+                    }),
+                ];
+                for i in 0..n {
+                    let mu = (i as f64 + 0.5) / n as f64;
+                    let wo = brdf::lut::view(mu);
+                    for (name, f) in &ds {
+                        let v = f(wo);
+                        let dev = (v - 1.0).abs();
+                        if dev > worst {
+                            worst = dev;
+                            worst_at = (p, mu, name);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("weak white furnace: worst |value − 1| = {worst:.2e} at {worst_at:?}");
+    assert!(worst < 1e-4, "{worst} at {worst_at:?}");
+}
+
+/// The error estimate (rule against half the nodes) bounds the error against a rule four times
+/// finer in each dimension, for rules of at least 32 × 16 nodes (at 16 × 8 it is a rough guide
+/// only: 4 of 414 values exceeded it, by up to 2.8×).
+#[test]
+fn error_estimates_are_honest() {
+    let mut ratios = Vec::new();
+    let mut violations = Vec::new();
+    for (name, make) in [
+        (
+            "ggx",
+            Box::new(|r: f64| Box::new(SmithF1(Ggx::new(r))) as Box<dyn Brdf>)
+                as Box<dyn Fn(f64) -> Box<dyn Brdf>>,
+        ),
+        (
+            "beckmann",
+            Box::new(|r: f64| Box::new(SmithF1(Beckmann::new(r))) as Box<dyn Brdf>),
+        ),
+    ] {
+        for r in [1e-3, 0.02, 0.1, 0.3, 0.6, 1.0] {
+            let b = make(r);
+            for mu in [1e-3, 0.02, 0.1, 0.3, 0.6, 0.9, 1.0] {
+                for rule in [Rule::new(32, 16), DEFAULT_RULE, Rule::new(128, 64)] {
+                    let fine = Rule::new(rule.radial * 4, rule.azimuthal * 4);
+                    let p = dfg_point(b.as_ref(), None, mu, 0, rule);
+                    let q = dfg_point(b.as_ref(), None, mu, 0, fine);
+                    for (est, got, truth) in [
+                        (p.scale_error, p.scale, q.scale),
+                        (p.bias_error, p.bias, q.bias),
+                    ] {
+                        let err = (got - truth).abs();
+                        if err > 1e-14 {
+                            ratios.push(est / err);
+                        }
+                        // 1e-9: below the f32 resolution of the stored values.
+                        if err > est + 1e-9 {
+                            violations.push(format!(
+                                "{name} r={r} μ={mu} {rule:?}: error {err:.2e} > estimate {est:.2e}"
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    ratios.sort_by(|a, b| a.total_cmp(b));
+    println!(
+        "estimate/error over {} values: min {:.2}, median {:.2}, max {:.2e}",
+        ratios.len(),
+        ratios.first().copied().unwrap_or(f64::NAN),
+        ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
+        ratios.last().copied().unwrap_or(f64::NAN)
+    );
+    assert!(violations.is_empty(), "\n{}", violations.join("\n"));
+}
+
+fn request(json_like: LutRequest) -> brdf::lut::LutTable {
+    let job = json_like.validate().unwrap_or_else(|e| panic!("{e:?}"));
+    job.run(&AtomicBool::new(false)).expect("runs")
+}
+
+fn base(kind: LutKind, model: &str) -> LutRequest {
+    LutRequest {
+        kind,
+        model: model.to_string(),
+        params: Default::default(),
+        size: Some(vec![8, 6]),
+        layout: Default::default(),
+        diffuse: false,
+        texel: Default::default(),
+        roughness: Default::default(),
+        channel: None,
+        dtype: Dtype::F32,
+        accuracy: None,
+        mu_nodes: None,
+    }
+}
+
+#[test]
+fn guo_retro_tables_through_the_request() {
+    let mut req = base(LutKind::Dfg, "guo_retro");
+    req.diffuse = true;
+    let t = request(req.clone());
+    assert_eq!(t.shape, vec![6, 8, 3]);
+    assert_eq!(t.channels, vec!["scale", "bias", "diffuse"]);
+    assert_eq!(t.values.len(), 6 * 8 * 3);
+    assert!(t.values.iter().all(|v| v.is_finite() && *v >= 0.0));
+    // Deterministic.
+    assert_eq!(request(req.clone()).values, t.values);
+    // Roughness rows clamped into alpha's range [1e-3, 1].
+    let rows = t
+        .axes
+        .last()
+        .and_then(|a| a.values.clone())
+        .expect("row values");
+    assert!(rows.iter().all(|p| (1e-3..=1.0).contains(p)), "{rows:?}");
+    // The albedo table is A + B of the DFG table.
+    let mut alb = base(LutKind::Albedo, "guo_retro");
+    alb.size = Some(vec![8, 6]);
+    let e = request(alb);
+    for k in 0..48 {
+        let sum = t.values[3 * k] + t.values[3 * k + 1];
+        assert!(
+            (e.values[k] - sum).abs() < 1e-6,
+            "{k}: {} vs {sum}",
+            e.values[k]
+        );
+    }
+    // filament_multiscatter: [B, A + B].
+    let mut fm = req.clone();
+    fm.layout = brdf::lut::Layout::FilamentMultiscatter;
+    let f = request(fm);
+    for k in 0..48 {
+        assert_eq!(f.values[3 * k], t.values[3 * k + 1]);
+        assert!((f.values[3 * k + 1] - (t.values[3 * k] + t.values[3 * k + 1])).abs() < 1e-6);
+    }
+    // E_avg, 1-D.
+    let mut avg = base(LutKind::AlbedoAverage, "guo_retro");
+    avg.size = Some(vec![6]);
+    let a = request(avg);
+    assert_eq!(a.shape, vec![6]);
+    assert!(
+        a.values.iter().all(|v| *v > 0.0 && *v <= 1.0 + 1e-4),
+        "{:?}",
+        a.values
+    );
+}
+
+#[test]
+fn requests_are_validated_with_pointers() {
+    let mut req = base(LutKind::Dfg, "lambert");
+    req.size = Some(vec![0, 2000]);
+    req.channel = Some("x".into());
+    let errs = req.validate().err().expect("refused");
+    let pointers: Vec<&str> = errs.iter().map(|e| e.pointer.as_str()).collect();
+    for p in ["/model", "/size/0", "/size/1", "/channel"] {
+        assert!(pointers.contains(&p), "{pointers:?}");
+    }
+    let mut req = base(LutKind::Dfg, "guo_retro");
+    req.params.insert("alpha".into(), ParamInput::Number(5.0));
+    req.roughness.mapping = Mapping::Log;
+    req.roughness.range = Some([0.0, 1.0]);
+    let errs = req.validate().err().expect("refused");
+    let pointers: Vec<&str> = errs.iter().map(|e| e.pointer.as_str()).collect();
+    assert!(pointers.contains(&"/params/alpha"), "{pointers:?}");
+    let mut req = base(LutKind::Dfg, "nope");
+    req.size = None;
+    let errs = req.validate().err().expect("refused");
+    assert_eq!(errs[0].pointer, "/model");
+}
