@@ -6,7 +6,12 @@
 
 pub mod beckmann;
 pub mod fresnel;
+pub mod fresnel_bagher;
+pub mod gauss_legendre;
 pub mod ggx;
+pub mod sgd;
+pub mod sgd_fitted_g1;
+pub mod sgd_smith;
 pub mod shadowing;
 
 use glam::DVec3;

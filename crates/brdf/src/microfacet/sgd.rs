@@ -1,0 +1,174 @@
+//! The Shifted Gamma Distribution of microfacet normals (M. M. Bagher, C. Soler, N. Holzschuch,
+//! "Accurate fitting of measured reflectances using a Shifted Gamma micro-facet distribution",
+//! CGF 31(4), 2012; `bagher_sgd.md`, "Formula"):
+//!
+//!     D = K e^(−t) / (π t^p cos⁴θh),  t = α + tan²θh/α,  K = 1/(α Γ(1 − p, α)),
+//!
+//! normalised so that ∫ D cos θh dω = 1. Its slope density is P22(u) = D cos⁴θh with u = tan²θh.
+
+use super::{gauss_legendre, Distribution};
+use crate::special::gamma::{ln_upper_gamma, upper_gamma, x_pow_s_exp_minus_x};
+use std::f64::consts::PI;
+
+/// Above this t, e^(−t) beats every polynomial factor of D (`bagher_sgd.md`, "D in logs").
+pub const T_MAX: f64 = 800.0;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Sgd {
+    pub alpha: f64,
+    pub p: f64,
+    /// s = 1 − p, the order of the incomplete gamma function.
+    s: f64,
+    /// Γ(1 − p, α).
+    gamma_s_alpha: f64,
+    /// ln K.
+    ln_k: f64,
+    /// ln(K/π), the constant of ln D and ln P22.
+    ln_k_over_pi: f64,
+}
+
+impl Sgd {
+    /// α > 0 (α ∈ [1e-6, 2] in the catalogue), p ∈ [0, 1.99].
+    pub fn new(alpha: f64, p: f64) -> Self {
+        let s = 1.0 - p;
+        let gamma_s_alpha = upper_gamma(s, alpha);
+        let ln_k = -(alpha.ln() + gamma_s_alpha.ln());
+        Sgd {
+            alpha,
+            p,
+            s,
+            gamma_s_alpha,
+            ln_k,
+            ln_k_over_pi: ln_k - PI.ln(),
+        }
+    }
+
+    /// K = 1/(α Γ(1 − p, α)).
+    pub fn k(&self) -> f64 {
+        self.ln_k.exp()
+    }
+
+    pub fn ln_k(&self) -> f64 {
+        self.ln_k
+    }
+
+    /// ln(K/π).
+    pub fn ln_k_over_pi(&self) -> f64 {
+        self.ln_k_over_pi
+    }
+
+    /// The CDF of D cos θh in tan²θh: 1 − Γ(1 − p, t)/Γ(1 − p, α).
+    pub fn cdf(&self, tan2_theta_h: f64) -> f64 {
+        (self.lower_part(tan2_theta_h / self.alpha) / self.gamma_s_alpha).clamp(0.0, 1.0)
+    }
+
+    /// ∫_α^(α+w) t^(s−1) e^(−t) dt = Γ(s, α) − Γ(s, α + w), formed without cancelling when it
+    /// is small against Γ(s, α).
+    fn lower_part(&self, w: f64) -> f64 {
+        let (s, a) = (self.s, self.alpha);
+        if w <= 0.0 {
+            return 0.0;
+        }
+        let b = a + w;
+        if b <= 1.5 {
+            // Term-wise difference of the small-x series: Σₙ (−1)ⁿ/n! ∫_a^b t^(n+s−1) dt, each
+            // integral a^(n+s)·expm1((n+s) ln(1 + w/a))/(n+s).
+            let l = (w / a).ln_1p();
+            let ln_a = a.ln();
+            let mut sum = 0.0;
+            let mut fact = 1.0;
+            for n in 0..200 {
+                let e = n as f64 + s;
+                let y = e * l;
+                let integral = if y == 0.0 {
+                    (e * ln_a).exp() * l
+                } else {
+                    (e * ln_a).exp() * y.exp_m1() / e
+                };
+                let term = integral / fact;
+                let add = if n % 2 == 0 { term } else { -term };
+                sum += add;
+                if n > 0 && term.abs() < 1e-17 * sum.abs() {
+                    break;
+                }
+                fact *= (n + 1) as f64;
+            }
+            sum
+        } else if w <= 1.0 {
+            // a > 0.5 here: the integrand is smooth over [a, b].
+            gauss_legendre::integrate(a, b, |t| x_pow_s_exp_minus_x(s - 1.0, t))
+        } else {
+            self.gamma_s_alpha - upper_gamma(s, b)
+        }
+    }
+
+    /// The solution w = t − α of CDF = u, by safeguarded Newton iteration.
+    fn solve_w(&self, u: f64) -> f64 {
+        let (s, a) = (self.s, self.alpha);
+        let ln_g_a = self.gamma_s_alpha.ln();
+        let ln_tail_target = (-u).ln_1p();
+        // Decreasing residual r(w) and its derivative: for u ≤ ½ in the lower part (relative
+        // accuracy where the CDF is small), above in logs of the tail (where 1 − CDF is small).
+        let residual = |w: f64| -> (f64, f64) {
+            let density = x_pow_s_exp_minus_x(s - 1.0, a + w) / self.gamma_s_alpha;
+            if u <= 0.5 {
+                (u - self.lower_part(w) / self.gamma_s_alpha, -density)
+            } else {
+                let ln_tail = ln_upper_gamma(s, a + w) - ln_g_a;
+                (ln_tail - ln_tail_target, -density / ln_tail.exp())
+            }
+        };
+        let mut lo = 0.0;
+        let mut hi = a.max(1.0);
+        while residual(hi).0 > 0.0 && hi < 1e4 {
+            lo = hi;
+            hi *= 2.0;
+        }
+        let mut w = 0.5 * (lo + hi);
+        for _ in 0..200 {
+            let (r, dr) = residual(w);
+            if r == 0.0 {
+                return w;
+            }
+            if r > 0.0 {
+                lo = w;
+            } else {
+                hi = w;
+            }
+            let newton = w - r / dr;
+            let next = if newton.is_finite() && newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if (next - w).abs() <= 1e-15 * next.abs() || hi - lo <= 1e-15 * hi {
+                return next;
+            }
+            w = next;
+        }
+        w
+    }
+}
+
+impl Distribution for Sgd {
+    /// D from ln D = ln K − ln π − t − p ln t + 2 ln(1 + tan²θh), 0 once t > 800.
+    #[inline]
+    fn d(&self, tan2_theta_h: f64) -> f64 {
+        let t = self.alpha + tan2_theta_h / self.alpha;
+        if t > T_MAX {
+            return 0.0;
+        }
+        (self.ln_k_over_pi - t - self.p * t.ln() + 2.0 * tan2_theta_h.ln_1p()).exp()
+    }
+
+    /// Solves Γ(1 − p, t) = (1 − u) Γ(1 − p, α) for t and returns α(t − α).
+    fn sample_tan2(&self, u: f64) -> f64 {
+        if u <= 0.0 {
+            return 0.0;
+        }
+        if u >= 1.0 {
+            return f64::INFINITY;
+        }
+        self.alpha * self.solve_w(u)
+    }
+}

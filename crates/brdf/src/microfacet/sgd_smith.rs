@@ -1,0 +1,255 @@
+//! The exact Smith masking term of the Shifted Gamma Distribution (Smith 1967; Heitz 2014,
+//! eq. 72; `bagher_sgd.md`, "Exact Smith G1"): G1 = μ/(μ + M(μ)), μ = cot θ, with
+//!
+//!     M(μ) = ∫_{μ²}^∞ P22(u) [√(u − μ²) − μ acos(μ/√u)] du = μ·Λ,
+//!
+//! evaluated after u = μ² + α v² as (K/π) e^(−t0) ∫₀^6.5 e^(−v²)(t0 + v²)^(−p)
+//! [√α v − μ atan(√α v/μ)] 2α v dv, t0 = α + μ²/α, by 24-point Gauss–Legendre on a graded
+//! partition. The SGD has no closed-form Λ (it is not shape-invariant).
+
+use super::{gauss_legendre, sgd::Sgd};
+use glam::DVec3;
+
+/// Beyond μ²/α = 745 the masking is below double resolution: G1 = 1.
+pub const X2_MAX: f64 = 745.0;
+/// Upper end of the v integral (e^(−6.5²) = 5.8e-19).
+const V_MAX: f64 = 6.5;
+/// Spline nodes of the `fast` table over x = μ/√α ∈ [0, √745].
+pub const TABLE_NODES: usize = 1024;
+
+/// μ = cot θ = z/√(x² + y²) (∞ at the normal).
+#[inline]
+pub fn mu_of(w: DVec3) -> f64 {
+    let r = (w.x * w.x + w.y * w.y).sqrt();
+    if r == 0.0 {
+        f64::INFINITY
+    } else {
+        w.z / r
+    }
+}
+
+/// z − atan z without the cancellation at small z (series below ¼).
+#[inline]
+fn z_minus_atan(z: f64) -> f64 {
+    if z < 0.25 {
+        // Σ_{k≥1} (−1)^(k+1) z^(2k+1)/(2k+1).
+        let z2 = z * z;
+        let mut power = z * z2;
+        let mut sum = 0.0;
+        let mut k = 1.0;
+        loop {
+            let term = power / (2.0 * k + 1.0);
+            sum += term;
+            if term.abs() < 1e-18 * sum {
+                break;
+            }
+            power *= -z2;
+            k += 1.0;
+        }
+        sum
+    } else {
+        z - z.atan()
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct SgdSmith {
+    alpha: f64,
+    sqrt_alpha: f64,
+    p: f64,
+    ln_k_over_pi: f64,
+}
+
+impl SgdSmith {
+    pub fn new(sgd: &Sgd) -> Self {
+        SgdSmith {
+            alpha: sgd.alpha,
+            sqrt_alpha: sgd.alpha.sqrt(),
+            p: sgd.p,
+            ln_k_over_pi: sgd.ln_k_over_pi(),
+        }
+    }
+
+    pub fn sqrt_alpha(&self) -> f64 {
+        self.sqrt_alpha
+    }
+
+    /// M(μ) = μ·Λ(μ) for μ > 0 with μ²/α ≤ 745.
+    pub fn m(&self, mu: f64) -> f64 {
+        let (alpha, sa, p) = (self.alpha, self.sqrt_alpha, self.p);
+        let x = mu / sa;
+        let t0 = alpha + x * x;
+        let sqrt_t0 = t0.sqrt();
+        // Graded partition: 0, x·4^j (< 6.5), x, √t0, 6.5. √t0 ≥ x, so s0 = x.
+        let mut breaks = [0.0f64; 48];
+        let mut n = 1;
+        let mut b = x;
+        while b < V_MAX && n < 44 && b > 0.0 {
+            breaks[n] = b;
+            n += 1;
+            b *= 4.0;
+        }
+        if sqrt_t0 < V_MAX {
+            breaks[n] = sqrt_t0;
+            n += 1;
+        }
+        breaks[n] = V_MAX;
+        n += 1;
+        let breaks = &mut breaks[..n];
+        breaks.sort_by(f64::total_cmp);
+        let integrand = |v: f64| {
+            let z = sa * v / mu;
+            let bracket = mu * z_minus_atan(z);
+            let ln_weight = self.ln_k_over_pi - t0 - v * v - p * (t0 + v * v).ln();
+            ln_weight.exp() * bracket * 2.0 * alpha * v
+        };
+        let mut sum = 0.0;
+        for pair in breaks.windows(2) {
+            if pair[1] > pair[0] {
+                sum += gauss_legendre::integrate(pair[0], pair[1], integrand);
+            }
+        }
+        sum
+    }
+
+    /// G1 = μ/(μ + M) at μ = cot θ (μ ≥ 0).
+    pub fn g1_mu(&self, mu: f64) -> f64 {
+        if mu <= 0.0 {
+            return 0.0;
+        }
+        if !mu.is_finite() || mu * mu / self.alpha > X2_MAX {
+            return 1.0;
+        }
+        mu / (mu + self.m(mu))
+    }
+
+    /// G1 of a direction above the horizon.
+    pub fn g1(&self, w: DVec3) -> f64 {
+        self.g1_mu(mu_of(w))
+    }
+
+    /// The `fast` table: a clamped cubic spline of M over x = μ/√α on [0, √745].
+    pub fn table(&self) -> MTable {
+        let n = TABLE_NODES;
+        let x_max = X2_MAX.sqrt();
+        let h = x_max / (n - 1) as f64;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                let x = i as f64 * h;
+                if i == 0 {
+                    self.m_at_zero()
+                } else {
+                    self.m(x * self.sqrt_alpha)
+                }
+            })
+            .collect();
+        // dM/dμ = −∫_{μ²}^∞ P22 acos(μ/√u) du is −½ at μ = 0 (π∫P22 du = 1), so dM/dx = −√α/2;
+        // at the far end M and its slope are below e^(−745).
+        let slopes = clamped_spline_slopes(&y, h, -0.5 * self.sqrt_alpha, 0.0);
+        let coeffs = (0..n - 1)
+            .map(|i| {
+                // Hermite form on [0, 1] in the local variable τ = (x − x_i)/h.
+                let (y0, y1) = (y[i], y[i + 1]);
+                let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
+                let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
+                let c3 = 2.0 * (y0 - y1) + d0 + d1;
+                [y0 as f32, d0 as f32, c2 as f32, c3 as f32]
+            })
+            .collect();
+        MTable {
+            inv_h: (1.0 / h) as f32,
+            inv_sqrt_alpha: (1.0 / self.sqrt_alpha) as f32,
+            x_max: x_max as f32,
+            coeffs,
+        }
+    }
+
+    /// M(0) = ∫₀^∞ P22(u) √u du, the μ → 0 limit (same quadrature with μ = 0).
+    fn m_at_zero(&self) -> f64 {
+        // At μ = 0 the bracket is √α v and t0 = α; the partition 0, 4^j·(tiny) is replaced
+        // by a fixed one around √α-scaled v of order 1.
+        let (alpha, sa, p) = (self.alpha, self.sqrt_alpha, self.p);
+        let integrand = |v: f64| {
+            let ln_weight = self.ln_k_over_pi - alpha - v * v - p * (alpha + v * v).ln();
+            ln_weight.exp() * sa * v * 2.0 * alpha * v
+        };
+        let mut breaks = vec![0.0];
+        let mut b = alpha.sqrt().min(1.0) / 4096.0;
+        while b < V_MAX {
+            breaks.push(b);
+            b *= 4.0;
+        }
+        breaks.push(V_MAX);
+        breaks
+            .windows(2)
+            .map(|w| gauss_legendre::integrate(w[0], w[1], integrand))
+            .sum()
+    }
+}
+
+/// First derivatives of the clamped cubic spline through equally spaced `y` (spacing h) with
+/// end slopes d_first, d_last (tridiagonal system, Thomas algorithm).
+fn clamped_spline_slopes(y: &[f64], h: f64, d_first: f64, d_last: f64) -> Vec<f64> {
+    let n = y.len();
+    let mut d = vec![0.0; n];
+    d[0] = d_first;
+    d[n - 1] = d_last;
+    // Interior: d_{i−1} + 4 d_i + d_{i+1} = 3 (y_{i+1} − y_{i−1})/h.
+    let m = n - 2;
+    let mut c_prime = vec![0.0; m];
+    let mut r_prime = vec![0.0; m];
+    for j in 0..m {
+        let i = j + 1;
+        let mut rhs = 3.0 * (y[i + 1] - y[i - 1]) / h;
+        if i == 1 {
+            rhs -= d_first;
+        }
+        if i == n - 2 {
+            rhs -= d_last;
+        }
+        let (prev_c, prev_r) = if j == 0 {
+            (0.0, 0.0)
+        } else {
+            (c_prime[j - 1], r_prime[j - 1])
+        };
+        let denom = 4.0 - prev_c;
+        c_prime[j] = if j + 1 < m { 1.0 / denom } else { 0.0 };
+        r_prime[j] = (rhs - prev_r) / denom;
+    }
+    for j in (0..m).rev() {
+        let next = if j + 1 < m { d[j + 2] } else { 0.0 };
+        d[j + 1] = r_prime[j] - c_prime[j] * next;
+    }
+    d
+}
+
+/// Per-request, per-channel cubic table of M over x = μ/√α for the f32 path.
+#[derive(Clone, Debug)]
+pub struct MTable {
+    pub inv_h: f32,
+    pub inv_sqrt_alpha: f32,
+    pub x_max: f32,
+    /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
+    pub coeffs: Vec<[f32; 4]>,
+}
+
+impl MTable {
+    /// G1 = μ/(μ + M(μ)) from the table, in f32.
+    #[inline]
+    pub fn g1(&self, mu: f32) -> f32 {
+        let x = mu * self.inv_sqrt_alpha;
+        let pos = (x * self.inv_h).max(0.0);
+        let last = (self.coeffs.len() - 1) as f32;
+        let idx_f = pos.floor().min(last);
+        let tau = pos - idx_f;
+        let c = self.coeffs[idx_f as usize];
+        let m = c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
+        let m = if x < self.x_max { m.max(0.0) } else { 0.0 };
+        let g = mu / (mu + m);
+        if mu.is_finite() {
+            g
+        } else {
+            1.0
+        }
+    }
+}
