@@ -7,8 +7,6 @@ use glam::DVec3;
 
 /// Cap on ln of the inner exponent: e^700 is finite in f64, and expm1 of it is ∞ (so G1 → 0).
 const LN_INNER_MAX: f64 = 700.0;
-/// The same cap for f32 (e^88 < f32::MAX).
-const LN_INNER_MAX_F32: f32 = 88.0;
 
 #[derive(Clone, Copy, Debug)]
 pub struct FittedG1 {
@@ -47,15 +45,5 @@ impl FittedG1 {
         }
         let ln_inner = (self.ln_c + self.k * (theta - self.theta0).ln()).min(LN_INNER_MAX);
         (1.0 - self.lambda * ln_inner.exp().exp_m1()).clamp(0.0, 1.0)
-    }
-
-    /// f32 form of [`FittedG1::g1`] given θ − θ0 (formed in f64 by the caller); branch-free
-    /// so that batch loops vectorise. `ln_c` must be finite (inactive terms use λ = 0).
-    #[inline]
-    pub fn g1_f32(lambda: f32, ln_c: f32, k: f32, theta_minus_theta0: f32) -> f32 {
-        let ln_inner = (ln_c + k * theta_minus_theta0.max(f32::MIN_POSITIVE).ln()).min(LN_INNER_MAX_F32);
-        let g = 1.0 - lambda * ln_inner.exp().exp_m1();
-        let g = if theta_minus_theta0 > 0.0 { g } else { 1.0 };
-        g.clamp(0.0, 1.0)
     }
 }

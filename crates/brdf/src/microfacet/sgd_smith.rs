@@ -128,27 +128,30 @@ impl SgdSmith {
         self.g1_mu(mu_of(w))
     }
 
-    /// The `fast` table: a clamped cubic spline of M over x = μ/√α on [0, √745].
+    /// The `fast` table: a clamped cubic spline of M on 1024 nodes uniform in
+    /// q = asinh(x/√α) = asinh(μ/α), x = μ/√α ∈ [0, √745]. The spec allows a spline over x;
+    /// the asinh grid also resolves the feature of width √α in x that M has near x = 0 when
+    /// α is small ((α + x² + v²)^(−p) in the integrand), and is close to uniform in x for α ~ 1.
     pub fn table(&self) -> MTable {
         let n = TABLE_NODES;
-        let x_max = X2_MAX.sqrt();
-        let h = x_max / (n - 1) as f64;
+        let q_max = (X2_MAX.sqrt() / self.sqrt_alpha).asinh();
+        let h = q_max / (n - 1) as f64;
         let y: Vec<f64> = (0..n)
             .map(|i| {
-                let x = i as f64 * h;
                 if i == 0 {
                     self.m_at_zero()
                 } else {
-                    self.m(x * self.sqrt_alpha)
+                    self.m(self.alpha * (i as f64 * h).sinh())
                 }
             })
             .collect();
-        // dM/dμ = −∫_{μ²}^∞ P22 acos(μ/√u) du is −½ at μ = 0 (π∫P22 du = 1), so dM/dx = −√α/2;
-        // at the far end M and its slope are below e^(−745).
-        let slopes = clamped_spline_slopes(&y, h, -0.5 * self.sqrt_alpha, 0.0);
+        // dM/dμ = −∫_{μ²}^∞ P22 acos(μ/√u) du is −½ at μ = 0 (π∫P22 du = 1), and
+        // dμ/dq = α cosh q, so dM/dq = −α/2 there; at the far end M and its slope are below
+        // e^(−745).
+        let slopes = clamped_spline_slopes(&y, h, -0.5 * self.alpha, 0.0);
         let coeffs = (0..n - 1)
             .map(|i| {
-                // Hermite form on [0, 1] in the local variable τ = (x − x_i)/h.
+                // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
                 let (y0, y1) = (y[i], y[i + 1]);
                 let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
                 let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
@@ -158,8 +161,8 @@ impl SgdSmith {
             .collect();
         MTable {
             inv_h: (1.0 / h) as f32,
-            inv_sqrt_alpha: (1.0 / self.sqrt_alpha) as f32,
-            x_max: x_max as f32,
+            inv_alpha: (1.0 / self.alpha) as f32,
+            q_max: q_max as f32,
             coeffs,
         }
     }
@@ -223,12 +226,12 @@ fn clamped_spline_slopes(y: &[f64], h: f64, d_first: f64, d_last: f64) -> Vec<f6
     d
 }
 
-/// Per-request, per-channel cubic table of M over x = μ/√α for the f32 path.
+/// Per-request, per-channel cubic table of M over q = asinh(μ/α) for the f32 path.
 #[derive(Clone, Debug)]
 pub struct MTable {
     pub inv_h: f32,
-    pub inv_sqrt_alpha: f32,
-    pub x_max: f32,
+    pub inv_alpha: f32,
+    pub q_max: f32,
     /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
     pub coeffs: Vec<[f32; 4]>,
 }
@@ -237,14 +240,14 @@ impl MTable {
     /// G1 = μ/(μ + M(μ)) from the table, in f32.
     #[inline]
     pub fn g1(&self, mu: f32) -> f32 {
-        let x = mu * self.inv_sqrt_alpha;
-        let pos = (x * self.inv_h).max(0.0);
+        let q = (mu * self.inv_alpha).asinh();
+        let pos = (q * self.inv_h).max(0.0);
         let last = (self.coeffs.len() - 1) as f32;
         let idx_f = pos.floor().min(last);
         let tau = pos - idx_f;
         let c = self.coeffs[idx_f as usize];
         let m = c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
-        let m = if x < self.x_max { m.max(0.0) } else { 0.0 };
+        let m = if q < self.q_max { m.max(0.0) } else { 0.0 };
         let g = mu / (mu + m);
         if mu.is_finite() {
             g

@@ -263,11 +263,9 @@ struct FastTables {
     ln_k_over_pi: [f32; 3],
     f0: [f32; 3],
     f1: [f32; 3],
-    /// Fitted G1: λ (0 when inactive), ln c, k, θ0 (f64: θ − θ0 is formed in f64).
-    lambda: [f32; 3],
-    ln_c: [f32; 3],
-    k: [f32; 3],
-    theta0: [f64; 3],
+    /// Fitted G1, evaluated in f64 once per direction: 1 − λ·expm1(·) cancels near its zero,
+    /// and the 1/cos θ of grazing directions would amplify an f32 rounding of it.
+    fitted: [FittedG1; 3],
     /// Smith G1 tables (built only for `shadowing = smith`).
     m_tables: Option<[MTable; 3]>,
 }
@@ -284,10 +282,7 @@ impl FastTables {
             ln_k_over_pi: ch.map(|c| c.sgd.ln_k_over_pi() as f32),
             f0: ch.map(|c| c.fresnel.f0 as f32),
             f1: ch.map(|c| c.fresnel.f1 as f32),
-            lambda: ch.map(|c| if c.fitted.active { c.fitted.lambda as f32 } else { 0.0 }),
-            ln_c: ch.map(|c| c.fitted.ln_c as f32),
-            k: ch.map(|c| c.fitted.k as f32),
-            theta0: ch.map(|c| c.fitted.theta0),
+            fitted: ch.map(|c| c.fitted),
             m_tables: match p.shadowing {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
                 Shadowing::Fitted => None,
@@ -327,9 +322,9 @@ impl FastShadow for FastFitted {
     }
 
     fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]) {
-        let (lambda, ln_c, k, theta0) = (t.lambda[ch], t.ln_c[ch], t.k[ch], t.theta0[ch]);
-        for (gj, aj) in g.iter_mut().zip(a) {
-            *gj = FittedG1::g1_f32(lambda, ln_c, k, (aj - theta0) as f32);
+        let fitted = &t.fitted[ch];
+        for (gj, theta) in g.iter_mut().zip(a) {
+            *gj = fitted.g1(*theta) as f32;
         }
     }
 }
