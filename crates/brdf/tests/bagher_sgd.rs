@@ -3,6 +3,9 @@
 //! mpmath (25 to 40 digits; exact Smith G1 by adaptive quadrature of M), unless a test says it
 //! uses a closed form.
 
+// The spec's mpmath values are kept digit for digit, beyond what an f64 holds.
+#![allow(clippy::excessive_precision)]
+
 use brdf::evaluate::above_horizon;
 use brdf::geometry::from_angles;
 use brdf::microfacet::beckmann::Beckmann;
@@ -492,11 +495,14 @@ fn gold() -> [Fit; 3] {
     material("gold-metallic-paint")
 }
 
+/// cfg, then D, F, G1(θi), G1(θo), f per channel (NaN: "≈ 1 (1 − 1e-11)").
+type DefaultsRow = (usize, [f64; 3], [f64; 3], [f64; 3], [f64; 3], [f64; 3]);
+
 #[test]
 fn defaults_fitted_pieces_and_values() {
     // reference: bagher_sgd.md, "Defaults (gold-metallic-paint), shadowing = fitted".
     let d_cfg1 = [8.2344635471, 8.39695177611, 8.79961744856];
-    let table: [(usize, [f64; 3], [f64; 3], [f64; 3], [f64; 3], [f64; 3]); 6] = [
+    let table: [DefaultsRow; 6] = [
         (
             1,
             d_cfg1,
