@@ -437,20 +437,28 @@ fn cdf_and_sampling_teflon() {
         (3.1e-5, 1.0),
     ] {
         let sgd = Sgd::new(alpha, p);
-        for u in [1e-12, 1e-6, 0.01, 0.3, 0.5, 0.7, 0.99, 1.0 - 1e-9] {
+        for u in [
+            1e-12,
+            1e-6,
+            0.01,
+            0.3,
+            0.5,
+            0.5000001,
+            0.7,
+            0.99,
+            1.0 - 1e-9,
+        ] {
             let x = sgd.sample_tan2(u);
             assert!(x.is_finite() && x >= 0.0);
             let back = sgd.cdf(x);
-            let tol = if u > 0.5 {
-                1e-10 * (1.0 - u).max(1e-6) / (1.0 - u)
+            // Relative to the smaller of u and 1 − u: the sampler solves in the lower part for
+            // u ≤ ½ and in logs of the tail above.
+            let tol = if u <= 0.5 {
+                1e-10 * u
             } else {
-                1e-10
+                1e-10 * (1.0 - u) + 2.3e-16
             };
-            assert!(
-                ((back - u) / u.min(1.0 - u).max(u * 1e-16)).abs() < tol.max(1e-9)
-                    || (back - u).abs() < 1e-15,
-                "α {alpha} p {p} u {u}: cdf {back}"
-            );
+            assert!((back - u).abs() <= tol, "α {alpha} p {p} u {u}: cdf {back}");
         }
         assert_eq!(sgd.sample_tan2(0.0), 0.0);
     }

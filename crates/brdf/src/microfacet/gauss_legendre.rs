@@ -45,3 +45,14 @@ pub fn integrate<F: FnMut(f64) -> f64>(a: f64, b: f64, mut f: F) -> f64 {
     }
     sum * half
 }
+
+/// ∫ from a to a + width, with the width given exactly (b − a would round when width ≪ a).
+#[inline]
+pub fn integrate_width<F: FnMut(f64) -> f64>(a: f64, width: f64, mut f: F) -> f64 {
+    let half = 0.5 * width;
+    let mut sum = 0.0;
+    for (x, w) in NODES.iter().zip(WEIGHTS.iter()) {
+        sum += w * (f(a + half * (1.0 - x)) + f(a + half * (1.0 + x)));
+    }
+    sum * half
+}

@@ -96,7 +96,7 @@ impl Sgd {
             sum
         } else if w <= 1.0 {
             // a > 0.5 here: the integrand is smooth over [a, b].
-            gauss_legendre::integrate(a, b, |t| x_pow_s_exp_minus_x(s - 1.0, t))
+            gauss_legendre::integrate_width(a, w, |t| x_pow_s_exp_minus_x(s - 1.0, t))
         } else {
             self.gamma_s_alpha - upper_gamma(s, b)
         }
