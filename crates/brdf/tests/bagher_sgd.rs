@@ -1226,3 +1226,49 @@ fn smith_cache_matches_uncached() {
         }
     }
 }
+
+#[test]
+fn d_is_normalised_for_all_fits() {
+    // reference: bagher_sgd.md "Identities": ∫ D cos θh dω = π ∫₀^∞ D(u)/(1 + u)² du = 1 to
+    // 1e-6 with the computed K (u = tan²θh). Graded 24-point Gauss–Legendre in w = u/α, where
+    // t = α + w; the pieces double from α/64 so the t^(−p) corner at small α is resolved.
+    // The library's 24-point rule, checked first on ∫₀¹ x^k (exact up to k = 47).
+    let gl = |a: f64, b: f64, f: &dyn Fn(f64) -> f64| {
+        brdf::microfacet::gauss_legendre::integrate(a, b, f)
+    };
+    for k in 0..40 {
+        let exact = 1.0 / (k as f64 + 1.0);
+        let got = gl(0.0, 1.0, &|x: f64| x.powi(k));
+        assert!((got - exact).abs() < 1e-14, "GL x^{k}");
+    }
+    let mut worst = 0.0f64;
+    let mut params: Vec<(f64, f64)> = fits().iter().map(|f| (f.alpha, f.p)).collect();
+    params.extend([
+        (1e-6, 0.0),
+        (1e-6, 1.99),
+        (2.0, 0.0),
+        (2.0, 1.99),
+        (0.3, 1.0),
+    ]);
+    for (alpha, p) in params {
+        let sgd = Sgd::new(alpha, p);
+        let f = |w: f64| {
+            let u = alpha * w;
+            PI * alpha * sgd.d(u) / ((1.0 + u) * (1.0 + u))
+        };
+        let mut total = 0.0;
+        let mut a = 0.0;
+        let mut b = alpha / 64.0;
+        while a < 900.0 {
+            total += gl(a, b, &f);
+            a = b;
+            b = (2.0 * b).min(a + 8.0);
+        }
+        worst = worst.max((total - 1.0).abs());
+        assert!(
+            (total - 1.0).abs() < 1e-6,
+            "α {alpha} p {p}: ∫ D cos θh dω = {total}"
+        );
+    }
+    println!("normalisation: worst |∫ D cos θh dω − 1| = {worst:e}");
+}
