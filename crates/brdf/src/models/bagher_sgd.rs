@@ -139,6 +139,13 @@ impl Model for BagherSgd {
         let c = params.rgb("c");
         let k = params.rgb("k");
         let theta0 = params.rgb("theta0");
+        // K needs α > 0 (the catalogue's minimum is 1e-6; this guards other callers).
+        if alpha.iter().any(|a| a.is_nan() || *a <= 0.0) {
+            return Err(ParamError {
+                param: "alpha".to_string(),
+                detail: "must be > 0".to_string(),
+            });
+        }
         let channels = std::array::from_fn(|i| {
             let sgd = Sgd::new(alpha[i], p[i]);
             Channel {
@@ -173,7 +180,7 @@ struct Channel {
 /// quadrature runs once per distinct direction, not once per value.
 const CACHE_SHARDS: usize = 16;
 /// Entries per shard after which new μ are computed without being stored.
-const CACHE_MAX_PER_SHARD: usize = 1 << 16;
+const CACHE_MAX_PER_SHARD: usize = 1 << 14;
 
 pub(crate) struct Prepared {
     diffuse: [f64; 3],
@@ -308,8 +315,9 @@ struct Block {
 
 /// The G1 flavour of the fast loop, chosen once outside it (monomorphised).
 trait FastShadow {
-    /// Fills G1 of one channel for a block's wi and wo.
+    /// The f64 quantity of a direction that G1 depends on (θ or μ).
     fn direction_quantity(w: DVec3) -> f64;
+    /// G1 of one channel for each quantity of a block.
     fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]);
 }
 
