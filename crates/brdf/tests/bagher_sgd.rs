@@ -982,13 +982,13 @@ fn fast_path_against_reference() {
     for shadowing in ["fitted", "smith"] {
         let mut rng = Rng(0x5eed_0001);
         let (mut worst_fits, mut worst_random) = ((0.0, String::new()), (0.0, String::new()));
-        for _ in 0..60 {
+        for _ in 0..80 {
             let brdf = prepare(&random_fit(&mut rng, &all), shadowing);
-            fast_sweep(brdf.as_ref(), &mut rng, 300, &mut worst_fits);
+            fast_sweep(brdf.as_ref(), &mut rng, 400, &mut worst_fits);
         }
-        for _ in 0..60 {
+        for _ in 0..80 {
             let brdf = prepare(&random_params(&mut rng), shadowing);
-            fast_sweep(brdf.as_ref(), &mut rng, 300, &mut worst_random);
+            fast_sweep(brdf.as_ref(), &mut rng, 400, &mut worst_random);
         }
         println!(
             "fast {shadowing}: published fits worst {:e} ({})",

@@ -20,11 +20,4 @@ impl BagherFresnel {
         let m2 = m * m;
         (self.f0 - self.f1 * cos_theta_d + (1.0 - self.f0) * m2 * m2 * m).max(0.0)
     }
-
-    #[inline]
-    pub fn eval_f32(f0: f32, f1: f32, cos_theta_d: f32) -> f32 {
-        let m = 1.0 - cos_theta_d;
-        let m2 = m * m;
-        (f0 - f1 * cos_theta_d + (1.0 - f0) * m2 * m2 * m).max(0.0)
-    }
 }

@@ -268,10 +268,9 @@ struct FastTables {
     inv_alpha: [f32; 3],
     p: [f32; 3],
     ln_k_over_pi: [f32; 3],
-    f0: [f32; 3],
-    f1: [f32; 3],
-    /// Fitted G1, evaluated in f64 once per direction: 1 − λ·expm1(·) cancels near its zero,
-    /// and the 1/cos θ of grazing directions would amplify an f32 rounding of it.
+    /// Fitted G1 (f64 constants): its exponent is formed in f64 per direction, and where
+    /// 1 − λ·expm1(·) cancels (G1 < 0.1) the whole term is, since the 1/cos θ of grazing
+    /// directions would amplify an f32 rounding of it.
     fitted: [FittedG1; 3],
     /// Smith G1 tables (built only for `shadowing = smith`).
     m_tables: Option<[MTable; 3]>,
@@ -287,8 +286,6 @@ impl FastTables {
             inv_alpha: ch.map(|c| (1.0 / c.sgd.alpha) as f32),
             p: ch.map(|c| c.sgd.p as f32),
             ln_k_over_pi: ch.map(|c| c.sgd.ln_k_over_pi() as f32),
-            f0: ch.map(|c| c.fresnel.f0 as f32),
-            f1: ch.map(|c| c.fresnel.f1 as f32),
             fitted: ch.map(|c| c.fitted),
             m_tables: match p.shadowing {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
@@ -306,7 +303,9 @@ const BLOCK: usize = 64;
 struct Block {
     len: usize,
     tan2: [f32; BLOCK],
-    cos_d: [f32; BLOCK],
+    /// F per channel: f0 − f1 c + (1 − f0)(1 − c)⁵ cancels near its zero for large f0, f1
+    /// (up to 10), so this short polynomial is formed in f64.
+    fresnel: [[f32; BLOCK]; 3],
     inv_norm: [f32; BLOCK],
     /// θ (fitted) or μ (smith) of wi and wo, in f64.
     a_i: [f64; BLOCK],
@@ -331,8 +330,27 @@ impl FastShadow for FastFitted {
 
     fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]) {
         let fitted = &t.fitted[ch];
+        if !fitted.active {
+            g.fill(1.0);
+            return;
+        }
+        let lambda = fitted.lambda as f32;
         for (gj, theta) in g.iter_mut().zip(a) {
-            *gj = fitted.g1(*theta) as f32;
+            let above = theta - fitted.theta0;
+            if above <= 0.0 {
+                *gj = 1.0;
+                continue;
+            }
+            // The exponent in f64 (k (θ − θ0) is sharp for large k), the rest in f32. Below
+            // G1 = 0.1 the subtraction 1 − λ·expm1(·) cancels past the f32 budget, so those
+            // directions take the f64 form.
+            let ln_inner = (fitted.ln_c + fitted.k * above.ln()).min(88.0) as f32;
+            let g32 = 1.0 - lambda * ln_inner.exp().exp_m1();
+            *gj = if g32 >= 0.1 {
+                g32.min(1.0)
+            } else {
+                fitted.g1(*theta) as f32
+            };
         }
     }
 }
@@ -373,7 +391,7 @@ impl Prepared {
         let mut block = Block {
             len: 0,
             tan2: [0.0; BLOCK],
-            cos_d: [0.0; BLOCK],
+            fresnel: [[0.0; BLOCK]; 3],
             inv_norm: [0.0; BLOCK],
             a_i: [0.0; BLOCK],
             a_o: [0.0; BLOCK],
@@ -391,7 +409,9 @@ impl Prepared {
                     let (a, b) = (wi[start + j], wo[start + j]);
                     let hv = HalfVector::new(a, b);
                     block.tan2[j] = hv.tan2_theta_h as f32;
-                    block.cos_d[j] = hv.cos_theta_d as f32;
+                    for (f, ch) in block.fresnel.iter_mut().zip(&self.channels) {
+                        f[j] = ch.fresnel.eval(hv.cos_theta_d) as f32;
+                    }
                     block.inv_norm[j] = (FRAC_1_PI / (a.z * b.z)) as f32;
                     block.a_i[j] = S::direction_quantity(a);
                     block.a_o[j] = S::direction_quantity(b);
@@ -419,14 +439,13 @@ fn specular_channel(
 ) {
     let (alpha, inv_alpha, p) = (t.alpha[ch], t.inv_alpha[ch], t.p[ch]);
     let (ln_k_over_pi, rho_s) = (t.ln_k_over_pi[ch], t.rho_s[ch]);
-    let (f0, f1) = (t.f0[ch], t.f1[ch]);
     for j in 0..block.len {
         let tan2 = block.tan2[j];
         let tt = alpha + tan2 * inv_alpha;
         // One exponent: ln K − ln π − t − p ln t + 2 ln(1 + tan²θh); far tails underflow to 0.
         let ln_d = ln_k_over_pi - tt - p * tt.ln() + 2.0 * tan2.ln_1p();
         let d = ln_d.exp();
-        let f = BagherFresnel::eval_f32(f0, f1, block.cos_d[j]);
+        let f = block.fresnel[ch][j];
         out[j][ch] += rho_s * f * d * g_i[j] * g_o[j] * block.inv_norm[j];
     }
 }
