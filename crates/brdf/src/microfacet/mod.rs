@@ -4,6 +4,7 @@
 //!
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
 
+pub mod abc;
 pub mod beckmann;
 pub mod fresnel;
 pub mod ggx;

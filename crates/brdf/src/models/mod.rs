@@ -1,11 +1,17 @@
 //! One model per file, all behind [`crate::Model`].
 
 pub mod lambert;
+pub mod low_microfacet;
+pub mod low_smooth;
 
 use crate::model::Model;
 
 /// Every model of the service, in the order `/v1/models` lists them.
-pub static MODELS: &[&dyn Model] = &[&lambert::Lambert];
+pub static MODELS: &[&dyn Model] = &[
+    &lambert::Lambert,
+    &low_smooth::LowSmooth,
+    &low_microfacet::LowMicrofacet,
+];
 
 /// The model of that name.
 pub fn find(name: &str) -> Option<&'static dyn Model> {

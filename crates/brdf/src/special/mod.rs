@@ -1,1 +1,2 @@
 //! Special functions the models need to full double accuracy.
+pub mod pow_f32;

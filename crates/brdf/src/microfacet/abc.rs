@@ -1,0 +1,179 @@
+//! The ABC distribution of Löw et al. 2012 ("BRDF models for accurate and efficient rendering
+//! of glossy surfaces", ACM TOG 31(1), eq. 15; `low_microfacet.md`):
+//! D = (1 + B(1 − cos θh))^(−C), Church's ABC spectral density with f² = 1 − cos θh.
+//!
+//! D is **not** normalised (A of the model absorbs the scale), so `projected_area` returns the
+//! closed form ∫ D cos θh dωh = (2π/B²)[(1 + B)I₀ − I₁] of `low_microfacet.md`, written in
+//! exprel form so that C = 1 and C = 2 are not special.
+//!
+//! Notation used below: x = 1 − cos θh ∈ [0, 1] (dω = dx dφ), w = Bx, and
+//! g1(w) = ∫₀ʷ (1 + t)^(−C) dt, g2(w) = ∫₀ʷ (w − t)(1 + t)^(−C) dt, so that
+//! ∫ D dω = 2π g1(B)/B and ∫ D cos θh dω = 2π g2(B)/B².
+
+use super::Distribution;
+use std::f64::consts::PI;
+
+/// expm1(δ)/δ, continuous through δ = 0 (the C → 1 and C → 2 limits of the closed forms).
+#[inline]
+pub fn exprel(delta: f64) -> f64 {
+    if delta == 0.0 {
+        1.0
+    } else {
+        delta.exp_m1() / delta
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Abc {
+    /// Lobe width B (half maximum at 1 − cos θh ≈ 1/B when C = 1).
+    pub b: f64,
+    /// Tail exponent C.
+    pub c: f64,
+    /// log1p(B).
+    log1p_b: f64,
+    /// g2(B): the projected area is 2π g2(B)/B².
+    g2_b: f64,
+}
+
+impl Abc {
+    pub fn new(b: f64, c: f64) -> Self {
+        let mut abc = Abc {
+            b,
+            c,
+            log1p_b: b.ln_1p(),
+            g2_b: 0.0,
+        };
+        abc.g2_b = abc.g2(b);
+        abc
+    }
+
+    /// D as a function of x = 1 − cos θh (the form models use: x from H's components).
+    #[inline]
+    pub fn d_of_one_minus_cos(&self, one_minus_cos: f64) -> f64 {
+        let e = -self.c * (self.b * one_minus_cos).ln_1p();
+        if e < -745.0 {
+            0.0
+        } else {
+            e.exp()
+        }
+    }
+
+    /// g1(w) = ((1 + w)^(1−C) − 1)/(1 − C) = L·exprel((1 − C)L), L = log1p(w); no cancellation.
+    #[inline]
+    fn g1(&self, w: f64) -> f64 {
+        let l = w.ln_1p();
+        l * exprel((1.0 - self.c) * l)
+    }
+
+    /// g2(w) = (1 + w)·g1(w) − L·exprel((2 − C)L). For small w the two terms nearly cancel
+    /// (relative loss ≈ 2/w), so below w = 1/4 the binomial series
+    /// Σ binom(−C, n) wⁿ⁺²/((n + 1)(n + 2)) is used instead.
+    fn g2(&self, w: f64) -> f64 {
+        if w < 0.25 {
+            let mut coef = 1.0; // binom(−C, n)
+            let mut pow = w * w;
+            let mut sum = 0.0;
+            for n in 0..400 {
+                let nf = n as f64;
+                let term = coef * pow / ((nf + 1.0) * (nf + 2.0));
+                sum += term;
+                if term.abs() <= 1e-18 * sum.abs() {
+                    break;
+                }
+                coef *= (-self.c - nf) / (nf + 1.0);
+                pow *= w;
+            }
+            sum
+        } else {
+            let l = w.ln_1p();
+            (1.0 + w) * l * exprel((1.0 - self.c) * l) - l * exprel((2.0 - self.c) * l)
+        }
+    }
+
+    /// ∫ D dωh over the upper hemisphere (no cosine): 2π·L·exprel((1 − C)L)/B.
+    pub fn solid_angle_integral(&self) -> f64 {
+        2.0 * PI * self.g1(self.b) / self.b
+    }
+
+    /// Closed-form inverse CDF of the density ∝ D over solid angle (no cosine):
+    /// u ↦ 1 − cos θh = expm1(L·log1p(u·expm1(δ))/δ)/B, δ = (1 − C)L (limit expm1(uL)/B).
+    pub fn sample_solid_angle(&self, u: f64) -> f64 {
+        let l = self.log1p_b;
+        let delta = (1.0 - self.c) * l;
+        let log_y = if delta == 0.0 {
+            u * l
+        } else {
+            l * (u * delta.exp_m1()).ln_1p() / delta
+        };
+        (log_y.exp_m1() / self.b).clamp(0.0, 1.0)
+    }
+
+    /// The CDF of the density ∝ D cos θh at w = B(1 − cos θh):
+    /// P(w) = [(B − w)·g1(w) + g2(w)]/g2(B) (both terms ≥ 0, so no cancellation).
+    fn cdf_projected(&self, w: f64) -> f64 {
+        ((self.b - w) * self.g1(w) + self.g2(w)) / self.g2_b
+    }
+
+    /// Inverse of [`Self::cdf_projected`] in x = 1 − cos θh. There is no closed form (the CDF
+    /// mixes two powers of 1 + w), so this is a bracketed Newton iteration in q = ln(1 + w),
+    /// started from the closed-form solid-angle inverse, with bisection whenever Newton leaves
+    /// the bracket.
+    pub fn sample_projected_one_minus_cos(&self, u: f64) -> f64 {
+        if u <= 0.0 {
+            return 0.0;
+        }
+        if u >= 1.0 {
+            return 1.0;
+        }
+        let (mut lo, mut hi) = (0.0, self.log1p_b);
+        let mut q = (self.b * self.sample_solid_angle(u)).ln_1p().clamp(lo, hi);
+        for _ in 0..200 {
+            let w = q.exp_m1();
+            let r = self.cdf_projected(w) - u;
+            if r > 0.0 {
+                hi = q;
+            } else {
+                lo = q;
+            }
+            // dP/dq = (B − w)(1 + w)^(1−C)/g2(B)
+            let slope = (self.b - w).max(0.0) * ((1.0 - self.c) * q).exp() / self.g2_b;
+            let mut next = q - r / slope;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            let step = (next - q).abs();
+            q = next;
+            if step <= 1e-15 * q.max(1e-300) || hi - lo <= 1e-16 * hi {
+                break;
+            }
+        }
+        (q.exp_m1() / self.b).clamp(0.0, 1.0)
+    }
+}
+
+impl Distribution for Abc {
+    /// D from tan²θh through 1 − cos θh = t/(√(1 + t)(1 + √(1 + t))), which does not cancel.
+    #[inline]
+    fn d(&self, tan2_theta_h: f64) -> f64 {
+        if !tan2_theta_h.is_finite() {
+            return self.d_of_one_minus_cos(1.0);
+        }
+        let s = (1.0 + tan2_theta_h).sqrt();
+        self.d_of_one_minus_cos(tan2_theta_h / (s * (1.0 + s)))
+    }
+
+    /// ∫ D cos θh dωh = 2π g2(B)/B² (the closed form of `low_microfacet.md`).
+    fn projected_area(&self) -> f64 {
+        2.0 * PI * self.g2_b / (self.b * self.b)
+    }
+
+    /// The inverse CDF of D cos θh/projected_area: tan²θh = x(2 − x)/(1 − x)², x = 1 − cos θh.
+    fn sample_tan2(&self, u: f64) -> f64 {
+        let x = self.sample_projected_one_minus_cos(u);
+        let cos = 1.0 - x;
+        if cos <= 0.0 {
+            return f64::INFINITY;
+        }
+        x * (2.0 - x) / (cos * cos)
+    }
+}

@@ -1,0 +1,242 @@
+//! Löw et al. microfacet BRDF: J. Löw, J. Kronander, A. Ynnerman, J. Unger, "BRDF models for
+//! accurate and efficient rendering of glossy surfaces", ACM TOG 31(1), 2012, eq. 15 as
+//! implemented by bsdfbenchmark/bbm `lowmicrofacet.h` (`low_microfacet.md`).
+//!
+//! f = ρd/π + A·D(h)·G·F(η, cos θd)/(k cos θi cos θo), assembled from the pieces
+//! [`crate::microfacet::abc::Abc`] (D, unnormalised), [`crate::microfacet::shadowing::v_cavity`]
+//! (G) and [`crate::microfacet::fresnel::Dielectric`] (F). k = π reproduces the published fits
+//! (bbm: their supplement carries an extra factor π); k = 1 is eq. 15 as printed.
+
+use crate::microfacet::abc::Abc;
+use crate::microfacet::fresnel::Dielectric;
+use crate::microfacet::shadowing::v_cavity;
+use crate::microfacet::HalfVector;
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::models::low_smooth::fresnel_f32;
+use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::pow_f32::{exp2_f32, log2_f32};
+use glam::DVec3;
+use std::f64::consts::PI;
+
+pub struct LowMicrofacet;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "low_microfacet",
+    title: "Löw et al. microfacet BRDF (ABC distribution, V-cavity shadowing, exact Fresnel)",
+    citation: "J. Löw, J. Kronander, A. Ynnerman, J. Unger, \"BRDF models for accurate and \
+               efficient rendering of glossy surfaces\", ACM Transactions on Graphics 31(1), \
+               Article 9, 2012, doi:10.1145/2077341.2077350 (eq. 15)",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: true,
+    reciprocal: true,
+    parameters: &[
+        ParamSpec::rgb3(
+            "rho_d",
+            [0.0998, 0.1003, 0.0922],
+            0.0,
+            1.0,
+            "albedo of the Lambertian term",
+        ),
+        ParamSpec::rgb3(
+            "a",
+            [208.92433, 204.2308, 203.08614],
+            0.0,
+            1e6,
+            "scale of the unnormalised ABC distribution",
+        ),
+        ParamSpec::scalar(
+            "b",
+            33710.691139,
+            1e-4,
+            1e8,
+            "lobe sharpness: D halves near 1 - cos(theta_h) = 1/B when C = 1",
+        ),
+        ParamSpec::scalar(
+            "c",
+            1.023289,
+            1e-3,
+            10.0,
+            "tail exponent of the ABC distribution",
+        ),
+        ParamSpec::scalar(
+            "eta",
+            1.40044,
+            1.0,
+            100.0,
+            "real effective refractive index used in the Fresnel factor",
+        ),
+        ParamSpec::choice(
+            "normalization",
+            &["pi", "one"],
+            "divide by pi as the published fits do, or by 1 as eq. 15 is printed",
+        ),
+    ],
+};
+
+impl Model for LowMicrofacet {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let k = match params.choice("normalization") {
+            "one" => 1.0,
+            _ => PI,
+        };
+        let fresnel = Dielectric::from_eta(params.scalar("eta"));
+        let eta2_minus_1 = match fresnel {
+            Dielectric::Index { eta2_minus_1 } => eta2_minus_1,
+            // η = 1: F ≡ 0, handled in f32 by a zero amplitude (the dummy keeps 0/0 away).
+            _ => 1.0,
+        };
+        let f_zero = matches!(fresnel, Dielectric::Zero);
+        let a_over_k = params.rgb("a").map(|a| a / k);
+        let diffuse = super::lambertian(params.rgb("rho_d"));
+        let b = params.scalar("b");
+        let c = params.scalar("c");
+        Ok(Box::new(Prepared {
+            diffuse,
+            a_over_k,
+            distribution: Abc::new(b, c),
+            fresnel,
+            diffuse_f32: diffuse.map(|v| v as f32),
+            a_over_k_f32: if f_zero {
+                [0.0; 3]
+            } else {
+                a_over_k.map(|v| v as f32)
+            },
+            c_f32: c as f32,
+            eta2_minus_1_f32: eta2_minus_1 as f32,
+        }))
+    }
+}
+
+struct Prepared {
+    diffuse: [f64; 3],
+    /// A/k per channel.
+    a_over_k: [f64; 3],
+    distribution: Abc,
+    fresnel: Dielectric,
+    diffuse_f32: [f32; 3],
+    /// A/k per channel, or 0 when η = 1 (F ≡ 0).
+    a_over_k_f32: [f32; 3],
+    c_f32: f32,
+    eta2_minus_1_f32: f32,
+}
+
+/// 1 − cos θh = (hx² + hy²)/(1 + hz) from the unit half vector: no cancellation near h = n.
+#[inline(always)]
+fn one_minus_cos_theta_h(hv: &HalfVector) -> f64 {
+    let h = hv.h;
+    (h.x * h.x + h.y * h.y) / (1.0 + h.z)
+}
+
+impl Prepared {
+    /// D·G·F/(cos θi cos θo), without A/k.
+    #[inline]
+    fn specular(&self, wi: DVec3, wo: DVec3) -> f64 {
+        let hv = HalfVector::new(wi, wo);
+        let d = self
+            .distribution
+            .d_of_one_minus_cos(one_minus_cos_theta_h(&hv));
+        if d == 0.0 {
+            return 0.0;
+        }
+        let g = v_cavity(wi, wo, &hv);
+        let f = self.fresnel.eval(hv.cos_theta_d).max(0.0);
+        d * g * f / (wi.z * wo.z)
+    }
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        if components.has(Component::Diffuse) {
+            f = self.diffuse;
+        }
+        if components.has(Component::Specular) {
+            let s = self.specular(wi, wo);
+            for (v, a) in f.iter_mut().zip(self.a_over_k) {
+                *v += a * s;
+            }
+        }
+        f
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        const LANES: usize = 64;
+        // Components become constants (0 when not asked for): no branch in the inner loop.
+        let diffuse = if components.has(Component::Diffuse) {
+            self.diffuse_f32
+        } else {
+            [0.0; 3]
+        };
+        let amp = if components.has(Component::Specular) {
+            self.a_over_k_f32
+        } else {
+            [0.0; 3]
+        };
+        let b = self.distribution.b;
+        let c_exp = self.c_f32;
+        let e = self.eta2_minus_1_f32;
+        let mut y = [0.0f32; LANES];
+        let mut hz = [0.0f32; LANES];
+        let mut cd = [0.0f32; LANES];
+        let mut zi = [0.0f32; LANES];
+        let mut zo = [0.0f32; LANES];
+        for ((wi, wo), out) in wi
+            .chunks(LANES)
+            .zip(wo.chunks(LANES))
+            .zip(out.chunks_mut(LANES))
+        {
+            let len = wi.len().min(wo.len()).min(out.len());
+            // Geometry in f64 (README "f32 and sharp lobes"): B(1 − cos θh), cos θh, cos θd.
+            for k in 0..len {
+                let big_h = wi[k] + wo[k];
+                let len_h = big_h.length();
+                let h = big_h / len_h;
+                let t = (big_h.x * big_h.x + big_h.y * big_h.y) / (len_h * (len_h + big_h.z));
+                y[k] = (b * t) as f32;
+                hz[k] = h.z as f32;
+                cd[k] = (0.5 * (wi[k].dot(h) + wo[k].dot(h))) as f32;
+                zi[k] = wi[k].z as f32;
+                zo[k] = wo[k].z as f32;
+            }
+            // Straight-line f32 arithmetic: vectorisable.
+            for k in 0..len {
+                // G/(cos θi cos θo) = min(1/(cos θi cos θo), 2 cos θh/(cos θd max(cos θi, cos θo))),
+                // at most 1e12 at the cosine floor.
+                let ratio = (1.0 / (zi[k] * zo[k])).min(2.0 * hz[k] / (cd[k] * zi[k].max(zo[k])));
+                // Fold the ratio's binary exponent into the exponent of D, so that a D below
+                // the f32 range multiplied by a large 1/cos² keeps its digits.
+                let bits = ratio.to_bits();
+                let ratio_exp = ((bits >> 23) & 0xff) as i32 - 127;
+                let ratio_mant = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+                let t = ratio_exp as f32 - c_exp * log2_f32(1.0 + y[k]);
+                let f = fresnel_f32(e, cd[k]);
+                let s = ratio_mant * f * exp2_f32(t);
+                out[k] = [
+                    diffuse[0] + amp[0] * s,
+                    diffuse[1] + amp[1] * s,
+                    diffuse[2] + amp[2] * s,
+                ];
+            }
+        }
+    }
+}

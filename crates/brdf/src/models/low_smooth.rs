@@ -1,0 +1,262 @@
+//! Löw et al. smooth-surface BRDF: J. Löw, J. Kronander, A. Ynnerman, J. Unger, "BRDF models
+//! for accurate and efficient rendering of glossy surfaces", ACM TOG 31(1), 2012, eqs. 10, 12
+//! and 14 as implemented by bsdfbenchmark/bbm `lowsmooth.h` (`low_smooth.md`).
+//!
+//! f = ρd/π + A·S(‖Dp‖)·F(η, c), with the ABC spectral density S(f) = (1 + B f²)^(−C),
+//! Dp = tangent-plane part of wi + wo, and F the exact unpolarised dielectric Fresnel
+//! reflectance at c = cos θd′ (`projected`, bbm's eq. 14) or c = cos θd (`half`). No
+//! obliquity factor and no shadowing (G′ = 1, as in the implementations).
+
+use crate::microfacet::fresnel::Dielectric;
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::pow_f32::inv_pow1p_f32;
+use glam::DVec3;
+
+pub struct LowSmooth;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "low_smooth",
+    title: "Löw et al. smooth-surface BRDF",
+    citation: "J. Löw, J. Kronander, A. Ynnerman, J. Unger, \"BRDF models for accurate and \
+               efficient rendering of glossy surfaces\", ACM Transactions on Graphics 31(1), \
+               Article 9, 2012, doi:10.1145/2077341.2077350",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: true,
+    reciprocal: true,
+    parameters: &[
+        ParamSpec::rgb3(
+            "rho_d",
+            [0.1008, 0.1012, 0.0931],
+            0.0,
+            1.0,
+            "albedo of the Lambertian term",
+        ),
+        ParamSpec::rgb3(
+            "a",
+            [358.77979, 351.30116, 349.89396],
+            0.0,
+            1e6,
+            "peak value of the specular lobe before Fresnel, in 1/sr",
+        ),
+        ParamSpec::scalar(
+            "b",
+            17117.907944,
+            1e-4,
+            1e8,
+            "lobe sharpness: the lobe halves near |Dp| = 1/sqrt(B) when C = 1",
+        ),
+        ParamSpec::scalar(
+            "c",
+            0.954992,
+            1e-3,
+            10.0,
+            "tail exponent: far from the peak the lobe falls like |Dp|^(-2C)",
+        ),
+        ParamSpec::scalar(
+            "eta",
+            1.24294,
+            1.0,
+            100.0,
+            "real effective refractive index used in the Fresnel factor",
+        ),
+        ParamSpec::choice(
+            "theta_d",
+            &["projected", "half"],
+            "Fresnel angle: projected difference angle (bbm) or the usual half-vector angle",
+        ),
+    ],
+};
+
+impl Model for LowSmooth {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let fresnel = Dielectric::from_eta(params.scalar("eta"));
+        let eta2_minus_1 = match fresnel {
+            Dielectric::Index { eta2_minus_1 } => eta2_minus_1,
+            // η = 1: F ≡ 0, handled in f32 by a zero amplitude (the dummy keeps 0/0 away).
+            _ => 1.0,
+        };
+        let f_zero = matches!(fresnel, Dielectric::Zero);
+        let a = params.rgb("a");
+        let a_f32 = if f_zero {
+            [0.0; 3]
+        } else {
+            a.map(|v| v as f32)
+        };
+        let diffuse = super::lambertian(params.rgb("rho_d"));
+        Ok(Box::new(Prepared {
+            diffuse,
+            a,
+            b: params.scalar("b"),
+            c: params.scalar("c"),
+            fresnel,
+            half: params.choice("theta_d") == "half",
+            diffuse_f32: diffuse.map(|v| v as f32),
+            a_f32,
+            c_f32: params.scalar("c") as f32,
+            eta2_minus_1_f32: eta2_minus_1 as f32,
+        }))
+    }
+}
+
+struct Prepared {
+    diffuse: [f64; 3],
+    a: [f64; 3],
+    b: f64,
+    c: f64,
+    fresnel: Dielectric,
+    /// `theta_d = half` (else `projected`).
+    half: bool,
+    diffuse_f32: [f32; 3],
+    /// A per channel, or 0 when η = 1 (F ≡ 0).
+    a_f32: [f32; 3],
+    c_f32: f32,
+    eta2_minus_1_f32: f32,
+}
+
+/// ‖Dp‖² = (wi_x + wo_x)² + (wi_y + wo_y)², from the components (never from angles).
+#[inline(always)]
+fn dp2(wi: DVec3, wo: DVec3) -> f64 {
+    let x = wi.x + wo.x;
+    let y = wi.y + wo.y;
+    x * x + y * y
+}
+
+/// The Fresnel argument c. `projected`: sqrt(1 − ¼‖(wi − wo)_xy‖²); `half`:
+/// sqrt((1 + wi·wo)/2). Both are symmetric in wi and wo under rounding, and clamped to [0, 1]
+/// (at the cosine floor the vectors are not exactly unit).
+#[inline(always)]
+fn cos_fresnel<const HALF: bool>(wi: DVec3, wo: DVec3) -> f64 {
+    let c2 = if HALF {
+        0.5 * (1.0 + wi.dot(wo))
+    } else {
+        let x = wi.x - wo.x;
+        let y = wi.y - wo.y;
+        1.0 - 0.25 * (x * x + y * y)
+    };
+    c2.clamp(0.0, 1.0).sqrt()
+}
+
+impl Prepared {
+    #[inline]
+    fn specular(&self, wi: DVec3, wo: DVec3) -> f64 {
+        // S·F without A: S = exp(−C log1p(B‖Dp‖²)); the exponent is ≥ −C ln(1 + 4B) ≈ −200,
+        // so no underflow guard is needed, but keep the rule of returning 0 below −745.
+        let e = -self.c * (self.b * dp2(wi, wo)).ln_1p();
+        if e < -745.0 {
+            return 0.0;
+        }
+        let c = if self.half {
+            cos_fresnel::<true>(wi, wo)
+        } else {
+            cos_fresnel::<false>(wi, wo)
+        };
+        e.exp() * self.fresnel.eval(c).max(0.0)
+    }
+
+    fn fast_chunk<const HALF: bool>(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        diffuse: [f32; 3],
+        amp: [f32; 3],
+        out: &mut [[f32; 3]],
+    ) {
+        const LANES: usize = 64;
+        let mut y = [0.0f32; LANES];
+        let mut cs = [0.0f32; LANES];
+        let b = self.b;
+        let c_exp = self.c_f32;
+        let e = self.eta2_minus_1_f32;
+        for ((wi, wo), out) in wi
+            .chunks(LANES)
+            .zip(wo.chunks(LANES))
+            .zip(out.chunks_mut(LANES))
+        {
+            let len = wi.len().min(wo.len()).min(out.len());
+            // Geometry in f64 (README "f32 and sharp lobes"): B‖Dp‖² and c, then rounded.
+            for k in 0..len {
+                y[k] = (b * dp2(wi[k], wo[k])) as f32;
+                cs[k] = cos_fresnel::<HALF>(wi[k], wo[k]) as f32;
+            }
+            // Straight-line f32 arithmetic: vectorisable.
+            for k in 0..len {
+                let s = inv_pow1p_f32(y[k], c_exp);
+                let f = fresnel_f32(e, cs[k]);
+                let sf = s * f;
+                out[k] = [
+                    diffuse[0] + amp[0] * sf,
+                    diffuse[1] + amp[1] * sf,
+                    diffuse[2] + amp[2] * sf,
+                ];
+            }
+        }
+    }
+}
+
+/// The exact dielectric Fresnel of `fresnel::Dielectric` in f32, with e = η² − 1 > 0 and
+/// g − c = e/(g + c) so nothing cancels as η → 1.
+#[inline(always)]
+pub(crate) fn fresnel_f32(e: f32, c: f32) -> f32 {
+    let g = (e + c * c).sqrt();
+    let g_plus_c = g + c;
+    let g_minus_c = e / g_plus_c;
+    let a = g_minus_c / g_plus_c;
+    let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
+    0.5 * a * a * (1.0 + b * b)
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        if components.has(Component::Diffuse) {
+            f = self.diffuse;
+        }
+        if components.has(Component::Specular) {
+            let sf = self.specular(wi, wo);
+            for (v, a) in f.iter_mut().zip(self.a) {
+                *v += a * sf;
+            }
+        }
+        f
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        // Components become constants (0 when not asked for), so the inner loop has no branch.
+        let diffuse = if components.has(Component::Diffuse) {
+            self.diffuse_f32
+        } else {
+            [0.0; 3]
+        };
+        let amp = if components.has(Component::Specular) {
+            self.a_f32
+        } else {
+            [0.0; 3]
+        };
+        if self.half {
+            self.fast_chunk::<true>(wi, wo, diffuse, amp, out);
+        } else {
+            self.fast_chunk::<false>(wi, wo, diffuse, amp, out);
+        }
+    }
+}
