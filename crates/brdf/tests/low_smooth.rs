@@ -82,11 +82,31 @@ type Row = ((f64, f64), (f64, f64), [f64; 3]);
 
 // reference: models/low_smooth.md, computed there with mpmath (30 to 40 digits).
 const GRAY_BOTH: [Row; 5] = [
-    ((0.0, 0.0), (0.0, 0.0), [4.24119987944, 4.15358979753, 4.13450257104]),
-    ((30.0, 0.0), (30.0, 180.0), [4.50524564195, 4.41213162527, 4.39200876298]),
-    ((45.0, 0.0), (45.0, 90.0), [0.0324908451394, 0.0326097226725, 0.0300298232921]),
-    ((60.0, 0.0), (60.0, 180.0), [15.1553454934, 14.8402341444, 14.7783396414]),
-    ((80.0, 0.0), (80.0, 180.0), [111.51286999, 109.189222225, 108.749395876]),
+    (
+        (0.0, 0.0),
+        (0.0, 0.0),
+        [4.24119987944, 4.15358979753, 4.13450257104],
+    ),
+    (
+        (30.0, 0.0),
+        (30.0, 180.0),
+        [4.50524564195, 4.41213162527, 4.39200876298],
+    ),
+    (
+        (45.0, 0.0),
+        (45.0, 90.0),
+        [0.0324908451394, 0.0326097226725, 0.0300298232921],
+    ),
+    (
+        (60.0, 0.0),
+        (60.0, 180.0),
+        [15.1553454934, 14.8402341444, 14.7783396414],
+    ),
+    (
+        (80.0, 0.0),
+        (80.0, 180.0),
+        [111.51286999, 109.189222225, 108.749395876],
+    ),
 ];
 
 // reference: models/low_smooth.md (mpmath); (wi, wo, projected, half).
@@ -121,11 +141,31 @@ const ALUM_BRONZE: Fit = Fit {
 
 // reference: models/low_smooth.md (mpmath), projected.
 const ALUM_BRONZE_ROWS: [Row; 5] = [
-    ((0.0, 0.0), (0.0, 0.0), [7.87670263755, 5.79375197478, 4.15927254799]),
-    ((30.0, 0.0), (30.0, 180.0), [8.14559559958, 5.991491596, 4.30122349002]),
-    ((30.0, 0.0), (40.0, 180.0), [0.178128781543, 0.132342815166, 0.0951282025836]),
-    ((45.0, 0.0), (45.0, 90.0), [0.0159009831287, 0.0130430641904, 0.00948673158839]),
-    ((80.0, 0.0), (80.0, 180.0), [65.1577611539, 47.9173342671, 34.3984433896]),
+    (
+        (0.0, 0.0),
+        (0.0, 0.0),
+        [7.87670263755, 5.79375197478, 4.15927254799],
+    ),
+    (
+        (30.0, 0.0),
+        (30.0, 180.0),
+        [8.14559559958, 5.991491596, 4.30122349002],
+    ),
+    (
+        (30.0, 0.0),
+        (40.0, 180.0),
+        [0.178128781543, 0.132342815166, 0.0951282025836],
+    ),
+    (
+        (45.0, 0.0),
+        (45.0, 90.0),
+        [0.0159009831287, 0.0130430641904, 0.00948673158839],
+    ),
+    (
+        (80.0, 0.0),
+        (80.0, 180.0),
+        [65.1577611539, 47.9173342671, 34.3984433896],
+    ),
 ];
 
 const GOLD_PAINT2: Fit = Fit {
@@ -138,11 +178,31 @@ const GOLD_PAINT2: Fit = Fit {
 
 // reference: models/low_smooth.md (mpmath), projected.
 const GOLD_PAINT2_ROWS: [Row; 5] = [
-    ((0.0, 0.0), (0.0, 0.0), [82.1995603473, 71.2334353183, 58.6964294293]),
-    ((30.0, 0.0), (30.0, 180.0), [82.959525521, 71.8920146321, 59.2390995117]),
-    ((30.0, 0.0), (32.0, 180.0), [1.7057427502, 1.47818206512, 1.21802365534]),
-    ((30.0, 0.0), (40.0, 180.0), [0.282756288271, 0.245034178848, 0.201908434182]),
-    ((45.0, 0.0), (45.0, 90.0), [0.0296211537117, 0.0256694382313, 0.0211516454724]),
+    (
+        (0.0, 0.0),
+        (0.0, 0.0),
+        [82.1995603473, 71.2334353183, 58.6964294293],
+    ),
+    (
+        (30.0, 0.0),
+        (30.0, 180.0),
+        [82.959525521, 71.8920146321, 59.2390995117],
+    ),
+    (
+        (30.0, 0.0),
+        (32.0, 180.0),
+        [1.7057427502, 1.47818206512, 1.21802365534],
+    ),
+    (
+        (30.0, 0.0),
+        (40.0, 180.0),
+        [0.282756288271, 0.245034178848, 0.201908434182],
+    ),
+    (
+        (45.0, 0.0),
+        (45.0, 90.0),
+        [0.0296211537117, 0.0256694382313, 0.0211516454724],
+    ),
 ];
 
 #[test]
@@ -151,12 +211,22 @@ fn gray_plastic_reference_values() {
         let brdf = with_option(option);
         for (wi, wo, want) in GRAY_BOTH {
             let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
-            assert_rel(got, want, 1e-10, &format!("gray-plastic {option} {wi:?} {wo:?}"));
+            assert_rel(
+                got,
+                want,
+                1e-10,
+                &format!("gray-plastic {option} {wi:?} {wo:?}"),
+            );
         }
         for (wi, wo, projected, half) in GRAY_DIFFER {
             let want = if option == "half" { half } else { projected };
             let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
-            assert_rel(got, want, 1e-10, &format!("gray-plastic {option} {wi:?} {wo:?}"));
+            assert_rel(
+                got,
+                want,
+                1e-10,
+                &format!("gray-plastic {option} {wi:?} {wo:?}"),
+            );
         }
     }
     // The default option is `projected`.
@@ -239,7 +309,10 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
         if cols[1] != "low_smooth" {
             continue;
         }
-        let v: Vec<f64> = cols[2..].iter().map(|s| s.parse().expect("number")).collect();
+        let v: Vec<f64> = cols[2..]
+            .iter()
+            .map(|s| s.parse().expect("number"))
+            .collect();
         let fit = Fit {
             rho_d: [v[0], v[1], v[2]],
             a: [v[3], v[4], v[5]],
@@ -303,7 +376,12 @@ fn mirror_direction_identity() {
 fn half_maximum_identity() {
     // B‖Dp‖² = 1 gives S = A·2^(−C) (times F).
     for option in OPTIONS {
-        for (b, c) in [(17117.907944, 0.954992), (10.0, 1.7), (1e7, 0.3), (4.0, 2.0)] {
+        for (b, c) in [
+            (17117.907944, 0.954992),
+            (10.0, 1.7),
+            (1e7, 0.3),
+            (4.0, 2.0),
+        ] {
             let brdf = make(&[
                 ("rho_d", num(0.0)),
                 ("a", num(1.0)),
@@ -356,7 +434,10 @@ fn gray_plastic_specular_albedo_at_normal_incidence() {
         let panels = 200;
         let mut sum = [0.0; 3];
         for p in 0..panels {
-            let (v0, v1) = (vmax * p as f64 / panels as f64, vmax * (p + 1) as f64 / panels as f64);
+            let (v0, v1) = (
+                vmax * p as f64 / panels as f64,
+                vmax * (p + 1) as f64 / panels as f64,
+            );
             for (x, w) in nodes.iter().zip(&weights) {
                 let v = 0.5 * (v0 + v1) + 0.5 * (v1 - v0) * x;
                 let s2 = v.exp_m1() / b;
@@ -372,7 +453,10 @@ fn gray_plastic_specular_albedo_at_normal_incidence() {
         }
         for ch in 0..3 {
             let per_a = sum[ch] / a[ch];
-            assert!((per_a - 2.64e-5).abs() < 0.006e-5, "{option}: E/A = {per_a:e}");
+            assert!(
+                (per_a - 2.64e-5).abs() < 0.006e-5,
+                "{option}: E/A = {per_a:e}"
+            );
         }
     }
 }
@@ -424,8 +508,18 @@ fn extremes_and_horizon() {
         vec![("c", num(10.0))],
         vec![("eta", num(1.0))],
         vec![("eta", num(100.0))],
-        vec![("a", num(1e6)), ("b", num(1e8)), ("c", num(1e-3)), ("eta", num(100.0))],
-        vec![("a", num(1e6)), ("b", num(1e-4)), ("c", num(10.0)), ("eta", num(1.0))],
+        vec![
+            ("a", num(1e6)),
+            ("b", num(1e8)),
+            ("c", num(1e-3)),
+            ("eta", num(100.0)),
+        ],
+        vec![
+            ("a", num(1e6)),
+            ("b", num(1e-4)),
+            ("c", num(10.0)),
+            ("eta", num(1.0)),
+        ],
     ];
     let grazing = 89.9999;
     for option in OPTIONS {
@@ -447,12 +541,19 @@ fn extremes_and_horizon() {
             ];
             for (wi, wo) in cases {
                 let f = eval_pair(brdf.as_ref(), wi, wo, all());
-                assert!(finite_nonneg(f), "{option} {extra:?}: f({wi}, {wo}) = {f:?}");
+                assert!(
+                    finite_nonneg(f),
+                    "{option} {extra:?}: f({wi}, {wo}) = {f:?}"
+                );
                 let r = eval_pair(brdf.as_ref(), wo, wi, all());
                 assert!(finite_nonneg(r));
             }
             // Exactly at and below the horizon: 0.
-            for wi in [DVec3::new(1.0, 0.0, 0.0), dir(90.0001, 0.0), dir(120.0, 30.0)] {
+            for wi in [
+                DVec3::new(1.0, 0.0, 0.0),
+                dir(90.0001, 0.0),
+                dir(120.0, 30.0),
+            ] {
                 assert_eq!(eval_pair(brdf.as_ref(), wi, DVec3::Z, all()), [0.0; 3]);
                 assert_eq!(eval_pair(brdf.as_ref(), DVec3::Z, wi, all()), [0.0; 3]);
             }
@@ -469,7 +570,10 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
             let a = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), dir(wo, phi), all());
             let b = eval_pair(brdf.as_ref(), dir(89.99999, 0.0), dir(wo, phi), all());
             for ch in 0..3 {
-                assert!(((a[ch] - b[ch]) / a[ch]).abs() < 1e-4, "{option}: {a:?} vs {b:?}");
+                assert!(
+                    ((a[ch] - b[ch]) / a[ch]).abs() < 1e-4,
+                    "{option}: {a:?} vs {b:?}"
+                );
             }
         }
         // f·cos θi → 0 as θi → 90° with wo fixed.
@@ -480,7 +584,8 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
                 eval_pair(brdf.as_ref(), dir(t, 0.0), wo, all())[0] * t.to_radians().cos()
             })
             .fold(0.0, f64::max);
-        let v = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), wo, all())[0] * 89.9999f64.to_radians().cos();
+        let v = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), wo, all())[0]
+            * 89.9999f64.to_radians().cos();
         assert!(v < 1e-5 * peak, "{option}: {v} vs peak {peak}");
     }
 }
@@ -503,7 +608,11 @@ fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
 fn random_params() -> impl Strategy<Value = Vec<(&'static str, ParamInput)>> {
     (
         (0.0f64..=1.0, 0.0f64..=1.0, 0.0f64..=1.0),
-        (log_uniform(1e-3, 1e6), log_uniform(1e-3, 1e6), log_uniform(1e-3, 1e6)),
+        (
+            log_uniform(1e-3, 1e6),
+            log_uniform(1e-3, 1e6),
+            log_uniform(1e-3, 1e6),
+        ),
         log_uniform(1e-4, 1e8),
         log_uniform(1e-3, 10.0),
         prop_oneof![Just(1.0), Just(1.0 + 1e-12), log_uniform(1.0, 100.0)],
@@ -522,7 +631,11 @@ fn random_params() -> impl Strategy<Value = Vec<(&'static str, ParamInput)>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(768))]
+    #![proptest_config(ProptestConfig {
+        cases: 768,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn finite_nonnegative_and_reciprocal(params in random_params(), wi in direction(), wo in direction()) {
@@ -547,12 +660,18 @@ proptest! {
 fn fast_path_matches_reference() {
     use proptest::strategy::ValueTree;
     use proptest::test_runner::{Config, TestRunner};
-    let mut runner = TestRunner::new(Config::default());
+    let mut runner = TestRunner::new(Config {
+        failure_persistence: None,
+        ..Config::default()
+    });
     let mut worst = (0.0f64, String::new());
     let n_sets = 300;
     let per_set = 400;
     for _ in 0..n_sets {
-        let params = random_params().new_tree(&mut runner).expect("tree").current();
+        let params = random_params()
+            .new_tree(&mut runner)
+            .expect("tree")
+            .current();
         let brdf = make(&params);
         let fast = brdf.fast().expect("fast path");
         let b = match params[2].1 {
@@ -587,13 +706,22 @@ fn fast_path_matches_reference() {
                     if want[ch] > 1e-30 {
                         let err = (got - want[ch]).abs() / want[ch];
                         if err > worst.0 {
-                            worst = (err, format!("{params:?} wi={} wo={} ref={:e} fast={got:e}", wis[k], wos[k], want[ch]));
+                            worst = (
+                                err,
+                                format!(
+                                    "{params:?} wi={} wo={} ref={:e} fast={got:e}",
+                                    wis[k], wos[k], want[ch]
+                                ),
+                            );
                         }
                     }
                 }
             }
         }
     }
-    println!("low_smooth fast path worst relative error: {:.3e} at {}", worst.0, worst.1);
+    println!(
+        "low_smooth fast path worst relative error: {:.3e} at {}",
+        worst.0, worst.1
+    );
     assert!(worst.0 <= 1e-4, "worst {:e}: {}", worst.0, worst.1);
 }
