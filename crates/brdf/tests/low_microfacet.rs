@@ -81,10 +81,12 @@ fn finite_nonneg(v: [f64; 3]) -> bool {
 }
 
 type Row = ((f64, f64), (f64, f64), [f64; 3]);
+/// A row with one value per option.
+type Row2 = ((f64, f64), (f64, f64), [f64; 3], [f64; 3]);
 
 // reference: models/low_microfacet.md, computed there with mpmath (30 to 40 digits);
 // (wi, wo, normalization = pi, normalization = one).
-const GRAY: [((f64, f64), (f64, f64), [f64; 3], [f64; 3]); 8] = [
+const GRAY: [Row2; 8] = [
     (
         (0.0, 0.0),
         (0.0, 0.0),

@@ -79,6 +79,8 @@ fn finite_nonneg(v: [f64; 3]) -> bool {
 }
 
 type Row = ((f64, f64), (f64, f64), [f64; 3]);
+/// A row with one value per option.
+type Row2 = ((f64, f64), (f64, f64), [f64; 3], [f64; 3]);
 
 // reference: models/low_smooth.md, computed there with mpmath (30 to 40 digits).
 const GRAY_BOTH: [Row; 5] = [
@@ -110,7 +112,7 @@ const GRAY_BOTH: [Row; 5] = [
 ];
 
 // reference: models/low_smooth.md (mpmath); (wi, wo, projected, half).
-const GRAY_DIFFER: [((f64, f64), (f64, f64), [f64; 3], [f64; 3]); 3] = [
+const GRAY_DIFFER: [Row2; 3] = [
     (
         (30.0, 0.0),
         (32.0, 180.0),

@@ -195,43 +195,56 @@ impl FastBrdf for Prepared {
         let b = self.distribution.b;
         let c_exp = self.c_f32;
         let e = self.eta2_minus_1_f32;
+        // Fixed-size blocks: the f32 loop runs over all LANES slots (a constant trip count,
+        // no bounds checks) and only the first `len` results are copied out. Unused slots
+        // hold the benign pair wi = wo = n.
         let mut y = [0.0f32; LANES];
-        let mut hz = [0.0f32; LANES];
-        let mut cd = [0.0f32; LANES];
-        let mut zi = [0.0f32; LANES];
-        let mut zo = [0.0f32; LANES];
+        let mut hz = [1.0f32; LANES];
+        let mut cd = [1.0f32; LANES];
+        let mut zi = [1.0f32; LANES];
+        let mut zo = [1.0f32; LANES];
+        let mut spec = [0.0f32; LANES];
         for ((wi, wo), out) in wi
             .chunks(LANES)
             .zip(wo.chunks(LANES))
             .zip(out.chunks_mut(LANES))
         {
-            let len = wi.len().min(wo.len()).min(out.len());
             // Geometry in f64 (README "f32 and sharp lobes"): B(1 − cos θh), cos θh, cos θd.
-            for k in 0..len {
-                let big_h = wi[k] + wo[k];
+            let geometry = y
+                .iter_mut()
+                .zip(hz.iter_mut())
+                .zip(cd.iter_mut())
+                .zip(zi.iter_mut())
+                .zip(zo.iter_mut());
+            for (((((y, hz), cd), zi), zo), (wi, wo)) in geometry.zip(wi.iter().zip(wo)) {
+                let big_h = *wi + *wo;
                 let len_h = big_h.length();
                 let h = big_h / len_h;
                 let t = (big_h.x * big_h.x + big_h.y * big_h.y) / (len_h * (len_h + big_h.z));
-                y[k] = (b * t) as f32;
-                hz[k] = h.z as f32;
-                cd[k] = (0.5 * (wi[k].dot(h) + wo[k].dot(h))) as f32;
-                zi[k] = wi[k].z as f32;
-                zo[k] = wo[k].z as f32;
+                *y = (b * t) as f32;
+                *hz = h.z as f32;
+                *cd = (0.5 * (wi.dot(h) + wo.dot(h))) as f32;
+                *zi = wi.z as f32;
+                *zo = wo.z as f32;
             }
             // Straight-line f32 arithmetic: vectorisable.
-            for k in 0..len {
+            for k in 0..LANES {
                 // G/(cos θi cos θo) = min(1/(cos θi cos θo), 2 cos θh/(cos θd max(cos θi, cos θo))),
                 // at most 1e12 at the cosine floor.
                 let ratio = (1.0 / (zi[k] * zo[k])).min(2.0 * hz[k] / (cd[k] * zi[k].max(zo[k])));
                 // Fold the ratio's binary exponent into the exponent of D, so that a D below
                 // the f32 range multiplied by a large 1/cos² keeps its digits.
                 let bits = ratio.to_bits();
-                let ratio_exp = ((bits >> 23) & 0xff) as i32 - 127;
+                let ratio_exp = (((bits >> 23) & 0xff) as i32).wrapping_sub(127);
                 let ratio_mant = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
                 let t = ratio_exp as f32 - c_exp * log2_f32(1.0 + y[k]);
                 let f = fresnel_f32(e, cd[k]);
                 let s = ratio_mant * f * exp2_f32(t);
-                out[k] = [
+                spec[k] = s;
+            }
+            // Channels last: the per-channel constants applied while copying out.
+            for (o, s) in out.iter_mut().zip(&spec) {
+                *o = [
                     diffuse[0] + amp[0] * s,
                     diffuse[1] + amp[1] * s,
                     diffuse[2] + amp[2] * s,

@@ -166,9 +166,12 @@ impl Prepared {
         amp: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
+        // Fixed-size blocks: the f32 loop runs over all LANES slots (a constant trip count,
+        // no bounds checks), and only the first `len` results are copied out.
         const LANES: usize = 64;
         let mut y = [0.0f32; LANES];
-        let mut cs = [0.0f32; LANES];
+        let mut cs = [1.0f32; LANES];
+        let mut spec = [0.0f32; LANES];
         let b = self.b;
         let c_exp = self.c_f32;
         let e = self.eta2_minus_1_f32;
@@ -177,21 +180,24 @@ impl Prepared {
             .zip(wo.chunks(LANES))
             .zip(out.chunks_mut(LANES))
         {
-            let len = wi.len().min(wo.len()).min(out.len());
             // Geometry in f64 (README "f32 and sharp lobes"): B‖Dp‖² and c, then rounded.
-            for k in 0..len {
-                y[k] = (b * dp2(wi[k], wo[k])) as f32;
-                cs[k] = cos_fresnel::<HALF>(wi[k], wo[k]) as f32;
+            for (((y, cs), wi), wo) in y.iter_mut().zip(cs.iter_mut()).zip(wi).zip(wo) {
+                *y = (b * dp2(*wi, *wo)) as f32;
+                *cs = cos_fresnel::<HALF>(*wi, *wo) as f32;
             }
             // Straight-line f32 arithmetic: vectorisable.
-            for k in 0..len {
+            for k in 0..LANES {
                 let s = inv_pow1p_f32(y[k], c_exp);
                 let f = fresnel_f32(e, cs[k]);
                 let sf = s * f;
-                out[k] = [
-                    diffuse[0] + amp[0] * sf,
-                    diffuse[1] + amp[1] * sf,
-                    diffuse[2] + amp[2] * sf,
+                spec[k] = sf;
+            }
+            // Channels last: the per-channel constants applied while copying out.
+            for (o, s) in out.iter_mut().zip(&spec) {
+                *o = [
+                    diffuse[0] + amp[0] * s,
+                    diffuse[1] + amp[1] * s,
+                    diffuse[2] + amp[2] * s,
                 ];
             }
         }

@@ -9,12 +9,12 @@
 #[inline(always)]
 pub fn log2_f32(x: f32) -> f32 {
     let bits = x.to_bits();
-    let mut e = ((bits >> 23) & 0xff) as i32 - 127;
+    let mut e = (((bits >> 23) & 0xff) as i32).wrapping_sub(127);
     let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
     // Centre the mantissa on 1 so that |s| ≤ 0.172.
     let big = m > std::f32::consts::SQRT_2;
     m = if big { 0.5 * m } else { m };
-    e += big as i32;
+    e = e.wrapping_add(big as i32);
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
     let series = 1.0 + s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0 + s2 * (1.0 / 9.0))));
@@ -30,7 +30,7 @@ pub fn exp2_f32(t: f32) -> f32 {
     let tc = t.clamp(-126.0, 127.0);
     let shifted = tc + ROUND;
     let n = shifted - ROUND;
-    let n_int = (shifted.to_bits() as i32) - 0x4b40_0000;
+    let n_int = (shifted.to_bits() as i32).wrapping_sub(0x4b40_0000);
     let z = (tc - n) * std::f32::consts::LN_2;
     let p = 1.0
         + z * (1.0
@@ -38,7 +38,7 @@ pub fn exp2_f32(t: f32) -> f32 {
                 + z * (1.0 / 6.0
                     + z * (1.0 / 24.0
                         + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z * (1.0 / 5040.0)))))));
-    let scale = f32::from_bits(((n_int + 127) as u32) << 23);
+    let scale = f32::from_bits((n_int.wrapping_add(127) as u32) << 23);
     if t < -126.0 {
         0.0
     } else {
