@@ -839,3 +839,65 @@ fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     }
     (x, w)
 }
+
+#[test]
+fn fast_path_at_extremes() {
+    let mut worst = 0.0f64;
+    for option in OPTIONS {
+        for extra in [
+            vec![
+                ("a", num(1e6)),
+                ("b", num(1e8)),
+                ("c", num(10.0)),
+                ("eta", num(100.0)),
+            ],
+            vec![
+                ("a", num(1e6)),
+                ("b", num(1e7)),
+                ("c", num(1e-3)),
+                ("eta", num(1.0 + 1e-9)),
+            ],
+            vec![("b", num(1e-4)), ("c", num(1.0))],
+            vec![("eta", num(1.0))],
+        ] {
+            let mut p: Vec<(&str, ParamInput)> = vec![("normalization", name(option))];
+            p.extend(extra);
+            let brdf = make(&p);
+            let fast = brdf.fast().expect("fast path");
+            let mut wis = Vec::new();
+            let mut wos = Vec::new();
+            for (wi, wo) in [
+                (dir(89.9999, 0.0), dir(89.9999, 180.0)),
+                (dir(89.9999, 0.0), dir(89.9999, 0.0)),
+                (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
+                // Both at the floor, azimuths 180° − 0.028·1e-6 apart: 1 − cos θh ≈ 1e-4, so
+                // D ≈ 1e-40 (below f32) while G/(cos θi cos θo) ≈ 4e12.
+                (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 2.8e-8, 1e-9)),
+                (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 1e-7, 1e-9)),
+                (dir(30.0, 0.0), dir(30.0003, 180.0)),
+                (dir(0.0, 0.0), dir(0.02, 0.0)),
+                (DVec3::Z, DVec3::Z),
+            ] {
+                if let Some((a, o)) = above_horizon(wi, wo) {
+                    wis.push(a);
+                    wos.push(o);
+                }
+            }
+            let mut out = vec![[0.0f32; 3]; wis.len()];
+            fast.eval_batch_f32(&wis, &wos, all(), &mut out);
+            for k in 0..wis.len() {
+                let want = brdf.eval(wis[k], wos[k], all());
+                for ch in 0..3 {
+                    let got = out[k][ch] as f64;
+                    assert!(got.is_finite() && got >= 0.0);
+                    if want[ch] > 1e-30 {
+                        let err = (got - want[ch]).abs() / want[ch];
+                        assert!(err <= 1e-4, "{option} {p:?} {k}: {got:e} vs {:e}", want[ch]);
+                        worst = worst.max(err);
+                    }
+                }
+            }
+        }
+    }
+    println!("low_microfacet fast path worst relative error at extremes: {worst:.3e}");
+}

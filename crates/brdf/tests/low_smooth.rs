@@ -3,6 +3,7 @@
 use brdf::evaluate::above_horizon;
 use brdf::geometry::from_angles;
 use brdf::microfacet::fresnel::Dielectric;
+use brdf::models::low_smooth::{disk_integral, specular_albedo_approximation};
 use brdf::{eval_pair, models, prepare, Brdf, Component, Components, ParamInput};
 use glam::DVec3;
 use proptest::prelude::*;
@@ -726,4 +727,122 @@ fn fast_path_matches_reference() {
         worst.0, worst.1
     );
     assert!(worst.0 <= 1e-4, "worst {:e}: {}", worst.0, worst.1);
+}
+
+#[test]
+fn albedo_approximation_closed_form() {
+    // models/low_smooth.md: for gray-plastic the formula gives 2.63e-5·A.
+    let (b, c, eta) = (17117.907944, 0.954992, 1.24294);
+    let v = specular_albedo_approximation(1.0, b, c, eta);
+    assert!((v - 2.63e-5).abs() < 0.005e-5, "{v:e}");
+    // C = 1: 2πA R₀ ln(1 + B)/(2B); continuous through it (exprel).
+    for b in [1e-4, 10.0, 1e4, 1e8] {
+        let r0 = (0.5f64 / 2.5).powi(2);
+        let want = 2.0 * std::f64::consts::PI * r0 * f64::ln_1p(b) / (2.0 * b);
+        let at_one = specular_albedo_approximation(1.0, b, 1.0, 1.5);
+        assert!(((at_one - want) / want).abs() < 1e-14);
+        for dc in [1e-13, 1e-8] {
+            for c in [1.0 - dc, 1.0 + dc] {
+                let v = specular_albedo_approximation(1.0, b, c, 1.5);
+                let direct = 2.0 * std::f64::consts::PI * r0 * (1.0 - (1.0 + b).powf(1.0 - c))
+                    / (2.0 * b * (c - 1.0));
+                assert!(
+                    ((v - want) / want).abs() < 30.0 * dc,
+                    "B={b} C={c}: {v:e} vs {want:e}"
+                );
+                // The direct form agrees where it still has digits.
+                if dc > 1e-10 && b > 1.0 {
+                    assert!(((v - direct) / v).abs() < 1e-6);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn sampling_disk_integral() {
+    // Independent check: polar coordinates centred on the peak −x_o; the radial integral
+    // ∫₀^ρmax ρ dρ/(1 + Bρ²) = ln(1 + Bρmax²)/(2B) is exact, and the remaining periodic
+    // integral over ψ converges geometrically with the trapezoid rule.
+    for b in [1e-4, 0.5, 10.0, 1e3, 1e5] {
+        for r_o in [0.0, 0.3, 0.7, 0.95] {
+            let n = 4000;
+            let mut sum = 0.0;
+            for k in 0..n {
+                let psi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                // p = −x_o = (−r_o, 0); boundary |p + ρu| = 1.
+                let pu = -r_o * psi.cos();
+                let rho_max = -pu + (pu * pu + 1.0 - r_o * r_o).sqrt();
+                sum += (b * rho_max * rho_max).ln_1p() / (2.0 * b);
+            }
+            let numeric = sum * 2.0 * std::f64::consts::PI / n as f64;
+            let got = disk_integral(b, r_o);
+            assert!(
+                ((got - numeric) / numeric).abs() < 1e-11,
+                "B={b} r_o={r_o}: {got:e} vs {numeric:e}"
+            );
+        }
+    }
+    // r_o = 0: πL/B with L = ln(1 + B).
+    let b: f64 = 1234.5;
+    assert!((disk_integral(b, 0.0) - std::f64::consts::PI * b.ln_1p() / b).abs() < 1e-15);
+}
+
+#[test]
+fn fast_path_at_extremes() {
+    let mut worst = 0.0f64;
+    for option in OPTIONS {
+        for extra in [
+            vec![
+                ("a", num(1e6)),
+                ("b", num(1e8)),
+                ("c", num(10.0)),
+                ("eta", num(100.0)),
+            ],
+            vec![
+                ("a", num(1e6)),
+                ("b", num(1e7)),
+                ("c", num(1e-3)),
+                ("eta", num(1.0 + 1e-9)),
+            ],
+            vec![("b", num(1e-4)), ("c", num(1.0))],
+            vec![("eta", num(1.0))],
+        ] {
+            let mut p: Vec<(&str, ParamInput)> = vec![("theta_d", name(option))];
+            p.extend(extra);
+            let brdf = make(&p);
+            let fast = brdf.fast().expect("fast path");
+            let mut wis = Vec::new();
+            let mut wos = Vec::new();
+            for (wi, wo) in [
+                (dir(89.9999, 0.0), dir(89.9999, 180.0)),
+                (dir(89.9999, 0.0), dir(89.9999, 0.0)),
+                (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
+                (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 2.8e-8, 1e-9)),
+                (dir(30.0, 0.0), dir(30.0003, 180.0)),
+                (dir(0.0, 0.0), dir(0.02, 0.0)),
+                (DVec3::Z, DVec3::Z),
+            ] {
+                if let Some((a, o)) = above_horizon(wi, wo) {
+                    wis.push(a);
+                    wos.push(o);
+                }
+            }
+            let mut out = vec![[0.0f32; 3]; wis.len()];
+            fast.eval_batch_f32(&wis, &wos, all(), &mut out);
+            for k in 0..wis.len() {
+                let want = brdf.eval(wis[k], wos[k], all());
+                for ch in 0..3 {
+                    let got = out[k][ch] as f64;
+                    assert!(got.is_finite() && got >= 0.0);
+                    if want[ch] > 1e-30 {
+                        let err = (got - want[ch]).abs() / want[ch];
+                        assert!(err <= 1e-4, "{option} {p:?} {k}: {got:e} vs {:e}", want[ch]);
+                        worst = worst.max(err);
+                    }
+                }
+            }
+        }
+    }
+    println!("low_smooth fast path worst relative error at extremes: {worst:.3e}");
 }

@@ -204,6 +204,30 @@ impl Prepared {
     }
 }
 
+/// bbm's specular albedo approximation (`lowsmooth::reflectance`; `low_smooth.md`,
+/// "Approximations"): ρ_spec ≈ 2πA R₀ (1 − (1 + B)^(1−C))/(2B(C − 1)) with
+/// R₀ = ((η − 1)/(η + 1))², written as 2πA R₀ L·exprel((1 − C)L)/(2B), L = log1p(B), so that
+/// it is continuous through C = 1. It ignores wo; an approximation, not a reference.
+pub fn specular_albedo_approximation(a: f64, b: f64, c: f64, eta: f64) -> f64 {
+    let r0 = ((eta - 1.0) / (eta + 1.0)).powi(2);
+    let l = b.ln_1p();
+    2.0 * std::f64::consts::PI * a * r0 * l * crate::microfacet::abc::exprel((1.0 - c) * l)
+        / (2.0 * b)
+}
+
+/// The disk integral behind bbm's sampler (`low_smooth.md`, eqs. 17–22 of the paper as cited
+/// by bbm): ∫_{unit disk} dA/(1 + B|x + x_o|²) = πL/B with |x_o| = r_o,
+/// L = ln[(1 + B(1 − r_o²) + √t)/2], t = 1 + 2B(1 + r_o²) + B²(1 − r_o²)². L is formed with
+/// log1p and √t − 1 = (t − 1)/(√t + 1) so that small B keeps its digits.
+pub fn disk_integral(b: f64, r_o: f64) -> f64 {
+    let r2 = r_o * r_o;
+    let one_minus = 1.0 - r2;
+    let t_minus_1 = 2.0 * b * (1.0 + r2) + b * b * one_minus * one_minus;
+    let sqrt_t_minus_1 = t_minus_1 / ((1.0 + t_minus_1).sqrt() + 1.0);
+    let l = (0.5 * (b * one_minus + sqrt_t_minus_1)).ln_1p();
+    std::f64::consts::PI * l / b
+}
+
 /// The exact dielectric Fresnel of `fresnel::Dielectric` in f32, with e = η² − 1 > 0 and
 /// g − c = e/(g + c) so nothing cancels as η → 1.
 #[inline(always)]
