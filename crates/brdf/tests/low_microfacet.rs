@@ -360,6 +360,18 @@ fn sample_tan2_is_the_inverse_cdf_of_d_cos() {
                 assert!((d1 - d2).abs() <= 1e-13 * d2, "{d1} vs {d2}");
             }
             assert_eq!(abc.sample_tan2(0.0), 0.0);
+            // The ends: relative accuracy in u and in 1 − u.
+            for u in [1e-12, 1e-6, 0.999, 0.999999] {
+                let t = abc.sample_tan2(u);
+                let s = (1.0 + t).sqrt();
+                let x = t / (s * (1.0 + s));
+                let cdf = numeric_projected_integral(b, c, x) / total;
+                let tol = 1e-9 * u.min(1.0 - u) + 1e-14;
+                assert!(
+                    (cdf - u).abs() < tol,
+                    "B={b} C={c}: CDF({x:e}) = {cdf:e} vs u = {u:e}"
+                );
+            }
         }
     }
 }
