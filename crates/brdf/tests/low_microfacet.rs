@@ -913,3 +913,31 @@ fn fast_path_at_extremes() {
     }
     println!("low_microfacet fast path worst relative error at extremes: {worst:.3e}");
 }
+
+#[test]
+fn half_maximum_identity_including_b_1e7() {
+    // wi = wo with 1 − cos θh = 1/B: D = 2^(−C), G = 1 (cos θd = 1, 2cos²θ ≥ 1), so
+    // f_spec = A·2^(−C)·F(η, 1)/(k cos²θ).
+    for (option, k) in [("pi", PI), ("one", 1.0)] {
+        for (b, c) in [
+            (1e7, 1.0),
+            (1e7, 2.67),
+            (33710.691139, 1.023289),
+            (11.2, 0.0235),
+        ] {
+            let brdf = make(&[
+                ("rho_d", num(0.0)),
+                ("a", num(1.0)),
+                ("b", num(b)),
+                ("c", num(c)),
+                ("eta", num(1.5)),
+                ("normalization", name(option)),
+            ]);
+            let x = 1.0 / b;
+            let w = DVec3::new((x * (2.0 - x)).sqrt(), 0.0, 1.0 - x);
+            let want = 2f64.powf(-c) * 0.04 / (k * w.z * w.z);
+            let got = eval_pair(brdf.as_ref(), w, w, spec_only());
+            assert_rel(got, [want; 3], 1e-9, &format!("{option} B={b} C={c}"));
+        }
+    }
+}

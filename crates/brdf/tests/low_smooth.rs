@@ -507,6 +507,7 @@ fn extremes_and_horizon() {
         vec![("rho_d", num(1.0)), ("a", num(1e6))],
         vec![("b", num(1e-4))],
         vec![("b", num(1e8))],
+        vec![("b", num(1e7))],
         vec![("c", num(1e-3))],
         vec![("c", num(10.0))],
         vec![("eta", num(1.0))],
@@ -845,4 +846,27 @@ fn fast_path_at_extremes() {
         }
     }
     println!("low_smooth fast path worst relative error at extremes: {worst:.3e}");
+}
+
+#[test]
+fn eta_one_gives_only_the_diffuse_term() {
+    let rho = [0.1008, 0.1012, 0.0931];
+    for option in OPTIONS {
+        let exact = make(&[("eta", num(1.0)), ("theta_d", name(option))]);
+        let near = make(&[("eta", num(1.0 + 1e-12)), ("theta_d", name(option))]);
+        for (wi, wo) in [
+            (dir(0.0, 0.0), dir(0.0, 0.0)),
+            (dir(30.0, 0.0), dir(40.0, 180.0)),
+            (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
+        ] {
+            let f = eval_pair(exact.as_ref(), wi, wo, all());
+            assert_rel(f, rho.map(|r| r / std::f64::consts::PI), 1e-15, "η = 1");
+            let g = eval_pair(near.as_ref(), wi, wo, spec_only());
+            assert!(finite_nonneg(g));
+            // F ≈ ε²/4 ≈ 2.5e-25 away from c → 0 (A ≈ 360, S ≤ 1).
+            if wi.z > 1e-3 {
+                assert!(g[0] < 1e-21, "{g:?}");
+            }
+        }
+    }
 }
