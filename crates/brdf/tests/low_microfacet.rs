@@ -757,12 +757,16 @@ fn fast_path_matches_reference() {
         failure_persistence: None,
         ..Config::default()
     });
-    let mut worst = (0.0f64, String::new());
+    let mut worst = [(0.0f64, String::new()), (0.0f64, String::new())];
     for _ in 0..300 {
         let params = random_params()
             .new_tree(&mut runner)
             .expect("tree")
             .current();
+        let variant = match &params[5].1 {
+            ParamInput::Name(n) => usize::from(n != OPTIONS[0]),
+            _ => unreachable!(),
+        };
         let brdf = make(&params);
         let fast = brdf.fast().expect("fast path");
         let b = match params[2].1 {
@@ -796,8 +800,8 @@ fn fast_path_matches_reference() {
                     assert!(got.is_finite() && got >= 0.0, "{got} at {params:?}");
                     if want[ch] > 1e-30 {
                         let err = (got - want[ch]).abs() / want[ch];
-                        if err > worst.0 {
-                            worst = (
+                        if err > worst[variant].0 {
+                            worst[variant] = (
                                 err,
                                 format!(
                                     "{params:?} wi={} wo={} ref={:e} fast={got:e}",
@@ -810,11 +814,13 @@ fn fast_path_matches_reference() {
             }
         }
     }
-    println!(
-        "low_microfacet fast path worst relative error: {:.3e} at {}",
-        worst.0, worst.1
-    );
-    assert!(worst.0 <= 1e-4, "worst {:e}: {}", worst.0, worst.1);
+    for (v, (err, at)) in worst.iter().enumerate() {
+        println!(
+            "low_microfacet ({}) fast path worst relative error: {err:.3e} at {at}",
+            OPTIONS[v]
+        );
+        assert!(*err <= 1e-4, "worst {err:e}: {at}");
+    }
 }
 
 /// Gauss–Legendre nodes and weights on [−1, 1] by Newton on Pₙ.

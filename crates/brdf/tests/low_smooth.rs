@@ -668,7 +668,7 @@ fn fast_path_matches_reference() {
         failure_persistence: None,
         ..Config::default()
     });
-    let mut worst = (0.0f64, String::new());
+    let mut worst = [(0.0f64, String::new()), (0.0f64, String::new())];
     let n_sets = 300;
     let per_set = 400;
     for _ in 0..n_sets {
@@ -676,6 +676,10 @@ fn fast_path_matches_reference() {
             .new_tree(&mut runner)
             .expect("tree")
             .current();
+        let variant = match &params[5].1 {
+            ParamInput::Name(n) => usize::from(n != OPTIONS[0]),
+            _ => unreachable!(),
+        };
         let brdf = make(&params);
         let fast = brdf.fast().expect("fast path");
         let b = match params[2].1 {
@@ -709,8 +713,8 @@ fn fast_path_matches_reference() {
                     assert!(got.is_finite() && got >= 0.0);
                     if want[ch] > 1e-30 {
                         let err = (got - want[ch]).abs() / want[ch];
-                        if err > worst.0 {
-                            worst = (
+                        if err > worst[variant].0 {
+                            worst[variant] = (
                                 err,
                                 format!(
                                     "{params:?} wi={} wo={} ref={:e} fast={got:e}",
@@ -723,11 +727,13 @@ fn fast_path_matches_reference() {
             }
         }
     }
-    println!(
-        "low_smooth fast path worst relative error: {:.3e} at {}",
-        worst.0, worst.1
-    );
-    assert!(worst.0 <= 1e-4, "worst {:e}: {}", worst.0, worst.1);
+    for (v, (err, at)) in worst.iter().enumerate() {
+        println!(
+            "low_smooth ({}) fast path worst relative error: {err:.3e} at {at}",
+            OPTIONS[v]
+        );
+        assert!(*err <= 1e-4, "worst {err:e}: {at}");
+    }
 }
 
 #[test]
