@@ -3,6 +3,8 @@
 pub mod bagher_sgd;
 pub mod guo_retro;
 pub mod lambert;
+pub mod low_microfacet;
+pub mod low_smooth;
 
 use crate::model::Model;
 
@@ -10,7 +12,15 @@ use crate::model::Model;
 pub static MODELS: &[&dyn Model] = &[
     &lambert::Lambert,
     &bagher_sgd::BagherSgd,
+    &low_smooth::LowSmooth,
+    &low_microfacet::LowMicrofacet,
     &guo_retro::GuoRetro,
+];
+    &lambert::Lambert,
+    &bagher_sgd::BagherSgd,
+    &guo_retro::GuoRetro,
+    &low_smooth::LowSmooth,
+    &low_microfacet::LowMicrofacet,
 ];
 
 /// The model of that name.
