@@ -16,12 +16,6 @@ pub static MODELS: &[&dyn Model] = &[
     &low_microfacet::LowMicrofacet,
     &guo_retro::GuoRetro,
 ];
-    &lambert::Lambert,
-    &bagher_sgd::BagherSgd,
-    &guo_retro::GuoRetro,
-    &low_smooth::LowSmooth,
-    &low_microfacet::LowMicrofacet,
-];
 
 /// The model of that name.
 pub fn find(name: &str) -> Option<&'static dyn Model> {
