@@ -10,20 +10,21 @@ pub fn v_cavity(wi: DVec3, wo: DVec3, hv: &HalfVector) -> f64 {
     (2.0 * hv.h.z * wi.z.min(wo.z) / hv.cos_theta_d).min(1.0)
 }
 
-/// Height-correlated Smith G2 = 1/(1 + Λ(wi) + Λ(wo)).
+/// Height-correlated Smith G2 = 1/(1 + Λ(wi) + Λ(wo)). The two Λ are summed first so that
+/// swapping wi and wo gives the same bits (reciprocity).
 #[inline]
-pub fn smith_correlated(lambda: &dyn SmithLambda, wi: DVec3, wo: DVec3) -> f64 {
-    1.0 / (1.0 + lambda.lambda(tan2_theta(wi)) + lambda.lambda(tan2_theta(wo)))
+pub fn smith_correlated<L: SmithLambda + ?Sized>(lambda: &L, wi: DVec3, wo: DVec3) -> f64 {
+    1.0 / (1.0 + (lambda.lambda(tan2_theta(wi)) + lambda.lambda(tan2_theta(wo))))
 }
 
 /// Smith G1 = 1/(1 + Λ).
 #[inline]
-pub fn smith_g1(lambda: &dyn SmithLambda, w: DVec3) -> f64 {
+pub fn smith_g1<L: SmithLambda + ?Sized>(lambda: &L, w: DVec3) -> f64 {
     1.0 / (1.0 + lambda.lambda(tan2_theta(w)))
 }
 
 /// Separable Smith G1(wi)·G1(wo) (Mitsuba 3, pbrt-v3).
 #[inline]
-pub fn smith_separable(lambda: &dyn SmithLambda, wi: DVec3, wo: DVec3) -> f64 {
+pub fn smith_separable<L: SmithLambda + ?Sized>(lambda: &L, wi: DVec3, wo: DVec3) -> f64 {
     smith_g1(lambda, wi) * smith_g1(lambda, wo)
 }
