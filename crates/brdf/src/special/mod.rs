@@ -1,1 +1,3 @@
 //! Special functions the models need to full double accuracy.
+
+pub mod fast_f32;
