@@ -1,11 +1,12 @@
 //! One model per file, all behind [`crate::Model`].
 
+pub mod cook_torrance;
 pub mod lambert;
 
 use crate::model::Model;
 
 /// Every model of the service, in the order `/v1/models` lists them.
-pub static MODELS: &[&dyn Model] = &[&lambert::Lambert];
+pub static MODELS: &[&dyn Model] = &[&lambert::Lambert, &cook_torrance::CookTorrance];
 
 /// The model of that name.
 pub fn find(name: &str) -> Option<&'static dyn Model> {

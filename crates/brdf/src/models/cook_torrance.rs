@@ -1,0 +1,559 @@
+//! Cook–Torrance microfacet reflection (`cook_torrance.md`):
+//! f = kd/π + ks · F(cos θd) · D(h) · G(wi, wo) / (4 cos θi cos θo).
+//!
+//! - R. L. Cook, K. E. Torrance, "A Reflectance Model for Computer Graphics", ACM TOG 1(1),
+//!   1982: the defaults (Beckmann D, V-cavity G, exact dielectric F with η from f0).
+//! - B. Walter et al., "Microfacet Models for Refraction through Rough Surfaces", EGSR 2007:
+//!   the normalised form with the constant 4 (eq. 20), GGX (eq. 33) and the Smith Λ terms.
+//! - E. Heitz, JCGT 3(2), 2014: height-correlated Smith G2 (eq. 99) for `geometry = smith`.
+//! - C. Schlick, CGF 13(3), 1994: `fresnel = schlick`.
+//!
+//! The pieces live in [`crate::microfacet`]; this file combines them and owns the f32 path.
+
+use crate::microfacet::beckmann::Beckmann;
+use crate::microfacet::fresnel::{schlick, Dielectric};
+use crate::microfacet::ggx::Ggx;
+use crate::microfacet::shadowing::{smith_correlated, smith_separable, v_cavity};
+use crate::microfacet::{Distribution, HalfVector, SmithLambda};
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::fast_f32;
+use glam::DVec3;
+use std::f64::consts::PI;
+
+pub struct CookTorrance;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "cook_torrance",
+    title: "Cook–Torrance microfacet reflection",
+    citation: "R. L. Cook, K. E. Torrance, \"A Reflectance Model for Computer Graphics\", \
+               ACM Transactions on Graphics 1(1), 1982, pp. 7-24, doi:10.1145/357290.357293; \
+               B. Walter, S. Marschner, H. Li, K. Torrance, \"Microfacet Models for Refraction \
+               through Rough Surfaces\", EGSR 2007; E. Heitz, \"Understanding the \
+               Masking-Shadowing Function in Microfacet-Based BRDFs\", JCGT 3(2), 2014; \
+               C. Schlick, \"An Inexpensive BRDF Model for Physically-based Rendering\", \
+               Computer Graphics Forum 13(3), 1994",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: true,
+    reciprocal: true,
+    parameters: &[
+        ParamSpec::rgb(
+            "kd",
+            0.0,
+            0.0,
+            1.0,
+            "diffuse reflectance; the diffuse term is kd/pi, not weighted by 1 - F",
+        ),
+        ParamSpec::rgb(
+            "ks",
+            1.0,
+            0.0,
+            4.0,
+            "specular scale; 1 keeps energy, 4 gives the 1982 paper's pi-normalised printing",
+        ),
+        ParamSpec::scalar(
+            "roughness",
+            0.3,
+            1e-4,
+            2.0,
+            "RMS microfacet slope m for beckmann, alpha for ggx, used as given",
+        ),
+        ParamSpec::rgb(
+            "f0",
+            0.04,
+            0.0,
+            1.0,
+            "reflectance at normal incidence; dielectric uses eta = (1 + sqrt f0)/(1 - sqrt f0)",
+        ),
+        ParamSpec::choice(
+            "distribution",
+            &["beckmann", "ggx"],
+            "microfacet normal distribution D",
+        ),
+        ParamSpec::choice(
+            "geometry",
+            &["v_cavity", "smith", "smith_separable"],
+            "masking-shadowing G: Torrance-Sparrow V-cavities, height-correlated Smith, or G1(wi)G1(wo)",
+        ),
+        ParamSpec::choice(
+            "fresnel",
+            &["dielectric", "schlick"],
+            "Fresnel term: exact unpolarised dielectric, or Schlick's quintic",
+        ),
+    ],
+};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Dist {
+    Beckmann,
+    Ggx,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Geom {
+    VCavity,
+    Smith,
+    SmithSeparable,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Fres {
+    Dielectric,
+    Schlick,
+}
+
+impl Model for CookTorrance {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let bad = |name: &str, v: &str| ParamError {
+            param: name.to_string(),
+            detail: format!("unknown value `{v}`"),
+        };
+        let dist = match params.choice("distribution") {
+            "beckmann" => Dist::Beckmann,
+            "ggx" => Dist::Ggx,
+            v => return Err(bad("distribution", v)),
+        };
+        let geom = match params.choice("geometry") {
+            "v_cavity" => Geom::VCavity,
+            "smith" => Geom::Smith,
+            "smith_separable" => Geom::SmithSeparable,
+            v => return Err(bad("geometry", v)),
+        };
+        let fres = match params.choice("fresnel") {
+            "dielectric" => Fres::Dielectric,
+            "schlick" => Fres::Schlick,
+            v => return Err(bad("fresnel", v)),
+        };
+        let roughness = params.scalar("roughness");
+        let f0 = params.rgb("f0");
+        let ks = params.rgb("ks");
+        let kd_pi = super::lambertian(params.rgb("kd"));
+        let dielectric = f0.map(Dielectric::from_f0);
+        let fast = FastParams::new(dist, geom, fres, roughness, f0, ks, kd_pi, &dielectric);
+        Ok(Box::new(Prepared {
+            dist,
+            geom,
+            fres,
+            beckmann: Beckmann::new(roughness),
+            ggx: Ggx::new(roughness),
+            kd_pi,
+            ks,
+            f0,
+            dielectric,
+            fast,
+        }))
+    }
+}
+
+struct Prepared {
+    dist: Dist,
+    geom: Geom,
+    fres: Fres,
+    beckmann: Beckmann,
+    ggx: Ggx,
+    kd_pi: [f64; 3],
+    ks: [f64; 3],
+    f0: [f64; 3],
+    dielectric: [Dielectric; 3],
+    fast: FastParams,
+}
+
+impl Prepared {
+    /// D·G/(4 cos θi cos θo) and cos θd: everything but ks·F, shared by the three channels.
+    #[inline]
+    fn dg<D: Distribution + SmithLambda>(&self, dist: &D, wi: DVec3, wo: DVec3) -> (f64, f64) {
+        let hv = HalfVector::new(wi, wo);
+        let d = dist.d(hv.tan2_theta_h);
+        if d == 0.0 {
+            return (0.0, hv.cos_theta_d);
+        }
+        let g = match self.geom {
+            Geom::VCavity => v_cavity(wi, wo, &hv),
+            Geom::Smith => smith_correlated(dist, wi, wo),
+            Geom::SmithSeparable => smith_separable(dist, wi, wo),
+        };
+        // wi.z·wo.z is formed before the 4 so that swapping the directions gives the same bits.
+        (d * g / (4.0 * (wi.z * wo.z)), hv.cos_theta_d)
+    }
+
+    #[inline]
+    fn fresnel(&self, ch: usize, c: f64) -> f64 {
+        match self.fres {
+            Fres::Dielectric => self.dielectric[ch].eval(c),
+            Fres::Schlick => schlick(self.f0[ch], c),
+        }
+    }
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut out = if components.has(Component::Diffuse) {
+            self.kd_pi
+        } else {
+            [0.0; 3]
+        };
+        if components.has(Component::Specular) {
+            let (dg, c) = match self.dist {
+                Dist::Beckmann => self.dg(&self.beckmann, wi, wo),
+                Dist::Ggx => self.dg(&self.ggx, wi, wo),
+            };
+            if dg > 0.0 {
+                for (ch, o) in out.iter_mut().enumerate() {
+                    *o += self.ks[ch] * self.fresnel(ch, c) * dg;
+                }
+            }
+        }
+        out
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// f32 path.
+//
+// Per block of pairs: (1) in f64, H = wi + wo and tan²θh = (Hx² + Hy²)/Hz² (and, for Beckmann,
+// the whole exponent ln(1/(π r²)) − tan²θh/r²), then rounded to f32; (2) everything else in
+// f32 over structure-of-arrays buffers, one monomorphised loop per enum combination, so the
+// inner loop has no branches on the variant and vectorises; (3) interleave into the output.
+
+/// Pairs per block: the SoA buffers (a few KiB) stay in L1.
+const BLOCK: usize = 64;
+/// Below this exponent the f32 lobe is 0 (`models/README.md`, rule 3).
+const EXP_MIN_F32: f32 = -104.0;
+const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
+
+const BECKMANN: u8 = 0;
+const GGX: u8 = 1;
+const V_CAVITY: u8 = 0;
+const SMITH: u8 = 1;
+const SMITH_SEPARABLE: u8 = 2;
+const DIELECTRIC: u8 = 0;
+const SCHLICK: u8 = 1;
+
+/// Per-request f32 constants of the fast path.
+#[derive(Clone, Copy, Debug)]
+struct FastParams {
+    dist: u8,
+    geom: u8,
+    fres: u8,
+    /// All three f0 equal: F is computed once per pair.
+    mono: bool,
+    ks: [f32; 3],
+    kd_pi: [f32; 3],
+    f0: [f32; 3],
+    /// η² − 1 per channel (1 where f0 = 1, whose F is forced to 1 by `f_min`).
+    eta2_minus_1: [f32; 3],
+    /// Lower bound applied to the dielectric F: 1 for f0 = 1 (η = ∞), else 0.
+    f_min: [f32; 3],
+    /// ln(1/(π r²)), folded into the Beckmann exponent so that D stays a normal f32 for as
+    /// long as the product can matter.
+    ln_d0: f64,
+    inv_r2_f64: f64,
+    inv_r2: f32,
+    r2: f32,
+    /// r²/π (GGX).
+    ggx_d0: f32,
+}
+
+impl FastParams {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        dist: Dist,
+        geom: Geom,
+        fres: Fres,
+        roughness: f64,
+        f0: [f64; 3],
+        ks: [f64; 3],
+        kd_pi: [f64; 3],
+        dielectric: &[Dielectric; 3],
+    ) -> FastParams {
+        let r2 = roughness * roughness;
+        let mut eta2_minus_1 = [0.0f32; 3];
+        let mut f_min = [0.0f32; 3];
+        for ch in 0..3 {
+            match dielectric[ch] {
+                Dielectric::Zero => {}
+                Dielectric::One => {
+                    eta2_minus_1[ch] = 1.0;
+                    f_min[ch] = 1.0;
+                }
+                Dielectric::Index { eta2_minus_1: e } => eta2_minus_1[ch] = e as f32,
+            }
+        }
+        FastParams {
+            dist: match dist {
+                Dist::Beckmann => BECKMANN,
+                Dist::Ggx => GGX,
+            },
+            geom: match geom {
+                Geom::VCavity => V_CAVITY,
+                Geom::Smith => SMITH,
+                Geom::SmithSeparable => SMITH_SEPARABLE,
+            },
+            fres: match fres {
+                Fres::Dielectric => DIELECTRIC,
+                Fres::Schlick => SCHLICK,
+            },
+            mono: f0[0] == f0[1] && f0[1] == f0[2],
+            ks: ks.map(|v| v as f32),
+            kd_pi: kd_pi.map(|v| v as f32),
+            f0: f0.map(|v| v as f32),
+            eta2_minus_1,
+            f_min,
+            ln_d0: -(PI * r2).ln(),
+            inv_r2_f64: 1.0 / r2,
+            inv_r2: (1.0 / r2) as f32,
+            r2: r2 as f32,
+            ggx_d0: (r2 / PI) as f32,
+        }
+    }
+}
+
+/// The exact unpolarised dielectric F in f32, with g − c = (η² − 1)/(g + c).
+#[inline(always)]
+fn fresnel_dielectric_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
+    let g = (eta2_minus_1 + c * c).sqrt();
+    let g_plus_c = g + c;
+    let inv = 1.0 / g_plus_c;
+    let g_minus_c = eta2_minus_1 * inv;
+    let a = g_minus_c * inv;
+    let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
+    (0.5 * a * a * (1.0 + b * b)).max(f_min)
+}
+
+#[inline(always)]
+fn fresnel_schlick_f32(c: f32, f0: f32) -> f32 {
+    let m = (1.0 - c).max(0.0);
+    let m2 = m * m;
+    f0 + (1.0 - f0) * (m2 * m2 * m)
+}
+
+/// Beckmann Λ from s = x² + y² and z of a direction:
+/// a² = z²/(r² s) (capped at 36, where Λ < 1e-17), Λ = ½ e^(−a²) (1/(a√π) − erfc(a) e^(a²)).
+#[inline(always)]
+fn beckmann_lambda_f32(s: f32, z: f32, inv_r2: f32) -> f32 {
+    let a2 = (z * z * inv_r2 / s).min(36.0);
+    let a = a2.sqrt();
+    let (t, p) = fast_f32::erfc_scaled_tail(a);
+    let lambda = 0.5 * fast_f32::exp(-a2) * (FRAC_1_SQRT_PI_F32 / a - t * fast_f32::exp(p));
+    lambda.max(0.0)
+}
+
+/// GGX Λ = r²T/(2(1 + sqrt(1 + r²T))), T = s/z².
+#[inline(always)]
+fn ggx_lambda_f32(s: f32, z: f32, r2: f32) -> f32 {
+    let x = r2 * s / (z * z);
+    x / (2.0 * (1.0 + (1.0 + x).sqrt()))
+}
+
+#[inline(always)]
+fn lambda_f32<const DIST: u8>(p: &FastParams, s: f32, z: f32) -> f32 {
+    if DIST == BECKMANN {
+        beckmann_lambda_f32(s, z, p.inv_r2)
+    } else {
+        ggx_lambda_f32(s, z, p.r2)
+    }
+}
+
+/// SoA buffers of one block.
+struct Block {
+    /// tan²θh.
+    t: [f32; BLOCK],
+    /// Beckmann: ln(1/(π r²)) − tan²θh/r², formed in f64.
+    expo: [f32; BLOCK],
+    /// |H|².
+    len2: [f32; BLOCK],
+    hz: [f32; BLOCK],
+    cos_i: [f32; BLOCK],
+    cos_o: [f32; BLOCK],
+    /// x² + y² of wi and wo (Smith).
+    sin2_i: [f32; BLOCK],
+    sin2_o: [f32; BLOCK],
+    spec: [[f32; BLOCK]; 3],
+}
+
+impl Block {
+    fn new() -> Block {
+        Block {
+            t: [0.0; BLOCK],
+            expo: [0.0; BLOCK],
+            len2: [0.0; BLOCK],
+            hz: [0.0; BLOCK],
+            cos_i: [0.0; BLOCK],
+            cos_o: [0.0; BLOCK],
+            sin2_i: [0.0; BLOCK],
+            sin2_o: [0.0; BLOCK],
+            spec: [[0.0; BLOCK]; 3],
+        }
+    }
+}
+
+#[inline(always)]
+fn stage_geometry<const DIST: u8, const GEOM: u8>(
+    p: &FastParams,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    b: &mut Block,
+) {
+    let n = wi.len().min(wo.len()).min(BLOCK);
+    for k in 0..n {
+        let (a, c) = (wi[k], wo[k]);
+        let hx = a.x + c.x;
+        let hy = a.y + c.y;
+        let hz = a.z + c.z;
+        let s2 = hx * hx + hy * hy;
+        let hz2 = hz * hz;
+        let t = s2 / hz2;
+        b.t[k] = t as f32;
+        if DIST == BECKMANN {
+            b.expo[k] = (p.ln_d0 - t * p.inv_r2_f64) as f32;
+        }
+        b.len2[k] = (s2 + hz2) as f32;
+        b.hz[k] = hz as f32;
+        b.cos_i[k] = a.z as f32;
+        b.cos_o[k] = c.z as f32;
+        if GEOM != V_CAVITY {
+            b.sin2_i[k] = (a.x * a.x + a.y * a.y) as f32;
+            b.sin2_o[k] = (c.x * c.x + c.y * c.y) as f32;
+        }
+    }
+}
+
+#[inline(always)]
+fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
+    p: &FastParams,
+    n: usize,
+    b: &mut Block,
+) {
+    let n = n.min(BLOCK);
+    let [spec_r, spec_g, spec_b] = &mut b.spec;
+    for k in 0..n {
+        let t = b.t[k];
+        let one_t = 1.0 + t;
+        let d = if DIST == BECKMANN {
+            let x = b.expo[k];
+            let v = fast_f32::exp(x.max(EXP_MIN_F32)) * (one_t * one_t);
+            if x < EXP_MIN_F32 {
+                0.0
+            } else {
+                v
+            }
+        } else {
+            let q = one_t / (p.r2 + t);
+            p.ggx_d0 * (q * q)
+        };
+        let (ci, co) = (b.cos_i[k], b.cos_o[k]);
+        let g = if GEOM == V_CAVITY {
+            // 2 (Hz/|H|) min(cos)/c with c = |H|/2.
+            (4.0 * b.hz[k] * ci.min(co) / b.len2[k]).min(1.0)
+        } else {
+            let li = lambda_f32::<DIST>(p, b.sin2_i[k], ci);
+            let lo = lambda_f32::<DIST>(p, b.sin2_o[k], co);
+            if GEOM == SMITH {
+                1.0 / (1.0 + (li + lo))
+            } else {
+                1.0 / ((1.0 + li) * (1.0 + lo))
+            }
+        };
+        // G/(4 cos θi cos θo) is at most ~1e12, so multiplying D last keeps D's digits.
+        let dg = d * (g * 0.25 / (ci * co));
+        let c = 0.5 * b.len2[k].sqrt();
+        let fres = |ch: usize| {
+            if FRES == DIELECTRIC {
+                fresnel_dielectric_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
+            } else {
+                fresnel_schlick_f32(c, p.f0[ch])
+            }
+        };
+        let (f_r, f_g, f_b) = if MONO {
+            let f = fres(0);
+            (f, f, f)
+        } else {
+            (fres(0), fres(1), fres(2))
+        };
+        spec_r[k] = p.ks[0] * f_r * dg;
+        spec_g[k] = p.ks[1] * f_g * dg;
+        spec_b[k] = p.ks[2] * f_b * dg;
+    }
+}
+
+fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
+    p: &FastParams,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    diffuse: [f32; 3],
+    out: &mut [[f32; 3]],
+) {
+    let mut b = Block::new();
+    for ((wi, wo), out) in wi
+        .chunks(BLOCK)
+        .zip(wo.chunks(BLOCK))
+        .zip(out.chunks_mut(BLOCK))
+    {
+        let n = wi.len().min(wo.len()).min(out.len());
+        stage_geometry::<DIST, GEOM>(p, &wi[..n], &wo[..n], &mut b);
+        stage_value::<DIST, GEOM, FRES, MONO>(p, n, &mut b);
+        for (k, o) in out[..n].iter_mut().enumerate() {
+            *o = [
+                diffuse[0] + b.spec[0][k],
+                diffuse[1] + b.spec[1][k],
+                diffuse[2] + b.spec[2][k],
+            ];
+        }
+    }
+}
+
+type Kernel = fn(&FastParams, &[DVec3], &[DVec3], [f32; 3], &mut [[f32; 3]]);
+
+fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool) -> Kernel {
+    match (fres, mono) {
+        (DIELECTRIC, true) => run::<DIST, GEOM, DIELECTRIC, true>,
+        (DIELECTRIC, false) => run::<DIST, GEOM, DIELECTRIC, false>,
+        (_, true) => run::<DIST, GEOM, SCHLICK, true>,
+        (_, false) => run::<DIST, GEOM, SCHLICK, false>,
+    }
+}
+
+fn kernel(p: &FastParams) -> Kernel {
+    match (p.dist, p.geom) {
+        (BECKMANN, V_CAVITY) => kernel_for::<BECKMANN, V_CAVITY>(p.fres, p.mono),
+        (BECKMANN, SMITH) => kernel_for::<BECKMANN, SMITH>(p.fres, p.mono),
+        (BECKMANN, _) => kernel_for::<BECKMANN, SMITH_SEPARABLE>(p.fres, p.mono),
+        (_, V_CAVITY) => kernel_for::<GGX, V_CAVITY>(p.fres, p.mono),
+        (_, SMITH) => kernel_for::<GGX, SMITH>(p.fres, p.mono),
+        (_, _) => kernel_for::<GGX, SMITH_SEPARABLE>(p.fres, p.mono),
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let p = &self.fast;
+        let diffuse = if components.has(Component::Diffuse) {
+            p.kd_pi
+        } else {
+            [0.0; 3]
+        };
+        if !components.has(Component::Specular) {
+            out.fill(diffuse);
+            return;
+        }
+        kernel(p)(p, wi, wo, diffuse, out);
+    }
+}
