@@ -18,8 +18,16 @@ const LN2_LO: f32 = 1.428_606_8e-6;
 /// e^x for x in [−104, 88] (callers clamp); relative error about 2 ulp.
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
-    let kf = (x * LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
-    let r = (x - kf * LN2_HI) - kf * LN2_LO;
+    exp_split(x, 0.0)
+}
+
+/// e^(hi + lo) where hi carries an exactly known large part (e.g. −z² formed exactly) and
+/// lo a small correction (|lo| ≲ 2): hi − k ln 2 is exact, so the rounding of hi + lo to one
+/// f32 (an absolute error of ulp(hi)) never enters. hi + lo in [−104, 88].
+#[inline(always)]
+pub fn exp_split(hi: f32, lo: f32) -> f32 {
+    let kf = ((hi + lo) * LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
+    let r = ((hi - kf * LN2_HI) + lo) - kf * LN2_LO;
     let p = 1.0
         + r * (1.0
             + r * (0.5
@@ -47,14 +55,17 @@ pub fn erfc_scaled_tail(z: f32) -> (f32, f32) {
                     + t * (-0.186_288_06
                         + t * (0.278_868_07
                             + t * (-1.135_203_98
-                                + t * (1.488_515_87
-                                    + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
     (t, p)
 }
 
-/// erfc(z) for z ≥ 0 (z² ≤ 104); fractional error about 2e-7 in f32.
+/// erfc(z) for 0 ≤ z ≤ 10; relative error about 2e-7 in f32 for z ≤ 4 (measured in the
+/// tests). z² is split as zh² + zl(z + zh) with zh holding z's top 12 bits, so zh² is exact
+/// and the rounding of z² (1e-6 relative at z = 4) does not reach the result.
 #[inline(always)]
 pub fn erfc(z: f32) -> f32 {
     let (t, p) = erfc_scaled_tail(z);
-    t * exp(p - z * z)
+    let zh = f32::from_bits(z.to_bits() & 0xFFFF_F000);
+    let zl = z - zh;
+    t * exp_split(-(zh * zh), p - zl * (z + zh))
 }
