@@ -944,6 +944,7 @@ fn fast_f32_special_functions() {
         }
     }
     let (mut worst_erfc, mut worst_erfcx, mut worst_libm): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let (mut worst_fit, mut worst_fit6): (f64, f64) = (0.0, 0.0);
     for k in 0..=40_000 {
         let zf = (k as f64 * 1e-4) as f32;
         let want = libm::erfc(zf as f64);
@@ -954,10 +955,23 @@ fn fast_f32_special_functions() {
         let z = zf as f64;
         let want_x = want * (z * z).exp();
         worst_erfcx = worst_erfcx.max(((t * fast_f32::exp(p)) as f64 / want_x - 1.0).abs());
+        worst_fit = worst_fit.max((fast_f32::erfcx_small(zf) as f64 / want_x - 1.0).abs());
+    }
+    // The fitted e^(z²) erfc(z) up to its end at z = 6.
+    for k in 40_000..=60_000 {
+        let zf = (k as f64 * 1e-4) as f32;
+        let z = zf as f64;
+        let want_x = libm::erfc(z) * (z * z).exp();
+        worst_fit6 = worst_fit6.max((fast_f32::erfcx_small(zf) as f64 / want_x - 1.0).abs());
     }
     println!(
         "fast_f32::exp worst rel err {worst_exp:.3e}; erfc (z ≤ 4) {worst_erfc:.3e}; \
-         e^(z²) erfc {worst_erfcx:.3e}; libm::erfcf {worst_libm:.3e}"
+         e^(z²) erfc {worst_erfcx:.3e}; libm::erfcf {worst_libm:.3e}; \
+         fitted e^(z²) erfc {worst_fit:.3e} (z ≤ 4), {worst_fit6:.3e} (4 < z ≤ 6)"
+    );
+    assert!(
+        worst_fit < 4e-7 && worst_fit6 < 4e-7,
+        "erfcx fit {worst_fit:e} {worst_fit6:e}"
     );
     assert!(worst_exp < 4e-7, "exp {worst_exp:e}");
     assert!(worst_erfc < 5e-7, "erfc {worst_erfc:e}");

@@ -340,13 +340,17 @@ fn fresnel_schlick_f32(c: f32, f0: f32) -> f32 {
 }
 
 /// Beckmann Λ from s = x² + y² and z of a direction:
-/// a² = z²/(r² s) (capped at 36, where Λ < 1e-17), Λ = ½ e^(−a²) (1/(a√π) − erfc(a) e^(a²)).
+/// a² = z²/(r² s) (capped at 36, where Λ < 1e-17), Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)).
+/// One division gives both 1/a and t = 2/(2 + a) (the erfcx variable).
 #[inline(always)]
 fn beckmann_lambda_f32(s: f32, z: f32, inv_r2: f32) -> f32 {
     let a2 = (z * z * inv_r2 / s).min(36.0);
     let a = a2.sqrt();
-    let (t, p) = fast_f32::erfc_scaled_tail(a);
-    let lambda = 0.5 * fast_f32::exp(-a2) * (FRAC_1_SQRT_PI_F32 / a - t * fast_f32::exp(p));
+    let inv = 1.0 / (a * (2.0 + a));
+    let inv_a = (2.0 + a) * inv;
+    let t = 2.0 * a * inv;
+    let lambda =
+        0.5 * fast_f32::exp(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - fast_f32::erfcx_from_t(t));
     lambda.max(0.0)
 }
 
@@ -454,20 +458,23 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
             p.ggx_d0 * (q * q)
         };
         let (ci, co) = (b.cos_i[k], b.cos_o[k]);
-        let g = if GEOM == V_CAVITY {
-            // 2 (Hz/|H|) min(cos)/c with c = |H|/2.
-            (4.0 * b.hz[k] * ci.min(co) / b.len2[k]).min(1.0)
+        // G/(4 cos θi cos θo) with one division. It is at most ~1e12, and D is multiplied last
+        // so that D keeps its digits.
+        let g_over = if GEOM == V_CAVITY {
+            // G = min(1, 2 (Hz/|H|) min(cos)/c) with c = |H|/2, i.e. min(|H|², 4 Hz min)/|H|².
+            let len2 = b.len2[k];
+            (4.0 * b.hz[k] * ci.min(co)).min(len2) / (len2 * (4.0 * (ci * co)))
         } else {
             let li = lambda_f32::<DIST>(p, b.sin2_i[k], ci);
             let lo = lambda_f32::<DIST>(p, b.sin2_o[k], co);
-            if GEOM == SMITH {
-                1.0 / (1.0 + (li + lo))
+            let inv_g = if GEOM == SMITH {
+                1.0 + (li + lo)
             } else {
-                1.0 / ((1.0 + li) * (1.0 + lo))
-            }
+                (1.0 + li) * (1.0 + lo)
+            };
+            1.0 / (inv_g * (4.0 * (ci * co)))
         };
-        // G/(4 cos θi cos θo) is at most ~1e12, so multiplying D last keeps D's digits.
-        let dg = d * (g * 0.25 / (ci * co));
+        let dg = d * g_over;
         let c = 0.5 * b.len2[k].sqrt();
         let fres = |ch: usize| {
             if FRES == DIELECTRIC {
