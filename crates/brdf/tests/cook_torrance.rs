@@ -1002,14 +1002,19 @@ fn fast_worst(v: (usize, usize, usize), seed: u64, n: usize) -> (f64, String) {
         let mut wi = Vec::with_capacity(n);
         let mut wo = Vec::with_capacity(n);
         while wi.len() < n {
-            let o = from_angles(
-                (next() * 0.5 * PI).min(0.5 * PI - 1e-7 * next()),
-                2.0 * PI * next(),
-            );
+            // Some directions near grazing (down to 1e-7 rad from the horizon, past the floor).
+            let angle = |u: f64, v: f64| {
+                if u < 0.15 {
+                    0.5 * PI - 10f64.powf(-1.0 - 6.0 * v)
+                } else {
+                    0.5 * PI * v
+                }
+            };
+            let o = from_angles(angle(next(), next()), 2.0 * PI * next());
             let i = if next() < 0.7 {
                 lobe_direction(o, r, next(), 2.0 * PI * next(), v.0)
             } else {
-                from_angles(0.5 * PI * next(), 2.0 * PI * next())
+                from_angles(angle(next(), next()), 2.0 * PI * next())
             };
             if let Some((a, b)) = above_horizon(i, o) {
                 wi.push(a);
