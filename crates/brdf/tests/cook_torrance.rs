@@ -486,11 +486,11 @@ fn schlick_against_exact_table() {
     // Cosine-weighted averages 2∫F(μ)μ dμ.
     let nodes = gauss_legendre(64);
     for (eta, want_exact, want_schlick) in [
-        (1.33, 0.065931, 0.066723),
+        (1.33f64, 0.065931, 0.066723),
         (1.5, 0.091778, 0.085714),
         (2.0, 0.160597, 0.153439),
     ] {
-        let f0 = ((eta - 1.0) / (eta + 1.0) as f64).powi(2);
+        let f0 = ((eta - 1.0) / (eta + 1.0)).powi(2);
         let fd = Dielectric::from_eta(eta);
         let fd2 = Dielectric::from_f0(f0);
         let avg = |f: &dyn Fn(f64) -> f64| nodes.iter().map(|&(x, w)| 2.0 * w * x * f(x)).sum();
