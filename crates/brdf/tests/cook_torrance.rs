@@ -1096,3 +1096,43 @@ fn fast_path_components() {
         }
     }
 }
+
+/// Through the batch driver (horizon rule, floor, cosine weighting, chunking across threads):
+/// `fast` agrees with `reference` and below-horizon pairs are 0 in both.
+#[test]
+fn driver_fast_matches_reference() {
+    use brdf::{evaluate, Directions, EvalOptions, Precision};
+    let mut wi = Vec::new();
+    let mut wo = Vec::new();
+    for k in 0..5000 {
+        let x = k as f64;
+        wi.push(from_angles((x * 0.7311).rem_euclid(1.75), x * 0.37));
+        wo.push(from_angles((x * 0.5173).rem_euclid(1.65), -x * 0.91));
+    }
+    let dirs = Directions::Pairs { wi, wo };
+    for d in DISTRIBUTIONS {
+        for g in GEOMETRIES {
+            let m = prep(&[
+                ("distribution", P::S(d)),
+                ("geometry", P::S(g)),
+                ("kd", P::Rgb([0.1, 0.2, 0.3])),
+                ("f0", P::Rgb([0.04, 0.5, 1.0])),
+            ]);
+            let opts = |precision| EvalOptions {
+                components: all(),
+                cosine_weighted: true,
+                precision,
+            };
+            let r = evaluate(&*m, &dirs, &opts(Precision::Reference)).expect("reference");
+            let f = evaluate(&*m, &dirs, &opts(Precision::Fast)).expect("fast");
+            for (a, b) in r.iter().zip(&f) {
+                assert!(b.is_finite() && *b >= 0.0);
+                if *a > 1e-30 {
+                    assert!((b / a - 1.0).abs() <= 1e-4, "{d} {g}: {b} vs {a}");
+                } else {
+                    assert!(*b <= 1e-29, "{d} {g}: {b} vs {a}");
+                }
+            }
+        }
+    }
+}
