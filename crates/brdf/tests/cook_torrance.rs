@@ -996,6 +996,13 @@ fn fast_worst(v: (usize, usize, usize), seed: u64, n: usize) -> (f64, String) {
             if next() < 0.2 { 1.0 } else { next() },
         ];
         let f0 = if next() < 0.3 { [f0[0]; 3] } else { f0 };
+        // f0 close to 1 (η² − 1 from 1e4 to 1e16), on both sides of the fast path's switch
+        // between its one- and two-division dielectric forms (η² − 1 = 1e12).
+        let f0 = if next() < 0.25 {
+            [f0[0], 1.0 - 10f64.powf(-2.0 - 14.0 * next()), f0[2]]
+        } else {
+            f0
+        };
         let ks = [4.0 * next(), 4.0 * next(), 4.0 * next()];
         let kd = [next(), next(), next()];
         let m = random_model(v, r, f0, ks, kd);

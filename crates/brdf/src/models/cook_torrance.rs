@@ -238,8 +238,14 @@ const GGX: u8 = 1;
 const V_CAVITY: u8 = 0;
 const SMITH: u8 = 1;
 const SMITH_SEPARABLE: u8 = 2;
+/// Exact dielectric F with one division (every channel has η² − 1 ≤ `ONE_DIVISION_MAX`).
 const DIELECTRIC: u8 = 0;
 const SCHLICK: u8 = 1;
+/// Exact dielectric F with two divisions, for η² − 1 up to ~1e33 (f0 within 4e-6 of 1).
+const DIELECTRIC_WIDE: u8 = 2;
+/// Largest η² − 1 for the one-division F: its intermediate (g + c)²(c(η² − 1) + g + c) stays
+/// below 1e25, far from f32 overflow.
+const ONE_DIVISION_MAX: f32 = 1e12;
 
 /// Per-request f32 constants of the fast path.
 #[derive(Clone, Copy, Debug)]
@@ -302,7 +308,10 @@ impl FastParams {
                 Geom::SmithSeparable => SMITH_SEPARABLE,
             },
             fres: match fres {
-                Fres::Dielectric => DIELECTRIC,
+                Fres::Dielectric if eta2_minus_1.iter().all(|&e| e <= ONE_DIVISION_MAX) => {
+                    DIELECTRIC
+                }
+                Fres::Dielectric => DIELECTRIC_WIDE,
                 Fres::Schlick => SCHLICK,
             },
             mono: f0[0] == f0[1] && f0[1] == f0[2],
@@ -322,13 +331,28 @@ impl FastParams {
 
 /// The exact unpolarised dielectric F in f32, with g − c = (η² − 1)/(g + c).
 #[inline(always)]
-fn fresnel_dielectric_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
+fn fresnel_dielectric_wide_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
     let g = (eta2_minus_1 + c * c).sqrt();
     let g_plus_c = g + c;
     let inv = 1.0 / g_plus_c;
     let g_minus_c = eta2_minus_1 * inv;
     let a = g_minus_c * inv;
     let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
+    (0.5 * a * a * (1.0 + b * b)).max(f_min)
+}
+
+/// The same F with one division, for η² − 1 = e ≤ `ONE_DIVISION_MAX`. With S = g + c and
+/// M = c e + S (so that c(g − c) + 1 = M/S): (g − c)/(g + c) = e/S² and
+/// (c(g + c) − 1)/(c(g − c) + 1) = S(cS − 1)/M, both from R = 1/(S² M).
+#[inline(always)]
+fn fresnel_dielectric_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
+    let e = eta2_minus_1;
+    let s = (e + c * c).sqrt() + c;
+    let m = c * e + s;
+    let s2 = s * s;
+    let r = 1.0 / (s2 * m);
+    let a = e * m * r;
+    let b = s2 * s * (c * s - 1.0) * r;
     (0.5 * a * a * (1.0 + b * b)).max(f_min)
 }
 
@@ -418,10 +442,14 @@ fn stage_geometry<const DIST: u8, const GEOM: u8>(
         let hz = a.z + c.z;
         let s2 = hx * hx + hy * hy;
         let hz2 = hz * hz;
-        let t = s2 / hz2;
-        b.t[k] = t as f32;
         if DIST == BECKMANN {
+            // The exponent needs tan²θh to ~1e-9 (it reaches ~100), so divide in f64.
+            let t = s2 / hz2;
+            b.t[k] = t as f32;
             b.expo[k] = (p.ln_d0 - t * p.inv_r2_f64) as f32;
+        } else {
+            // GGX is a rational function of t: f32 relative accuracy of t suffices.
+            b.t[k] = s2 as f32 / hz2 as f32;
         }
         b.len2[k] = (s2 + hz2) as f32;
         b.hz[k] = hz as f32;
@@ -479,6 +507,8 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
         let fres = |ch: usize| {
             if FRES == DIELECTRIC {
                 fresnel_dielectric_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
+            } else if FRES == DIELECTRIC_WIDE {
+                fresnel_dielectric_wide_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
             } else {
                 fresnel_schlick_f32(c, p.f0[ch])
             }
@@ -527,6 +557,8 @@ fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool) -> Kernel {
     match (fres, mono) {
         (DIELECTRIC, true) => run::<DIST, GEOM, DIELECTRIC, true>,
         (DIELECTRIC, false) => run::<DIST, GEOM, DIELECTRIC, false>,
+        (DIELECTRIC_WIDE, true) => run::<DIST, GEOM, DIELECTRIC_WIDE, true>,
+        (DIELECTRIC_WIDE, false) => run::<DIST, GEOM, DIELECTRIC_WIDE, false>,
         (_, true) => run::<DIST, GEOM, SCHLICK, true>,
         (_, false) => run::<DIST, GEOM, SCHLICK, false>,
     }
