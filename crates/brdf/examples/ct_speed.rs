@@ -20,7 +20,8 @@ fn cpu_ns(start: Instant) -> f64 {
 fn main() {
     let epoch = Instant::now();
     let model = brdf::models::find("cook_torrance").expect("registered");
-    let n = 1 << 14;
+    // The driver evaluates chunks of `brdf::evaluate::CHUNK` pairs; time the same size.
+    let n = brdf::evaluate::CHUNK;
     let mut state: u64 = 0x2545_F491_4F6C_DD1D;
     let mut next = move || {
         state ^= state << 13;
@@ -57,14 +58,14 @@ fn main() {
                     let brdf =
                         brdf::prepare(model, input.iter().map(|(k, v)| (*k, v))).expect("valid");
                     let fast = brdf.fast().expect("fast path");
-                    let reps = 200;
+                    let reps = 1600;
                     let t0 = cpu_ns(epoch);
                     for _ in 0..reps {
                         fast.eval_batch_f32(&wi, &wo, comps, &mut out32);
                         std::hint::black_box(&mut out32);
                     }
                     let ns_fast = (cpu_ns(epoch) - t0) / (reps * n) as f64;
-                    let reps = 20;
+                    let reps = 160;
                     let t0 = cpu_ns(epoch);
                     for _ in 0..reps {
                         brdf.eval_batch(&wi, &wo, comps, &mut out64);

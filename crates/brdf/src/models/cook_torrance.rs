@@ -144,6 +144,7 @@ impl Model for CookTorrance {
             ks,
             f0,
             dielectric,
+            fast_kernel: kernel(&fast),
             fast,
         }))
     }
@@ -160,6 +161,8 @@ struct Prepared {
     f0: [f64; 3],
     dielectric: [Dielectric; 3],
     fast: FastParams,
+    /// The f32 loop for this enum combination and CPU, chosen once here.
+    fast_kernel: Kernel,
 }
 
 impl Prepared {
@@ -525,6 +528,7 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
     }
 }
 
+#[inline(always)]
 fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
     p: &FastParams,
     wi: &[DVec3],
@@ -553,14 +557,60 @@ fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
 
 type Kernel = fn(&FastParams, &[DVec3], &[DVec3], [f32; 3], &mut [[f32; 3]]);
 
+/// The loop compiled for the build's baseline target (SSE2 on x86-64).
+fn run_baseline<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
+    p: &FastParams,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    diffuse: [f32; 3],
+    out: &mut [[f32; 3]],
+) {
+    run::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out);
+}
+
+/// The same loop compiled with AVX2 enabled (8 f32 lanes instead of 4). Same operations in
+/// the same order (no FMA contraction), so the values equal the baseline's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2_inner<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
+    p: &FastParams,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    diffuse: [f32; 3],
+    out: &mut [[f32; 3]],
+) {
+    run::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+fn run_avx2<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
+    p: &FastParams,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    diffuse: [f32; 3],
+    out: &mut [[f32; 3]],
+) {
+    // SAFETY: `kernel` hands out this function only after `is_x86_feature_detected!("avx2")`
+    // returned true, so the CPU executes every instruction of `run_avx2_inner`.
+    unsafe { run_avx2_inner::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out) }
+}
+
+fn pick<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>() -> Kernel {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return run_avx2::<DIST, GEOM, FRES, MONO>;
+    }
+    run_baseline::<DIST, GEOM, FRES, MONO>
+}
+
 fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool) -> Kernel {
     match (fres, mono) {
-        (DIELECTRIC, true) => run::<DIST, GEOM, DIELECTRIC, true>,
-        (DIELECTRIC, false) => run::<DIST, GEOM, DIELECTRIC, false>,
-        (DIELECTRIC_WIDE, true) => run::<DIST, GEOM, DIELECTRIC_WIDE, true>,
-        (DIELECTRIC_WIDE, false) => run::<DIST, GEOM, DIELECTRIC_WIDE, false>,
-        (_, true) => run::<DIST, GEOM, SCHLICK, true>,
-        (_, false) => run::<DIST, GEOM, SCHLICK, false>,
+        (DIELECTRIC, true) => pick::<DIST, GEOM, DIELECTRIC, true>(),
+        (DIELECTRIC, false) => pick::<DIST, GEOM, DIELECTRIC, false>(),
+        (DIELECTRIC_WIDE, true) => pick::<DIST, GEOM, DIELECTRIC_WIDE, true>(),
+        (DIELECTRIC_WIDE, false) => pick::<DIST, GEOM, DIELECTRIC_WIDE, false>(),
+        (_, true) => pick::<DIST, GEOM, SCHLICK, true>(),
+        (_, false) => pick::<DIST, GEOM, SCHLICK, false>(),
     }
 }
 
@@ -593,6 +643,6 @@ impl FastBrdf for Prepared {
             out.fill(diffuse);
             return;
         }
-        kernel(p)(p, wi, wo, diffuse, out);
+        (self.fast_kernel)(p, wi, wo, diffuse, out);
     }
 }
