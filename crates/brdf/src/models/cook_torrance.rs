@@ -144,7 +144,7 @@ impl Model for CookTorrance {
             ks,
             f0,
             dielectric,
-            fast_kernel: kernel(&fast),
+            fast_kernel: kernel(&fast, avx2_available()),
             fast,
         }))
     }
@@ -590,38 +590,54 @@ fn run_avx2<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
     diffuse: [f32; 3],
     out: &mut [[f32; 3]],
 ) {
-    // SAFETY: `kernel` hands out this function only after `is_x86_feature_detected!("avx2")`
+    // SAFETY: `pick` hands out this function only after `is_x86_feature_detected!("avx2")`
     // returned true, so the CPU executes every instruction of `run_avx2_inner`.
     unsafe { run_avx2_inner::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out) }
 }
 
-fn pick<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>() -> Kernel {
+/// Whether the AVX2 kernels may run on this CPU.
+fn avx2_available() -> bool {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `avx2` must only be true when [`avx2_available`] is.
+fn pick<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(avx2: bool) -> Kernel {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 && avx2_available() {
         return run_avx2::<DIST, GEOM, FRES, MONO>;
     }
+    let _ = avx2;
     run_baseline::<DIST, GEOM, FRES, MONO>
 }
 
-fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool) -> Kernel {
+fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool, avx2: bool) -> Kernel {
     match (fres, mono) {
-        (DIELECTRIC, true) => pick::<DIST, GEOM, DIELECTRIC, true>(),
-        (DIELECTRIC, false) => pick::<DIST, GEOM, DIELECTRIC, false>(),
-        (DIELECTRIC_WIDE, true) => pick::<DIST, GEOM, DIELECTRIC_WIDE, true>(),
-        (DIELECTRIC_WIDE, false) => pick::<DIST, GEOM, DIELECTRIC_WIDE, false>(),
-        (_, true) => pick::<DIST, GEOM, SCHLICK, true>(),
-        (_, false) => pick::<DIST, GEOM, SCHLICK, false>(),
+        (DIELECTRIC, true) => pick::<DIST, GEOM, DIELECTRIC, true>(avx2),
+        (DIELECTRIC, false) => pick::<DIST, GEOM, DIELECTRIC, false>(avx2),
+        (DIELECTRIC_WIDE, true) => pick::<DIST, GEOM, DIELECTRIC_WIDE, true>(avx2),
+        (DIELECTRIC_WIDE, false) => pick::<DIST, GEOM, DIELECTRIC_WIDE, false>(avx2),
+        (_, true) => pick::<DIST, GEOM, SCHLICK, true>(avx2),
+        (_, false) => pick::<DIST, GEOM, SCHLICK, false>(avx2),
     }
 }
 
-fn kernel(p: &FastParams) -> Kernel {
+/// The kernel for this parameter set: AVX2 when asked for and available, else baseline.
+fn kernel(p: &FastParams, avx2: bool) -> Kernel {
+    let (f, m) = (p.fres, p.mono);
     match (p.dist, p.geom) {
-        (BECKMANN, V_CAVITY) => kernel_for::<BECKMANN, V_CAVITY>(p.fres, p.mono),
-        (BECKMANN, SMITH) => kernel_for::<BECKMANN, SMITH>(p.fres, p.mono),
-        (BECKMANN, _) => kernel_for::<BECKMANN, SMITH_SEPARABLE>(p.fres, p.mono),
-        (_, V_CAVITY) => kernel_for::<GGX, V_CAVITY>(p.fres, p.mono),
-        (_, SMITH) => kernel_for::<GGX, SMITH>(p.fres, p.mono),
-        (_, _) => kernel_for::<GGX, SMITH_SEPARABLE>(p.fres, p.mono),
+        (BECKMANN, V_CAVITY) => kernel_for::<BECKMANN, V_CAVITY>(f, m, avx2),
+        (BECKMANN, SMITH) => kernel_for::<BECKMANN, SMITH>(f, m, avx2),
+        (BECKMANN, _) => kernel_for::<BECKMANN, SMITH_SEPARABLE>(f, m, avx2),
+        (_, V_CAVITY) => kernel_for::<GGX, V_CAVITY>(f, m, avx2),
+        (_, SMITH) => kernel_for::<GGX, SMITH>(f, m, avx2),
+        (_, _) => kernel_for::<GGX, SMITH_SEPARABLE>(f, m, avx2),
     }
 }
 
@@ -644,5 +660,56 @@ impl FastBrdf for Prepared {
             return;
         }
         (self.fast_kernel)(p, wi, wo, diffuse, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
+    /// the same order; only the vector width differs).
+    #[test]
+    fn avx2_and_baseline_kernels_agree() {
+        if !avx2_available() {
+            return;
+        }
+        let n = 1000;
+        let mut wi = Vec::with_capacity(n);
+        let mut wo = Vec::with_capacity(n);
+        for k in 0..n {
+            let x = k as f64;
+            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5707), x * 0.37);
+            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5707), -x * 0.91);
+            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
+            wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
+        }
+        for dist in [Dist::Beckmann, Dist::Ggx] {
+            for geom in [Geom::VCavity, Geom::Smith, Geom::SmithSeparable] {
+                for fres in [Fres::Dielectric, Fres::Schlick] {
+                    for f0 in [[0.04; 3], [0.0, 0.3, 1.0], [1.0 - 1e-9, 0.5, 0.02]] {
+                        for roughness in [1e-4, 0.05, 0.7, 2.0] {
+                            let d = f0.map(Dielectric::from_f0);
+                            let p = FastParams::new(
+                                dist, geom, fres, roughness, f0, [1.5; 3], [0.1; 3], &d,
+                            );
+                            let mut a = vec![[0.0f32; 3]; n];
+                            let mut b = vec![[0.0f32; 3]; n];
+                            kernel(&p, false)(&p, &wi, &wo, [0.1; 3], &mut a);
+                            kernel(&p, true)(&p, &wi, &wo, [0.1; 3], &mut b);
+                            for k in 0..n {
+                                for ch in 0..3 {
+                                    assert_eq!(
+                                        a[k][ch].to_bits(),
+                                        b[k][ch].to_bits(),
+                                        "{dist:?} {geom:?} {fres:?} {f0:?} {roughness} pair {k}"
+                                    );
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
     }
 }
