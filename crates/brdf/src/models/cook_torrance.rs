@@ -679,8 +679,8 @@ mod tests {
         let mut wo = Vec::with_capacity(n);
         for k in 0..n {
             let x = k as f64;
-            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5707), x * 0.37);
-            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5707), -x * 0.91);
+            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5), x * 0.37);
+            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5), -x * 0.91);
             wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
             wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
         }
