@@ -6,6 +6,7 @@
 
 pub mod abc;
 pub mod beckmann;
+pub mod beckmann_rational;
 pub mod corner_cube;
 pub mod fresnel;
 pub mod fresnel_bagher;
