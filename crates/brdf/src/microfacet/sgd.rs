@@ -2,7 +2,9 @@
 //! "Accurate fitting of measured reflectances using a Shifted Gamma micro-facet distribution",
 //! CGF 31(4), 2012; `bagher_sgd.md`, "Formula"):
 //!
-//!     D = K e^(−t) / (π t^p cos⁴θh),  t = α + tan²θh/α,  K = 1/(α Γ(1 − p, α)),
+//! ```text
+//! D = K e^(−t) / (π t^p cos⁴θh),  t = α + tan²θh/α,  K = 1/(α Γ(1 − p, α)),
+//! ```
 //!
 //! normalised so that ∫ D cos θh dω = 1. Its slope density is P22(u) = D cos⁴θh with u = tan²θh.
 

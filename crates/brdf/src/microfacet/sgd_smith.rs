@@ -1,7 +1,9 @@
 //! The exact Smith masking term of the Shifted Gamma Distribution (Smith 1967; Heitz 2014,
 //! eq. 72; `bagher_sgd.md`, "Exact Smith G1"): G1 = μ/(μ + M(μ)), μ = cot θ, with
 //!
-//!     M(μ) = ∫_{μ²}^∞ P22(u) [√(u − μ²) − μ acos(μ/√u)] du = μ·Λ,
+//! ```text
+//! M(μ) = ∫_{μ²}^∞ P22(u) [√(u − μ²) − μ acos(μ/√u)] du = μ·Λ,
+//! ```
 //!
 //! evaluated after u = μ² + α v² as (K/π) e^(−t0) ∫₀^6.5 e^(−v²)(t0 + v²)^(−p)
 //! [√α v − μ atan(√α v/μ)] 2α v dv, t0 = α + μ²/α, by 24-point Gauss–Legendre on a graded

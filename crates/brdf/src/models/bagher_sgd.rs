@@ -2,7 +2,9 @@
 //! "Accurate fitting of measured reflectances using a Shifted Gamma micro-facet distribution",
 //! CGF 31(4), 2012; `bagher_sgd.md`):
 //!
-//!     f = ρd/π + ρs F(cos θd) D(θh) G1(θi) G1(θo) / (π cos θi cos θo)
+//! ```text
+//! f = ρd/π + ρs F(cos θd) D(θh) G1(θi) G1(θo) / (π cos θi cos θo)
+//! ```
 //!
 //! with the SGD D ([`crate::microfacet::sgd`]), Bagher's fitted Fresnel
 //! ([`crate::microfacet::fresnel_bagher`]) and either the published fitted G1
