@@ -1,1 +1,6 @@
-//! Special functions the models need to full double accuracy.
+//! Special functions: double-precision ones for `reference` (Γ(s, x)) and f32 ones written
+//! so that the `fast` loops calling them vectorise.
+
+pub mod fast_f32;
+pub mod gamma;
+pub mod pow_f32;
