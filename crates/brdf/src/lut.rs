@@ -12,7 +12,9 @@
 use crate::albedo::{resolve_model, Accuracy, AccuracyInput, Resolved, MAX_NODES};
 use crate::directions::FieldError;
 use crate::evaluate::eval_pair;
+use crate::microfacet::abc::Abc;
 use crate::microfacet::beckmann::Beckmann;
+use crate::microfacet::shadowing::v_cavity;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components};
 use crate::params::{ParamInput, ParamKind, ParamValue, Params};
@@ -194,6 +196,17 @@ pub fn unit_fresnel_specular(
             p.set("f0", ParamValue::Rgb([1.0; 3]));
             p.set("f1", ParamValue::Rgb([0.0; 3]));
         }
+        "low_microfacet" => {
+            let k = if p.choice("normalization") == "one" {
+                1.0
+            } else {
+                std::f64::consts::PI
+            };
+            return Ok(Box::new(AbcVCavity {
+                d: Abc::new(p.scalar("b"), p.scalar("c")),
+                a_over_k: p.rgb("a").map(|a| a / k),
+            }));
+        }
         "guo_retro" => {
             return Ok(Box::new(SeparableBeckmann {
                 d: Beckmann::new(p.scalar("alpha")),
@@ -226,6 +239,38 @@ impl Brdf for SeparableBeckmann {
         let d = self.d.d(hv.tan2_theta_h);
         let g1 = |w: DVec3| 1.0 / (1.0 + self.d.lambda(tan2_theta(w)));
         [self.ks * d * g1(wi) * g1(wo) / (4.0 * wi.z * wo.z); 3]
+    }
+    fn reciprocal(&self) -> bool {
+        true
+    }
+    fn integration_lobe(&self, component: Component, _channel: usize) -> Lobe<'_> {
+        match component {
+            Component::Specular => Lobe::Microfacet(&self.d),
+            _ => Lobe::Diffuse,
+        }
+    }
+}
+
+/// A·D·G/(k cos θi cos θo) with the ABC D and the V-cavity G: `low_microfacet`'s specular
+/// term (`low_microfacet.md`) with F = 1.
+struct AbcVCavity {
+    d: Abc,
+    a_over_k: [f64; 3],
+}
+
+impl Brdf for AbcVCavity {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        if !components.has(Component::Specular) {
+            return [0.0; 3];
+        }
+        let hv = HalfVector::new(wi, wo);
+        // 1 − cos θh from the components, without cancellation.
+        let h = hv.h;
+        let d = self
+            .d
+            .d_of_one_minus_cos((h.x * h.x + h.y * h.y) / (1.0 + h.z));
+        let s = d * v_cavity(wi, wo, &hv) / (wi.z * wo.z);
+        self.a_over_k.map(|a| a * s)
     }
     fn reciprocal(&self) -> bool {
         true

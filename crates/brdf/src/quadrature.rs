@@ -366,8 +366,11 @@ fn cdf_at(d: &dyn Distribution, theta: f64) -> f64 {
         return 0.0;
     }
     let target = theta.tan().powi(2);
+    if let Some(u) = d.cdf_tan2(target) {
+        return u.clamp(0.0, 1.0);
+    }
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    for _ in 0..200 {
+    for _ in 0..64 {
         let mid = 0.5 * (lo + hi);
         if mid <= lo || mid >= hi {
             break;

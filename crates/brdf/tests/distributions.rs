@@ -228,3 +228,99 @@ fn cook_torrance_e_avg_from_pieces() {
         }
     }
 }
+
+/// ∫ D cos θh dω = 1 for the SGD of every published channel fit, with the computed K
+/// (`bagher_sgd.md`, "Identities for tests"), on the sampler-independent graded θh grid.
+#[test]
+fn sgd_of_every_published_fit_integrates_to_one() {
+    use brdf::microfacet::sgd::Sgd;
+    let csv = include_str!("../data/bagher2012_merl_sgd_fits.csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).expect("column");
+    let (ia, ip) = (col("alpha"), col("p"));
+    let mut worst: f64 = 0.0;
+    let mut count = 0;
+    for line in lines.filter(|l| !l.trim().is_empty()) {
+        let r: Vec<&str> = line.split(',').collect();
+        let alpha: f64 = r[ia].parse().expect("alpha");
+        let p: f64 = r[ip].parse().expect("p");
+        let d = Sgd::new(alpha, p);
+        // tan θh of the lobe's shoulder is about α (t = α + tan²/α stays near α below it).
+        let e = projected_area_direct(
+            &d,
+            alpha.min(alpha.sqrt()),
+            std::f64::consts::FRAC_PI_2,
+            Rule::new(768, 1),
+        );
+        worst = worst.max((e.value[0] - 1.0).abs());
+        assert!(
+            (e.value[0] - 1.0).abs() < 1e-6,
+            "α = {alpha}, p = {p}: {} (estimate {:e})",
+            e.value[0],
+            e.error[0]
+        );
+        count += 1;
+    }
+    assert_eq!(count, 300);
+    println!("SGD, 300 fits: worst |∫ D cos − 1| = {worst:.2e}");
+}
+
+/// The ABC distribution is not normalised; its projected area has the closed form of
+/// `low_microfacet.md` (values from there, agreeing with adaptive quadrature to 12 digits).
+#[test]
+fn abc_projected_area_matches_its_closed_form() {
+    use brdf::microfacet::abc::Abc;
+    let cases = [
+        (10.0, 1.0, 1.02898770736),
+        (10.0, 2.0, 0.477654327256),
+        (1e4, 0.95, 0.00640238160098),
+        (1e7, 1.3, 2.07062915472e-6),
+        (33710.691139, 1.023289, 0.00157562528996),
+    ];
+    for (b, c, expect) in cases {
+        let d = Abc::new(b, c);
+        let width = (2.0 / b).sqrt().min(1.0);
+        let e = projected_area_direct(&d, width, std::f64::consts::FRAC_PI_2, Rule::new(768, 1));
+        let rel = (e.value[0] - expect).abs() / expect;
+        assert!(rel < 1e-9, "B = {b}, C = {c}: {} vs {expect}", e.value[0]);
+        let closed = d.projected_area();
+        assert!(
+            (closed - expect).abs() / expect < 1e-10,
+            "closed form {closed} vs {expect}"
+        );
+        // The sampler agrees with D (∫ through the inverse CDF = projected_area).
+        let s = projected_area(&d, Rule::new(128, 4));
+        assert!((s.value[0] - closed).abs() / closed < 1e-9);
+        for u in [0.1, 0.5, 0.9] {
+            let theta = d.sample_tan2(u).sqrt().atan();
+            let part = projected_area_direct(&d, width, theta, Rule::new(768, 1));
+            assert!(
+                (part.value[0] / closed - u).abs() < 1e-7,
+                "B = {b}, C = {c}, u = {u}: {}",
+                part.value[0] / closed
+            );
+        }
+    }
+}
+
+/// The closed-form CDFs (used for panel edges) invert the samplers.
+#[test]
+fn closed_form_cdfs_invert_the_samplers() {
+    use brdf::microfacet::abc::Abc;
+    use brdf::microfacet::sgd::Sgd;
+    let ds: Vec<Box<dyn Distribution>> = vec![
+        Box::new(Beckmann::new(0.3)),
+        Box::new(Ggx::new(0.05)),
+        Box::new(Sgd::new(0.127954, 0.781093)),
+        Box::new(Sgd::new(3.1e-5, 1.776)),
+        Box::new(Abc::new(33710.691139, 1.023289)),
+    ];
+    for d in &ds {
+        for u in [1e-6, 0.01, 0.3, 0.7, 0.999, 1.0 - 1e-9] {
+            let t = d.sample_tan2(u);
+            let back = d.cdf_tan2(t).expect("closed form");
+            assert!((back - u).abs() < 1e-9 * u.max(1e-3), "u = {u}: {back}");
+        }
+    }
+}

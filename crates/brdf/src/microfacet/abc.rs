@@ -168,6 +168,16 @@ impl Distribution for Abc {
     }
 
     /// The inverse CDF of D cos θh/projected_area: tan²θh = x(2 − x)/(1 − x)², x = 1 − cos θh.
+    /// P(w) at w = B(1 − cos θh), 1 − cos θh from tan²θh without cancellation.
+    fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        if !tan2_theta_h.is_finite() {
+            return Some(1.0);
+        }
+        let s = (1.0 + tan2_theta_h).sqrt();
+        let x = tan2_theta_h / (s * (1.0 + s));
+        Some(self.cdf_projected(self.b * x).clamp(0.0, 1.0))
+    }
+
     fn sample_tan2(&self, u: f64) -> f64 {
         let x = self.sample_projected_one_minus_cos(u);
         let cos = 1.0 - x;

@@ -36,6 +36,11 @@ impl Distribution for Beckmann {
     fn sample_tan2(&self, u: f64) -> f64 {
         -self.roughness * self.roughness * (-u).ln_1p()
     }
+
+    /// u = 1 − exp(−tan²θh/r²).
+    fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        Some(-(-tan2_theta_h * self.inv_r2).exp_m1())
+    }
 }
 
 impl SmithLambda for Beckmann {

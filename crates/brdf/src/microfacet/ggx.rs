@@ -34,6 +34,14 @@ impl Distribution for Ggx {
     fn sample_tan2(&self, u: f64) -> f64 {
         self.r2 * u / (1.0 - u)
     }
+
+    /// u = tan²θh/(α² + tan²θh).
+    fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        if !tan2_theta_h.is_finite() {
+            return Some(1.0);
+        }
+        Some(tan2_theta_h / (self.r2 + tan2_theta_h))
+    }
 }
 
 impl SmithLambda for Ggx {

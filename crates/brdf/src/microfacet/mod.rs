@@ -67,6 +67,13 @@ pub trait Distribution: Send + Sync {
     /// The inverse CDF of the density D cos θh / projected_area over θh: u ∈ [0, 1) ↦ tan²θh.
     /// Quadrature integrates in u (`formats.md`, section 4).
     fn sample_tan2(&self, u: f64) -> f64;
+
+    /// The CDF of D cos θh / projected_area at tan²θh (the inverse of `sample_tan2`), where a
+    /// closed form exists; quadrature finds panel edges with it (else by bisection).
+    fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        let _ = tan2_theta_h;
+        None
+    }
 }
 
 /// Smith's Λ for distributions that have one (Heitz 2014, eq. 72 onwards).

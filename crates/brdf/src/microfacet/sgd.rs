@@ -164,6 +164,10 @@ impl Distribution for Sgd {
     }
 
     /// Solves Γ(1 − p, t) = (1 − u) Γ(1 − p, α) for t and returns α(t − α).
+    fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        Some(self.cdf(tan2_theta_h))
+    }
+
     fn sample_tan2(&self, u: f64) -> f64 {
         if u <= 0.0 {
             return 0.0;

@@ -253,6 +253,20 @@ impl Brdf for Prepared {
         out
     }
 
+    /// Each channel has its own SGD (α and p are rgb): integrate over h through its CDF.
+    fn integration_lobe(
+        &self,
+        component: Component,
+        channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => {
+                crate::quadrature::Lobe::Microfacet(&self.channels[channel.min(2)].sgd)
+            }
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }

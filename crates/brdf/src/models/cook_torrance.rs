@@ -213,6 +213,20 @@ impl Brdf for Prepared {
         out
     }
 
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match (component, self.dist) {
+            (Component::Specular, Dist::Beckmann) => {
+                crate::quadrature::Lobe::Microfacet(&self.beckmann)
+            }
+            (Component::Specular, Dist::Ggx) => crate::quadrature::Lobe::Microfacet(&self.ggx),
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }

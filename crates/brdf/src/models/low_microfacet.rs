@@ -163,6 +163,17 @@ impl Brdf for Prepared {
         f
     }
 
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => crate::quadrature::Lobe::Microfacet(&self.distribution),
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }

@@ -255,6 +255,22 @@ impl Brdf for Prepared {
         f
     }
 
+    /// S falls to half at ‖Dp‖ ≈ 1/√B, about that angle from the mirror direction; its
+    /// power-law tail is covered by the geometric panels.
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => crate::quadrature::Lobe::Peaked {
+                axis: crate::quadrature::LobeAxis::Mirror,
+                width: (1.0 / self.b).sqrt().min(std::f64::consts::PI),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }
