@@ -330,3 +330,129 @@ fn requests_are_validated_with_pointers() {
     let errs = req.validate().err().expect("refused");
     assert_eq!(errs[0].pointer, "/model");
 }
+
+/// The reference table through the request path and the `cook_torrance` model: `node` texels
+/// with W = 11 hit μ = 0.1, 0.5, 1 and H = 5 rows with `perceptual` hit p = 0.25 … 1.
+#[test]
+fn cook_torrance_reference_through_the_request() {
+    let mut req = base(LutKind::Dfg, "cook_torrance");
+    req.size = Some(vec![11, 5]);
+    req.texel = brdf::lut::Texel::Node;
+    req.roughness.mapping = Mapping::Perceptual;
+    req.params
+        .insert("distribution".into(), ParamInput::Name("ggx".into()));
+    req.params
+        .insert("geometry".into(), ParamInput::Name("smith".into()));
+    let t = request(req);
+    for (p, mu, b, _y, a) in REFERENCE {
+        let j = (p * 4.0_f64).round() as usize;
+        let i = (mu * 10.0_f64).round() as usize;
+        let at = (j * 11 + i) * 2;
+        let (got_a, got_b) = (t.values[at] as f64, t.values[at + 1] as f64);
+        assert!(
+            (got_a - a).abs() < 2e-4 && (got_b - b).abs() < 2e-4,
+            "p = {p}, μ = {mu}: ({got_a}, {got_b}) vs ({a}, {b})"
+        );
+    }
+    println!("cook_torrance DFG: estimated max error {:.2e}", t.max_error);
+}
+
+/// The unit-Fresnel specular terms the LUT builds for `low_microfacet` and `guo_retro` are the
+/// models' own specular terms divided by their Fresnel factor.
+#[test]
+fn unit_fresnel_terms_match_the_models() {
+    use brdf::microfacet::fresnel::Dielectric;
+    let spec = Components::of(&[Component::Specular]);
+    for (model, eta) in [("low_microfacet", 1.40044), ("guo_retro", 1.56)] {
+        let mut errors = Vec::new();
+        let r = brdf::albedo::resolve_model(model, &Default::default(), None, &mut errors)
+            .expect("registered");
+        let unit = brdf::lut::unit_fresnel_specular(&r, &r.params).expect("LUT model");
+        let fresnel = Dielectric::from_eta(eta);
+        for k in 0..200 {
+            let a = brdf::geometry::from_angles(0.007 * k as f64 % 1.5, 0.37 * k as f64);
+            let b = brdf::geometry::from_angles(0.013 * k as f64 % 1.5, 1.9 + 0.11 * k as f64);
+            let m = brdf::eval_pair(r.brdf.as_ref(), a, b, spec);
+            let u = brdf::eval_pair(unit.as_ref(), a, b, spec);
+            let c = HalfVector::new(a, b).cos_theta_d;
+            for ch in 0..3 {
+                let want = u[ch] * fresnel.eval(c);
+                assert!(
+                    (m[ch] - want).abs() <= 1e-12 * m[ch].abs().max(1e-300),
+                    "{model}: {} vs {want}",
+                    m[ch]
+                );
+            }
+        }
+    }
+}
+
+/// Every LUT model and kind runs through the request at a small size: finite, ≥ 0.
+#[test]
+fn every_lut_model_and_kind_runs() {
+    for model in brdf::lut::LUT_MODELS {
+        for kind in [LutKind::Dfg, LutKind::Albedo, LutKind::AlbedoAverage] {
+            let mut req = base(kind, model);
+            req.size = Some(if kind == LutKind::AlbedoAverage {
+                vec![4]
+            } else {
+                vec![5, 4]
+            });
+            req.mu_nodes = (kind == LutKind::AlbedoAverage).then_some(8);
+            req.diffuse = kind == LutKind::Dfg;
+            req.accuracy = Some(brdf::albedo::AccuracyInput {
+                nodes: Some(32),
+                azimuthal_nodes: None,
+                tolerance: None,
+            });
+            let t = request(req);
+            assert!(
+                t.values.iter().all(|v| v.is_finite() && *v >= 0.0),
+                "{model} {kind:?}: {:?}",
+                t.values
+            );
+            assert!(t.check_dtype().is_ok());
+        }
+    }
+}
+
+/// Smith Λ of the SGD from its exact G1 (`bagher_sgd.md`): Λ = M(μ)/μ, μ = cot θ.
+struct SgdLambda(brdf::microfacet::sgd_smith::SgdSmith);
+
+impl SmithLambda for SgdLambda {
+    fn lambda(&self, tan2: f64) -> f64 {
+        if tan2 <= 0.0 {
+            return 0.0;
+        }
+        let g1 = self.0.g1_mu(1.0 / tan2.sqrt());
+        1.0 / g1 - 1.0
+    }
+}
+
+/// The weak white furnace for the SGD, at every roughness and view angle of a 32 × 32 table
+/// (α direct on [0, 1], texel centres) for tail exponents p = 0, 0.78, 1.5, 1.99.
+#[test]
+fn weak_white_furnace_sgd() {
+    use brdf::microfacet::sgd::Sgd;
+    use brdf::microfacet::sgd_smith::SgdSmith;
+    let rule = Rule::new(48, 24);
+    let mut worst: f64 = 0.0;
+    let mut at = (0.0, 0.0, 0.0);
+    for p in [0.0, 0.781093, 1.5, 1.99] {
+        for j in 0..32 {
+            let alpha = ((j as f64 + 0.5) / 32.0).max(1e-6);
+            let d = Sgd::new(alpha, p);
+            let lambda = SgdLambda(SgdSmith::new(&d));
+            for i in 0..32 {
+                let mu = (i as f64 + 0.5) / 32.0;
+                let v = weak_white_furnace(&d, &lambda, brdf::lut::view(mu), rule).value[0];
+                if (v - 1.0).abs() > worst {
+                    worst = (v - 1.0).abs();
+                    at = (p, alpha, mu);
+                }
+            }
+        }
+    }
+    println!("SGD weak white furnace: worst |value − 1| = {worst:.2e} at (p, α, μ) = {at:?}");
+    assert!(worst < 1e-4, "{worst} at {at:?}");
+}
