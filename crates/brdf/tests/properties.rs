@@ -246,8 +246,9 @@ fn check_set(
                     let scale = f[c].abs().max(g[c].abs());
                     check!(
                         stats,
-                        (f[c] - g[c]).abs() <= 1e-12 * scale,
-                        "{name} reciprocity {comps:?} wi={wi} wo={wo}: {} vs {} [{what}]",
+                        // Subnormal values carry fewer than 12 digits.
+                        (f[c] - g[c]).abs() <= 1e-12 * scale || scale < 1e-300,
+                        "{name} reciprocity {comps:?} wi={wi} wo={wo}: {:e} vs {:e} [{what}]",
                         f[c],
                         g[c]
                     );
