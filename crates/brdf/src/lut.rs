@@ -369,6 +369,9 @@ pub fn albedo_average(
     }
 }
 
+/// A row's unit-Fresnel specular and, for the diffuse channel, the model as requested.
+type RowBrdfs = (Box<dyn Brdf>, Option<Box<dyn Brdf>>);
+
 /// A validated `/v1/lut` request.
 pub struct LutJob {
     pub kind: LutKind,
@@ -792,7 +795,7 @@ impl LutJob {
 
     /// The evaluators of row j: the unit-Fresnel specular and (for the diffuse channel) the
     /// model as requested, both at the row's parameter value.
-    fn row_brdfs(&self, j: usize) -> Result<(Box<dyn Brdf>, Option<Box<dyn Brdf>>), LutError> {
+    fn row_brdfs(&self, j: usize) -> Result<RowBrdfs, LutError> {
         let p = self.row_parameter(j);
         let mut params = self.resolved.params.clone();
         params.set(

@@ -281,7 +281,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
             let panels: Vec<(f64, f64)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
             let count = panels.len();
             for (lo, hi) in panels {
-                if !(hi > lo) {
+                if hi <= lo || hi.is_nan() || lo.is_nan() {
                     continue;
                 }
                 let gl = GaussLegendre::get(panel_nodes(n, hi - lo, u_end, count));
@@ -298,7 +298,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
                     let cos = 1.0 / (1.0 + tan2).sqrt();
                     let sin = (tan2 / (1.0 + tan2)).sqrt();
                     let density = d.d(tan2) * cos;
-                    if !(density > 0.0) || !density.is_finite() {
+                    if density.is_nan() || density <= 0.0 || !density.is_finite() {
                         continue;
                     }
                     out.push(Ring {

@@ -75,7 +75,7 @@ fn lambert_albedo_is_its_parameter() {
     for rho in [0.0, 0.25, 1.0] {
         let p = [("albedo".to_string(), brdf::ParamInput::Number(rho))];
         let b = brdf::prepare(model, p.iter().map(|(k, v)| (k.as_str(), v))).unwrap();
-        for theta in [0.0, 0.5, 1.2, 1.5707] {
+        for theta in [0.0, 0.5, 1.2, 1.5] {
             let wo = brdf::geometry::from_angles(theta, 0.0);
             let e = albedo_with_rule(
                 b.as_ref(),

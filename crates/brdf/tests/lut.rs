@@ -137,6 +137,9 @@ fn kulla_conty_compensation_closes_the_furnace() {
     }
 }
 
+/// The furnace value of one distribution as a function of the view direction.
+type FurnaceFn = Box<dyn Fn(DVec3) -> f64>;
+
 /// Heitz 2014: ∫ D(h) G1(wo) / (4|cos θo|) dωi = 1 over the whole sphere of wi, for every
 /// normalised distribution, at every roughness and view angle of the default 128 × 128 DFG
 /// table (texel centres, roughness direct on [0, 1] and perceptual) and at the 32 × 32
@@ -152,7 +155,7 @@ fn weak_white_furnace_holds_for_every_table_texel() {
             let r = (j as f64 + 0.5) / n as f64;
             for p in [r, r * r] {
                 let p = p.max(1e-4);
-                let ds: [(&str, Box<dyn Fn(DVec3) -> f64>); 2] = [
+                let ds: [(&str, FurnaceFn); 2] = [
                     ("beckmann", {
                         let d = Beckmann::new(p);
                         Box::new(move |wo| weak_white_furnace(&d, &d, wo, rule).value[0])

@@ -74,6 +74,9 @@ fn enum_combinations(catalogue: &[ParamSpec]) -> Vec<Vec<(&'static str, &'static
     combos
 }
 
+/// How each parameter of a set is chosen.
+type PickFn = Box<dyn Fn(&ParamSpec) -> Pick>;
+
 #[derive(Clone, Copy)]
 enum Pick {
     Random,
@@ -193,14 +196,16 @@ fn check_pair(
 ) -> [f64; 3] {
     let f = eval_pair(brdf, wi, wo, comps);
     for v in f {
-        assert!(
+        check!(
+            stats,
             v.is_finite() && v >= 0.0,
-            "{name} [{what}] wi={wi} wo={wo} {comps:?}: {f:?}"
+            "{name} not finite or < 0 [{what}] wi={wi} wo={wo} {comps:?}: {f:?}"
         );
     }
     if wi.z <= 0.0 || wo.z <= 0.0 {
-        assert_eq!(
-            f, [0.0; 3],
+        check!(
+            stats,
+            f == [0.0; 3],
             "{name} [{what}] below the horizon: wi={wi} wo={wo}"
         );
     }
@@ -367,7 +372,7 @@ fn every_model_is_finite_nonnegative_reciprocal_and_continuous() {
         let mut rng = Rng(0x5EED_0000 + m as u64);
         let mut stats = Stats::default();
         for combo in enum_combinations(info.parameters) {
-            let mut picks: Vec<Box<dyn Fn(&ParamSpec) -> Pick>> = vec![
+            let mut picks: Vec<PickFn> = vec![
                 Box::new(|_| Pick::Default),
                 Box::new(|_| Pick::Min),
                 Box::new(|_| Pick::Max),
