@@ -120,6 +120,11 @@ pub enum Lobe<'a> {
     /// A lobe about an axis, falling to 1/e of its peak at the polar angle `width` (radians)
     /// from it; heavy tails are fine (the radial panels are graded geometrically).
     Peaked { axis: LobeAxis, width: f64 },
+    /// A half-vector lobe in slope space that falls to 1/e at the slope (tan θh) `width_x`
+    /// along x and `width_y` along y (anisotropic Ward, Ashikhmin–Shirley). Integrated in
+    /// stretched polar coordinates of the slope, over exactly the region where the free
+    /// direction is above the horizon (a disk in slope space).
+    Slopes { width_x: f64, width_y: f64 },
 }
 
 impl std::fmt::Debug for Lobe<'_> {
@@ -128,6 +133,7 @@ impl std::fmt::Debug for Lobe<'_> {
             Lobe::Diffuse => write!(f, "Diffuse"),
             Lobe::Microfacet(_) => write!(f, "Microfacet"),
             Lobe::Peaked { axis, width } => write!(f, "Peaked({axis:?}, {width})"),
+            Lobe::Slopes { width_x, width_y } => write!(f, "Slopes({width_x}, {width_y})"),
         }
     }
 }
@@ -143,6 +149,13 @@ impl Lobe<'_> {
             (Lobe::Peaked { axis: a, width: w }, Lobe::Peaked { axis: b, width: v }) => {
                 a == b && w == v
             }
+            (
+                Lobe::Slopes { width_x, width_y },
+                Lobe::Slopes {
+                    width_x: x,
+                    width_y: y,
+                },
+            ) => width_x == x && width_y == y,
             _ => false,
         }
     }
@@ -418,6 +431,9 @@ where
 {
     let u = fixed;
     let (space, radial) = match *lobe {
+        Lobe::Slopes { width_x, width_y } => {
+            return integrate_slopes(u, width_x, width_y, symmetric, rule, g);
+        }
         Lobe::Diffuse => (Space::Direct { axis: DVec3::Z }, Radial::CosSquared),
         Lobe::Microfacet(d) => (Space::Half, Radial::InverseCdf(d)),
         Lobe::Peaked { axis, width } => match axis {
@@ -522,6 +538,69 @@ where
                     sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
                 }
             }
+        }
+    }
+    sum
+}
+
+/// The slope-space rule of [`Lobe::Slopes`]. The half vector is h ∝ (s_x, s_y, 1) with
+/// s = ρ (w_x cos ψ, w_y sin ψ), dωh = cos³θh ds_x ds_y = w_x w_y ρ cos³θh dρ dψ. The free
+/// direction v = 2(u·h)h − u is above the horizon exactly for s in the disk
+/// |s − (u_x, u_y)/u_z| < 1/u_z, which contains s = 0, so every ray ψ runs from ρ = 0 to its
+/// exit ρ_max(ψ), on panels [0, ½], [½, 1], [1, 2], … (the lobe's scale is ρ = 1).
+fn integrate_slopes<G>(
+    u: DVec3,
+    width_x: f64,
+    width_y: f64,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+) -> [f64; 3]
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let (wx, wy) = (width_x.clamp(1e-9, 1e3), width_y.clamp(1e-9, 1e3));
+    let center = (u.x / u.z, u.y / u.z);
+    let r2 = 1.0 / (u.z * u.z);
+    let c2_minus_r2 = center.0 * center.0 + center.1 * center.1 - r2;
+    let (psi_end, factor) = if symmetric { (PI, 2.0) } else { (2.0 * PI, 1.0) };
+    let gl_psi = GaussLegendre::get(rule.azimuthal);
+    let gl_rho = GaussLegendre::get(rule.radial.div_ceil(8).max(1));
+    let mut sum = [0.0f64; 3];
+    for (psi, w_psi) in gl_psi.on(0.0, psi_end) {
+        let (sp, cp) = psi.sin_cos();
+        let e = (wx * cp, wy * sp);
+        let ee = e.0 * e.0 + e.1 * e.1;
+        let ec = e.0 * center.0 + e.1 * center.1;
+        let rho_max = (ec + (ec * ec - ee * c2_minus_r2).max(0.0).sqrt()) / ee;
+        let mut lo = 0.0;
+        let mut hi = 0.5f64.min(rho_max);
+        let mut ray = [0.0f64; 3];
+        while lo < rho_max {
+            for (rho, w_rho) in gl_rho.on(lo, hi) {
+                let s = (rho * e.0, rho * e.1);
+                let n2 = 1.0 + s.0 * s.0 + s.1 * s.1;
+                let inv_n = 1.0 / n2.sqrt();
+                let h = DVec3::new(s.0 * inv_n, s.1 * inv_n, inv_n);
+                let u_dot_h = u.dot(h);
+                if u_dot_h <= 0.0 {
+                    continue;
+                }
+                let v = h * (2.0 * u_dot_h) - u;
+                if v.z <= 0.0 {
+                    continue;
+                }
+                let val = g(v);
+                let w = w_rho * v.z * 4.0 * u_dot_h * wx * wy * rho * inv_n * inv_n * inv_n;
+                for ch in 0..3 {
+                    ray[ch] += val[ch] * w;
+                }
+            }
+            lo = hi;
+            hi = (hi * 2.0).min(rho_max);
+        }
+        for ch in 0..3 {
+            sum[ch] += ray[ch] * w_psi * factor;
         }
     }
     sum
@@ -726,11 +805,22 @@ mod tests {
                 axis: LobeAxis::Half,
                 width: 0.05,
             },
+            Lobe::Slopes {
+                width_x: 0.05,
+                width_y: 0.5,
+            },
         ] {
             for sym in [false, true] {
                 let e = integrate(&lobe, u, sym, Rule::new(256, 128), &|_v: DVec3| [1.0; 3]);
+                // A constant is the worst case for the stretched slope rule (its scale is the
+                // lobe's, not the background's); there the error estimate must still hold.
+                let tol = if matches!(lobe, Lobe::Slopes { .. }) {
+                    e.error[0]
+                } else {
+                    1e-6
+                };
                 assert!(
-                    (e.value[0] - PI).abs() < 1e-6,
+                    (e.value[0] - PI).abs() < tol,
                     "{lobe:?} sym {sym}: {:?}",
                     e
                 );
