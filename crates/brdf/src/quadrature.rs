@@ -121,9 +121,10 @@ pub enum Lobe<'a> {
     /// from it; heavy tails are fine (the radial panels are graded geometrically).
     Peaked { axis: LobeAxis, width: f64 },
     /// A half-vector lobe in slope space that falls to 1/e at the slope (tan θh) `width_x`
-    /// along x and `width_y` along y (anisotropic Ward, Ashikhmin–Shirley). Integrated in
-    /// stretched polar coordinates of the slope, over exactly the region where the free
-    /// direction is above the horizon (a disk in slope space).
+    /// along x and `width_y` along y (anisotropic Ward, Ashikhmin–Shirley). Within 30° of the
+    /// normal it is integrated in stretched polar coordinates of the slope, over exactly the
+    /// region where the free direction is above the horizon (a disk in slope space); further
+    /// out as `Peaked { axis: Half, width: atan(min width) }`.
     Slopes { width_x: f64, width_y: f64 },
 }
 
@@ -431,9 +432,20 @@ where
 {
     let u = fixed;
     let (space, radial) = match *lobe {
-        Lobe::Slopes { width_x, width_y } => {
+        // The star-shaped slope domain grows a sharp feature in ψ towards grazing u, where
+        // the polar rule about n with horizon arcs is both more accurate and more honest
+        // (measured on anisotropic Ward and Ashikhmin–Shirley lobes); below 30° the stretched
+        // rule wins by orders of magnitude.
+        Lobe::Slopes { width_x, width_y } if u.z >= SLOPES_MIN_COS => {
             return integrate_slopes(u, width_x, width_y, symmetric, rule, g);
         }
+        Lobe::Slopes { width_x, width_y } => (
+            Space::Half,
+            Radial::Graded {
+                width: width_x.min(width_y).atan(),
+                max: FRAC_PI_2,
+            },
+        ),
         Lobe::Diffuse => (Space::Direct { axis: DVec3::Z }, Radial::CosSquared),
         Lobe::Microfacet(d) => (Space::Half, Radial::InverseCdf(d)),
         Lobe::Peaked { axis, width } => match axis {
@@ -543,6 +555,10 @@ where
     sum
 }
 
+/// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
+/// slope rule.
+const SLOPES_MIN_COS: f64 = 0.866_025_403_784_438_6;
+
 /// The slope-space rule of [`Lobe::Slopes`]. The half vector is h ∝ (s_x, s_y, 1) with
 /// s = ρ (w_x cos ψ, w_y sin ψ), dωh = cos³θh ds_x ds_y = w_x w_y ρ cos³θh dρ dψ. The free
 /// direction v = 2(u·h)h − u is above the horizon exactly for s in the disk
@@ -563,7 +579,11 @@ where
     let center = (u.x / u.z, u.y / u.z);
     let r2 = 1.0 / (u.z * u.z);
     let c2_minus_r2 = center.0 * center.0 + center.1 * center.1 - r2;
-    let (psi_end, factor) = if symmetric { (PI, 2.0) } else { (2.0 * PI, 1.0) };
+    let (psi_end, factor) = if symmetric {
+        (PI, 2.0)
+    } else {
+        (2.0 * PI, 1.0)
+    };
     let gl_psi = GaussLegendre::get(rule.azimuthal);
     let gl_rho = GaussLegendre::get(rule.radial.div_ceil(8).max(1));
     let mut sum = [0.0f64; 3];
@@ -819,11 +839,7 @@ mod tests {
                 } else {
                     1e-6
                 };
-                assert!(
-                    (e.value[0] - PI).abs() < tol,
-                    "{lobe:?} sym {sym}: {:?}",
-                    e
-                );
+                assert!((e.value[0] - PI).abs() < tol, "{lobe:?} sym {sym}: {:?}", e);
             }
         }
     }
