@@ -1,0 +1,138 @@
+//! A small Prometheus registry: a handful of counters and one histogram, rendered in the
+//! text exposition format (version 0.0.4). Hand-rolled because the set is fixed and tiny.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::Mutex;
+
+/// Upper bounds (seconds) of the request latency histogram.
+pub const LATENCY_BUCKETS: [f64; 14] = [
+    0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0, 30.0,
+];
+
+#[derive(Default)]
+struct Histogram {
+    counts: [u64; LATENCY_BUCKETS.len()],
+    count: u64,
+    sum: f64,
+}
+
+#[derive(Default)]
+pub struct Metrics {
+    requests: Mutex<BTreeMap<(String, u16), u64>>,
+    latency: Mutex<BTreeMap<String, Histogram>>,
+    /// Values computed (pairs × 3 channels).
+    pub evaluations: AtomicU64,
+    /// Response body bytes sent.
+    pub bytes_sent: AtomicU64,
+    /// Requests refused with 503 because every evaluation slot was busy.
+    pub shed: AtomicU64,
+    /// Requests that ran past their deadline.
+    pub deadline_exceeded: AtomicU64,
+    /// Evaluations running now.
+    pub in_flight: AtomicI64,
+}
+
+impl Metrics {
+    /// Records one finished request.
+    pub fn observe(&self, route: &str, status: u16, seconds: f64, bytes: u64) {
+        if let Ok(mut m) = self.requests.lock() {
+            *m.entry((route.to_string(), status)).or_insert(0) += 1;
+        }
+        if let Ok(mut m) = self.latency.lock() {
+            let h = m.entry(route.to_string()).or_default();
+            for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
+                if seconds <= *le {
+                    h.counts[i] += 1;
+                }
+            }
+            h.count += 1;
+            h.sum += seconds;
+        }
+        self.bytes_sent.fetch_add(bytes, Ordering::Relaxed);
+    }
+
+    /// The text exposition format.
+    pub fn render(&self) -> String {
+        let mut out = String::new();
+        out.push_str(
+            "# HELP reflectance_http_requests_total HTTP requests answered, by route and status.\n\
+             # TYPE reflectance_http_requests_total counter\n",
+        );
+        if let Ok(m) = self.requests.lock() {
+            for ((route, status), n) in m.iter() {
+                let _ = writeln!(
+                    out,
+                    "reflectance_http_requests_total{{route=\"{}\",status=\"{status}\"}} {n}",
+                    label(route)
+                );
+            }
+        }
+        out.push_str(
+            "# HELP reflectance_http_request_duration_seconds Time from request to response head.\n\
+             # TYPE reflectance_http_request_duration_seconds histogram\n",
+        );
+        if let Ok(m) = self.latency.lock() {
+            for (route, h) in m.iter() {
+                let r = label(route);
+                for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
+                    let _ = writeln!(
+                        out,
+                        "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"{le}\"}} {}",
+                        h.counts[i]
+                    );
+                }
+                let _ = writeln!(
+                    out,
+                    "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"+Inf\"}} {}\n\
+                     reflectance_http_request_duration_seconds_sum{{route=\"{r}\"}} {}\n\
+                     reflectance_http_request_duration_seconds_count{{route=\"{r}\"}} {}",
+                    h.count, h.sum, h.count
+                );
+            }
+        }
+        let counters = [
+            (
+                "reflectance_evaluations_total",
+                "BRDF values computed (direction pairs times 3 channels).",
+                self.evaluations.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_response_bytes_total",
+                "Response body bytes sent.",
+                self.bytes_sent.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_requests_shed_total",
+                "Requests refused with 503 because all evaluation slots were busy.",
+                self.shed.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_deadline_exceeded_total",
+                "Requests that ran past their deadline (503).",
+                self.deadline_exceeded.load(Ordering::Relaxed),
+            ),
+        ];
+        for (name, help, v) in counters {
+            let _ = writeln!(
+                out,
+                "# HELP {name} {help}\n# TYPE {name} counter\n{name} {v}"
+            );
+        }
+        let _ = writeln!(
+            out,
+            "# HELP reflectance_evaluations_in_flight Evaluations running now.\n\
+             # TYPE reflectance_evaluations_in_flight gauge\n\
+             reflectance_evaluations_in_flight {}",
+            self.in_flight.load(Ordering::Relaxed)
+        );
+        out
+    }
+}
+
+fn label(s: &str) -> String {
+    s.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
+}
