@@ -31,14 +31,23 @@ pub struct EvaluateRequest {
     #[serde(default)]
     pub params: serde_json::Map<String, serde_json::Value>,
     pub directions: DirectionsInput,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "present")]
     pub components: Option<Vec<String>>,
     #[serde(default)]
     pub cosine_weighted: bool,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "present")]
     pub precision: Option<String>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "present")]
     pub dtype: Option<String>,
+}
+
+/// An optional field that, when present, must not be `null` (the contract has no nulls).
+fn present<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    T::deserialize(d).map(Some)
 }
 
 /// Everything the blocking part needs, validated.
