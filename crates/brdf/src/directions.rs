@@ -416,6 +416,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::identity_op)] // the index is written out as i_ti·6 + i_to·2 + i_po
     fn grid_is_row_major_last_axis_fastest() {
         let ax = |v: &[f64]| Axis::Values { values: v.to_vec() };
         let g = Directions::Grid(GridInput {
