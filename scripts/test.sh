@@ -17,15 +17,15 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "cargo test --workspace"
 cargo test --workspace --locked
 
-step "openapi/openapi.json is current with the model registry"
-cargo run --quiet --locked -- openapi --check
-
 step "hadolint Dockerfile"
 hadolint Dockerfile
 
 # The same build the Dockerfile runs.
 step "cargo build --release --locked"
 cargo build --release --locked
+
+step "openapi/openapi.json is current with the model registry"
+./target/release/reflectance openapi --check
 
 step "start the release server"
 workdir=$(mktemp -d)
