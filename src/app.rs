@@ -66,8 +66,7 @@ pub const ROUTES: &[(&str, &str)] = &[
 ];
 
 pub fn router(state: SharedState) -> Router {
-    let body_limit = state.config.max_body_bytes;
-    Router::new()
+    let routes = Router::new()
         .route("/v1/models", get(list_models))
         .route("/v1/models/{name}", get(one_model))
         .route("/v1/evaluate", post(crate::evaluate::evaluate))
@@ -75,7 +74,15 @@ pub fn router(state: SharedState) -> Router {
         .route("/readyz", get(readyz))
         .route("/metrics", get(metrics))
         .route("/version", get(version))
-        .route("/openapi.json", get(openapi))
+        .route("/openapi.json", get(openapi));
+    with_layers(routes, state)
+}
+
+/// The fallback and the layers every route gets (separate so that tests can wrap routes of
+/// their own, e.g. one that panics).
+fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
+    let body_limit = state.config.max_body_bytes;
+    routes
         .fallback(not_found)
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(CatchPanicLayer::custom(panic_to_problem))
@@ -218,4 +225,35 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
         "request"
     );
     resp
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tower::ServiceExt;
+
+    #[test]
+    fn a_panicking_handler_gives_a_problem_500() {
+        async fn boom() -> Response {
+            panic!("deliberate")
+        }
+        let state = AppState::new(Config::default());
+        let app = with_layers(Router::new().route("/boom", get(boom)), state.clone());
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap();
+        let resp = rt
+            .block_on(app.oneshot(Request::builder().uri("/boom").body(Body::empty()).unwrap()))
+            .unwrap();
+        assert_eq!(resp.status(), StatusCode::INTERNAL_SERVER_ERROR);
+        assert_eq!(
+            resp.headers().get(header::CONTENT_TYPE).unwrap(),
+            PROBLEM_JSON
+        );
+        assert!(resp.headers().get("x-request-id").is_some());
+        assert!(state
+            .metrics
+            .render()
+            .contains("reflectance_http_requests_total{route=\"/boom\",status=\"500\"} 1"));
+    }
 }
