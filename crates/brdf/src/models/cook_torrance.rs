@@ -373,9 +373,11 @@ fn fresnel_dielectric_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
     (0.5 * a * a * (1.0 + b * b)).max(f_min)
 }
 
+/// Schlick from m = 1 − c, which the geometry stage forms in f64: near c = 1, 1 − c in f32
+/// has no correct digits, and with f0 → 0 the value is (1 − c)⁵ alone.
 #[inline(always)]
-fn fresnel_schlick_f32(c: f32, f0: f32) -> f32 {
-    let m = (1.0 - c).max(0.0);
+fn fresnel_schlick_f32(one_minus_c: f32, f0: f32) -> f32 {
+    let m = one_minus_c.max(0.0);
     let m2 = m * m;
     f0 + (1.0 - f0) * (m2 * m2 * m)
 }
@@ -419,6 +421,8 @@ struct Block {
     expo: [f32; BLOCK],
     /// |H|².
     len2: [f32; BLOCK],
+    /// 1 − c, c = |H|/2, formed in f64 (Schlick).
+    one_minus_c: [f32; BLOCK],
     hz: [f32; BLOCK],
     cos_i: [f32; BLOCK],
     cos_o: [f32; BLOCK],
@@ -434,6 +438,7 @@ impl Block {
             t: [0.0; BLOCK],
             expo: [0.0; BLOCK],
             len2: [0.0; BLOCK],
+            one_minus_c: [0.0; BLOCK],
             hz: [0.0; BLOCK],
             cos_i: [0.0; BLOCK],
             cos_o: [0.0; BLOCK],
@@ -469,6 +474,12 @@ fn stage_geometry<const DIST: u8, const GEOM: u8>(
             b.t[k] = s2 as f32 / hz2 as f32;
         }
         b.len2[k] = (s2 + hz2) as f32;
+        // 1 − |H|/2 = (4 − |H|²)/(4 + 2|H|) with 4 − |H|² = |wi − wo|² + 2(2 − |wi|² − |wo|²),
+        // which keeps its digits as wi → wo.
+        let (dx, dy, dz) = (a.x - c.x, a.y - c.y, a.z - c.z);
+        let four_minus = (dx * dx + dy * dy + dz * dz)
+            + 2.0 * ((1.0 - a.length_squared()) + (1.0 - c.length_squared()));
+        b.one_minus_c[k] = (four_minus.max(0.0) / (4.0 + 2.0 * (s2 + hz2).sqrt())) as f32;
         b.hz[k] = hz as f32;
         b.cos_i[k] = a.z as f32;
         b.cos_o[k] = c.z as f32;
@@ -527,7 +538,7 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
             } else if FRES == DIELECTRIC_WIDE {
                 fresnel_dielectric_wide_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
             } else {
-                fresnel_schlick_f32(c, p.f0[ch])
+                fresnel_schlick_f32(b.one_minus_c[k], p.f0[ch])
             }
         };
         let (f_r, f_g, f_b) = if MONO {
