@@ -324,3 +324,28 @@ fn closed_form_cdfs_invert_the_samplers() {
         }
     }
 }
+
+/// The same tables through the registered `cook_torrance` model (f0 = 1 makes F ≡ 1 in both
+/// Fresnel forms; kd = 0, ks = 1), with the model's own integration lobe.
+#[test]
+fn cook_torrance_albedo_tables_through_the_model() {
+    use brdf::ParamInput;
+    let model = brdf::models::find("cook_torrance").expect("cook_torrance is registered");
+    for (dist, geom, table) in [
+        ("beckmann", "v_cavity", &BECKMANN_V_CAVITY),
+        ("beckmann", "smith", &BECKMANN_SMITH),
+        ("ggx", "smith", &GGX_SMITH),
+    ] {
+        check_table(&format!("model {dist} + {geom}"), table, &|r| {
+            let p = [
+                ("kd", ParamInput::Number(0.0)),
+                ("ks", ParamInput::Number(1.0)),
+                ("f0", ParamInput::Number(1.0)),
+                ("roughness", ParamInput::Number(r)),
+                ("distribution", ParamInput::Name(dist.into())),
+                ("geometry", ParamInput::Name(geom.into())),
+            ];
+            brdf::prepare(model, p.iter().map(|(k, v)| (*k, v))).expect("valid")
+        });
+    }
+}
