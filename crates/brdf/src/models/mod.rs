@@ -1,11 +1,21 @@
 //! One model per file, all behind [`crate::Model`].
 
+pub mod ashikhmin_shirley;
+pub mod blinn_phong;
 pub mod lambert;
+pub mod phong;
+pub mod ward;
 
 use crate::model::Model;
 
 /// Every model of the service, in the order `/v1/models` lists them.
-pub static MODELS: &[&dyn Model] = &[&lambert::Lambert];
+pub static MODELS: &[&dyn Model] = &[
+    &lambert::Lambert,
+    &phong::Phong,
+    &blinn_phong::BlinnPhong,
+    &ward::Ward,
+    &ashikhmin_shirley::AshikhminShirley,
+];
 
 /// The model of that name.
 pub fn find(name: &str) -> Option<&'static dyn Model> {
@@ -17,4 +27,16 @@ pub fn find(name: &str) -> Option<&'static dyn Model> {
 #[inline]
 pub fn lambertian(kd: [f64; 3]) -> [f64; 3] {
     kd.map(|k| k * std::f64::consts::FRAC_1_PI)
+}
+
+/// The f32 paths evaluate a lobe e^x (x ≤ 0, x ≥ −104) as e^(x + F32_LOBE_BIAS) times the
+/// geometric factors, and fold e^(−F32_LOBE_BIAS) into the per-request constant. Without the
+/// bias, e^x is subnormal below x ≈ −87 and loses its digits while factors up to 2.5e23
+/// (1/cos, H·H/Hz⁴ at the floor) would still lift the product far above 1e-30; with it, the
+/// intermediate stays normal (≥ e^−84) and below f32's maximum (e^20 · 2.5e23 ≈ 1.2e32).
+pub const F32_LOBE_BIAS: f32 = 20.0;
+
+/// e^(−F32_LOBE_BIAS), applied to per-request constants in f64 before rounding to f32.
+pub fn f32_lobe_unbias() -> f64 {
+    (-(F32_LOBE_BIAS as f64)).exp()
 }

@@ -1,0 +1,214 @@
+//! Phong lobe about the mirror direction (`phong.md`).
+//!
+//! - `original`: B. T. Phong, "Illumination for Computer Generated Pictures", CACM 18(6), 1975:
+//!   the shading term ks·(R·V)ⁿ written as a BRDF, f_s = ks·cⁿ / cos θi (not reciprocal).
+//! - `normalized`: R. R. Lewis, "Making Shaders More Physically Plausible", CGF 13(2), 1994,
+//!   and Lafortune & Willems, KU Leuven CW197, 1994: f_s = ks·(n + 2)/(2π)·cⁿ.
+//!
+//! Here c = R(wi)·wo with R(wi) = (−wi_x, −wi_y, wi_z). The lobe is evaluated as
+//! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
+//! to 1e6 keep their digits near the peak.
+
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use glam::DVec3;
+use std::f64::consts::PI;
+
+pub struct Phong;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "phong",
+    title: "Phong specular lobe (energy-normalised or original)",
+    citation: "B. T. Phong, Illumination for Computer Generated Pictures, CACM 18(6), 1975; \
+               R. R. Lewis, Making Shaders More Physically Plausible, CGF 13(2), 1994",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: true,
+    // `original` divides by cos θi, so not every variant is reciprocal.
+    reciprocal: false,
+    parameters: &[
+        ParamSpec::rgb(
+            "kd",
+            0.5,
+            0.0,
+            1.0,
+            "diffuse reflectance; diffuse term kd/pi",
+        ),
+        ParamSpec::rgb(
+            "ks",
+            0.5,
+            0.0,
+            1.0,
+            "specular reflectance; the lobe's normal-incidence albedo when normalized",
+        ),
+        ParamSpec::scalar("exponent", 32.0, 0.0, 1e6, "Phong exponent n of the lobe"),
+        ParamSpec::choice(
+            "variant",
+            &["normalized", "original"],
+            "lobe scale: normalized (n+2)/(2pi), or original 1975 term divided by cos(theta_i)",
+        ),
+    ],
+};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Variant {
+    Normalized,
+    Original,
+}
+
+impl Model for Phong {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let variant = match params.choice("variant") {
+            "original" => Variant::Original,
+            _ => Variant::Normalized,
+        };
+        let exponent = params.scalar("exponent");
+        let ks = params.rgb("ks");
+        let scale = match variant {
+            Variant::Normalized => (exponent + 2.0) / (2.0 * PI),
+            Variant::Original => 1.0,
+        };
+        let specular = ks.map(|k| k * scale);
+        let diffuse = super::lambertian(params.rgb("kd"));
+        Ok(Box::new(Prepared {
+            variant,
+            exponent,
+            diffuse,
+            specular,
+            exponent_f32: exponent as f32,
+            diffuse_f32: diffuse.map(|v| v as f32),
+            specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
+        }))
+    }
+}
+
+struct Prepared {
+    variant: Variant,
+    exponent: f64,
+    /// kd/π per channel.
+    diffuse: [f64; 3],
+    /// ks times the variant's lobe scale, per channel.
+    specular: [f64; 3],
+    exponent_f32: f32,
+    diffuse_f32: [f32; 3],
+    /// `specular` times e^(−F32_LOBE_BIAS).
+    specular_f32: [f32; 3],
+}
+
+/// d = 1 − R(wi)·wo = |R(wi) − wo|²/2, from the components (no cancellation near the peak).
+#[inline(always)]
+fn one_minus_cos_alpha(wi: DVec3, wo: DVec3) -> f64 {
+    let sx = wi.x + wo.x;
+    let sy = wi.y + wo.y;
+    let dz = wi.z - wo.z;
+    0.5 * (sx * sx + sy * sy + dz * dz)
+}
+
+impl Prepared {
+    /// cⁿ for c = 1 − d > 0, else 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
+    #[inline]
+    fn lobe(&self, d: f64) -> f64 {
+        if d >= 1.0 {
+            return 0.0;
+        }
+        let x = self.exponent * (-d).ln_1p();
+        if x < -745.0 {
+            0.0
+        } else {
+            x.exp()
+        }
+    }
+
+    /// The f32 loop, monomorphised per variant so the inner loop has no variant branch.
+    fn fast_loop<const ORIGINAL: bool>(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let diffuse = if components.has(Component::Diffuse) {
+            self.diffuse_f32
+        } else {
+            [0.0; 3]
+        };
+        let specular = if components.has(Component::Specular) {
+            self.specular_f32
+        } else {
+            [0.0; 3]
+        };
+        let n = self.exponent_f32;
+        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+            // d and c = 1 − d in f64 from the f64 directions, then f32 (README, "f32 and
+            // sharp lobes"); 1 − d is exact there for d ≥ 1/2.
+            let d64 = one_minus_cos_alpha(*a, *b);
+            let d = d64 as f32;
+            let c = (1.0 - d64) as f32;
+            // log c: log1p(−d) near the peak, ln c where c is small (d rounded to 1 in f32
+            // must not give −∞·0 at n = 0).
+            let log_c = if d < 0.5 {
+                libm::log1pf(-d)
+            } else {
+                libm::logf(c)
+            };
+            let x = n * log_c;
+            let mut lobe = if c > 0.0 && x >= -104.0 {
+                libm::expf(x + super::F32_LOBE_BIAS)
+            } else {
+                0.0
+            };
+            if ORIGINAL {
+                lobe /= a.z as f32;
+            }
+            for ch in 0..3 {
+                o[ch] = diffuse[ch] + specular[ch] * lobe;
+            }
+        }
+    }
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        if components.has(Component::Diffuse) {
+            f = self.diffuse;
+        }
+        if components.has(Component::Specular) {
+            let mut lobe = self.lobe(one_minus_cos_alpha(wi, wo));
+            if self.variant == Variant::Original {
+                // wi.z is already raised to the cosine floor by the driver.
+                lobe /= wi.z;
+            }
+            for (v, s) in f.iter_mut().zip(self.specular) {
+                *v += s * lobe;
+            }
+        }
+        f
+    }
+
+    fn reciprocal(&self) -> bool {
+        self.variant == Variant::Normalized
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        match self.variant {
+            Variant::Normalized => self.fast_loop::<false>(wi, wo, components, out),
+            Variant::Original => self.fast_loop::<true>(wi, wo, components, out),
+        }
+    }
+}
