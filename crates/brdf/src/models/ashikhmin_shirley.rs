@@ -1,0 +1,262 @@
+//! Ashikhmin–Shirley anisotropic Phong BRDF (`ashikhmin_shirley.md`): M. Ashikhmin,
+//! P. Shirley, "An Anisotropic Phong BRDF Model", Journal of Graphics Tools 5(2), 2000,
+//! eqs. 4 (specular) and 5 (coupled diffuse).
+//!
+//! With h the unit half vector, k = wi·h = wo·h and e = nu cos²φh + nv sin²φh:
+//!
+//!   f_s = sqrt((nu + 1)(nv + 1))/(8π) · hzᵉ · F(k) / (k · max(cos θi, cos θo)),
+//!   F(k) = rs + (1 − rs)(1 − k)⁵,
+//!   f_d = 28 rd/(23π) · (1 − rs) · (1 − (1 − cos θi/2)⁵) · (1 − (1 − cos θo/2)⁵).
+//!
+//! e and hzᵉ come from the components of the unnormalised H, so exponents up to 1e6 keep
+//! their digits and h = n needs no special angle.
+
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use glam::DVec3;
+use std::f64::consts::PI;
+
+pub struct AshikhminShirley;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "ashikhmin_shirley",
+    title: "Ashikhmin-Shirley anisotropic Phong model",
+    citation: "M. Ashikhmin, P. Shirley, An Anisotropic Phong BRDF Model, Journal of Graphics \
+               Tools 5(2), 2000, pp. 25-32",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: false,
+    reciprocal: true,
+    parameters: &[
+        ParamSpec::rgb(
+            "rd",
+            0.5,
+            0.0,
+            1.0,
+            "diffuse reflectance of the coupled diffuse term",
+        ),
+        ParamSpec::rgb(
+            "rs",
+            0.05,
+            0.0,
+            1.0,
+            "specular reflectance at normal incidence (Schlick F0)",
+        ),
+        ParamSpec::scalar("nu", 100.0, 0.0, 1e6, "lobe exponent along the tangent +x"),
+        ParamSpec::scalar(
+            "nv",
+            100.0,
+            0.0,
+            1e6,
+            "lobe exponent along the bitangent +y",
+        ),
+    ],
+};
+
+impl Model for AshikhminShirley {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let nu = params.scalar("nu");
+        let nv = params.scalar("nv");
+        let rs = params.rgb("rs");
+        let rd = params.rgb("rd");
+        let prefactor = ((nu + 1.0) * (nv + 1.0)).sqrt() / (8.0 * PI);
+        let mut diffuse = [0.0; 3];
+        for ch in 0..3 {
+            diffuse[ch] = 28.0 * rd[ch] * (1.0 - rs[ch]) / (23.0 * PI);
+        }
+        Ok(Box::new(Prepared {
+            nu,
+            nv,
+            prefactor,
+            rs,
+            diffuse,
+            nu_f32: nu as f32,
+            nv_f32: nv as f32,
+            prefactor_f32: (prefactor * super::f32_lobe_unbias()) as f32,
+            rs_f32: rs.map(|v| v as f32),
+            diffuse_f32: diffuse.map(|v| v as f32),
+        }))
+    }
+}
+
+struct Prepared {
+    nu: f64,
+    nv: f64,
+    /// sqrt((nu + 1)(nv + 1))/(8π).
+    prefactor: f64,
+    rs: [f64; 3],
+    /// 28 rd (1 − rs)/(23π) per channel.
+    diffuse: [f64; 3],
+    nu_f32: f32,
+    nv_f32: f32,
+    /// `prefactor` times e^(−F32_LOBE_BIAS).
+    prefactor_f32: f32,
+    rs_f32: [f32; 3],
+    diffuse_f32: [f32; 3],
+}
+
+/// 1 − (1 − c/2)⁵ as (c/2)(1 + y + y² + y³ + y⁴) with y = 1 − c/2: all terms positive, so
+/// it keeps its relative accuracy as c → 0 (the direct form cancels at grazing angles).
+#[inline(always)]
+fn diffuse_factor(c: f64) -> f64 {
+    let x = 0.5 * c;
+    let y = 1.0 - x;
+    x * (1.0 + y * (1.0 + y * (1.0 + y * (1.0 + y))))
+}
+
+#[inline(always)]
+fn diffuse_factor_f32(c: f32) -> f32 {
+    let x = 0.5 * c;
+    let y = 1.0 - x;
+    x * (1.0 + y * (1.0 + y * (1.0 + y * (1.0 + y))))
+}
+
+/// The direction-pair quantities shared by both precisions, formed in f64.
+struct PairGeometry {
+    /// Hx², Hy², Hz² of the unnormalised H.
+    hx2: f64,
+    hy2: f64,
+    hz2: f64,
+    /// k = |H|/2 = ½(wi·h + wo·h) (exactly, since (wi + wo)·h = |H|): symmetric.
+    k: f64,
+    /// 1 − k = (1 − k²)/(1 + k) with 1 − k² = |wi − wo|²/4 for unit directions: no
+    /// cancellation near k = 1, where (1 − k)⁵ alone is F when rs = 0.
+    one_minus_k: f64,
+}
+
+#[inline(always)]
+fn pair_geometry(wi: DVec3, wo: DVec3) -> PairGeometry {
+    let big_h = wi + wo;
+    let diff = wi - wo;
+    let (hx2, hy2, hz2) = (big_h.x * big_h.x, big_h.y * big_h.y, big_h.z * big_h.z);
+    let k = 0.5 * (hx2 + hy2 + hz2).sqrt();
+    let one_minus_k = 0.25 * diff.length_squared() / (1.0 + k);
+    PairGeometry {
+        hx2,
+        hy2,
+        hz2,
+        k,
+        one_minus_k,
+    }
+}
+
+impl Prepared {
+    /// hzᵉ: (cos²θh)^(e/2) in log space.
+    #[inline]
+    fn lobe(&self, g: &PairGeometry) -> f64 {
+        let sin2_part = g.hx2 + g.hy2;
+        // At h = n the weight of nu and nv is undefined, and hzᵉ = 1 for any e.
+        let e = if sin2_part > 0.0 {
+            (self.nu * g.hx2 + self.nv * g.hy2) / sin2_part
+        } else {
+            self.nu
+        };
+        let len2 = sin2_part + g.hz2;
+        let sin2 = sin2_part / len2;
+        let log_cos2 = if sin2 < 0.5 {
+            (-sin2).ln_1p()
+        } else {
+            (g.hz2 / len2).ln()
+        };
+        let x = 0.5 * e * log_cos2;
+        if x < -745.0 {
+            0.0
+        } else {
+            x.exp()
+        }
+    }
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        if components.has(Component::Diffuse) {
+            let shape = diffuse_factor(wi.z) * diffuse_factor(wo.z);
+            for (v, d) in f.iter_mut().zip(self.diffuse) {
+                *v = d * shape;
+            }
+        }
+        if components.has(Component::Specular) {
+            let g = pair_geometry(wi, wo);
+            let lobe = self.lobe(&g);
+            if lobe > 0.0 {
+                let schlick = g.one_minus_k.powi(5);
+                let common = self.prefactor * lobe / (g.k * wi.z.max(wo.z));
+                for (v, rs) in f.iter_mut().zip(self.rs) {
+                    *v += common * (rs + (1.0 - rs) * schlick);
+                }
+            }
+        }
+        f
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let diffuse = if components.has(Component::Diffuse) {
+            self.diffuse_f32
+        } else {
+            [0.0; 3]
+        };
+        let prefactor = if components.has(Component::Specular) {
+            self.prefactor_f32
+        } else {
+            0.0
+        };
+        let (nu, nv, rs) = (self.nu_f32, self.nv_f32, self.rs_f32);
+        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+            // Sums and differences of the directions in f64, then f32 (README, "f32 and
+            // sharp lobes"); everything below is f32.
+            let g = pair_geometry(*a, *b);
+            let (hx2, hy2, hz2) = (g.hx2 as f32, g.hy2 as f32, g.hz2 as f32);
+            let (k, one_minus_k) = (g.k as f32, g.one_minus_k as f32);
+            let (ci, co) = (a.z as f32, b.z as f32);
+            let sin2_part = hx2 + hy2;
+            let e = if sin2_part > 0.0 {
+                (nu * hx2 + nv * hy2) / sin2_part
+            } else {
+                nu
+            };
+            let len2 = sin2_part + hz2;
+            let sin2 = sin2_part / len2;
+            let log_cos2 = if sin2 < 0.5 {
+                libm::log1pf(-sin2)
+            } else {
+                libm::logf(hz2 / len2)
+            };
+            let x = 0.5 * e * log_cos2;
+            let lobe = if x >= -104.0 {
+                libm::expf(x + super::F32_LOBE_BIAS)
+            } else {
+                0.0
+            };
+            // Large factors first, so no intermediate leaves f32's normal range: the lobe
+            // over k·max(cos) is ≤ 5e20, and (1 − k)⁵ is multiplied into it one factor at a
+            // time instead of being formed alone (it is subnormal for 1 − k < 2e-8).
+            let common = lobe / (k * ci.max(co)) * prefactor;
+            let omk2 = one_minus_k * one_minus_k;
+            let common_schlick = common * one_minus_k * omk2 * omk2;
+            let shape = diffuse_factor_f32(ci) * diffuse_factor_f32(co);
+            for ch in 0..3 {
+                o[ch] = diffuse[ch] * shape + common * rs[ch] + (1.0 - rs[ch]) * common_schlick;
+            }
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! Blinn–Phong half-vector lobe (`blinn_phong.md`).
+//!
+//! f_s = ks·C(n)·(cos θh)ⁿ with
+//! - `original`: C = 1 (J. F. Blinn, "Models of Light Reflection for Computer Synthesized
+//!   Pictures", SIGGRAPH 1977);
+//! - `normalized`: C = (n + 2)(n + 4) / (8π (2^(−n/2) + n)) (F. Giesen, "Derivation of Phong
+//!   and Blinn-Phong BRDF normalization factors", 2009), exact albedo ks at normal incidence;
+//! - `approximate`: C = (n + 8)/(8π) (Akenine-Möller, Haines, Hoffman, *Real-Time Rendering*,
+//!   3rd ed., 2008).
+//!
+//! The lobe is exp((n/2)·log(cos²θh)) with cos²θh and sin²θh taken from the components of the
+//! unnormalised H = wi + wo, never pow(h_z, n).
+
+use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, Params};
+use glam::DVec3;
+use std::f64::consts::PI;
+
+pub struct BlinnPhong;
+
+static INFO: ModelInfo = ModelInfo {
+    name: "blinn_phong",
+    title: "Blinn-Phong specular lobe (exactly normalised, approximately normalised, or original)",
+    citation: "J. F. Blinn, Models of Light Reflection for Computer Synthesized Pictures, \
+               SIGGRAPH 1977; F. Giesen, Derivation of Phong and Blinn-Phong BRDF \
+               normalization factors, 2009",
+    components: &[Component::Diffuse, Component::Specular],
+    isotropic: true,
+    reciprocal: true,
+    parameters: &[
+        ParamSpec::rgb(
+            "kd",
+            0.5,
+            0.0,
+            1.0,
+            "diffuse reflectance; diffuse term kd/pi",
+        ),
+        ParamSpec::rgb(
+            "ks",
+            0.5,
+            0.0,
+            1.0,
+            "specular reflectance; the lobe's normal-incidence albedo when normalized",
+        ),
+        ParamSpec::scalar(
+            "exponent",
+            32.0,
+            0.0,
+            1e6,
+            "Blinn-Phong exponent n on cos(theta_h)",
+        ),
+        ParamSpec::choice(
+            "variant",
+            &["normalized", "approximate", "original"],
+            "lobe scale: exact normal-incidence normalisation, (n+8)/(8pi), or 1",
+        ),
+    ],
+};
+
+/// The lobe scale C(n) of each variant.
+fn scale(variant: &str, n: f64) -> f64 {
+    match variant {
+        // 2^(−n/2) underflows harmlessly to 0 for n > 2148.
+        "normalized" => (n + 2.0) * (n + 4.0) / (8.0 * PI * ((-0.5 * n).exp2() + n)),
+        "approximate" => (n + 8.0) / (8.0 * PI),
+        _ => 1.0,
+    }
+}
+
+impl Model for BlinnPhong {
+    fn info(&self) -> &'static ModelInfo {
+        &INFO
+    }
+
+    fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let exponent = params.scalar("exponent");
+        let c = scale(params.choice("variant"), exponent);
+        let specular = params.rgb("ks").map(|k| k * c);
+        let diffuse = super::lambertian(params.rgb("kd"));
+        Ok(Box::new(Prepared {
+            half_exponent: 0.5 * exponent,
+            diffuse,
+            specular,
+            half_exponent_f32: (0.5 * exponent) as f32,
+            diffuse_f32: diffuse.map(|v| v as f32),
+            specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
+        }))
+    }
+}
+
+struct Prepared {
+    /// n/2: the lobe is (cos²θh)^(n/2).
+    half_exponent: f64,
+    /// kd/π per channel.
+    diffuse: [f64; 3],
+    /// ks·C(n) per channel (the variant lives entirely in this constant).
+    specular: [f64; 3],
+    half_exponent_f32: f32,
+    diffuse_f32: [f32; 3],
+    /// `specular` times e^(−F32_LOBE_BIAS).
+    specular_f32: [f32; 3],
+}
+
+impl Prepared {
+    /// (cos θh)ⁿ from the unnormalised H.
+    #[inline]
+    fn lobe(&self, wi: DVec3, wo: DVec3) -> f64 {
+        let big_h = wi + wo;
+        let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
+        let cos2_part = big_h.z * big_h.z;
+        let len2 = sin2_part + cos2_part;
+        let sin2 = sin2_part / len2;
+        // log cos²θh: log1p(−sin²) near the normal, ln(cos²) where cos² is the small one.
+        let log_cos2 = if sin2 < 0.5 {
+            (-sin2).ln_1p()
+        } else {
+            (cos2_part / len2).ln()
+        };
+        let x = self.half_exponent * log_cos2;
+        if x < -745.0 {
+            0.0
+        } else {
+            x.exp()
+        }
+    }
+}
+
+impl Brdf for Prepared {
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        let mut f = [0.0; 3];
+        if components.has(Component::Diffuse) {
+            f = self.diffuse;
+        }
+        if components.has(Component::Specular) {
+            let lobe = self.lobe(wi, wo);
+            for (v, s) in f.iter_mut().zip(self.specular) {
+                *v += s * lobe;
+            }
+        }
+        f
+    }
+
+    fn reciprocal(&self) -> bool {
+        true
+    }
+
+    fn fast(&self) -> Option<&dyn FastBrdf> {
+        Some(self)
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let diffuse = if components.has(Component::Diffuse) {
+            self.diffuse_f32
+        } else {
+            [0.0; 3]
+        };
+        let specular = if components.has(Component::Specular) {
+            self.specular_f32
+        } else {
+            [0.0; 3]
+        };
+        let half_n = self.half_exponent_f32;
+        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+            // H in f64 from the f64 directions, then f32 (README, "f32 and sharp lobes"):
+            // the sums cancel near the mirror configuration, the squares below do not.
+            let big_h = *a + *b;
+            let (hx, hy, hz) = (big_h.x as f32, big_h.y as f32, big_h.z as f32);
+            let sin2_part = hx * hx + hy * hy;
+            let cos2_part = hz * hz;
+            let len2 = sin2_part + cos2_part;
+            let sin2 = sin2_part / len2;
+            let log_cos2 = if sin2 < 0.5 {
+                libm::log1pf(-sin2)
+            } else {
+                libm::logf(cos2_part / len2)
+            };
+            let x = half_n * log_cos2;
+            let lobe = if x >= -104.0 {
+                libm::expf(x + super::F32_LOBE_BIAS)
+            } else {
+                0.0
+            };
+            for ch in 0..3 {
+                o[ch] = diffuse[ch] + specular[ch] * lobe;
+            }
+        }
+    }
+}
