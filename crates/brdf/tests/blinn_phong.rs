@@ -225,7 +225,7 @@ fn closed_forms() {
                 if wi.z <= 0.0 {
                     continue;
                 }
-                let expected = c_of(variant, n) * (n * f64::cos(theta_h).ln()).exp();
+                let expected = c_of(variant, n) * (n * ln_cos(theta_h)).exp();
                 let got = f0(&*b, wi, wo, specular());
                 if expected > 1e-300 {
                     assert_rel(

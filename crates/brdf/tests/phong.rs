@@ -199,7 +199,7 @@ fn closed_forms() {
         for delta in [1e-6, 1e-4, 1e-3, 0.1, 1.0] {
             let wi = deg(10.0, 0.0);
             let wo = brdf::geometry::from_angles(10f64.to_radians() + delta, PI);
-            let expected = (n + 2.0) / (2.0 * PI) * (n * delta.cos().ln()).exp();
+            let expected = (n + 2.0) / (2.0 * PI) * (n * ln_cos(delta)).exp();
             let got = f0(&*b, wi, wo, specular());
             if expected > 1e-300 {
                 assert_rel(

@@ -389,3 +389,10 @@ pub fn lobe_pairs(rng: &mut SplitMix, count: usize, width: f64) -> Vec<(DVec3, D
     }
     pairs
 }
+
+/// ln cos θ = ½ log1p(−sin²θ), accurate near θ = 0 where cos θ rounds near 1 (at θ = 1e-3,
+/// ln(cos θ) from the rounded cosine is off by 2e-10 relative, 1e-7 in a lobe of 1e6).
+pub fn ln_cos(theta: f64) -> f64 {
+    let s = theta.sin();
+    0.5 * (-s * s).ln_1p()
+}
