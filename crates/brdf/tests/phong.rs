@@ -61,7 +61,8 @@ fn reference_values() {
     let c_b = f0(&*phong(0.0, 1.0, 1.0, "original"), b_i, b_o, specular()) * b_i.z;
     assert_rel(c_b, 0.938827228678551, tol, "c at B");
 
-    let cases: [(DVec3, DVec3, f64, f64, f64, &str, f64, Option<f64>); 6] = [
+    type Case<'a> = (DVec3, DVec3, f64, f64, f64, &'a str, f64, Option<f64>);
+    let cases: [Case; 6] = [
         (
             a_i,
             a_o,
