@@ -13,6 +13,7 @@
 
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -237,13 +238,13 @@ impl FastBrdf for Prepared {
             let len2 = sin2_part + hz2;
             let sin2 = sin2_part / len2;
             let log_cos2 = if sin2 < 0.5 {
-                libm::log1pf(-sin2)
+                lobe_f32::ln_1p(-sin2)
             } else {
-                libm::logf(hz2 / len2)
+                lobe_f32::ln(hz2 / len2)
             };
             let x = 0.5 * e * log_cos2;
             let lobe = if x >= -104.0 {
-                libm::expf(x + super::F32_LOBE_BIAS)
+                lobe_f32::exp(x + super::F32_LOBE_BIAS)
             } else {
                 0.0
             };

@@ -13,6 +13,7 @@
 
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -178,13 +179,13 @@ impl FastBrdf for Prepared {
             let len2 = sin2_part + cos2_part;
             let sin2 = sin2_part / len2;
             let log_cos2 = if sin2 < 0.5 {
-                libm::log1pf(-sin2)
+                lobe_f32::ln_1p(-sin2)
             } else {
-                libm::logf(cos2_part / len2)
+                lobe_f32::ln(cos2_part / len2)
             };
             let x = half_n * log_cos2;
             let lobe = if x >= -104.0 {
-                libm::expf(x + super::F32_LOBE_BIAS)
+                lobe_f32::exp(x + super::F32_LOBE_BIAS)
             } else {
                 0.0
             };

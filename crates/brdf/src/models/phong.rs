@@ -11,6 +11,7 @@
 
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -150,13 +151,13 @@ impl Prepared {
             // log c: log1p(−d) near the peak, ln c where c is small (d rounded to 1 in f32
             // must not give −∞·0 at n = 0).
             let log_c = if d < 0.5 {
-                libm::log1pf(-d)
+                lobe_f32::ln_1p(-d)
             } else {
-                libm::logf(c)
+                lobe_f32::ln(c)
             };
             let x = n * log_c;
             let mut lobe = if c > 0.0 && x >= -104.0 {
-                libm::expf(x + super::F32_LOBE_BIAS)
+                lobe_f32::exp(x + super::F32_LOBE_BIAS)
             } else {
                 0.0
             };

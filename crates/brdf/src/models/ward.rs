@@ -12,6 +12,7 @@
 
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -159,12 +160,12 @@ impl Prepared {
             let hz2 = hz * hz;
             let e = (hx * hx * inv_ax2 + hy * hy * inv_ay2) / hz2;
             let g = if e <= 104.0 {
-                libm::expf(super::F32_LOBE_BIAS - e)
+                lobe_f32::exp(super::F32_LOBE_BIAS - e)
             } else {
                 0.0
             };
             let lobe = match V {
-                ORIGINAL => g / libm::sqrtf(ci * co),
+                ORIGINAL => g / (ci * co).sqrt(),
                 DUR => g / (ci * co),
                 _ => g * (hx * hx + hy * hy + hz2) / (hz2 * hz2),
             };
