@@ -194,6 +194,27 @@ impl Brdf for Prepared {
         f
     }
 
+    /// hz^e ≈ exp(−(nu s_x² + nv s_y²)/2) in the slope s = tan θh (cos φh, sin φh): 1/e at
+    /// s = √(2/nu) along x and √(2/nv) along y (capped where an exponent is ~0).
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            // Isotropic: the polar rule about n, with horizon arcs, is the more accurate.
+            Component::Specular if self.nu == self.nv => crate::quadrature::Lobe::Peaked {
+                axis: crate::quadrature::LobeAxis::Half,
+                width: (2.0 / self.nu).sqrt().min(std::f64::consts::FRAC_PI_2),
+            },
+            Component::Specular => crate::quadrature::Lobe::Slopes {
+                width_x: (2.0 / self.nu).sqrt().min(10.0),
+                width_y: (2.0 / self.nv).sqrt().min(10.0),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }

@@ -141,6 +141,23 @@ impl Brdf for Prepared {
         f
     }
 
+    /// (cos θh)^n falls to 1/e at θh ≈ √(2/n) = 1/√(n/2).
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => crate::quadrature::Lobe::Peaked {
+                axis: crate::quadrature::LobeAxis::Half,
+                width: (1.0 / self.half_exponent)
+                    .sqrt()
+                    .min(std::f64::consts::FRAC_PI_2),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }

@@ -190,6 +190,21 @@ impl Brdf for Prepared {
         f
     }
 
+    /// The lobe c^n about the mirror direction falls to 1/e at about √(2/n) rad.
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            Component::Specular => crate::quadrature::Lobe::Peaked {
+                axis: crate::quadrature::LobeAxis::Mirror,
+                width: (2.0 / self.exponent).sqrt().min(std::f64::consts::PI),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         self.variant == Variant::Normalized
     }

@@ -191,6 +191,29 @@ impl Brdf for Prepared {
         f
     }
 
+    /// exp(−((Hx/αx)² + (Hy/αy)²)/Hz²) falls to 1/e at the slope (αx, αy): integrate in
+    /// slope space stretched by those widths.
+    fn integration_lobe(
+        &self,
+        component: Component,
+        _channel: usize,
+    ) -> crate::quadrature::Lobe<'_> {
+        match component {
+            // Isotropic: the polar rule about n, with horizon arcs, is the more accurate.
+            Component::Specular if self.inv_ax2 == self.inv_ay2 => {
+                crate::quadrature::Lobe::Peaked {
+                    axis: crate::quadrature::LobeAxis::Half,
+                    width: self.inv_ax2.recip().sqrt().atan(),
+                }
+            }
+            Component::Specular => crate::quadrature::Lobe::Slopes {
+                width_x: self.inv_ax2.recip().sqrt(),
+                width_y: self.inv_ay2.recip().sqrt(),
+            },
+            _ => crate::quadrature::Lobe::Diffuse,
+        }
+    }
+
     fn reciprocal(&self) -> bool {
         true
     }
