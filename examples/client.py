@@ -32,6 +32,12 @@ def fetch(url, request, dtype=None):
         raise SystemExit(f"HTTP {r.status_code}: {r.text}")
     assert r.headers["Content-Type"] == "application/x-npy", r.headers
     assert "eval;dur=" in r.headers["Server-Timing"], r.headers
+    f = io.BytesIO(r.content)
+    # The header as numpy itself reads it: format 1.0, data aligned to 64 bytes.
+    assert np.lib.format.read_magic(f) == (1, 0)
+    shape, fortran, dt = np.lib.format.read_array_header_1_0(f)
+    assert not fortran and f.tell() % 64 == 0, (shape, f.tell())
+    assert ",".join(map(str, shape)) == r.headers["X-Shape"], (shape, r.headers["X-Shape"])
     return np.load(io.BytesIO(r.content), allow_pickle=False), r.headers
 
 

@@ -175,8 +175,15 @@ async fn problem_for_bare_errors(resp: Response) -> Response {
     if is_problem {
         return resp;
     }
-    let (mut parts, _) = resp.into_parts();
-    let problem = Problem::for_status(status);
+    let (mut parts, body) = resp.into_parts();
+    let mut problem = Problem::for_status(status);
+    // axum's rejections explain themselves in a short plain-text body; keep that as detail.
+    if let Ok(text) = axum::body::to_bytes(body, 2048).await {
+        let text = String::from_utf8_lossy(&text).trim().to_string();
+        if !text.is_empty() {
+            problem.detail = text;
+        }
+    }
     let body = serde_json::to_vec(&problem).unwrap_or_default();
     parts
         .headers

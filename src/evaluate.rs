@@ -259,7 +259,13 @@ fn parse_body(body: &[u8]) -> Result<EvaluateRequest, Problem> {
             let pointer = path_to_pointer(err.path());
             let inner = err.into_inner();
             use serde_json::error::Category;
+            let msg = inner.to_string();
             return Err(match inner.classify() {
+                // Valid JSON syntax, but beyond the range of a double (e.g. 1e400).
+                Category::Syntax if msg.starts_with("number out of range") => Problem::field(
+                    pointer,
+                    "number out of range: must be a finite double-precision number",
+                ),
                 Category::Syntax | Category::Eof | Category::Io => Problem::new(
                     "malformed-json",
                     format!("the body is not valid JSON: {inner}"),

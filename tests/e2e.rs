@@ -421,6 +421,18 @@ fn every_error_class_is_a_problem() {
         b"{\"model\": \"lambert\", \"directions\": {\"merl\": {}}} x",
     )
     .problem(400);
+    // A number beyond the range of a double is a field error, not a syntax error.
+    let p = s
+        .post(
+            "/v1/evaluate",
+            &json_ct,
+            br#"{"model": "lambert", "params": {"albedo": 1e400}, "directions": {"merl": {}}}"#,
+        )
+        .problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/params/albedo");
+    // A path that is not UTF-8: axum's own rejection, as a problem.
+    let p = s.get("/v1/models/%FF").problem(400);
+    assert!(p["detail"].as_str().unwrap().contains("UTF-8"), "{p}");
     // Wrong or missing content type.
     s.post("/v1/evaluate", &[("Content-Type", "text/plain")], b"{}")
         .problem(415);
