@@ -243,7 +243,12 @@ fn lambert_closed_form_params_components_and_fast() {
             let got: Vec<f64> = serde_json::from_value(v["values"].clone()).unwrap();
             let (_, want) = reference(&req);
             for (a, b) in got.iter().zip(&want) {
-                assert!(close(*a, *b, 1e-6), "{}: {a} vs {b}", info.name);
+                // The fast path's documented bound: 1e-4 relative (values > 1e-30).
+                assert!(
+                    (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30,
+                    "{}: {a} vs {b}",
+                    info.name
+                );
             }
         } else {
             let p = r.problem(422);
