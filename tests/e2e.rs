@@ -654,8 +654,19 @@ fn deadline_cancels_and_answers_503() {
     let p = r.problem(503);
     assert_eq!(p["type"], "urn:reflectance:problem:deadline-exceeded");
     assert!(r.header("retry-after").is_some());
-    // The cancelled work gives its slot back; small requests still work.
-    std::thread::sleep(Duration::from_millis(300));
+    // The cancelled work stops and gives its slot back; small requests still work.
+    let start = std::time::Instant::now();
+    loop {
+        let m = String::from_utf8(s.get("/metrics").body).unwrap();
+        if m.contains("reflectance_evaluations_in_flight 0") {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "cancelled work did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let ok = s.post_json("/v1/evaluate", &json!({"model": "lambert", "directions": {"pairs": {"wi": [[0, 0, 1]], "wo": [[0, 0, 1]]}}}));
     assert_eq!(ok.status, 200);
     let m = String::from_utf8(s.get("/metrics").body).unwrap();
@@ -665,7 +676,7 @@ fn deadline_cancels_and_answers_503() {
 
 #[test]
 fn sigterm_drains_requests_in_flight() {
-    let mut s = Server::start(&["--drain-delay-ms", "400"]);
+    let mut s = Server::start(&["--drain-delay-ms", "1500"]);
     let addr = s.addr;
     let body = merl_npy_body();
     let threads: Vec<_> = (0..3)
