@@ -234,28 +234,36 @@ impl Serialize for JsonValues<'_, f16> {
     }
 }
 
-/// Whether every value is finite (the core guarantees it; the server still checks before
-/// emitting anything).
-pub trait AllFinite {
-    fn all_finite(&self) -> bool;
+/// An element type of tables: how the core writes it, how it is sent, and its dtype.
+pub trait TableElement: brdf::evaluate::Element + bytemuck::Pod + Send + Sync + 'static {
+    const DTYPE: Dtype;
+    /// The core guarantees finite values; the server still checks before sending any.
+    fn is_finite(self) -> bool;
 }
 
-impl AllFinite for [f64] {
-    fn all_finite(&self) -> bool {
-        self.iter().all(|v| v.is_finite())
+impl TableElement for f64 {
+    const DTYPE: Dtype = Dtype::F64;
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
     }
 }
 
-impl AllFinite for [f32] {
-    fn all_finite(&self) -> bool {
-        self.iter().all(|v| v.is_finite())
+impl TableElement for f32 {
+    const DTYPE: Dtype = Dtype::F32;
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
     }
 }
 
-impl AllFinite for [f16] {
-    fn all_finite(&self) -> bool {
-        self.iter().all(|v| v.is_finite())
+impl TableElement for f16 {
+    const DTYPE: Dtype = Dtype::F16;
+    fn is_finite(self) -> bool {
+        f16::is_finite(self)
     }
+}
+
+pub fn all_finite<E: TableElement>(v: &[E]) -> bool {
+    v.iter().all(|x| x.is_finite())
 }
 
 #[cfg(test)]

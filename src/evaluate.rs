@@ -6,14 +6,13 @@
 //! deadline (503 past it, with the core's work cancelled).
 
 use crate::app::SharedState;
-use crate::encode::{self, AllFinite, Dtype, Format, JsonValues, PodBytes};
+use crate::encode::{self, all_finite, Dtype, Format, JsonValues, PodBytes, TableElement};
 use crate::problem::{escape_token, FieldIssue, Problem};
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{RawQuery, State};
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
-use brdf::evaluate::Element;
 use brdf::geometry::merl;
 use brdf::{Brdf, Component, Components, Directions, DirectionsInput, EvalError, EvalOptions};
 use brdf::{ParamInput, Params, Precision};
@@ -563,7 +562,7 @@ fn non_finite(job: &Job) -> Failure {
 }
 
 /// Evaluates into a fresh buffer with `pre` leading elements left for a preamble.
-fn eval_buffer<E: Element + bytemuck::Pod>(
+fn eval_buffer<E: TableElement>(
     job: &Job,
     pre: usize,
     cancel: &AtomicBool,
@@ -627,45 +626,11 @@ fn ms(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
 }
 
-trait Finite {
-    fn finite(v: &[Self]) -> bool
-    where
-        Self: Sized;
-}
-
-impl Finite for f64 {
-    fn finite(v: &[f64]) -> bool {
-        v.all_finite()
-    }
-}
-impl Finite for f32 {
-    fn finite(v: &[f32]) -> bool {
-        v.all_finite()
-    }
-}
-impl Finite for half::f16 {
-    fn finite(v: &[half::f16]) -> bool {
-        v.all_finite()
-    }
-}
-
-fn dtype_of<E: 'static>() -> Dtype {
-    use std::any::TypeId;
-    let t = TypeId::of::<E>();
-    if t == TypeId::of::<f64>() {
-        Dtype::F64
-    } else if t == TypeId::of::<half::f16>() {
-        Dtype::F16
-    } else {
-        Dtype::F32
-    }
-}
-
 fn binary_answer<E>(job: Job, cancel: &AtomicBool) -> Result<Encoded, Failure>
 where
-    E: Element + bytemuck::Pod + Finite + Send + Sync + 'static,
+    E: TableElement,
 {
-    let dtype = dtype_of::<E>();
+    let dtype = E::DTYPE;
     let shape = table_shape(&job);
     let preamble = match job.format {
         Format::Npy => encode::npy_preamble(dtype, &shape),
@@ -676,7 +641,7 @@ where
     let mut buf = eval_buffer::<E>(&job, pre, cancel)?;
     let eval_ms = ms(t0);
     let t1 = Instant::now();
-    if !E::finite(&buf[pre..]) {
+    if !all_finite(&buf[pre..]) {
         return Err(non_finite(&job));
     }
     encode::write_preamble(&mut buf, &preamble);
@@ -704,7 +669,7 @@ fn merl_answer(job: Job, cancel: &AtomicBool) -> Result<Encoded, Failure> {
     let buf = eval_buffer::<f64>(&job, 0, cancel)?;
     let eval_ms = ms(t0);
     let t1 = Instant::now();
-    if !buf.all_finite() {
+    if !all_finite(&buf) {
         return Err(non_finite(&job));
     }
     let valid = merl_valid();
@@ -767,7 +732,7 @@ struct JsonAnswer<'a, V: Serialize> {
 
 fn json_answer<E>(job: Job, cancel: &AtomicBool) -> Result<Encoded, Failure>
 where
-    E: Element + bytemuck::Pod + Finite + 'static,
+    E: TableElement,
     for<'a> JsonValues<'a, E>: Serialize,
 {
     let t0 = Instant::now();
@@ -777,7 +742,7 @@ where
         start: Instant::now(),
         measured: Cell::new(0.0),
     };
-    if !E::finite(&buf) {
+    if !all_finite(&buf) {
         return Err(non_finite(&job));
     }
     let answer = JsonAnswer {
@@ -791,7 +756,7 @@ where
         sampling: matches!(job.directions, Directions::Merl).then_some("bin_lower_edge"),
         shape: table_shape(&job),
         channels: ["r", "g", "b"],
-        dtype: dtype_of::<E>().name(),
+        dtype: E::DTYPE.name(),
         values: JsonValues(&buf),
         timing: Timing {
             eval_ms,
@@ -807,7 +772,7 @@ where
             "internal error; the incident was logged",
         )));
     }
-    let headers = describe(&job, dtype_of::<E>().descr());
+    let headers = describe(&job, E::DTYPE.descr());
     Ok(Encoded {
         body: Bytes::from(out),
         content_type: "application/json",
