@@ -80,7 +80,7 @@ pub struct Config {
     #[arg(long, env = "REFLECTANCE_MAX_CONCURRENT", global = true)]
     pub max_concurrent: Option<usize>,
 
-    /// Seconds to keep serving (with /readyz answering 503) after SIGTERM before the
+    /// Milliseconds to keep serving (with /readyz answering 503) after SIGTERM before the
     /// listener closes, so that a load balancer notices; in-flight requests always finish.
     #[arg(
         long,
