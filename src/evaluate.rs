@@ -84,9 +84,20 @@ pub async fn evaluate(
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Response {
-    match run(st, query, headers, body).await {
+    let mut eval_started = None;
+    match run(st, query, headers, body, &mut eval_started).await {
         Ok(r) => r,
-        Err(p) => p.into_response(),
+        Err(p) => {
+            // Error answers carry Server-Timing too: the time spent evaluating (0 when the
+            // request was refused before), no encoding.
+            let eval_ms = eval_started.map(ms).unwrap_or(0.0);
+            let mut resp = p.into_response();
+            resp.headers_mut().insert(
+                HeaderName::from_static("server-timing"),
+                header_value(&format!("eval;dur={eval_ms:.3}, encode;dur=0.000")),
+            );
+            resp
+        }
     }
 }
 
@@ -95,6 +106,7 @@ async fn run(
     query: Option<String>,
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
+    eval_started: &mut Option<Instant>,
 ) -> Result<Response, Problem> {
     let body = body.map_err(|rej| {
         let status = rej.status();
@@ -126,6 +138,7 @@ async fn run(
         )
         .retry_after(1));
     };
+    *eval_started = Some(Instant::now());
     let cancel = Arc::new(AtomicBool::new(false));
     let cancel_task = cancel.clone();
     let st_task = st.clone();

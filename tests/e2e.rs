@@ -476,12 +476,15 @@ fn every_error_class_is_a_problem() {
         "directions": {"grid": {"theta_i": {"start": 0}, "phi_i": {"values": [0]}, "theta_o": {"values": [0]}, "phi_o": {"values": [0]}}}})).problem(422);
     assert_eq!(p["errors"][0]["pointer"], "/directions/grid/theta_i");
     // Unknown model, parameter errors, components, precision, dtype, directions: pointers.
-    let p = s
-        .post_json(
-            "/v1/evaluate",
-            &json!({"model": "nope", "directions": ok_dirs}),
-        )
-        .problem(422);
+    let r = s.post_json(
+        "/v1/evaluate",
+        &json!({"model": "nope", "directions": ok_dirs}),
+    );
+    assert_eq!(
+        r.header("server-timing"),
+        Some("eval;dur=0.000, encode;dur=0.000")
+    );
+    let p = r.problem(422);
     assert_eq!(p["errors"][0]["pointer"], "/model");
     let p = s
         .post_json(
@@ -653,6 +656,7 @@ fn deadline_cancels_and_answers_503() {
     );
     let p = r.problem(503);
     assert_eq!(p["type"], "urn:reflectance:problem:deadline-exceeded");
+    assert!(r.header("server-timing").unwrap().starts_with("eval;dur="));
     assert!(r.header("retry-after").is_some());
     // The cancelled work stops and gives its slot back; small requests still work.
     let start = std::time::Instant::now();
