@@ -25,9 +25,9 @@ impl Dtype {
 
     pub fn parse(s: &str) -> Option<Dtype> {
         match s {
-            "float32" | "<f4" | "f4" => Some(Dtype::F32),
-            "float64" | "<f8" | "f8" => Some(Dtype::F64),
-            "float16" | "<f2" | "f2" => Some(Dtype::F16),
+            "float32" | "<f4" => Some(Dtype::F32),
+            "float64" | "<f8" => Some(Dtype::F64),
+            "float16" | "<f2" => Some(Dtype::F16),
             _ => None,
         }
     }
