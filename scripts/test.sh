@@ -21,18 +21,20 @@ step "hadolint Dockerfile"
 hadolint Dockerfile
 
 # The same build the Dockerfile runs.
+bin="${CARGO_TARGET_DIR:-target}/release/reflectance"
+
 step "cargo build --release --locked"
 cargo build --release --locked
 
 step "openapi/openapi.json is current with the model registry"
-./target/release/reflectance openapi --check
+"$bin" openapi --check
 
 step "start the release server"
 workdir=$(mktemp -d)
 addr_file="$workdir/addr"
 # A lower work limit keeps Schemathesis' largest generated tables quick.
 REFLECTANCE_MAX_EVALUATIONS=100000 REFLECTANCE_LOG_FORMAT=json \
-    ./target/release/reflectance --addr 127.0.0.1:0 --addr-file "$addr_file" \
+    "$bin" --addr 127.0.0.1:0 --addr-file "$addr_file" \
     >"$workdir/server.log" 2>&1 &
 server_pid=$!
 cleanup() {
@@ -52,7 +54,7 @@ url="http://$addr"
 echo "server at $url (pid $server_pid)"
 
 step "smoke: reflectance healthcheck (the container's HEALTHCHECK)"
-./target/release/reflectance healthcheck --addr "$addr"
+"$bin" healthcheck --addr "$addr"
 
 step "examples/client.py"
 python3 examples/client.py --url "$url"
