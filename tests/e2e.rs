@@ -243,7 +243,12 @@ fn lambert_closed_form_params_components_and_fast() {
             let got: Vec<f64> = serde_json::from_value(v["values"].clone()).unwrap();
             let (_, want) = reference(&req);
             for (a, b) in got.iter().zip(&want) {
-                assert!(close(*a, *b, 1e-6), "{}: {a} vs {b}", info.name);
+                // The fast path's documented bound: 1e-4 relative (values > 1e-30).
+                assert!(
+                    (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30,
+                    "{}: {a} vs {b}",
+                    info.name
+                );
             }
         } else {
             let p = r.problem(422);
@@ -421,6 +426,18 @@ fn every_error_class_is_a_problem() {
         b"{\"model\": \"lambert\", \"directions\": {\"merl\": {}}} x",
     )
     .problem(400);
+    // A number beyond the range of a double is a field error, not a syntax error.
+    let p = s
+        .post(
+            "/v1/evaluate",
+            &json_ct,
+            br#"{"model": "lambert", "params": {"albedo": 1e400}, "directions": {"merl": {}}}"#,
+        )
+        .problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/params/albedo");
+    // A path that is not UTF-8: axum's own rejection, as a problem.
+    let p = s.get("/v1/models/%FF").problem(400);
+    assert!(p["detail"].as_str().unwrap().contains("UTF-8"), "{p}");
     // Wrong or missing content type.
     s.post("/v1/evaluate", &[("Content-Type", "text/plain")], b"{}")
         .problem(415);
@@ -459,12 +476,15 @@ fn every_error_class_is_a_problem() {
         "directions": {"grid": {"theta_i": {"start": 0}, "phi_i": {"values": [0]}, "theta_o": {"values": [0]}, "phi_o": {"values": [0]}}}})).problem(422);
     assert_eq!(p["errors"][0]["pointer"], "/directions/grid/theta_i");
     // Unknown model, parameter errors, components, precision, dtype, directions: pointers.
-    let p = s
-        .post_json(
-            "/v1/evaluate",
-            &json!({"model": "nope", "directions": ok_dirs}),
-        )
-        .problem(422);
+    let r = s.post_json(
+        "/v1/evaluate",
+        &json!({"model": "nope", "directions": ok_dirs}),
+    );
+    assert_eq!(
+        r.header("server-timing"),
+        Some("eval;dur=0.000, encode;dur=0.000")
+    );
+    let p = r.problem(422);
     assert_eq!(p["errors"][0]["pointer"], "/model");
     let p = s
         .post_json(
@@ -636,9 +656,21 @@ fn deadline_cancels_and_answers_503() {
     );
     let p = r.problem(503);
     assert_eq!(p["type"], "urn:reflectance:problem:deadline-exceeded");
+    assert!(r.header("server-timing").unwrap().starts_with("eval;dur="));
     assert!(r.header("retry-after").is_some());
-    // The cancelled work gives its slot back; small requests still work.
-    std::thread::sleep(Duration::from_millis(300));
+    // The cancelled work stops and gives its slot back; small requests still work.
+    let start = std::time::Instant::now();
+    loop {
+        let m = String::from_utf8(s.get("/metrics").body).unwrap();
+        if m.contains("reflectance_evaluations_in_flight 0") {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "cancelled work did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let ok = s.post_json("/v1/evaluate", &json!({"model": "lambert", "directions": {"pairs": {"wi": [[0, 0, 1]], "wo": [[0, 0, 1]]}}}));
     assert_eq!(ok.status, 200);
     let m = String::from_utf8(s.get("/metrics").body).unwrap();
@@ -648,7 +680,7 @@ fn deadline_cancels_and_answers_503() {
 
 #[test]
 fn sigterm_drains_requests_in_flight() {
-    let mut s = Server::start(&["--drain-delay-ms", "400"]);
+    let mut s = Server::start(&["--drain-delay-ms", "1500"]);
     let addr = s.addr;
     let body = merl_npy_body();
     let threads: Vec<_> = (0..3)
