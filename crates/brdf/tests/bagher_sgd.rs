@@ -1272,3 +1272,54 @@ fn d_is_normalised_for_all_fits() {
     }
     println!("normalisation: worst |∫ D cos θh dω − 1| = {worst:e}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Tabulated exact Smith G1 (reference precision, batch path)
+
+/// θ of a random test direction: uniform, near the normal, or near 89.9999°.
+fn random_theta(rng: &mut Rng) -> f64 {
+    match (rng.next() * 4.0) as usize {
+        0 => rng.log_uniform(1e-8, 0.1),
+        1 => deg(89.9999) - rng.log_uniform(1e-9, 0.05),
+        _ => rng.uniform(0.0, deg(89.9999)),
+    }
+}
+
+#[test]
+fn smith_table_matches_direct_quadrature() {
+    // The per-request G1 table against the direct quadrature it replaces in batches, over
+    // (α, p) across the documented range, the extremes of each, and θ up to 89.9999°.
+    use brdf::microfacet::sgd_smith::G1Table;
+    let mut rng = Rng(0x5eed_6d1d_0b5e_55ed);
+    let mut cases: Vec<(f64, f64)> = Vec::new();
+    for alpha in [1e-6, 3e-5, 0.01, 0.127954, 1.0, 2.0] {
+        for p in [0.0, 0.5, 1.0, 1.00146, 1.77629, 1.99] {
+            cases.push((alpha, p));
+        }
+    }
+    for _ in 0..24 {
+        cases.push((rng.log_uniform(1e-6, 2.0), rng.uniform(0.0, 1.99)));
+    }
+    let mut worst = (0.0f64, String::new());
+    let mut direct_panels = 0;
+    for (alpha, p) in cases {
+        let smith = SgdSmith::new(&Sgd::new(alpha, p));
+        let table = G1Table::new(smith);
+        let mut thetas: Vec<f64> = (0..150).map(|_| random_theta(&mut rng)).collect();
+        thetas.extend([0.0, 1e-12, deg(45.0), deg(89.0), deg(89.9999)]);
+        for theta in thetas {
+            let w = from_angles(theta, 0.7);
+            let want = smith.g1(w);
+            let got = table.g1(w);
+            let rel = (got - want).abs() / want;
+            if !(rel <= worst.0) {
+                worst = (rel, format!("α {alpha:e} p {p} θ {theta:e}: {got} vs {want}"));
+            }
+        }
+        table.build_all();
+        direct_panels += table.direct_panels();
+    }
+    println!("tabulated Smith G1: worst relative error {:e} at {}", worst.0, worst.1);
+    println!("panels falling back to the direct quadrature: {direct_panels}");
+    assert!(worst.0 <= 1e-11, "{}", worst.1);
+}

@@ -11,6 +11,7 @@
 
 use super::{gauss_legendre, sgd::Sgd};
 use glam::DVec3;
+use std::sync::OnceLock;
 
 /// Beyond μ²/α = 745 the masking is below double resolution: G1 = 1.
 pub const X2_MAX: f64 = 745.0;
@@ -257,4 +258,186 @@ impl MTable {
             1.0
         }
     }
+}
+
+/// Chebyshev nodes (first kind) per panel of [`G1Table`]; the interpolant has degree 15.
+pub const CHEB_NODES: usize = 16;
+/// Panel width of [`G1Table`] in q = asinh(μ/α). In q the nearest complex singularities of M
+/// (branch points of (t0 + v²)^(−p) and of atan(√α v/μ)) lie at Im q = ±π/2, so a panel of
+/// half-width ¼ sits in a Bernstein ellipse of parameter ≈ 12.6: 16 nodes reach ~1e-17.
+pub const PANEL_WIDTH: f64 = 0.5;
+/// A panel's interpolant is accepted when G1 at its check points agrees with the direct
+/// quadrature to this relative error (the contract is 1e-11; the margin covers the points
+/// between checks).
+pub const CHECK_TOL: f64 = 1e-13;
+/// Beyond M/μ < 1e-18, μ/(μ + M) rounds to 1 in f64.
+const NEGLIGIBLE_M: f64 = 1e-18;
+
+/// One panel of [`G1Table`].
+#[derive(Clone, Debug)]
+enum Panel {
+    /// Chebyshev coefficients of y(τ) = ln M + μ²/α, τ ∈ [−1, 1] across the panel (c0 halved).
+    Cheb([f64; CHEB_NODES]),
+    /// M/μ is negligible across the panel: G1 = 1.
+    One,
+    /// The interpolant failed its check: use the direct quadrature here.
+    Direct,
+}
+
+/// The reference-precision exact Smith G1 of one channel as a piecewise Chebyshev interpolant
+/// of y = ln M + μ²/α over q = asinh(μ/α) ∈ [0, asinh(√(745/α))], panels of width
+/// [`PANEL_WIDTH`]. y is smooth and slowly varying: the e^(−μ²/α) decay of M is taken out, and
+/// q resolves both scales of M (μ ~ α from (t0 + v²)^(−p), μ ~ √α from the Gaussian).
+/// Interpolating ln M gives M to a relative error, which is what G1 = μ/(μ + M) needs at the
+/// horizon (G1 ≈ μ/M(0)). Each panel is built on first use from [`CHEB_NODES`] direct
+/// quadratures and checked against two more; so its content does not depend on the order of
+/// evaluation, and a request only pays for the panels its directions touch (at most
+/// 22 × 19 quadratures per channel, at α = 1e-6).
+#[derive(Debug)]
+pub struct G1Table {
+    smith: SgdSmith,
+    inv_alpha: f64,
+    q_max: f64,
+    panels: Vec<OnceLock<Panel>>,
+}
+
+impl G1Table {
+    pub fn new(smith: SgdSmith) -> Self {
+        let alpha = smith.alpha;
+        let q_max = (X2_MAX / alpha).sqrt().asinh();
+        let n = (q_max / PANEL_WIDTH).ceil().max(1.0) as usize;
+        G1Table {
+            smith,
+            inv_alpha: 1.0 / alpha,
+            q_max,
+            panels: (0..n).map(|_| OnceLock::new()).collect(),
+        }
+    }
+
+    /// Builds every panel now (a bounded, per-request amount of work).
+    pub fn build_all(&self) {
+        for i in 0..self.panels.len() {
+            self.panel(i);
+        }
+    }
+
+    /// Number of panels that fell back to the direct quadrature (among those built).
+    pub fn direct_panels(&self) -> usize {
+        self.panels
+            .iter()
+            .filter(|p| matches!(p.get(), Some(Panel::Direct)))
+            .count()
+    }
+
+    fn mu_of_q(&self, q: f64) -> f64 {
+        self.smith.alpha * q.sinh()
+    }
+
+    fn panel(&self, i: usize) -> &Panel {
+        self.panels[i].get_or_init(|| self.build_panel(i))
+    }
+
+    fn build_panel(&self, i: usize) -> Panel {
+        let q0 = i as f64 * PANEL_WIDTH;
+        let half = 0.5 * PANEL_WIDTH;
+        let mid = q0 + half;
+        // M/μ decreases with μ: if it is negligible at the left end, it is across the panel.
+        if i > 0 {
+            let mu0 = self.mu_of_q(q0);
+            if self.m_or_zero(mu0) < NEGLIGIBLE_M * mu0 {
+                return Panel::One;
+            }
+        }
+        let n = CHEB_NODES;
+        let mut y = [0.0f64; CHEB_NODES];
+        for (k, yk) in y.iter_mut().enumerate() {
+            let tau = (std::f64::consts::PI * (k as f64 + 0.5) / n as f64).cos();
+            let mu = self.mu_of_q(mid + half * tau);
+            let m = self.m_or_zero(mu);
+            if !(m > 0.0 && m.is_finite()) {
+                return Panel::Direct;
+            }
+            *yk = m.ln() + mu * mu * self.inv_alpha;
+        }
+        let mut c = [0.0f64; CHEB_NODES];
+        for (j, cj) in c.iter_mut().enumerate() {
+            let sum: f64 = y
+                .iter()
+                .enumerate()
+                .map(|(k, yk)| {
+                    yk * (std::f64::consts::PI * j as f64 * (k as f64 + 0.5) / n as f64).cos()
+                })
+                .sum();
+            *cj = 2.0 * sum / n as f64;
+        }
+        c[0] *= 0.5;
+        let panel = Panel::Cheb(c);
+        // Check at the panel's midpoint and between its two last nodes (where the
+        // interpolation error of Chebyshev nodes is largest).
+        for tau in [0.0, 0.995] {
+            let mu = self.mu_of_q(mid + half * tau);
+            let want = self.smith.g1_mu(mu);
+            let got = self.g1_panel(&panel, mu, tau);
+            if !((got - want).abs() <= CHECK_TOL * want) {
+                return Panel::Direct;
+            }
+        }
+        panel
+    }
+
+    /// M(μ) by the direct quadrature, 0 where G1 = 1 anyway.
+    fn m_or_zero(&self, mu: f64) -> f64 {
+        if mu * mu * self.inv_alpha > X2_MAX {
+            0.0
+        } else {
+            self.smith.m(mu)
+        }
+    }
+
+    #[inline]
+    fn g1_panel(&self, panel: &Panel, mu: f64, tau: f64) -> f64 {
+        match panel {
+            Panel::Cheb(c) => {
+                let y = clenshaw(c, tau);
+                let m = (y - mu * mu * self.inv_alpha).exp();
+                mu / (mu + m)
+            }
+            Panel::One => 1.0,
+            Panel::Direct => self.smith.g1_mu(mu),
+        }
+    }
+
+    /// G1 = μ/(μ + M) at μ = cot θ (μ ≥ 0), from the table.
+    #[inline]
+    pub fn g1_mu(&self, mu: f64) -> f64 {
+        if mu <= 0.0 {
+            return 0.0;
+        }
+        if !mu.is_finite() || mu * mu * self.inv_alpha > X2_MAX {
+            return 1.0;
+        }
+        let q = (mu * self.inv_alpha).asinh().min(self.q_max);
+        let pos = q * (1.0 / PANEL_WIDTH);
+        let i = (pos as usize).min(self.panels.len() - 1);
+        let tau = (2.0 * (pos - i as f64) - 1.0).clamp(-1.0, 1.0);
+        self.g1_panel(self.panel(i), mu, tau)
+    }
+
+    /// G1 of a direction above the horizon.
+    pub fn g1(&self, w: DVec3) -> f64 {
+        self.g1_mu(mu_of(w))
+    }
+}
+
+/// Σ c_j T_j(τ) (c0 already halved), by Clenshaw's recurrence.
+#[inline]
+fn clenshaw(c: &[f64; CHEB_NODES], tau: f64) -> f64 {
+    let two_tau = 2.0 * tau;
+    let (mut b1, mut b2) = (0.0f64, 0.0f64);
+    for &cj in c[1..].iter().rev() {
+        let b0 = two_tau * b1 - b2 + cj;
+        b2 = b1;
+        b1 = b0;
+    }
+    tau * b1 - b2 + c[0]
 }
