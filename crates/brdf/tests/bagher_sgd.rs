@@ -1323,3 +1323,37 @@ fn smith_table_matches_direct_quadrature() {
     println!("panels falling back to the direct quadrature: {direct_panels}");
     assert!(worst.0 <= 1e-11, "{}", worst.1);
 }
+
+#[test]
+fn smith_batch_matches_single_values() {
+    // eval_batch (tabulated G1) against eval (direct quadrature), including grazing pairs,
+    // the normal and a pair at the horizon floor; components one at a time and together.
+    let mut rng = Rng(0x0dd_ba7c4);
+    for material in ["gold-metallic-paint", "chrome-steel", "teflon", "pink-fabric"] {
+        let brdf = prepare(&material_params(material), "smith");
+        let mut wi = vec![DVec3::Z, from_angles(deg(89.9999), 0.0)];
+        let mut wo = vec![from_angles(deg(89.9999), PI), DVec3::Z];
+        for _ in 0..300 {
+            if let Some((a, b)) = above_horizon(rng.direction_above(), rng.direction_above()) {
+                wi.push(a);
+                wo.push(b);
+            }
+        }
+        for comps in [all_components(), Components::of(&[Component::Specular])] {
+            let mut out = vec![[0.0; 3]; wi.len()];
+            brdf.eval_batch(&wi, &wo, comps, &mut out);
+            for k in 0..wi.len() {
+                let want = brdf.eval(wi[k], wo[k], comps);
+                for c in 0..3 {
+                    let tol = 1e-11 * want[c] + 1e-300;
+                    assert!(
+                        (out[k][c] - want[c]).abs() <= tol,
+                        "{material} pair {k} ch {c}: {} vs {}",
+                        out[k][c],
+                        want[c]
+                    );
+                }
+            }
+        }
+    }
+}

@@ -14,7 +14,7 @@
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::Sgd;
 use crate::microfacet::sgd_fitted_g1::FittedG1;
-use crate::microfacet::sgd_smith::{mu_of, MTable, SgdSmith};
+use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
@@ -158,10 +158,16 @@ impl Model for BagherSgd {
                 smith: SgdSmith::new(&sgd),
             }
         });
+        // The batch path's G1 tables: empty panels here, each built on first use.
+        let smith_tables = match shadowing {
+            Shadowing::Smith => Some(channels.map(|ch| G1Table::new(ch.smith))),
+            Shadowing::Fitted => None,
+        };
         Ok(Box::new(Prepared {
             diffuse: super::lambertian(rho_d),
             channels,
             shadowing,
+            smith_tables,
             smith_cache: std::array::from_fn(|_| Mutex::new(HashMap::new())),
             fast_tables: OnceLock::new(),
         }))
@@ -188,6 +194,8 @@ pub(crate) struct Prepared {
     diffuse: [f64; 3],
     channels: [Channel; 3],
     shadowing: Shadowing,
+    /// Per-channel tabulated exact Smith G1 (`shadowing = smith`), used by `eval_batch`.
+    smith_tables: Option<[G1Table; 3]>,
     smith_cache: [Mutex<HashMap<u64, [f64; 3]>>; CACHE_SHARDS],
     fast_tables: OnceLock<FastTables>,
 }
@@ -230,8 +238,16 @@ impl Prepared {
     }
 }
 
-impl Brdf for Prepared {
-    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+impl Prepared {
+    /// f for given G1 of wi and wo per channel.
+    #[inline]
+    fn value(
+        &self,
+        wi: DVec3,
+        wo: DVec3,
+        components: Components,
+        shadowing: impl FnOnce() -> ([f64; 3], [f64; 3]),
+    ) -> [f64; 3] {
         let mut out = if components.has(Component::Diffuse) {
             self.diffuse
         } else {
@@ -239,7 +255,7 @@ impl Brdf for Prepared {
         };
         if components.has(Component::Specular) {
             let hv = HalfVector::new(wi, wo);
-            let (g_i, g_o) = self.shadowing_pair(wi, wo);
+            let (g_i, g_o) = shadowing();
             let inv_norm = FRAC_1_PI / (wi.z * wo.z);
             for (i, ch) in self.channels.iter().enumerate() {
                 let d = ch.sgd.d(hv.tan2_theta_h);
@@ -251,6 +267,38 @@ impl Brdf for Prepared {
             }
         }
         out
+    }
+}
+
+impl Brdf for Prepared {
+    /// Single values take the direct quadrature for the exact Smith G1 (cached per distinct
+    /// θ): a few values need not pay for table panels.
+    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+        self.value(wi, wo, components, || self.shadowing_pair(wi, wo))
+    }
+
+    /// Batches (the driver's tables) take the per-request G1 tables for `shadowing = smith`:
+    /// ~1e-14 of the direct quadrature (contract 1e-11), without a quadrature per distinct θ.
+    fn eval_batch(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f64; 3]]) {
+        let pairs = wi.iter().zip(wo).zip(out.iter_mut());
+        match &self.smith_tables {
+            Some(tables) if components.has(Component::Specular) => {
+                for ((a, b), o) in pairs {
+                    *o = self.value(*a, *b, components, || {
+                        let (mu_i, mu_o) = (mu_of(*a), mu_of(*b));
+                        (
+                            std::array::from_fn(|c| tables[c].g1_mu(mu_i)),
+                            std::array::from_fn(|c| tables[c].g1_mu(mu_o)),
+                        )
+                    });
+                }
+            }
+            _ => {
+                for ((a, b), o) in pairs {
+                    *o = self.eval(*a, *b, components);
+                }
+            }
+        }
     }
 
     /// Each channel has its own SGD (α and p are rgb): integrate over h through its CDF.
