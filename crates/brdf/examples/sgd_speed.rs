@@ -2,6 +2,8 @@
 //! direct quadrature per distinct θ (`Brdf::eval`, per-request cache) against the batch path
 //! with the per-request G1 tables (`Brdf::eval_batch`), and the cost of building every table
 //! panel. `cargo run --release -p brdf --example sgd_speed`. Prints times; no assertions.
+//! Time is the thread's on-CPU time (Linux `/proc/thread-self/schedstat`) when available, so a
+//! busy machine inflates it less than wall time; otherwise wall time.
 
 use brdf::evaluate::above_horizon;
 use brdf::microfacet::sgd::Sgd;
@@ -11,7 +13,17 @@ use glam::DVec3;
 use std::f64::consts::PI;
 use std::time::Instant;
 
+/// Seconds this thread has run on a CPU, or wall time since `epoch` as a fallback.
+fn cpu_s(epoch: Instant) -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map(|ns| ns * 1e-9)
+        .unwrap_or_else(|| epoch.elapsed().as_secs_f64())
+}
+
 fn main() {
+    let epoch = Instant::now();
     let model = brdf::models::find("bagher_sgd").expect("registered");
     let sh = ParamInput::Name("smith".into());
     let prepare = || brdf::prepare(model, vec![("shadowing", &sh)]).expect("valid");
@@ -38,18 +50,18 @@ fn main() {
     // Before: the direct quadrature (on a subset: ~50 µs per pair).
     let brdf = prepare();
     let m = 20_000;
-    let start = Instant::now();
+    let start = cpu_s(epoch);
     let mut sum = 0.0;
     for k in 0..m {
         sum += brdf.eval(wi[k], wo[k], comps)[0];
     }
-    let direct = start.elapsed().as_secs_f64() / m as f64 * 1e9;
+    let direct = (cpu_s(epoch) - start) / m as f64 * 1e9;
     println!("direct quadrature (eval):   {direct:10.0} ns/pair  ({m} pairs, sum {sum:.6e})");
 
     // After: eval_batch with the tables, a fresh request (panels built on the way).
     let brdf = prepare();
     let mut out = vec![[0.0f64; 3]; brdf::evaluate::CHUNK];
-    let start = Instant::now();
+    let start = cpu_s(epoch);
     let mut sum = 0.0;
     for (a, b) in wi
         .chunks(brdf::evaluate::CHUNK)
@@ -58,7 +70,7 @@ fn main() {
         brdf.eval_batch(a, b, comps, &mut out[..a.len()]);
         sum += out[..a.len()].iter().map(|v| v[0]).sum::<f64>();
     }
-    let total = start.elapsed().as_secs_f64();
+    let total = cpu_s(epoch) - start;
     println!(
         "tables (eval_batch):        {:10.0} ns/pair  ({n} pairs in {total:.3} s, sum {sum:.6e})",
         total / n as f64 * 1e9
@@ -66,12 +78,15 @@ fn main() {
 
     // Building every panel of the three channels, at the default fit and the extremes.
     for (alpha, p) in [
-        ([0.127954, 0.127825, 0.109623], [0.781093, 0.795517, 0.661313]),
+        (
+            [0.127954, 0.127825, 0.109623],
+            [0.781093, 0.795517, 0.661313],
+        ),
         ([1e-6; 3], [1.99; 3]),
         ([1e-6; 3], [0.0; 3]),
         ([2.0; 3], [1.0; 3]),
     ] {
-        let start = Instant::now();
+        let start = cpu_s(epoch);
         for c in 0..3 {
             G1Table::new(SgdSmith::new(&Sgd::new(alpha[c], p[c]))).build_all();
         }
@@ -79,7 +94,7 @@ fn main() {
             "all panels, 3 channels, α {:e} p {}: {:.1} ms",
             alpha[0],
             p[0],
-            start.elapsed().as_secs_f64() * 1e3
+            (cpu_s(epoch) - start) * 1e3
         );
     }
 }

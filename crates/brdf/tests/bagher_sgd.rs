@@ -1312,14 +1312,20 @@ fn smith_table_matches_direct_quadrature() {
             let want = smith.g1(w);
             let got = table.g1(w);
             let rel = (got - want).abs() / want;
-            if !(rel <= worst.0) {
-                worst = (rel, format!("α {alpha:e} p {p} θ {theta:e}: {got} vs {want}"));
+            if rel > worst.0 || rel.is_nan() {
+                worst = (
+                    rel,
+                    format!("α {alpha:e} p {p} θ {theta:e}: {got} vs {want}"),
+                );
             }
         }
         table.build_all();
         direct_panels += table.direct_panels();
     }
-    println!("tabulated Smith G1: worst relative error {:e} at {}", worst.0, worst.1);
+    println!(
+        "tabulated Smith G1: worst relative error {:e} at {}",
+        worst.0, worst.1
+    );
     println!("panels falling back to the direct quadrature: {direct_panels}");
     assert!(worst.0 <= 1e-11, "{}", worst.1);
 }
@@ -1329,7 +1335,12 @@ fn smith_batch_matches_single_values() {
     // eval_batch (tabulated G1) against eval (direct quadrature), including grazing pairs,
     // the normal and a pair at the horizon floor; components one at a time and together.
     let mut rng = Rng(0x0dd_ba7c4);
-    for material in ["gold-metallic-paint", "chrome-steel", "teflon", "pink-fabric"] {
+    for material in [
+        "gold-metallic-paint",
+        "chrome-steel",
+        "teflon",
+        "pink-fabric",
+    ] {
         let brdf = prepare(&material_params(material), "smith");
         let mut wi = vec![DVec3::Z, from_angles(deg(89.9999), 0.0)];
         let mut wo = vec![from_angles(deg(89.9999), PI), DVec3::Z];

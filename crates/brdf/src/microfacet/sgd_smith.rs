@@ -8,6 +8,10 @@
 //! evaluated after u = μ² + α v² as (K/π) e^(−t0) ∫₀^6.5 e^(−v²)(t0 + v²)^(−p)
 //! [√α v − μ atan(√α v/μ)] 2α v dv, t0 = α + μ²/α, by 24-point Gauss–Legendre on a graded
 //! partition. The SGD has no closed-form Λ (it is not shape-invariant).
+//!
+//! [`G1Table`] replaces that quadrature per distinct θ for batches at reference precision:
+//! a piecewise Chebyshev interpolant per request and channel, built from the same quadrature
+//! and checked against it (measured ≤ 2e-14 relative in G1; the contract is 1e-11).
 
 use super::{gauss_legendre, sgd::Sgd};
 use glam::DVec3;
@@ -378,7 +382,9 @@ impl G1Table {
             let mu = self.mu_of_q(mid + half * tau);
             let want = self.smith.g1_mu(mu);
             let got = self.g1_panel(&panel, mu, tau);
-            if !((got - want).abs() <= CHECK_TOL * want) {
+            // A NaN fails too.
+            let within = (got - want).abs() <= CHECK_TOL * want;
+            if !within {
                 return Panel::Direct;
             }
         }
@@ -396,10 +402,15 @@ impl G1Table {
 
     #[inline]
     fn g1_panel(&self, panel: &Panel, mu: f64, tau: f64) -> f64 {
+        self.g1_panel_x2(panel, mu, mu * mu * self.inv_alpha, tau)
+    }
+
+    /// As [`Self::g1_panel`], with x² = μ²/α given.
+    #[inline]
+    fn g1_panel_x2(&self, panel: &Panel, mu: f64, x2: f64, tau: f64) -> f64 {
         match panel {
             Panel::Cheb(c) => {
-                let y = clenshaw(c, tau);
-                let m = (y - mu * mu * self.inv_alpha).exp();
+                let m = (clenshaw(c, tau) - x2).exp();
                 mu / (mu + m)
             }
             Panel::One => 1.0,
@@ -413,14 +424,18 @@ impl G1Table {
         if mu <= 0.0 {
             return 0.0;
         }
-        if !mu.is_finite() || mu * mu * self.inv_alpha > X2_MAX {
+        let x2 = mu * mu * self.inv_alpha;
+        if !mu.is_finite() || x2 > X2_MAX {
             return 1.0;
         }
-        let q = (mu * self.inv_alpha).asinh().min(self.q_max);
+        // asinh(r) = ln(r + √(r² + 1)): only its absolute error matters (~1e-16 in q), and
+        // r = x/√α ≤ √745/√α ≤ 2.8e4 is far from overflowing. Cheaper than `f64::asinh`.
+        let r = mu * self.inv_alpha;
+        let q = (r + r.mul_add(r, 1.0).sqrt()).ln().min(self.q_max);
         let pos = q * (1.0 / PANEL_WIDTH);
         let i = (pos as usize).min(self.panels.len() - 1);
         let tau = (2.0 * (pos - i as f64) - 1.0).clamp(-1.0, 1.0);
-        self.g1_panel(self.panel(i), mu, tau)
+        self.g1_panel_x2(self.panel(i), mu, x2, tau)
     }
 
     /// G1 of a direction above the horizon.
