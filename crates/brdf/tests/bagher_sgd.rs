@@ -1300,12 +1300,17 @@ fn smith_table_matches_direct_quadrature() {
     for _ in 0..24 {
         cases.push((rng.log_uniform(1e-6, 2.0), rng.uniform(0.0, 1.99)));
     }
+    // Every published channel too (with fewer directions each, below).
+    let published: Vec<(f64, f64)> = fits().iter().map(|f| (f.alpha, f.p)).collect();
+    let n_grid = cases.len();
+    cases.extend(published);
     let mut worst = (0.0f64, String::new());
     let mut direct_panels = 0;
-    for (alpha, p) in cases {
+    for (n_case, (alpha, p)) in cases.into_iter().enumerate() {
         let smith = SgdSmith::new(&Sgd::new(alpha, p));
         let table = G1Table::new(smith);
-        let mut thetas: Vec<f64> = (0..150).map(|_| random_theta(&mut rng)).collect();
+        let n_theta = if n_case < n_grid { 400 } else { 40 };
+        let mut thetas: Vec<f64> = (0..n_theta).map(|_| random_theta(&mut rng)).collect();
         thetas.extend([0.0, 1e-12, deg(45.0), deg(89.0), deg(89.9999)]);
         for theta in thetas {
             let w = from_angles(theta, 0.7);
@@ -1327,7 +1332,8 @@ fn smith_table_matches_direct_quadrature() {
         worst.0, worst.1
     );
     println!("panels falling back to the direct quadrature: {direct_panels}");
-    assert!(worst.0 <= 1e-11, "{}", worst.1);
+    // The contract is 1e-11; the table measures ~2e-14, so hold it to 1e-13 (its own check).
+    assert!(worst.0 <= 1e-13, "{}", worst.1);
 }
 
 #[test]

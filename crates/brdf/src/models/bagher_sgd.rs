@@ -10,6 +10,9 @@
 //! ([`crate::microfacet::fresnel_bagher`]) and either the published fitted G1
 //! ([`crate::microfacet::sgd_fitted_g1`]) or the exact Smith G1 of the SGD
 //! ([`crate::microfacet::sgd_smith`]). Every channel is its own fit and is clamped on its own.
+//! At reference precision the exact G1 is the direct quadrature for single values (`eval`,
+//! cached per distinct θ) and a per-request Chebyshev table of it for batches (`eval_batch`,
+//! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::Sgd;
