@@ -76,7 +76,24 @@ fn main() {
         total / n as f64 * 1e9
     );
 
-    // Building every panel of the three channels, at the default fit and the extremes.
+    // The whole MERL table through the driver (rayon pool, wall time), fresh request.
+    let brdf = prepare();
+    let options = brdf::EvalOptions {
+        components: comps,
+        cosine_weighted: false,
+        precision: brdf::Precision::Reference,
+    };
+    let wall = Instant::now();
+    let table = brdf::evaluate(brdf.as_ref(), &brdf::Directions::Merl, &options).expect("runs");
+    println!(
+        "MERL table via the driver:  {:.3} s wall on {} threads ({} values)",
+        wall.elapsed().as_secs_f64(),
+        rayon::current_num_threads(),
+        table.len()
+    );
+
+    // Building every panel of the three channels, at the default fit and the extremes (wall
+    // time, best of 5: the on-CPU clock ticks too coarsely for a few ms).
     for (alpha, p) in [
         (
             [0.127954, 0.127825, 0.109623],
@@ -86,15 +103,20 @@ fn main() {
         ([1e-6; 3], [0.0; 3]),
         ([2.0; 3], [1.0; 3]),
     ] {
-        let start = cpu_s(epoch);
-        for c in 0..3 {
-            G1Table::new(SgdSmith::new(&Sgd::new(alpha[c], p[c]))).build_all();
-        }
+        let best = (0..5)
+            .map(|_| {
+                let wall = Instant::now();
+                for c in 0..3 {
+                    G1Table::new(SgdSmith::new(&Sgd::new(alpha[c], p[c]))).build_all();
+                }
+                wall.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min);
         println!(
-            "all panels, 3 channels, α {:e} p {}: {:.1} ms",
+            "all panels, 3 channels, α {:e} p {}: {:.2} ms",
             alpha[0],
             p[0],
-            (cpu_s(epoch) - start) * 1e3
+            best * 1e3
         );
     }
 }
