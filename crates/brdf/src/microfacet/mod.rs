@@ -5,6 +5,7 @@
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
 
 pub mod beckmann;
+pub mod beckmann_rational;
 pub mod fresnel;
 pub mod ggx;
 pub mod shadowing;
