@@ -30,7 +30,7 @@ use glam::DVec3;
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use support::{accuracy_pairs, median, median_time, param_sets, timing_pairs, Rng, Variant};
+use support::{accuracy_pairs, median, median_time, param_sets, timing_pairs, Rng};
 
 const SEED: u64 = 0x5EED_0004;
 /// Values at or below this are not counted (the contract's 1e-30).
@@ -234,7 +234,10 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
         for variant in support::variants(*model) {
             let label = variant.label();
             let Some(default_brdf) = variant.prepare(&variant.defaults()) else {
-                println!("| {} | {label} | — | prepare refused the defaults | | | | | |", info.name);
+                println!(
+                    "| {} | {label} | — | prepare refused the defaults | | | | | |",
+                    info.name
+                );
                 continue;
             };
             let mut stats = ErrStats::default();
@@ -275,9 +278,12 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
                     None => (String::from("no fast path"), String::from("—")),
                 };
                 let (max, med, count, nonfinite) = match (precision, has_fast) {
-                    (Precision::Reference, _) => {
-                        ("0 (is the reference)".into(), "0".into(), "—".into(), "—".into())
-                    }
+                    (Precision::Reference, _) => (
+                        "0 (is the reference)".into(),
+                        "0".into(),
+                        "—".into(),
+                        "—".into(),
+                    ),
                     (Precision::Fast, false) => ("—".into(), "—".into(), "—".into(), "—".into()),
                     (Precision::Fast, true) => (
                         sci(stats.max),
@@ -582,8 +588,10 @@ fn comparison_rows(cfg: &Config, worst_notes: &mut Vec<String>) {
         match cmp.fits {
             Some(csv) => {
                 for (name, input) in fits_from_csv(csv, model) {
-                    match Params::resolve(info.parameters, input.iter().map(|(n, v)| (n.as_str(), v)))
-                    {
+                    match Params::resolve(
+                        info.parameters,
+                        input.iter().map(|(n, v)| (n.as_str(), v)),
+                    ) {
                         Ok(p) => sets.push((name, p)),
                         Err(_) => refused += 1,
                     }
@@ -615,7 +623,14 @@ fn comparison_rows(cfg: &Config, worst_notes: &mut Vec<String>) {
                 .prepare(&set_enum(defaults.clone(), v))
                 .ok()
                 .and_then(|b| {
-                    ns_per_eval(b.as_ref(), Precision::Reference, comps, &twi, &two, cfg.repeats)
+                    ns_per_eval(
+                        b.as_ref(),
+                        Precision::Reference,
+                        comps,
+                        &twi,
+                        &two,
+                        cfg.repeats,
+                    )
                 })
                 .map_or(String::from("—"), |x| format!("{x:.2}"))
         };
@@ -788,7 +803,10 @@ fn main() {
     let started = Instant::now();
     let (cpu, cores) = machine_info();
     println!("# Speed and accuracy trade-off\n");
-    println!("- Machine: {cpu}, {cores} logical cores (rayon pool: {} threads)", rayon::current_num_threads());
+    println!(
+        "- Machine: {cpu}, {cores} logical cores (rayon pool: {} threads)",
+        rayon::current_num_threads()
+    );
     println!("- Run: {}", utc_now());
     println!(
         "- Command: `cargo run -p brdf --release --example tradeoff{}`",

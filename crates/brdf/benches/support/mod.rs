@@ -266,7 +266,13 @@ pub fn random_params(variant: &Variant, rng: &mut Rng) -> Params {
 /// max, then `random` random sets (seeded).
 pub fn param_sets(variant: &Variant, seed: u64, random: usize) -> Vec<(String, Params)> {
     let mut sets = vec![(String::from("defaults"), variant.defaults())];
-    for spec in variant.model.info().parameters.iter().filter(|s| numeric(s)) {
+    for spec in variant
+        .model
+        .info()
+        .parameters
+        .iter()
+        .filter(|s| numeric(s))
+    {
         for (end, v) in [("min", spec.min), ("max", spec.max)] {
             let Some(v) = v else { continue };
             let mut p = variant.defaults();
