@@ -6,8 +6,10 @@
 
 pub mod beckmann;
 pub mod beckmann_rational;
+pub mod corner_cube;
 pub mod fresnel;
 pub mod ggx;
+pub mod refraction;
 pub mod shadowing;
 
 use glam::DVec3;
