@@ -11,7 +11,8 @@
 //!    select an approximation (SGD fitted shadowing, Löw's projected θd, ...), the latter
 //!    through the registry so that they appear once the model is merged.
 //!
-//! Run: `cargo run -p brdf --release --example tradeoff` (`-- --quick` for a smaller set).
+//! Run: `cargo run -p brdf --release --example tradeoff` (`-- --quick` for a smaller set,
+//! `-- --no-merl` to skip the MERL table).
 
 #[path = "../benches/support/mod.rs"]
 mod support;
@@ -244,11 +245,7 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
             let mut skipped = 0usize;
             let has_fast = default_brdf.fast().is_some();
             if has_fast {
-                for (i, (set, params)) in param_sets(&variant, SEED + 2, cfg.random_sets)
-                    .into_iter()
-                    .enumerate()
-                {
-                    let _ = i;
+                for (set, params) in param_sets(&variant, SEED + 2, cfg.random_sets) {
                     let Some(brdf) = variant.prepare(&params) else {
                         skipped += 1;
                         continue;
@@ -334,6 +331,29 @@ fn merl_table(cfg: &Config, cores: usize) {
     );
     println!("| model | precision | 1 thread ms | ns/pair | all cores ms | ns/pair | speed-up |");
     println!("|---|---|---:|---:|---:|---:|---:|");
+    // The driver's own cost: generating the MERL directions, without any model.
+    {
+        let n = brdf::geometry::merl::LEN;
+        let chunk = brdf::evaluate::CHUNK;
+        let mut wi = vec![DVec3::Z; chunk];
+        let mut wo = vec![DVec3::Z; chunk];
+        let fill = || {
+            let mut start = 0;
+            while start < n {
+                let len = chunk.min(n - start);
+                Directions::Merl.fill(start, &mut wi[..len], &mut wo[..len]);
+                black_box((&wi, &wo));
+                start += len;
+            }
+        };
+        let mut fill = fill;
+        let t = runs(cfg.merl_repeats.min(2), &mut fill);
+        println!(
+            "| (`Directions::Merl.fill` alone, no model) | — | {:.1} | {:.1} | | | |",
+            t * 1e3,
+            t * 1e9 / n as f64
+        );
+    }
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
     let n = brdf::geometry::merl::LEN;
     let mut out = vec![0.0f32; 3 * n];
@@ -351,11 +371,12 @@ fn merl_table(cfg: &Config, cores: usize) {
             let mut run = || {
                 let _ = evaluate_into(brdf.as_ref(), &Directions::Merl, &opts, &mut out, &cancel);
             };
+            // Each run is long (0.1–1 s), so no warm-up: the output buffer is already touched.
             let t1 = match &one {
-                Some(pool) => pool.install(|| median_time(cfg.merl_repeats, &mut run)),
+                Some(pool) => pool.install(|| runs(cfg.merl_repeats.min(2), &mut run)),
                 None => f64::NAN,
             };
-            let tn = median_time(cfg.merl_repeats, &mut run);
+            let tn = runs(cfg.merl_repeats, &mut run);
             println!(
                 "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2}× |",
                 model.info().name,
@@ -369,6 +390,18 @@ fn merl_table(cfg: &Config, cores: usize) {
         }
     }
     println!();
+}
+
+/// Median of `repeats` timed runs of `f`, in seconds, without a warm-up call.
+fn runs<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+    let mut t: Vec<f64> = (0..repeats.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    median(&mut t)
 }
 
 /// A formula against its exact form over a 1-D sample set.
@@ -807,7 +840,14 @@ fn main() {
         "- Machine: {cpu}, {cores} logical cores (rayon pool: {} threads)",
         rayon::current_num_threads()
     );
-    println!("- Run: {}", utc_now());
+    println!(
+        "- Run: {}; load average at start: {}",
+        utc_now(),
+        std::fs::read_to_string("/proc/loadavg")
+            .ok()
+            .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+            .unwrap_or_default()
+    );
     println!(
         "- Command: `cargo run -p brdf --release --example tradeoff{}`",
         if quick { " -- --quick" } else { "" }
@@ -821,16 +861,30 @@ fn main() {
             .join(", ")
     );
     let mut worst_notes = Vec::new();
+    let mut sections = Vec::new();
+    let t = Instant::now();
     model_table(&cfg, &mut worst_notes);
-    merl_table(&cfg, cores);
+    sections.push(("models", t.elapsed().as_secs_f64()));
+    let t = Instant::now();
+    if !std::env::args().any(|a| a == "--no-merl") {
+        merl_table(&cfg, cores);
+    }
+    sections.push(("MERL", t.elapsed().as_secs_f64()));
+    let t = Instant::now();
     approximation_table(&cfg, &mut worst_notes);
+    sections.push(("approximations", t.elapsed().as_secs_f64()));
     println!("## Where the worst errors are\n");
     for note in &worst_notes {
         println!("{note}");
     }
     println!(
         "\nThe machine is shared: timings carry noise from other processes; compare ratios \
-         within one run. Report generated in {:.1} s.",
-        started.elapsed().as_secs_f64()
+         within one run. Report generated in {:.1} s ({}).",
+        started.elapsed().as_secs_f64(),
+        sections
+            .iter()
+            .map(|(n, t)| format!("{n} {t:.1} s"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
 }
