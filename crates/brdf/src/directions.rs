@@ -388,6 +388,10 @@ impl Directions {
 
     /// Fills `wi`/`wo` with the pairs starting at `start`.
     pub fn fill(&self, start: usize, wi: &mut [DVec3], wo: &mut [DVec3]) {
+        if let Directions::Merl = self {
+            // Same pairs as `pair`, from per-axis sin/cos tables (no trigonometry per bin).
+            return merl::fill_bins(start, wi, wo, (BELOW, BELOW));
+        }
         for (k, (a, b)) in wi.iter_mut().zip(wo.iter_mut()).enumerate() {
             (*a, *b) = self.pair(start + k);
         }
@@ -428,6 +432,28 @@ mod tests {
         let (wi, wo) = g.pair(6 + 2 * 2 + 1);
         assert!((wi - from_angles(0.2, 0.0)).length() < 1e-15);
         assert!((wo - from_angles(0.5, 2.0)).length() < 1e-15);
+    }
+
+    #[test]
+    fn merl_fill_equals_pair_bit_for_bit() {
+        let n = merl::LEN;
+        let mut wi = vec![DVec3::ZERO; 4096];
+        let mut wo = vec![DVec3::ZERO; 4096];
+        let mut start = 0;
+        while start < n {
+            let len = 4096.min(n - start);
+            Directions::Merl.fill(start, &mut wi[..len], &mut wo[..len]);
+            for k in 0..len {
+                let (a, b) = Directions::Merl.pair(start + k);
+                assert!(
+                    a.to_array().map(f64::to_bits) == wi[k].to_array().map(f64::to_bits)
+                        && b.to_array().map(f64::to_bits) == wo[k].to_array().map(f64::to_bits),
+                    "bin {}",
+                    start + k
+                );
+            }
+            start += len;
+        }
     }
 
     #[test]

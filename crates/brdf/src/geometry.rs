@@ -25,6 +25,12 @@ pub fn to_angles(v: DVec3) -> (f64, f64) {
 /// the MERL reference code forms it, so that bin indices agree with it at bin edges.
 fn rodrigues(v: DVec3, axis: DVec3, angle: f64) -> DVec3 {
     let (s, c) = angle.sin_cos();
+    rodrigues_sc(v, axis, s, c)
+}
+
+/// [`rodrigues`] with the angle's sine and cosine given (so tables can supply them).
+#[inline]
+fn rodrigues_sc(v: DVec3, axis: DVec3, s: f64, c: f64) -> DVec3 {
     v * c + axis * (axis.dot(v) * (1.0 - c)) + axis.cross(v) * s
 }
 
@@ -146,6 +152,51 @@ pub mod merl {
             (i_d as f64 + 0.5) / 90.0 * FRAC_PI_2,
             (i_phi as f64 + 0.5) / 180.0 * PI,
         )
+    }
+
+    /// sin and cos of every bin's lower-edge angle, per axis: the table generator needs no
+    /// trigonometry per bin.
+    struct EdgeTrig {
+        theta_h: Vec<(f64, f64)>,
+        theta_d: Vec<(f64, f64)>,
+        phi_d: Vec<(f64, f64)>,
+    }
+
+    fn edge_trig() -> &'static EdgeTrig {
+        static TABLES: std::sync::OnceLock<EdgeTrig> = std::sync::OnceLock::new();
+        TABLES.get_or_init(|| EdgeTrig {
+            theta_h: (0..N_THETA_H)
+                .map(|i| lower_edge_angles(i, 0, 0).0.sin_cos())
+                .collect(),
+            theta_d: (0..N_THETA_D)
+                .map(|j| lower_edge_angles(0, j, 0).1.sin_cos())
+                .collect(),
+            phi_d: (0..N_PHI_D)
+                .map(|k| lower_edge_angles(0, 0, k).2.sin_cos())
+                .collect(),
+        })
+    }
+
+    /// The pairs of `wi.len()` consecutive bins from `start`, bit for bit those of
+    /// [`bin_directions`] (the same operations, with sines and cosines from per-axis tables);
+    /// an invalid bin gets `invalid`.
+    pub fn fill_bins(start: usize, wi: &mut [DVec3], wo: &mut [DVec3], invalid: (DVec3, DVec3)) {
+        let t = edge_trig();
+        for (k, (a, b)) in wi.iter_mut().zip(wo.iter_mut()).enumerate() {
+            let (i_h, i_d, i_phi) = unflat(start + k);
+            let (st, ct) = t.theta_d[i_d];
+            let (sp, cp) = t.phi_d[i_phi];
+            let d = DVec3::new(st * cp, st * sp, ct);
+            let (sh, ch) = t.theta_h[i_h];
+            let w_i = rodrigues_sc(d, DVec3::Y, sh, ch);
+            let h = DVec3::new(sh, 0.0, ch);
+            let w_o = 2.0 * w_i.dot(h) * h - w_i;
+            (*a, *b) = if w_i.z >= INVALID_Z && w_o.z >= INVALID_Z {
+                (w_i, w_o)
+            } else {
+                invalid
+            };
+        }
     }
 
     /// The sample directions of a bin, or `None` when the bin is invalid.
