@@ -79,7 +79,7 @@ impl ErrStats {
             if !a.is_finite() {
                 self.nonfinite += 1;
             }
-            if !(*r > FLOOR) {
+            if r.is_nan() || *r <= FLOOR {
                 continue;
             }
             let rel = if a.is_finite() {
