@@ -4,12 +4,18 @@
 //!
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
 
+pub mod abc;
 pub mod beckmann;
 pub mod beckmann_rational;
 pub mod corner_cube;
 pub mod fresnel;
+pub mod fresnel_bagher;
+pub mod gauss_legendre;
 pub mod ggx;
 pub mod refraction;
+pub mod sgd;
+pub mod sgd_fitted_g1;
+pub mod sgd_smith;
 pub mod shadowing;
 
 use glam::DVec3;
