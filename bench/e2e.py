@@ -117,9 +117,17 @@ def bench_merl(port, models, repeats):
     return rows
 
 
+# A level-2 long bracket: the JSON body itself contains "]]".
 WRK_LUA = """wrk.method = "POST"
-wrk.body = [[{body}]]
+wrk.body = [==[{body}]==]
 wrk.headers["Content-Type"] = "application/json"
+local shown = 0
+response = function(status, headers, body)
+  if status ~= 200 and shown < 3 then
+    shown = shown + 1
+    io.stderr:write("non-200 answer: " .. status .. " " .. string.sub(body, 1, 200) .. "\\n")
+  end
+end
 """
 
 
@@ -148,14 +156,17 @@ def bench_wrk(port, model, connections, duration, threads):
         f.write(WRK_LUA.format(body=json.dumps(body)))
         script = f.name
     try:
-        out = subprocess.run(
+        run = subprocess.run(
             ["wrk", f"-t{threads}", f"-c{connections}", f"-d{duration}s", "--latency",
              "-s", script, f"http://127.0.0.1:{port}/v1/evaluate"],
             capture_output=True, text=True, timeout=duration + 60,
-        ).stdout
+        )
     finally:
         os.unlink(script)
-    res = {"raw": out}
+    out = run.stdout
+    if ".lua:" in run.stderr:
+        return None, f"wrk script error: {run.stderr.strip()[:300]}"
+    res = {"raw": out, "stderr": sorted(set(run.stderr.strip().splitlines()))[:3]}
     m = re.search(r"Requests/sec:\s*([0-9.]+)", out)
     res["rps"] = float(m.group(1)) if m else float("nan")
     for pct in ("50", "75", "90", "99"):
@@ -244,6 +255,10 @@ def main():
             print("|---:|---:|---:|---:|---:|---:|---:|---:|")
             print(f"| {res['rps']:.0f} | {res['p50']:.3f} | {res['p75']:.3f} | {res['p90']:.3f} | "
                   f"{res['p99']:.3f} | {res['requests']} | {res['non2xx']} | {res['socket_errors']} |\n")
+            for line in res["stderr"]:
+                print(f"- wrk: {line}")
+            if res["stderr"]:
+                print()
 
         # 3. NumPy on the same grid.
         print("## NumPy cook_torrance on the same grid\n")

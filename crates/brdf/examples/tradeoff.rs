@@ -578,7 +578,9 @@ fn fits_from_csv(text: &str, model: &dyn Model) -> Vec<(String, Vec<(String, Par
 }
 
 fn comparison_rows(cfg: &Config, worst_notes: &mut Vec<String>) {
-    let (awi, awo) = accuracy_pairs(SEED + 3, cfg.accuracy_pairs);
+    // A quarter of the model table's directions: the comparisons run over many published
+    // fits, and some exact forms (SGD's Smith G1) cost microseconds per value.
+    let (awi, awo) = accuracy_pairs(SEED + 3, cfg.accuracy_pairs / 4);
     let (twi, two) = timing_pairs(SEED, cfg.timing_pairs);
     let dirs = Directions::Pairs {
         wi: awi.clone(),
@@ -634,6 +636,7 @@ fn comparison_rows(cfg: &Config, worst_notes: &mut Vec<String>) {
             None => sets = param_sets(base, SEED + 4, cfg.random_sets),
         }
         let mut stats = ErrStats::default();
+        let started = Instant::now();
         for (name, p) in &sets {
             let (Some(a), Some(e)) = (
                 model.prepare(&set_enum(p.clone(), cmp.approx)).ok(),
@@ -667,9 +670,12 @@ fn comparison_rows(cfg: &Config, worst_notes: &mut Vec<String>) {
                 })
                 .map_or(String::from("—"), |x| format!("{x:.2}"))
         };
+        eprintln!("{label}: {:.1} s", started.elapsed().as_secs_f64());
         println!(
-            "| {label} | {}{} | {} | {} | {} | {} | {} |",
+            "| {label} | {}; {} sets × {} pairs{} | {} | {} | {} | {} | {} |",
             cmp.note,
+            sets.len(),
+            awi.len(),
             if refused > 0 {
                 format!(" ({refused} sets refused)")
             } else {
