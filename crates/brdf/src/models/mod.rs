@@ -1,6 +1,7 @@
 //! One model per file, all behind [`crate::Model`].
 
 pub mod bagher_sgd;
+pub mod cook_torrance;
 pub mod guo_retro;
 pub mod lambert;
 pub mod low_microfacet;
@@ -11,6 +12,7 @@ use crate::model::Model;
 /// Every model of the service, in the order `/v1/models` lists them.
 pub static MODELS: &[&dyn Model] = &[
     &lambert::Lambert,
+    &cook_torrance::CookTorrance,
     &bagher_sgd::BagherSgd,
     &low_smooth::LowSmooth,
     &low_microfacet::LowMicrofacet,
