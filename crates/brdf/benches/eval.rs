@@ -9,6 +9,8 @@
 //!   rayon's default pool;
 //! - `merl_one_thread`: the same inside a 1-thread pool (defaults), for the scaling ratio.
 //!
+//! MERL tables that take more than 3 s once are skipped with a message unless `BENCH_SLOW=1`.
+//!
 //! Run: `cargo bench -p brdf --bench eval` (filter e.g. `-- cook_torrance`). Throughput is
 //! reported in pairs per second: one element is one (wi, wo) pair, all three channels.
 
@@ -28,6 +30,8 @@ use support::{all_variants, timing_pairs, Variant};
 
 const SEED: u64 = 0x5EED_0004;
 const BATCH: usize = 65_536;
+/// A MERL table slower than this (one run) is skipped unless `BENCH_SLOW` is set.
+const SLOW_SECS: f64 = 3.0;
 
 fn bench_batch(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
@@ -153,6 +157,24 @@ fn merl(c: &mut Criterion, group: &str, one_thread: bool) {
                 cosine_weighted: false,
                 precision,
             };
+            // One untimed run first: a variant whose table takes seconds (an exact form
+            // integrated per value) would hold criterion for minutes; it is reported and
+            // skipped unless BENCH_SLOW is set.
+            let start = std::time::Instant::now();
+            match &pool {
+                Some(p) => p.install(|| merl_run(brdf.as_ref(), &opts, &mut out)),
+                None => merl_run(brdf.as_ref(), &opts, &mut out),
+            }
+            let once = start.elapsed().as_secs_f64();
+            if once > SLOW_SECS && std::env::var_os("BENCH_SLOW").is_none() {
+                eprintln!(
+                    "{group}/{}/{}: skipped, one MERL table took {once:.1} s \
+                     (set BENCH_SLOW=1 to measure it)",
+                    id_of(&variant),
+                    precision.name()
+                );
+                continue;
+            }
             let id = BenchmarkId::new(id_of(&variant), precision.name());
             g.bench_function(id, |b| {
                 b.iter(|| match &pool {

@@ -31,7 +31,7 @@ use glam::DVec3;
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
-use support::{accuracy_pairs, median, median_time, param_sets, timing_pairs, Rng};
+use support::{accuracy_pairs, median, median_times, param_sets, timing_pairs, Rng};
 
 const SEED: u64 = 0x5EED_0004;
 /// Values at or below this are not counted (the contract's 1e-30).
@@ -137,7 +137,38 @@ fn options(components: Components, precision: Precision) -> EvalOptions {
     }
 }
 
-/// ns per pair on one core, calling the batch method directly on floored directions.
+/// ns per pair on one core, calling the batch method directly on floored directions:
+/// (thread CPU time, wall time).
+fn ns_per_eval2(
+    brdf: &dyn Brdf,
+    precision: Precision,
+    components: Components,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    repeats: usize,
+) -> Option<(f64, f64)> {
+    let n = wi.len();
+    let (cpu, wall) = match precision {
+        Precision::Reference => {
+            let mut out = vec![[0.0f64; 3]; n];
+            median_times(repeats, || {
+                brdf.eval_batch(black_box(wi), black_box(wo), components, &mut out);
+                black_box(&out);
+            })
+        }
+        Precision::Fast => {
+            let fast = brdf.fast()?;
+            let mut out = vec![[0.0f32; 3]; n];
+            median_times(repeats, || {
+                fast.eval_batch_f32(black_box(wi), black_box(wo), components, &mut out);
+                black_box(&out);
+            })
+        }
+    };
+    Some((cpu * 1e9 / n as f64, wall * 1e9 / n as f64))
+}
+
+/// ns per pair on one core (thread CPU time).
 fn ns_per_eval(
     brdf: &dyn Brdf,
     precision: Precision,
@@ -146,25 +177,7 @@ fn ns_per_eval(
     wo: &[DVec3],
     repeats: usize,
 ) -> Option<f64> {
-    let n = wi.len();
-    let secs = match precision {
-        Precision::Reference => {
-            let mut out = vec![[0.0f64; 3]; n];
-            median_time(repeats, || {
-                brdf.eval_batch(black_box(wi), black_box(wo), components, &mut out);
-                black_box(&out);
-            })
-        }
-        Precision::Fast => {
-            let fast = brdf.fast()?;
-            let mut out = vec![[0.0f32; 3]; n];
-            median_time(repeats, || {
-                fast.eval_batch_f32(black_box(wi), black_box(wo), components, &mut out);
-                black_box(&out);
-            })
-        }
-    };
-    Some(secs * 1e9 / n as f64)
+    ns_per_eval2(brdf, precision, components, wi, wo, repeats).map(|t| t.0)
 }
 
 fn machine_info() -> (String, usize) {
@@ -217,7 +230,9 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
     println!("## Models: fast against reference\n");
     println!(
         "ns/eval: one core, one (wi, wo) pair with all the model's components and 3 channels, \
-         batch of {} pairs uniform on the hemisphere, defaults, median of {} repeats. \
+         batch of {} pairs uniform on the hemisphere, defaults, median of {} repeats; CPU = \
+         the thread's on-CPU time (`/proc/thread-self/schedstat`), which other processes on \
+         a shared machine inflate far less than wall time. \
          Errors: |fast − reference| / reference per channel over {} direction pairs (normal \
          incidence, wi = wo, mirror, grazing to 90° − 1e-9 rad, near-mirror and near-retro \
          offsets 1e-7 … 0.5 rad, uniform) × parameter sets (defaults, each parameter alone at \
@@ -226,9 +241,9 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
         cfg.timing_pairs, cfg.repeats, cfg.accuracy_pairs, cfg.random_sets
     );
     println!(
-        "| model | variant | precision | ns/eval | M evals/s | max rel. error | median rel. error | values counted | non-finite |"
+        "| model | variant | precision | ns/eval (CPU) | ns/eval (wall) | M evals/s (CPU) | max rel. error | median rel. error | values counted | non-finite |"
     );
-    println!("|---|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
     for model in brdf::models::MODELS {
         let info = model.info();
         let comps = info.all_components();
@@ -262,7 +277,7 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
                 }
             }
             for precision in [Precision::Reference, Precision::Fast] {
-                let ns = ns_per_eval(
+                let ns = ns_per_eval2(
                     default_brdf.as_ref(),
                     precision,
                     comps,
@@ -271,8 +286,10 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
                     cfg.repeats,
                 );
                 let (ns_txt, rate) = match ns {
-                    Some(ns) => (format!("{ns:.2}"), format!("{:.1}", 1e3 / ns)),
-                    None => (String::from("no fast path"), String::from("—")),
+                    Some((cpu, wall)) => {
+                        (format!("{cpu:.2} | {wall:.2}"), format!("{:.1}", 1e3 / cpu))
+                    }
+                    None => (String::from("no fast path | —"), String::from("—")),
                 };
                 let (max, med, count, nonfinite) = match (precision, has_fast) {
                     (Precision::Reference, _) => (
@@ -424,13 +441,14 @@ fn formula_row<A: Fn(f64) -> f64, E: Fn(f64) -> f64>(
         }
     }
     let time = |f: &dyn Fn(f64) -> f64| {
-        median_time(repeats, || {
+        median_times(repeats, || {
             let mut s = 0.0;
             for &x in xs {
                 s += f(black_box(x));
             }
             black_box(s);
-        }) * 1e9
+        })
+        .0 * 1e9
             / xs.len() as f64
     };
     let ns_approx = time(&approx);
@@ -709,7 +727,7 @@ fn approximation_table(cfg: &Config, worst_notes: &mut Vec<String>) {
     println!("## Formula-level approximations against the exact formula\n");
     println!(
         "Relative error |approx − exact| / exact where exact > 1e-30; ns per call of each \
-         formula alone (one core, f64) or, for model rows, ns/eval of the model with each \
+         formula alone (one core, f64, thread CPU time) or, for model rows, ns/eval (CPU time) of the model with each \
          value (defaults). Model rows go through the registry and list every parameter set's \
          directions as in the first table.\n"
     );
@@ -749,7 +767,7 @@ fn approximation_table(cfg: &Config, worst_notes: &mut Vec<String>) {
         .collect();
     let (max, med, at, na, ne) = formula_row(
         &a_values,
-        beckmann_rational::g1,
+        beckmann_rational::g1_of_a,
         |a| 1.0 / (1.0 + beckmann.lambda(1.0 / (a * a))),
         cfg.repeats,
     );

@@ -308,17 +308,41 @@ pub fn describe(model: &dyn Model, params: &Params) -> String {
     out.join(" ")
 }
 
-/// Median of `repeats` timings of `f`, in seconds (one untimed warm-up call first).
-pub fn median_time<F: FnMut()>(repeats: usize, mut f: F) -> f64 {
+/// Seconds this thread has spent on a CPU (Linux `/proc/thread-self/schedstat`), if known.
+/// On a shared machine it is inflated far less than wall time by other processes.
+pub fn thread_cpu_secs() -> Option<f64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse::<f64>()
+        .ok()
+        .map(|ns| ns * 1e-9)
+}
+
+/// Medians of `repeats` timings of `f` in seconds, (thread CPU time, wall time), after one
+/// untimed warm-up call; the CPU time is the wall time where the system does not report it.
+pub fn median_times<F: FnMut()>(repeats: usize, mut f: F) -> (f64, f64) {
     f();
-    let mut t: Vec<f64> = (0..repeats.max(1))
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed().as_secs_f64()
-        })
-        .collect();
-    median(&mut t)
+    let mut cpu = Vec::new();
+    let mut wall = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let c0 = thread_cpu_secs();
+        let start = Instant::now();
+        f();
+        let w = start.elapsed().as_secs_f64();
+        wall.push(w);
+        cpu.push(match (c0, thread_cpu_secs()) {
+            (Some(a), Some(b)) => b - a,
+            _ => w,
+        });
+    }
+    (median(&mut cpu), median(&mut wall))
+}
+
+/// Median wall time of `repeats` timings of `f`, in seconds (one untimed warm-up call first).
+pub fn median_time<F: FnMut()>(repeats: usize, f: F) -> f64 {
+    median_times(repeats, f).1
 }
 
 /// Median of a slice (reorders it); NaN for an empty slice.
