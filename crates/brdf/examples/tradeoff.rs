@@ -231,7 +231,7 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
     println!(
         "ns/eval: one core, one (wi, wo) pair with all the model's components and 3 channels, \
          batch of {} pairs uniform on the hemisphere, defaults, median of {} repeats; CPU = \
-         the thread's on-CPU time (`/proc/thread-self/schedstat`), which other processes on \
+         the thread's on-CPU time (`CLOCK_THREAD_CPUTIME_ID`), which other processes on \
          a shared machine inflate far less than wall time. \
          Errors: |fast − reference| / reference per channel over {} direction pairs (normal \
          incidence, wi = wo, mirror, grazing to 90° − 1e-9 rad, near-mirror and near-retro \

@@ -308,16 +308,33 @@ pub fn describe(model: &dyn Model, params: &Params) -> String {
     out.join(" ")
 }
 
-/// Seconds this thread has spent on a CPU (Linux `/proc/thread-self/schedstat`), if known.
+/// Seconds this thread has spent on a CPU (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, exact
+/// to the nanosecond, unlike `/proc/thread-self/schedstat`, which moves in scheduler ticks).
 /// On a shared machine it is inflated far less than wall time by other processes.
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
 pub fn thread_cpu_secs() -> Option<f64> {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse::<f64>()
-        .ok()
-        .map(|ns| ns * 1e-9)
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec of the platform's layout (two 64-bit fields
+    // on 64-bit Linux); the call only writes it.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    (rc == 0).then(|| t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+}
+
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+pub fn thread_cpu_secs() -> Option<f64> {
+    None
 }
 
 /// Medians of `repeats` timings of `f` in seconds, (thread CPU time, wall time), after one
