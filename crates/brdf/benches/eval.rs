@@ -9,7 +9,8 @@
 //!   rayon's default pool;
 //! - `merl_one_thread`: the same inside a 1-thread pool (defaults), for the scaling ratio.
 //!
-//! MERL tables that take more than 3 s once are skipped with a message unless `BENCH_SLOW=1`.
+//! MERL tables estimated (from every 64th bin) to take more than 3 s are skipped with a
+//! message unless `BENCH_SLOW=1`.
 //!
 //! Run: `cargo bench -p brdf --bench eval` (filter e.g. `-- cook_torrance`). Throughput is
 //! reported in pairs per second: one element is one (wi, wo) pair, all three channels.
@@ -32,6 +33,8 @@ const SEED: u64 = 0x5EED_0004;
 const BATCH: usize = 65_536;
 /// A MERL table slower than this (one run) is skipped unless `BENCH_SLOW` is set.
 const SLOW_SECS: f64 = 3.0;
+/// The slow-table estimate evaluates every this-many-th MERL bin.
+const SAMPLE_STRIDE: usize = 64;
 
 fn bench_batch(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
@@ -136,6 +139,11 @@ fn merl(c: &mut Criterion, group: &str, one_thread: bool) {
         None
     };
     let mut out = vec![0.0f32; 3 * merl::LEN];
+    let (swi, swo): (Vec<DVec3>, Vec<DVec3>) = (0..merl::LEN)
+        .step_by(SAMPLE_STRIDE)
+        .map(|i| Directions::Merl.pair(i))
+        .unzip();
+    let sample = Directions::Pairs { wi: swi, wo: swo };
     let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements(merl::LEN as u64));
     g.sample_size(10);
@@ -157,19 +165,23 @@ fn merl(c: &mut Criterion, group: &str, one_thread: bool) {
                 cosine_weighted: false,
                 precision,
             };
-            // One untimed run first: a variant whose table takes seconds (an exact form
-            // integrated per value) would hold criterion for minutes; it is reported and
-            // skipped unless BENCH_SLOW is set.
+            // Estimate first from every 64th bin: a variant whose table takes seconds (an
+            // exact form integrated per value) would hold criterion for minutes; it is
+            // reported and skipped unless BENCH_SLOW is set.
+            let mut sample_out = vec![0.0f32; 3 * sample.len()];
             let start = std::time::Instant::now();
-            match &pool {
-                Some(p) => p.install(|| merl_run(brdf.as_ref(), &opts, &mut out)),
-                None => merl_run(brdf.as_ref(), &opts, &mut out),
-            }
-            let once = start.elapsed().as_secs_f64();
+            let _ = evaluate_into(
+                brdf.as_ref(),
+                &sample,
+                &opts,
+                &mut sample_out,
+                &AtomicBool::new(false),
+            );
+            let once = start.elapsed().as_secs_f64() * SAMPLE_STRIDE as f64;
             if once > SLOW_SECS && std::env::var_os("BENCH_SLOW").is_none() {
                 eprintln!(
-                    "{group}/{}/{}: skipped, one MERL table took {once:.1} s \
-                     (set BENCH_SLOW=1 to measure it)",
+                    "{group}/{}/{}: skipped, one MERL table would take about {once:.1} s \
+                     (from every {SAMPLE_STRIDE}th bin; set BENCH_SLOW=1 to measure it)",
                     id_of(&variant),
                     precision.name()
                 );
@@ -198,7 +210,7 @@ fn merl_one_thread(c: &mut Criterion) {
 fn config() -> Criterion {
     Criterion::default()
         .warm_up_time(Duration::from_millis(500))
-        .measurement_time(Duration::from_millis(1500))
+        .measurement_time(Duration::from_secs(1))
         .sample_size(20)
 }
 

@@ -834,8 +834,90 @@ fn approximation_table(cfg: &Config, worst_notes: &mut Vec<String>) {
         );
         worst_notes.push(format!("- Rational Λ in G2: {} at {worst}", sci(max)));
     }
+    sgd_g1_row(cfg, worst_notes);
     comparison_rows(cfg, worst_notes);
     println!();
+}
+
+/// The SGD fitted G1 against the exact Smith G1 of the same (α, p), per published channel fit,
+/// on θ ∈ [0°, 89.5°] (the range over which `bagher_sgd.md` quotes max |ΔG1| = 6.5e-3).
+fn sgd_g1_row(cfg: &Config, worst_notes: &mut Vec<String>) {
+    use brdf::microfacet::sgd::Sgd;
+    use brdf::microfacet::sgd_fitted_g1::FittedG1;
+    use brdf::microfacet::sgd_smith::SgdSmith;
+    let csv = include_str!("../data/bagher2012_merl_sgd_fits.csv");
+    let mut lines = csv.lines();
+    let Some(header) = lines.next() else { return };
+    let cols: Vec<&str> = header.split(',').collect();
+    let col = |n: &str| cols.iter().position(|c| *c == n);
+    let (Some(ia), Some(ip), Some(il), Some(ic), Some(ik), Some(it)) = (
+        col("alpha"),
+        col("p"),
+        col("lambda"),
+        col("c"),
+        col("k"),
+        col("theta0"),
+    ) else {
+        return;
+    };
+    let thetas: Vec<f64> = (0..=895).map(|i| (i as f64 * 0.1).to_radians()).collect();
+    let (mut max_abs, mut max_rel) = (0.0f64, 0.0f64);
+    let mut abs_all = Vec::new();
+    let mut worst = String::new();
+    let (mut t_fit, mut t_exact, mut calls) = (0.0, 0.0, 0usize);
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+        let (Some(alpha), Some(p), Some(lambda), Some(c), Some(k), Some(theta0)) =
+            (num(ia), num(ip), num(il), num(ic), num(ik), num(it))
+        else {
+            continue;
+        };
+        let exact = SgdSmith::new(&Sgd::new(alpha, p));
+        let fitted = FittedG1::new(lambda, c, k, theta0);
+        let c0 = Instant::now();
+        let ge: Vec<f64> = thetas
+            .iter()
+            .map(|t| exact.g1_mu(black_box(t.cos() / t.sin())))
+            .collect();
+        let c1 = Instant::now();
+        let gf: Vec<f64> = thetas.iter().map(|t| fitted.g1(black_box(*t))).collect();
+        t_exact += (c1 - c0).as_secs_f64();
+        t_fit += c1.elapsed().as_secs_f64();
+        calls += thetas.len();
+        for ((t, e), g) in thetas.iter().zip(&ge).zip(&gf) {
+            let d = (g - e).abs();
+            abs_all.push(d);
+            if d > max_abs {
+                max_abs = d;
+                worst = format!(
+                    "{} {} at θ = {:.1}°: exact {e:.6}, fitted {g:.6}",
+                    f[0],
+                    f.get(1).unwrap_or(&"?"),
+                    t.to_degrees()
+                );
+            }
+            if *e > FLOOR {
+                max_rel = max_rel.max(d / e);
+            }
+        }
+    }
+    let _ = cfg;
+    println!(
+        "| SGD fitted G1 against the exact Smith G1 (pieces) | the 300 published channel fits × \
+         θ ∈ [0°, 89.5°] in 0.1° steps; max |ΔG1| = {} ({worst}) | {:.2} | {:.2} | {} | {} | {} |",
+        sci(max_abs),
+        t_fit * 1e9 / calls.max(1) as f64,
+        t_exact * 1e9 / calls.max(1) as f64,
+        sci(max_rel),
+        sci(median(&mut abs_all)),
+        calls
+    );
+    worst_notes.push(format!(
+        "- SGD fitted G1: max |ΔG1| {} at {worst}; the median column of that row is |ΔG1|, \
+         not relative",
+        sci(max_abs)
+    ));
 }
 
 fn main() {

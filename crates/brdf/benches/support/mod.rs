@@ -329,7 +329,7 @@ pub fn thread_cpu_secs() -> Option<f64> {
     // SAFETY: `t` is a valid, writable timespec of the platform's layout (two 64-bit fields
     // on 64-bit Linux); the call only writes it.
     let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
-    (rc == 0).then(|| t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+    (rc == 0).then_some(t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
 }
 
 #[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
