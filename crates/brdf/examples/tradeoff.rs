@@ -905,7 +905,7 @@ fn sgd_g1_row(cfg: &Config, worst_notes: &mut Vec<String>) {
     let _ = cfg;
     println!(
         "| SGD fitted G1 against the exact Smith G1 (pieces) | the 300 published channel fits × \
-         θ ∈ [0°, 89.5°] in 0.1° steps; max |ΔG1| = {} ({worst}) | {:.2} | {:.2} | {} | {} | {} |",
+         θ ∈ [0°, 89.5°] in 0.1° steps; largest ΔG1 = {} ({worst}); the median column is the absolute ΔG1 | {:.2} | {:.2} | {} | {} | {} |",
         sci(max_abs),
         t_fit * 1e9 / calls.max(1) as f64,
         t_exact * 1e9 / calls.max(1) as f64,
