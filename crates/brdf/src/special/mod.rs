@@ -3,4 +3,5 @@
 
 pub mod fast_f32;
 pub mod gamma;
+pub mod lobe_f32;
 pub mod pow_f32;
