@@ -9,7 +9,7 @@
 //!   rayon's default pool;
 //! - `merl_one_thread`: the same inside a 1-thread pool (defaults), for the scaling ratio.
 //!
-//! MERL tables estimated (from every 64th bin) to take more than 3 s are skipped with a
+//! MERL tables estimated (from every 64th bin) to take more than 5 s are skipped with a
 //! message unless `BENCH_SLOW=1`.
 //!
 //! Run: `cargo bench -p brdf --bench eval` (filter e.g. `-- cook_torrance`). Throughput is
@@ -32,7 +32,7 @@ use support::{all_variants, timing_pairs, Variant};
 const SEED: u64 = 0x5EED_0004;
 const BATCH: usize = 65_536;
 /// A MERL table slower than this (one run) is skipped unless `BENCH_SLOW` is set.
-const SLOW_SECS: f64 = 3.0;
+const SLOW_SECS: f64 = 5.0;
 /// The slow-table estimate evaluates every this-many-th MERL bin.
 const SAMPLE_STRIDE: usize = 64;
 
