@@ -127,6 +127,17 @@ async fn run(
     let req = parse_body(&body)?;
     let job = validate(&st, req, format)?;
 
+    // A table of a few pairs costs microseconds, less than the hand-off to the blocking pool:
+    // it is computed on the request's own task and takes no evaluation slot, so small
+    // requests are never shed behind large ones.
+    if job.directions.len() <= INLINE_PAIRS {
+        *eval_started = Some(Instant::now());
+        let encoded = compute(job, &AtomicBool::new(false)).map_err(|f| match f {
+            Failure::Cancelled => deadline_problem(&st),
+            Failure::Problem(p) => p,
+        })?;
+        return Ok(answer(&st, encoded));
+    }
     let Ok(permit) = st.slots.clone().try_acquire_owned() else {
         st.metrics.shed.fetch_add(1, Ordering::Relaxed);
         return Err(Problem::new(
@@ -166,6 +177,13 @@ async fn run(
         Ok(Ok(Err(Failure::Problem(p)))) => return Err(p),
         Ok(Ok(Ok(e))) => e,
     };
+    Ok(answer(&st, encoded))
+}
+
+/// The most pairs a request may have to be computed inline (see `run`).
+const INLINE_PAIRS: usize = 64;
+
+fn answer(st: &SharedState, encoded: Encoded) -> Response {
     st.metrics
         .evaluations
         .fetch_add(encoded.values, Ordering::Relaxed);
@@ -185,7 +203,7 @@ async fn run(
     for (name, value) in encoded.headers {
         h.insert(HeaderName::from_static(name), header_value(&value));
     }
-    Ok(resp)
+    resp
 }
 
 fn deadline_problem(st: &SharedState) -> Problem {

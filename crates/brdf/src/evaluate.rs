@@ -98,6 +98,32 @@ impl Element for half::f16 {
 /// direction buffers stay in L1/L2 and that cancellation is prompt.
 pub const CHUNK: usize = 2048;
 
+/// Per-thread buffers of one chunk, reused so that a table costs no allocation per chunk.
+#[derive(Default)]
+struct Scratch {
+    wi: Vec<DVec3>,
+    wo: Vec<DVec3>,
+    weight: Vec<f64>,
+    vals64: Vec<[f64; 3]>,
+    vals32: Vec<[f32; 3]>,
+}
+
+impl Scratch {
+    fn resize(&mut self, len: usize) {
+        if self.wi.len() < len {
+            self.wi.resize(len, DVec3::Z);
+            self.wo.resize(len, DVec3::Z);
+            self.weight.resize(len, 0.0);
+            self.vals64.resize(len, [0.0; 3]);
+            self.vals32.resize(len, [0.0; 3]);
+        }
+    }
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
+}
+
 /// Applies the horizon rule and the cosine floor. `None` below or at the horizon.
 #[inline]
 pub fn above_horizon(wi: DVec3, wo: DVec3) -> Option<(DVec3, DVec3)> {
@@ -146,50 +172,59 @@ pub fn evaluate_into<E: Element>(
         }
         let start = c * CHUNK;
         let len = chunk.len() / 3;
-        let mut wi = vec![DVec3::Z; len];
-        let mut wo = vec![DVec3::Z; len];
-        directions.fill(start, &mut wi, &mut wo);
-        // True cos θi for cosine weighting, before the floor; 0 marks a pair below the horizon.
-        let mut weight = vec![0.0f64; len];
-        for k in 0..len {
-            match above_horizon(wi[k], wo[k]) {
-                Some((a, b)) => {
-                    weight[k] = if options.cosine_weighted {
-                        wi[k].z
-                    } else {
-                        1.0
-                    };
-                    wi[k] = a;
-                    wo[k] = b;
+        SCRATCH.with_borrow_mut(|scratch| {
+            scratch.resize(len);
+            let Scratch {
+                wi,
+                wo,
+                weight,
+                vals64,
+                vals32,
+            } = scratch;
+            let (wi, wo, weight) = (&mut wi[..len], &mut wo[..len], &mut weight[..len]);
+            directions.fill(start, wi, wo);
+            // True cos θi for cosine weighting, before the floor; 0 marks a pair below the horizon.
+            for k in 0..len {
+                match above_horizon(wi[k], wo[k]) {
+                    Some((a, b)) => {
+                        weight[k] = if options.cosine_weighted {
+                            wi[k].z
+                        } else {
+                            1.0
+                        };
+                        wi[k] = a;
+                        wo[k] = b;
+                    }
+                    None => {
+                        // Keep the batch contiguous with a harmless pair; its value is discarded.
+                        weight[k] = 0.0;
+                        wi[k] = DVec3::Z;
+                        wo[k] = DVec3::Z;
+                    }
                 }
+            }
+            match fast {
                 None => {
-                    // Keep the batch contiguous with a harmless pair; its value is discarded.
-                    wi[k] = DVec3::Z;
-                    wo[k] = DVec3::Z;
+                    let vals = &mut vals64[..len];
+                    brdf.eval_batch(wi, wo, options.components, vals);
+                    for k in 0..len {
+                        for ch in 0..3 {
+                            chunk[3 * k + ch] = E::from_f64(vals[k][ch] * weight[k]);
+                        }
+                    }
                 }
-            }
-        }
-        match fast {
-            None => {
-                let mut vals = vec![[0.0f64; 3]; len];
-                brdf.eval_batch(&wi, &wo, options.components, &mut vals);
-                for k in 0..len {
-                    for ch in 0..3 {
-                        chunk[3 * k + ch] = E::from_f64(vals[k][ch] * weight[k]);
+                Some(f) => {
+                    let vals = &mut vals32[..len];
+                    f.eval_batch_f32(wi, wo, options.components, vals);
+                    for k in 0..len {
+                        let w = weight[k] as f32;
+                        for ch in 0..3 {
+                            chunk[3 * k + ch] = E::from_f32(vals[k][ch] * w);
+                        }
                     }
                 }
             }
-            Some(f) => {
-                let mut vals = vec![[0.0f32; 3]; len];
-                f.eval_batch_f32(&wi, &wo, options.components, &mut vals);
-                for k in 0..len {
-                    let w = weight[k] as f32;
-                    for ch in 0..3 {
-                        chunk[3 * k + ch] = E::from_f32(vals[k][ch] * w);
-                    }
-                }
-            }
-        }
+        });
         Ok(())
     };
     if n <= CHUNK {
