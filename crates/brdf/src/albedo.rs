@@ -16,7 +16,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Which direction is integrated. For reciprocal models both give the same numbers.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
@@ -417,7 +417,11 @@ impl AlbedoRequest {
     /// An upper bound of the integrand evaluations, for the server's work limit (before
     /// validation; counts the axes as given).
     pub fn max_work(&self) -> u64 {
-        let points = self.theta_o.len().max(1) * self.phi_o.as_ref().map_or(1, |a| a.len().max(1));
+        let points = self
+            .theta_o
+            .len()
+            .max(1)
+            .saturating_mul(self.phi_o.as_ref().map_or(1, |a| a.len().max(1)));
         let comps = self.components.as_ref().map_or(3, |c| c.len().max(1)) as u64;
         let mut errs = Vec::new();
         let acc = AccuracyInput::resolve(
@@ -435,6 +439,20 @@ impl AlbedoRequest {
 impl AlbedoJob {
     /// Runs every point (in parallel); `cancel` is polled between points.
     pub fn run(&self, cancel: &AtomicBool) -> Result<AlbedoTable, crate::EvalError> {
+        self.run_with_progress(cancel, &AtomicUsize::new(0))
+    }
+
+    /// Points of the answer (the unit of [`AlbedoJob::run_with_progress`]'s counter).
+    pub fn points(&self) -> usize {
+        self.theta_o.len() * self.phi_o.len()
+    }
+
+    /// [`AlbedoJob::run`], adding 1 to `points_done` as each point finishes.
+    pub fn run_with_progress(
+        &self,
+        cancel: &AtomicBool,
+        points_done: &AtomicUsize,
+    ) -> Result<AlbedoTable, crate::EvalError> {
         let r = &self.resolved;
         let info = r.model.info();
         let points: Vec<(f64, f64)> = self
@@ -450,14 +468,16 @@ impl AlbedoJob {
                 }
                 let fixed = from_angles(theta, phi);
                 let symmetric = info.isotropic && fixed.y == 0.0;
-                Some(albedo(
+                let a = albedo(
                     r.brdf.as_ref(),
                     fixed,
                     r.components,
                     self.over,
                     symmetric,
                     self.accuracy,
-                ))
+                );
+                points_done.fetch_add(1, Ordering::Relaxed);
+                Some(a)
             })
             .collect();
         let mut values = Vec::with_capacity(points.len() * 3);

@@ -23,7 +23,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Why a table could not be computed after validation.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -716,6 +716,20 @@ impl LutJob {
 
     /// Computes the table (rows in parallel); `cancel` is polled between rows.
     pub fn run(&self, cancel: &AtomicBool) -> Result<LutTable, LutError> {
+        self.run_with_progress(cancel, &AtomicUsize::new(0))
+    }
+
+    /// Rows of the table (the unit of [`LutJob::run_with_progress`]'s counter).
+    pub fn rows(&self) -> usize {
+        self.height
+    }
+
+    /// [`LutJob::run`], adding 1 to `rows_done` as each row finishes (for progress bars).
+    pub fn run_with_progress(
+        &self,
+        cancel: &AtomicBool,
+        rows_done: &AtomicUsize,
+    ) -> Result<LutTable, LutError> {
         let channels = self.channel_names().len();
         let row_len = if self.kind == LutKind::AlbedoAverage {
             1
@@ -730,7 +744,9 @@ impl LutJob {
                 if cancel.load(Ordering::Relaxed) {
                     return Err(LutError::Cancelled);
                 }
-                self.fill_row(j, row, channels)
+                let e = self.fill_row(j, row, channels);
+                rows_done.fetch_add(1, Ordering::Relaxed);
+                e
             })
             .collect();
         let mut max_error: f64 = 0.0;
