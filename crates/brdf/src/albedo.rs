@@ -253,6 +253,9 @@ pub struct AlbedoRequest {
     /// direction; the energy test of non-reciprocal models).
     #[serde(default)]
     pub integrate_over: Over,
+    /// Storage type of binary answers (`f32` default, `f16`); JSON always carries f64.
+    #[serde(default)]
+    pub dtype: crate::lut::Dtype,
 }
 
 /// The model, validated parameters and prepared evaluator of a request.
