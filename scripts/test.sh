@@ -30,8 +30,8 @@ step "openapi/openapi.json is current with the model registry"
 step "start the release server"
 workdir=$(mktemp -d)
 addr_file="$workdir/addr"
-# A lower work limit keeps Schemathesis' largest generated tables quick.
-REFLECTANCE_MAX_EVALUATIONS=100000 REFLECTANCE_LOG_FORMAT=json \
+# Lower work limits keep Schemathesis' largest generated tables quick.
+REFLECTANCE_MAX_EVALUATIONS=100000 REFLECTANCE_MAX_TABLE_WORK=20000000 REFLECTANCE_LOG_FORMAT=json \
     ./target/release/reflectance --addr 127.0.0.1:0 --addr-file "$addr_file" \
     >"$workdir/server.log" 2>&1 &
 server_pid=$!

@@ -58,6 +58,8 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/v1/models"),
     ("get", "/v1/models/{name}"),
     ("post", "/v1/evaluate"),
+    ("post", "/v1/albedo"),
+    ("post", "/v1/lut"),
     ("get", "/healthz"),
     ("get", "/readyz"),
     ("get", "/metrics"),
@@ -70,6 +72,8 @@ pub fn router(state: SharedState) -> Router {
         .route("/v1/models", get(list_models))
         .route("/v1/models/{name}", get(one_model))
         .route("/v1/evaluate", post(crate::evaluate::evaluate))
+        .route("/v1/albedo", post(crate::albedo_lut::albedo))
+        .route("/v1/lut", post(crate::albedo_lut::lut))
         .route("/healthz", get(healthz))
         .route("/readyz", get(readyz))
         .route("/metrics", get(metrics))

@@ -10,6 +10,9 @@ pub const DEFAULT_MAX_BODY_BYTES: usize = 8 * 1024 * 1024;
 /// It admits the whole MERL layout (1,458,000 pairs).
 pub const DEFAULT_MAX_EVALUATIONS: u64 = 2_000_000;
 pub const DEFAULT_DEADLINE_MS: u64 = 30_000;
+/// Default work limit of `/v1/albedo` and `/v1/lut`, in integrand evaluations (the core's
+/// upper bound): a 1024 × 1024 DFG table with the diffuse channel at the default rule.
+pub const DEFAULT_MAX_TABLE_WORK: u64 = 6_000_000_000;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -40,6 +43,13 @@ pub enum Command {
     },
     /// Rewrite the model-derived parts of the OpenAPI document (the model-name enum and
     /// the per-model parameter schemas) from the registry, in place.
+    /// Compute a lookup table (the body of POST /v1/lut) and write it to a file, without a
+    /// server: the same bytes as the endpoint's answer.
+    Lut(crate::cli::TableArgs),
+    /// Compute a BRDF table (the body of POST /v1/evaluate) and write it to a file.
+    Table(crate::cli::TableArgs),
+    /// Compute directional albedos (the body of POST /v1/albedo) and write them to a file.
+    Albedo(crate::cli::TableArgs),
     Openapi {
         /// The document to update.
         #[arg(long, default_value = "openapi/openapi.json")]
@@ -69,6 +79,11 @@ pub struct Config {
     /// gives three channel values.
     #[arg(long, env = "REFLECTANCE_MAX_EVALUATIONS", default_value_t = DEFAULT_MAX_EVALUATIONS, global = true)]
     pub max_evaluations: u64,
+
+    /// Largest number of integrand evaluations one `/v1/albedo` or `/v1/lut` request may
+    /// need, as the core bounds it before starting (422 beyond).
+    #[arg(long, env = "REFLECTANCE_MAX_TABLE_WORK", default_value_t = DEFAULT_MAX_TABLE_WORK, global = true)]
+    pub max_table_work: u64,
 
     /// Time allowed for one evaluation, in milliseconds; past it the work is cancelled and
     /// the answer is 503.
@@ -118,6 +133,7 @@ impl Default for Config {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
             max_evaluations: DEFAULT_MAX_EVALUATIONS,
+            max_table_work: DEFAULT_MAX_TABLE_WORK,
             deadline_ms: DEFAULT_DEADLINE_MS,
             max_concurrent: None,
             drain_delay_ms: 0,

@@ -176,7 +176,7 @@ async fn run(
     Ok(resp)
 }
 
-fn deadline_problem(st: &SharedState) -> Problem {
+pub(crate) fn deadline_problem(st: &SharedState) -> Problem {
     st.metrics.deadline_exceeded.fetch_add(1, Ordering::Relaxed);
     Problem::new(
         "deadline-exceeded",
@@ -188,11 +188,11 @@ fn deadline_problem(st: &SharedState) -> Problem {
     .retry_after(1)
 }
 
-fn header_value(s: &str) -> HeaderValue {
+pub(crate) fn header_value(s: &str) -> HeaderValue {
     HeaderValue::from_str(s).unwrap_or_else(|_| HeaderValue::from_static("invalid"))
 }
 
-fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
+pub(crate) fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
     let ct = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -277,7 +277,7 @@ fn parse_body(body: &[u8]) -> Result<EvaluateRequest, Problem> {
     Ok(value)
 }
 
-fn path_to_pointer(path: &serde_path_to_error::Path) -> String {
+pub(crate) fn path_to_pointer(path: &serde_path_to_error::Path) -> String {
     use serde_path_to_error::Segment;
     let mut out = String::new();
     for seg in path.iter() {
@@ -292,7 +292,7 @@ fn path_to_pointer(path: &serde_path_to_error::Path) -> String {
 }
 
 /// Turns serde's messages into a pointer at the field and a plainer sentence.
-fn explain(mut pointer: String, msg: &str) -> (String, String) {
+pub(crate) fn explain(mut pointer: String, msg: &str) -> (String, String) {
     // serde appends " at line L column C"; the pointer says where.
     let msg = msg.split(" at line ").next().unwrap_or(msg).to_string();
     if let Some(rest) = msg.strip_prefix("missing field `") {

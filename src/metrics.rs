@@ -24,6 +24,8 @@ pub struct Metrics {
     latency: Mutex<BTreeMap<String, Histogram>>,
     /// Values computed (pairs × 3 channels).
     pub evaluations: AtomicU64,
+    /// Values of `/v1/albedo` and `/v1/lut` answers (table entries).
+    pub table_values: AtomicU64,
     /// Response body bytes sent.
     pub bytes_sent: AtomicU64,
     /// Requests refused with 503 because every evaluation slot was busy.
@@ -97,6 +99,11 @@ impl Metrics {
                 "reflectance_evaluations_total",
                 "BRDF values computed (direction pairs times 3 channels).",
                 self.evaluations.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_table_values_total",
+                "Entries of albedo and lookup tables computed (/v1/albedo, /v1/lut).",
+                self.table_values.load(Ordering::Relaxed),
             ),
             (
                 "reflectance_response_bytes_total",

@@ -1,0 +1,205 @@
+//! Encoders of the f32 tables that `/v1/albedo` and `/v1/lut` answer with (`formats.md` §3):
+//! `.npy` and raw little-endian bytes (f32 or IEEE binary16), and OpenEXR for lookup tables.
+//! The server and the command line both go through these (the CLI runs the router in
+//! process), so files and answers are the same bytes.
+
+use crate::encode::{npy_preamble, Dtype};
+use brdf::lut::{self, LutKind, LutTable};
+use exr::prelude::*;
+use std::io::Cursor;
+
+/// The encode module's dtype for a table dtype.
+pub fn dtype(d: lut::Dtype) -> Dtype {
+    match d {
+        lut::Dtype::F32 => Dtype::F32,
+        lut::Dtype::F16 => Dtype::F16,
+    }
+}
+
+/// Values as little-endian bytes of `dtype` (f16 rounded to nearest even), preceded by the
+/// `.npy` preamble of `shape` when `npy`.
+pub fn binary(values: &[f32], shape: &[usize], dtype: lut::Dtype, npy: bool) -> Vec<u8> {
+    let d = self::dtype(dtype);
+    let preamble = if npy {
+        npy_preamble(d, shape)
+    } else {
+        Vec::new()
+    };
+    let mut out = Vec::with_capacity(preamble.len() + d.size() * values.len());
+    out.extend_from_slice(&preamble);
+    match dtype {
+        lut::Dtype::F32 => {
+            for v in values {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        lut::Dtype::F16 => {
+            for v in values {
+                out.extend_from_slice(&half::f16::from_f32(*v).to_le_bytes());
+            }
+        }
+    }
+    out
+}
+
+/// EXR channel names, by table channel: renderers upload DFG tables as RG(B) textures.
+pub const EXR_CHANNELS: [&str; 3] = ["R", "G", "B"];
+
+/// The table as a single-part scan-line OpenEXR file: W × H pixels (albedo_average: 1 × N),
+/// line 0 = row 0 = the smallest roughness, written first (INCREASING_Y), channels R, G, B
+/// holding the table's channels in order, f32 or f16 samples, ZIP compression. The metadata
+/// goes in as text attributes (each also as part of the whole JSON in `metadata`); the file
+/// is byte-for-byte reproducible.
+pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Result<Vec<u8>, String> {
+    let (height, width, channels) = match table.kind {
+        LutKind::AlbedoAverage => (table.shape[0], 1, 1),
+        _ => (table.shape[0], table.shape[1], table.shape[2]),
+    };
+    let texels = width * height;
+    let list: Vec<AnyChannel<FlatSamples>> = (0..channels)
+        .map(|c| {
+            let column = table.values.iter().skip(c).step_by(channels).copied();
+            let samples = match table.dtype {
+                lut::Dtype::F32 => FlatSamples::F32(column.collect()),
+                lut::Dtype::F16 => FlatSamples::F16(column.map(f16::from_f32).collect()),
+            };
+            AnyChannel::new(EXR_CHANNELS[c], samples)
+        })
+        .collect();
+    debug_assert!(list.iter().all(|c| c.sample_data.len() == texels));
+
+    let mut attributes = LayerAttributes::named(kind_name(table.kind));
+    attributes.software_name = Some(Text::from(concat!("reflectance ", env!("CARGO_PKG_VERSION"))));
+    attributes.comments = Some(text(&format!(
+        "{} {} lookup table of {}; see the attribute `metadata`",
+        kind_name(table.kind),
+        table.shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("x"),
+        table.model
+    )));
+    let field = |key: &str| -> String {
+        match metadata.get(key) {
+            Some(serde_json::Value::String(s)) => s.clone(),
+            Some(v) => v.to_string(),
+            None => String::new(),
+        }
+    };
+    let channel_map: Vec<String> = table
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("{}={c}", EXR_CHANNELS[i]))
+        .collect();
+    let mut add = |name: &str, value: String| {
+        attributes
+            .other
+            .insert(Text::from(name), AttributeValue::Text(text(&value)));
+    };
+    add("kind", kind_name(table.kind).to_string());
+    add("model", table.model.to_string());
+    add("params", field("params"));
+    add("component", table.component.to_string());
+    if table.layout.is_some() {
+        add("layout", field("layout"));
+    }
+    add("channels", channel_map.join(","));
+    add("colourChannel", table.colour_channel.to_string());
+    add("axes", field("axes"));
+    add("rowOrder", format!("line 0 first (INCREASING_Y): {}", table.row_order));
+    add("dtype", field("dtype"));
+    add("integration", table.integration.to_string());
+    add("rule", field("rule"));
+    add("precision", table.precision.to_string());
+    add("fresnel", table.fresnel.to_string());
+    add("metadata", metadata.to_string());
+    attributes.other.insert(
+        Text::from("maxError"),
+        AttributeValue::F32(table.max_error as f32),
+    );
+
+    let encoding = Encoding {
+        compression: Compression::ZIP16,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let layer = Layer::new(
+        (width, height),
+        attributes,
+        encoding,
+        AnyChannels::sort(list.into()),
+    );
+    let image = Image::from_layer(layer);
+    let mut out = Cursor::new(Vec::new());
+    image
+        .write()
+        .to_buffered(&mut out)
+        .map_err(|e| format!("EXR encoding failed: {e}"))?;
+    let mut bytes = out.into_inner();
+    sort_header_attributes(&mut bytes)?;
+    Ok(bytes)
+}
+
+fn kind_name(kind: LutKind) -> &'static str {
+    match kind {
+        LutKind::Dfg => "dfg",
+        LutKind::Albedo => "albedo",
+        LutKind::AlbedoAverage => "albedo_average",
+    }
+}
+
+/// EXR text is Latin-1; anything else (not produced by this service) becomes `?`.
+fn text(s: &str) -> Text {
+    Text::new_or_none(s).unwrap_or_else(|| {
+        let latin: String = s
+            .chars()
+            .map(|c| if (c as u32) < 256 { c } else { '?' })
+            .collect();
+        Text::new_or_panic(latin)
+    })
+}
+
+/// The exr crate keeps custom attributes in a `HashMap`, so their order in the header varies
+/// from process to process. The header of a single-part file is a list of (name, type, size,
+/// value) records ended by a 0 byte; sorting the records by name changes neither the header's
+/// length nor the offset table after it, and makes the file reproducible.
+fn sort_header_attributes(bytes: &mut [u8]) -> std::result::Result<(), String> {
+    let bad = || "EXR header not as expected".to_string();
+    if bytes.len() < 8 || bytes[..4] != [0x76, 0x2f, 0x31, 0x01] {
+        return Err(bad());
+    }
+    let flags = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+    if flags & 0x1000 != 0 {
+        return Err(bad()); // multi-part: not written here
+    }
+    let cstr_end = |from: usize| -> Option<usize> {
+        bytes[from..].iter().position(|b| *b == 0).map(|p| from + p)
+    };
+    let mut records: Vec<(Vec<u8>, std::ops::Range<usize>)> = Vec::new();
+    let mut p = 8;
+    loop {
+        if *bytes.get(p).ok_or_else(bad)? == 0 {
+            break;
+        }
+        let name_end = cstr_end(p).ok_or_else(bad)?;
+        let type_end = cstr_end(name_end + 1).ok_or_else(bad)?;
+        let size_at = type_end + 1;
+        let size_bytes: [u8; 4] = bytes
+            .get(size_at..size_at + 4)
+            .and_then(|s| s.try_into().ok())
+            .ok_or_else(bad)?;
+        let size = usize::try_from(i32::from_le_bytes(size_bytes)).map_err(|_| bad())?;
+        let end = size_at + 4 + size;
+        if end > bytes.len() {
+            return Err(bad());
+        }
+        records.push((bytes[p..name_end].to_vec(), p..end));
+        p = end;
+    }
+    let start = 8;
+    let mut sorted = Vec::with_capacity(p - start);
+    records.sort_by(|a, b| a.0.cmp(&b.0));
+    for (_, range) in &records {
+        sorted.extend_from_slice(&bytes[range.clone()]);
+    }
+    bytes[start..p].copy_from_slice(&sorted);
+    Ok(())
+}
