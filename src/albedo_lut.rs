@@ -7,7 +7,9 @@
 
 use crate::app::SharedState;
 use crate::encode::JsonValues;
-use crate::evaluate::{check_content_type, deadline_problem, explain, header_value, path_to_pointer};
+use crate::evaluate::{
+    check_content_type, deadline_problem, explain, header_value, path_to_pointer,
+};
 use crate::problem::{FieldIssue, Problem};
 use crate::table_encode;
 use axum::body::{Body, Bytes};
@@ -221,7 +223,8 @@ async fn run(
         let detail = format!(
             "{what} need up to {work} integrand evaluations, over the limit of {limit} per request (--max-table-work / REFLECTANCE_MAX_TABLE_WORK)"
         );
-        Problem::new("work-limit", detail.clone()).with_errors(vec![FieldIssue::new(pointer, detail)])
+        Problem::new("work-limit", detail.clone())
+            .with_errors(vec![FieldIssue::new(pointer, detail)])
     };
     // The work limit comes first: nothing is validated or allocated for a refused request.
     let job = match endpoint {
@@ -229,7 +232,11 @@ async fn run(
             let req: AlbedoRequest = parse_body(&body)?;
             let work = req.max_work();
             if work > limit {
-                return Err(limit_problem(work, "/accuracy", "these points at this accuracy"));
+                return Err(limit_problem(
+                    work,
+                    "/accuracy",
+                    "these points at this accuracy",
+                ));
             }
             Job::Albedo(req.validate().map_err(issues)?, req.dtype)
         }
@@ -237,7 +244,11 @@ async fn run(
             let req: LutRequest = parse_body(&body)?;
             let work = req.max_work();
             if work > limit {
-                return Err(limit_problem(work, "/size", "a table of this size and accuracy"));
+                return Err(limit_problem(
+                    work,
+                    "/size",
+                    "a table of this size and accuracy",
+                ));
             }
             Job::Lut(req.validate().map_err(issues)?)
         }
@@ -534,7 +545,10 @@ fn kind_slug(kind: LutKind) -> &'static str {
 }
 
 fn join<T: ToString>(v: &[T]) -> String {
-    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 /// The metadata of binary table answers, as headers (the full JSON without per-row values
@@ -557,17 +571,29 @@ fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
         ("x-lut-kind", kind_slug(table.kind).to_string()),
         ("x-model", table.model.to_string()),
         ("x-shape", join(&table.shape)),
-        ("x-dtype", table_encode::dtype(table.dtype).descr().to_string()),
+        (
+            "x-dtype",
+            table_encode::dtype(table.dtype).descr().to_string(),
+        ),
         ("x-channels", table.channels.join(",")),
         ("x-texel", s(&meta["axes"][0]["texel"])),
-        ("x-row-order", "row 0 = smallest roughness, first in memory".to_string()),
+        (
+            "x-row-order",
+            "row 0 = smallest roughness, first in memory".to_string(),
+        ),
         ("x-precision", table.precision.to_string()),
-        ("x-rule", format!("{}x{}", table.rule.radial, table.rule.azimuthal)),
+        (
+            "x-rule",
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+        ),
         ("x-max-error", format!("{:e}", table.max_error)),
     ];
     if let Some(r) = rough {
         h.push(("x-roughness-param", r.param.unwrap_or("").to_string()));
-        h.push(("x-roughness-mapping", s(&meta_axis(&meta, "roughness")["mapping"])));
+        h.push((
+            "x-roughness-mapping",
+            s(&meta_axis(&meta, "roughness")["mapping"]),
+        ));
         if let Some(range) = r.param_range {
             h.push(("x-roughness-range", join(&range)));
         }
@@ -594,7 +620,12 @@ fn encode_albedo(
     eval_ms: f64,
 ) -> Result<Encoded, Failure> {
     let t1 = Instant::now();
-    if !table.values.iter().chain(&table.errors).all(|v| v.is_finite()) {
+    if !table
+        .values
+        .iter()
+        .chain(&table.errors)
+        .all(|v| v.is_finite())
+    {
         return Err(non_finite(table.model));
     }
     let values = table.values.len() as u64;
@@ -659,7 +690,10 @@ fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, String
         ("x-channels", "r,g,b".to_string()),
         ("x-components", table.components.join(",")),
         ("x-precision", table.precision.to_string()),
-        ("x-rule", format!("{}x{}", table.rule.radial, table.rule.azimuthal)),
+        (
+            "x-rule",
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+        ),
         ("x-max-error", format!("{:e}", table.max_error)),
         ("x-converged", table.converged.to_string()),
         ("x-albedo-metadata", meta.to_string()),

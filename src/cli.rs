@@ -155,7 +155,10 @@ pub fn run(route: &str, args: &TableArgs, config: &Config) -> ExitCode {
     match written {
         Ok(to) => {
             if !args.quiet {
-                eprintln!("reflectance: wrote {} bytes ({format}) to {to}", bytes.len());
+                eprintln!(
+                    "reflectance: wrote {} bytes ({format}) to {to}",
+                    bytes.len()
+                );
             }
             ExitCode::SUCCESS
         }
@@ -179,20 +182,18 @@ fn show_progress(p: &Progress, finished: &AtomicBool) {
         let total = p.total.load(Ordering::Relaxed) as u64;
         let b = bar.get_or_insert_with(|| {
             let b = if total > 0 {
-                ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
-                    .with_style(
-                        ProgressStyle::with_template(
-                            "{elapsed_precise} [{bar:40}] {pos}/{len} done, eta {eta}",
-                        )
-                        .unwrap_or_else(|_| ProgressStyle::default_bar())
-                        .progress_chars("=> "),
+                ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr()).with_style(
+                    ProgressStyle::with_template(
+                        "{elapsed_precise} [{bar:40}] {pos}/{len} done, eta {eta}",
                     )
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                )
             } else {
-                ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
-                    .with_style(
-                        ProgressStyle::with_template("{spinner} {elapsed_precise} computing")
-                            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-                    )
+                ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr()).with_style(
+                    ProgressStyle::with_template("{spinner} {elapsed_precise} computing")
+                        .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+                )
             };
             b.with_elapsed(start.elapsed())
         });

@@ -69,11 +69,19 @@ pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Resul
     debug_assert!(list.iter().all(|c| c.sample_data.len() == texels));
 
     let mut attributes = LayerAttributes::named(kind_name(table.kind));
-    attributes.software_name = Some(Text::from(concat!("reflectance ", env!("CARGO_PKG_VERSION"))));
+    attributes.software_name = Some(Text::from(concat!(
+        "reflectance ",
+        env!("CARGO_PKG_VERSION")
+    )));
     attributes.comments = Some(text(&format!(
         "{} {} lookup table of {}; see the attribute `metadata`",
         kind_name(table.kind),
-        table.shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("x"),
+        table
+            .shape
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join("x"),
         table.model
     )));
     let field = |key: &str| -> String {
@@ -101,10 +109,13 @@ pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Resul
     if table.layout.is_some() {
         add("layout", field("layout"));
     }
-    add("channels", channel_map.join(","));
+    add("tableChannels", channel_map.join(","));
     add("colourChannel", table.colour_channel.to_string());
     add("axes", field("axes"));
-    add("rowOrder", format!("line 0 first (INCREASING_Y): {}", table.row_order));
+    add(
+        "rowOrder",
+        format!("line 0 first (INCREASING_Y): {}", table.row_order),
+    );
     add("dtype", field("dtype"));
     add("integration", table.integration.to_string());
     add("rule", field("rule"));

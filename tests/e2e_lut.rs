@@ -12,13 +12,6 @@ use serde_json::{json, Value};
 use std::io::Write;
 use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
-use std::sync::OnceLock;
-
-/// One server for the tests that need no special flags.
-fn server() -> &'static Server {
-    static S: OnceLock<Server> = OnceLock::new();
-    S.get_or_init(|| Server::start(&[]))
-}
 
 /// The table the core computes for a `/v1/lut` body.
 fn core_lut(req: &Value) -> brdf::lut::LutTable {
@@ -33,13 +26,13 @@ fn core_albedo(req: &Value) -> brdf::albedo::AlbedoTable {
     job.run(&AtomicBool::new(false)).unwrap()
 }
 
-fn post(path: &str, body: &Value, accept: Option<&str>) -> Resp {
+fn post(s: &Server, path: &str, body: &Value, accept: Option<&str>) -> Resp {
     let b = serde_json::to_vec(body).unwrap();
     let mut h = vec![("Content-Type", "application/json")];
     if let Some(a) = accept {
         h.push(("Accept", a));
     }
-    server().post(path, &h, &b)
+    s.post(path, &h, &b)
 }
 
 fn assert_timing(r: &Resp) {
@@ -69,9 +62,10 @@ fn lut_requests() -> Vec<Value> {
 
 #[test]
 fn lut_npy_raw_and_json_match_the_core() {
+    let s = Server::start(&[]);
     for req in lut_requests() {
         let table = core_lut(&req);
-        let r = post("/v1/lut?format=npy", &req, None);
+        let r = post(&s, "/v1/lut?format=npy", &req, None);
         assert_eq!(r.status, 200, "{req}: {}", String::from_utf8_lossy(&r.body));
         assert_eq!(r.header("content-type"), Some("application/x-npy"));
         assert_timing(&r);
@@ -91,7 +85,7 @@ fn lut_npy_raw_and_json_match_the_core() {
         assert_eq!(meta["kind"], req["kind"]);
 
         // Raw: the same bytes without the preamble, described by headers.
-        let raw = post("/v1/lut", &req, Some("application/octet-stream"));
+        let raw = post(&s, "/v1/lut", &req, Some("application/octet-stream"));
         assert_eq!(raw.status, 200);
         assert_eq!(raw.body, npy.data);
         assert_eq!(raw.header("x-shape"), r.header("x-shape"));
@@ -99,7 +93,7 @@ fn lut_npy_raw_and_json_match_the_core() {
         assert!(raw.header("x-rule").is_some());
 
         // JSON: values and the metadata.
-        let j = post("/v1/lut", &req, None);
+        let j = post(&s, "/v1/lut", &req, None);
         assert_eq!(j.status, 200);
         assert_eq!(j.header("content-type"), Some("application/json"));
         assert_timing(&j);
@@ -147,10 +141,11 @@ fn lut_npy_raw_and_json_match_the_core() {
 
 #[test]
 fn lut_f16_is_rounded_to_nearest_even() {
+    let s = Server::start(&[]);
     let mut req = lut_requests()[0].clone();
     req["dtype"] = json!("f16");
     let table = core_lut(&req);
-    let r = post("/v1/lut", &req, Some("application/x-npy"));
+    let r = post(&s, "/v1/lut", &req, Some("application/x-npy"));
     assert_eq!(r.status, 200);
     let npy = parse_npy(&r.body);
     assert_eq!(npy.descr, "<f2");
@@ -163,7 +158,8 @@ fn lut_f16_is_rounded_to_nearest_even() {
     assert_eq!(got, want);
 }
 
-type ExrImage = exr::prelude::Image<exr::prelude::Layer<exr::prelude::AnyChannels<exr::prelude::FlatSamples>>>;
+type ExrImage =
+    exr::prelude::Image<exr::prelude::Layer<exr::prelude::AnyChannels<exr::prelude::FlatSamples>>>;
 
 fn read_exr(bytes: &[u8]) -> ExrImage {
     use exr::prelude::*;
@@ -186,14 +182,18 @@ fn text_attr(attrs: &exr::meta::header::LayerAttributes, name: &str) -> String {
 
 #[test]
 fn lut_exr_reads_back_with_the_values_and_the_metadata() {
+    let s = Server::start(&[]);
     for (req, accept) in [
         (lut_requests()[1].clone(), Some("image/x-exr")),
         (lut_requests()[3].clone(), None),
-        ({
-            let mut r = lut_requests()[0].clone();
-            r["dtype"] = json!("f16");
-            r
-        }, None),
+        (
+            {
+                let mut r = lut_requests()[0].clone();
+                r["dtype"] = json!("f16");
+                r
+            },
+            None,
+        ),
     ] {
         let table = core_lut(&req);
         let path = if accept.is_some() {
@@ -201,7 +201,7 @@ fn lut_exr_reads_back_with_the_values_and_the_metadata() {
         } else {
             "/v1/lut?format=exr"
         };
-        let r = post(path, &req, accept);
+        let r = post(&s, path, &req, accept);
         assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
         assert_eq!(r.header("content-type"), Some("image/x-exr"));
         assert_timing(&r);
@@ -219,10 +219,10 @@ fn lut_exr_reads_back_with_the_values_and_the_metadata() {
         );
         let channels = &layer.channel_data.list;
         assert_eq!(channels.len(), c);
-        for (k, ch) in channels.iter().enumerate() {
+        for ch in channels {
             let name = ch.name.to_string();
             let idx = ["R", "G", "B"].iter().position(|n| *n == name).unwrap();
-            assert_eq!(idx, k, "channels sorted R, G, B? got {name}");
+            // EXR lists channels sorted by name (B, G, R); R holds channel 0.
             let samples: Vec<f32> = ch.sample_data.values_as_f32().collect();
             assert_eq!(samples.len(), w * h);
             for (p, s) in samples.iter().enumerate() {
@@ -241,9 +241,16 @@ fn lut_exr_reads_back_with_the_values_and_the_metadata() {
         assert_eq!(text_attr(attrs, "model"), req["model"].as_str().unwrap());
         assert_eq!(text_attr(attrs, "kind"), req["kind"].as_str().unwrap());
         assert!(text_attr(attrs, "rowOrder").contains("INCREASING_Y"));
-        let channel_map = text_attr(attrs, "channels");
+        let channel_map = text_attr(attrs, "tableChannels");
         assert!(channel_map.starts_with("R="), "{channel_map}");
-        for key in ["params", "axes", "dtype", "integration", "rule", "precision"] {
+        for key in [
+            "params",
+            "axes",
+            "dtype",
+            "integration",
+            "rule",
+            "precision",
+        ] {
             assert!(!text_attr(attrs, key).is_empty(), "{key}");
         }
         let meta: Value = serde_json::from_str(&text_attr(attrs, "metadata")).unwrap();
@@ -254,13 +261,14 @@ fn lut_exr_reads_back_with_the_values_and_the_metadata() {
         ));
 
         // Reproducible: the same request gives the same bytes.
-        let again = post(path, &req, accept);
+        let again = post(&s, path, &req, accept);
         assert_eq!(again.body, r.body, "EXR bytes differ between two answers");
     }
 }
 
 #[test]
 fn albedo_json_and_npy_match_the_core() {
+    let s = Server::start(&[]);
     let reqs = [
         json!({"model": "cook_torrance", "params": {"roughness": 0.5, "f0": 1.0, "kd": 0.0},
                "components": ["specular"], "theta_o": {"start": 0, "stop": 1.4, "count": 3},
@@ -270,7 +278,7 @@ fn albedo_json_and_npy_match_the_core() {
     ];
     for req in reqs {
         let table = core_albedo(&req);
-        let j = post("/v1/albedo", &req, None);
+        let j = post(&s, "/v1/albedo", &req, None);
         assert_eq!(j.status, 200, "{}", String::from_utf8_lossy(&j.body));
         assert_timing(&j);
         let v = j.json();
@@ -288,12 +296,20 @@ fn albedo_json_and_npy_match_the_core() {
             .map(|x| x.as_f64().unwrap())
             .collect();
         assert_eq!(errs, table.errors);
-        for key in ["model", "params", "components", "shape", "rule", "max_error", "precision"] {
+        for key in [
+            "model",
+            "params",
+            "components",
+            "shape",
+            "rule",
+            "max_error",
+            "precision",
+        ] {
             assert!(v.get(key).is_some(), "{key}");
         }
         assert_eq!(v["shape"], json!(table.shape));
 
-        let n = post("/v1/albedo?format=npy", &req, None);
+        let n = post(&s, "/v1/albedo?format=npy", &req, None);
         assert_eq!(n.status, 200);
         assert_timing(&n);
         let npy = parse_npy(&n.body);
@@ -306,7 +322,7 @@ fn albedo_json_and_npy_match_the_core() {
 
         let mut r16 = req.clone();
         r16["dtype"] = json!("f16");
-        let raw = post("/v1/albedo?format=raw", &r16, None);
+        let raw = post(&s, "/v1/albedo?format=raw", &r16, None);
         assert_eq!(raw.status, 200);
         assert_eq!(raw.header("x-dtype"), Some("<f2"));
         let want16: Vec<half::f16> = want.iter().map(|x| half::f16::from_f32(*x)).collect();
@@ -327,19 +343,38 @@ fn pointers(p: &Value) -> Vec<String> {
 
 #[test]
 fn errors_are_problems_with_pointers() {
+    let s = Server::start(&[]);
     let cases: Vec<(Value, &str)> = vec![
         (json!({"kind": "bogus", "model": "cook_torrance"}), "/kind"),
-        (json!({"kind": "dfg", "model": "cook_torrance", "size": [0]}), "/size/0"),
-        (json!({"kind": "dfg", "model": "cook_torrance", "size": [4, 2000]}), "/size/1"),
+        (
+            json!({"kind": "dfg", "model": "cook_torrance", "size": [0]}),
+            "/size/0",
+        ),
+        (
+            json!({"kind": "dfg", "model": "cook_torrance", "size": [4, 2000]}),
+            "/size/1",
+        ),
         (json!({"kind": "dfg", "model": "lambert"}), "/model"),
         (json!({"kind": "dfg", "model": "nope"}), "/model"),
-        (json!({"kind": "dfg", "model": "cook_torrance", "params": {"roughness": 7}}), "/params/roughness"),
-        (json!({"kind": "albedo", "model": "cook_torrance", "diffuse": true}), "/diffuse"),
-        (json!({"kind": "dfg", "model": "cook_torrance", "channel": "x"}), "/channel"),
-        (json!({"kind": "dfg", "model": "cook_torrance", "extra": 1}), ""),
+        (
+            json!({"kind": "dfg", "model": "cook_torrance", "params": {"roughness": 7}}),
+            "/params/roughness",
+        ),
+        (
+            json!({"kind": "albedo", "model": "cook_torrance", "diffuse": true}),
+            "/diffuse",
+        ),
+        (
+            json!({"kind": "dfg", "model": "cook_torrance", "channel": "x"}),
+            "/channel",
+        ),
+        (
+            json!({"kind": "dfg", "model": "cook_torrance", "extra": 1}),
+            "",
+        ),
     ];
     for (req, pointer) in cases {
-        let r = post("/v1/lut", &req, None);
+        let r = post(&s, "/v1/lut", &req, None);
         let p = r.problem(422);
         if !pointer.is_empty() {
             assert!(
@@ -349,32 +384,32 @@ fn errors_are_problems_with_pointers() {
         }
     }
     let r = post(
+        &s,
         "/v1/albedo",
         &json!({"model": "lambert", "theta_o": {"values": [0.1]}, "accuracy": {"nodes": 1}}),
         None,
     );
     assert!(pointers(&r.problem(422)).contains(&"/accuracy/nodes".to_string()));
-    let r = post("/v1/albedo", &json!({"model": "lambert"}), None);
+    let r = post(&s, "/v1/albedo", &json!({"model": "lambert"}), None);
     assert!(pointers(&r.problem(422)).contains(&"/theta_o".to_string()));
 
     // Formats: EXR is for tables only; an unknown format is a 400; Accept without a
     // producible type is 406.
     let albedo = json!({"model": "lambert", "theta_o": {"values": [0.1]}});
-    post("/v1/albedo?format=exr", &albedo, None).problem(400);
-    post("/v1/albedo", &albedo, Some("image/x-exr")).problem(406);
-    post("/v1/lut?format=png", &lut_requests()[0], None).problem(400);
-    post("/v1/lut", &lut_requests()[0], Some("text/html")).problem(406);
+    post(&s, "/v1/albedo?format=exr", &albedo, None).problem(400);
+    post(&s, "/v1/albedo", &albedo, Some("image/x-exr")).problem(406);
+    post(&s, "/v1/lut?format=png", &lut_requests()[0], None).problem(400);
+    post(&s, "/v1/lut", &lut_requests()[0], Some("text/html")).problem(406);
     // Malformed JSON and a wrong content type.
-    server()
-        .post("/v1/lut", &[("Content-Type", "application/json")], b"{")
+    s.post("/v1/lut", &[("Content-Type", "application/json")], b"{")
         .problem(400);
-    server()
-        .post("/v1/lut", &[("Content-Type", "text/plain")], b"{}")
+    s.post("/v1/lut", &[("Content-Type", "text/plain")], b"{}")
         .problem(415);
 }
 
 #[test]
 fn f16_overflow_is_refused_naming_the_dtype() {
+    let s = Server::start(&[]);
     // An unnormalised ABC lobe scaled by the largest A: its albedo is far above 65504.
     let req = json!({"kind": "albedo", "model": "low_microfacet", "size": [2],
                      "params": {"a": 1e6, "c": 0.001},
@@ -387,7 +422,7 @@ fn f16_overflow_is_refused_naming_the_dtype() {
         table.values
     );
     for fmt in ["npy", "exr", "raw", "json"] {
-        let r = post(&format!("/v1/lut?format={fmt}"), &req, None);
+        let r = post(&s, &format!("/v1/lut?format={fmt}"), &req, None);
         let p = r.problem(422);
         assert!(pointers(&p).contains(&"/dtype".to_string()), "{p}");
         assert!(p["detail"].as_str().unwrap().contains("f16"), "{p}");
@@ -395,7 +430,7 @@ fn f16_overflow_is_refused_naming_the_dtype() {
     // The same table in f32 is fine.
     let mut f32_req = req.clone();
     f32_req["dtype"] = json!("f32");
-    assert_eq!(post("/v1/lut?format=npy", &f32_req, None).status, 200);
+    assert_eq!(post(&s, "/v1/lut?format=npy", &f32_req, None).status, 200);
 }
 
 #[test]
@@ -440,9 +475,10 @@ fn work_limit_and_deadline() {
 
 #[test]
 fn metrics_count_table_requests() {
-    let r = post("/v1/lut", &lut_requests()[2], Some("application/x-npy"));
+    let s = Server::start(&[]);
+    let r = post(&s, "/v1/lut", &lut_requests()[2], Some("application/x-npy"));
     assert_eq!(r.status, 200);
-    let m = String::from_utf8(server().get("/metrics").body).unwrap();
+    let m = String::from_utf8(s.get("/metrics").body).unwrap();
     assert!(
         m.contains("reflectance_http_requests_total{route=\"/v1/lut\",status=\"200\"}"),
         "{m}"
@@ -475,6 +511,7 @@ fn cli(args: &[&str], stdin: Option<&[u8]>) -> std::process::Output {
 
 #[test]
 fn cli_writes_the_endpoints_bytes() {
+    let s = Server::start(&[]);
     let dir = std::env::temp_dir().join(format!("reflectance-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let req = lut_requests()[1].clone();
@@ -495,15 +532,21 @@ fn cli_writes_the_endpoints_bytes() {
         );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let file = std::fs::read(&out).unwrap();
-        let endpoint = post(&format!("/v1/lut?format={fmt}"), &req, None);
+        let endpoint = post(&s, &format!("/v1/lut?format={fmt}"), &req, None);
         assert_eq!(endpoint.status, 200);
-        assert!(file == endpoint.body, "{fmt}: the file differs from the answer");
+        assert!(
+            file == endpoint.body,
+            "{fmt}: the file differs from the answer"
+        );
     }
     // From standard input to standard output, format by flag.
     let body = serde_json::to_vec(&req).unwrap();
-    let o = cli(&["lut", "--request", "-", "--format", "npy", "--quiet"], Some(&body));
+    let o = cli(
+        &["lut", "--request", "-", "--format", "npy", "--quiet"],
+        Some(&body),
+    );
     assert!(o.status.success());
-    assert_eq!(o.stdout, post("/v1/lut?format=npy", &req, None).body);
+    assert_eq!(o.stdout, post(&s, "/v1/lut?format=npy", &req, None).body);
 
     // `table`: the /v1/evaluate request.
     let eval = json!({"model": "lambert", "params": {"albedo": [0.2, 0.4, 0.6]},
@@ -525,14 +568,17 @@ fn cli_writes_the_endpoints_bytes() {
         None,
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let endpoint = server().post_json("/v1/evaluate?format=npy", &eval);
+    let endpoint = s.post_json("/v1/evaluate?format=npy", &eval);
     assert_eq!(std::fs::read(&out).unwrap(), endpoint.body);
 
     // `albedo`.
     let alb = json!({"model": "lambert", "theta_o": {"values": [0.1, 0.5]}});
-    let o = cli(&["albedo", "--request", "-", "--format", "npy"], Some(&serde_json::to_vec(&alb).unwrap()));
+    let o = cli(
+        &["albedo", "--request", "-", "--format", "npy"],
+        Some(&serde_json::to_vec(&alb).unwrap()),
+    );
     assert!(o.status.success());
-    assert_eq!(o.stdout, post("/v1/albedo?format=npy", &alb, None).body);
+    assert_eq!(o.stdout, post(&s, "/v1/albedo?format=npy", &alb, None).body);
 
     // A refused request: exit status 1, the problem on stderr, no file.
     let bad = dir.join("bad.npy");
