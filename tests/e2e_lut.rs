@@ -591,3 +591,40 @@ fn cli_writes_the_endpoints_bytes() {
     assert!(!bad.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn filament_reference_values_through_the_endpoint() {
+    // formats.md §3, "Reference values" (tolerance 2e-4): cook_torrance, ggx, smith, α = p².
+    // `node` texels on a 3 × 3 table put μ at {floor, 0.5, 1} and r at {0, 0.5, 1}; with the
+    // perceptual mapping the parameter is r², i.e. α for p = r.
+    let s = Server::start(&[]);
+    let req = json!({"kind": "dfg", "model": "cook_torrance",
+                     "params": {"distribution": "ggx", "geometry": "smith"},
+                     "size": [3, 3], "texel": "node", "layout": "filament_multiscatter",
+                     "roughness": {"mapping": "perceptual"}});
+    let r = post(&s, "/v1/lut?format=npy", &req, None);
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let v = f32s(&parse_npy(&r.body).data);
+    let at = |row: usize, col: usize, ch: usize| v[(row * 3 + col) * 2 + ch] as f64;
+    // (row, column, x = B, y = A + B)
+    for (row, col, x, y) in [
+        (1, 1, 0.0223, 0.8573),
+        (1, 2, 0.0000, 0.9158),
+        (2, 1, 0.0030, 0.4507),
+        (2, 2, 0.0000, 0.3069),
+    ] {
+        assert!(
+            (at(row, col, 0) - x).abs() <= 2e-4,
+            "x at ({row}, {col}): {}",
+            at(row, col, 0)
+        );
+        assert!(
+            (at(row, col, 1) - y).abs() <= 2e-4,
+            "y at ({row}, {col}): {}",
+            at(row, col, 1)
+        );
+    }
+    let meta: Value = serde_json::from_str(r.header("x-lut-metadata").unwrap()).unwrap();
+    assert_eq!(meta["layout"], "filament_multiscatter");
+    assert_eq!(meta["channels"], json!(["bias", "albedo"]));
+}
