@@ -57,6 +57,9 @@ step "smoke: reflectance healthcheck (the container's HEALTHCHECK)"
 step "examples/client.py"
 python3 examples/client.py --url "$url"
 
+step "examples/lut_client.py"
+python3 examples/lut_client.py --url "$url"
+
 step "schemathesis (all checks, fixed seed)"
 schemathesis --config-file schemathesis.toml run "$url/openapi.json" \
     --url "$url" --checks all --seed 20261214 --max-examples 40 --workers 1
