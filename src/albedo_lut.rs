@@ -699,3 +699,29 @@ fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, String
         ("x-albedo-metadata", meta.to_string()),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accept_negotiation_per_endpoint() {
+        let lut = Endpoint::Lut.formats();
+        let albedo = Endpoint::Albedo.formats();
+        assert_eq!(TableFormat::negotiate(None, lut), Some(TableFormat::Json));
+        assert_eq!(
+            TableFormat::negotiate(Some("image/x-exr"), lut),
+            Some(TableFormat::Exr)
+        );
+        assert_eq!(TableFormat::negotiate(Some("image/x-exr"), albedo), None);
+        assert_eq!(
+            TableFormat::negotiate(Some("image/x-exr, application/x-npy;q=0.5"), albedo),
+            Some(TableFormat::Npy)
+        );
+        assert_eq!(
+            TableFormat::negotiate(Some("application/json;q=0.2, image/x-exr"), lut),
+            Some(TableFormat::Exr)
+        );
+        assert_eq!(TableFormat::negotiate(Some("text/html"), lut), None);
+    }
+}

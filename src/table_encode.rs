@@ -214,3 +214,53 @@ fn sort_header_attributes(bytes: &mut [u8]) -> std::result::Result<(), String> {
     bytes[start..p].copy_from_slice(&sorted);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binary_layouts() {
+        let v = [1.0f32, 0.1, 65504.0];
+        let raw = binary(&v, &[3], lut::Dtype::F32, false);
+        assert_eq!(raw.len(), 12);
+        assert_eq!(&raw[4..8], &0.1f32.to_le_bytes());
+        let npy = binary(&v, &[3], lut::Dtype::F16, true);
+        assert_eq!(npy.len(), 64 + 6);
+        assert_eq!(
+            &npy[64 + 2..64 + 4],
+            &half::f16::from_f32(0.1).to_le_bytes()
+        );
+    }
+
+    /// A header with attributes out of order: sorting keeps the length and the records.
+    #[test]
+    fn header_records_are_sorted_by_name() {
+        let mut file = vec![0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0];
+        let record = |name: &str, value: &[u8]| {
+            let mut r = Vec::new();
+            r.extend_from_slice(name.as_bytes());
+            r.push(0);
+            r.extend_from_slice(b"string\0");
+            r.extend_from_slice(&(value.len() as i32).to_le_bytes());
+            r.extend_from_slice(value);
+            r
+        };
+        for (n, v) in [("zeta", &b"3"[..]), ("alpha", b"12"), ("mid", b"")] {
+            file.extend(record(n, v));
+        }
+        file.push(0);
+        file.extend_from_slice(&[9, 9, 9]); // the offset table and chunks
+        let len = file.len();
+        sort_header_attributes(&mut file).unwrap();
+        assert_eq!(file.len(), len);
+        let mut want = vec![0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0];
+        for (n, v) in [("alpha", &b"12"[..]), ("mid", b""), ("zeta", b"3")] {
+            want.extend(record(n, v));
+        }
+        want.push(0);
+        want.extend_from_slice(&[9, 9, 9]);
+        assert_eq!(file, want);
+        assert!(sort_header_attributes(&mut [0u8; 4]).is_err());
+    }
+}
