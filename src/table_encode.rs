@@ -226,9 +226,10 @@ mod tests {
         assert_eq!(raw.len(), 12);
         assert_eq!(&raw[4..8], &0.1f32.to_le_bytes());
         let npy = binary(&v, &[3], lut::Dtype::F16, true);
-        assert_eq!(npy.len(), 64 + 6);
+        let pre = npy_preamble(Dtype::F16, &[3]).len();
+        assert_eq!(npy.len(), pre + 6);
         assert_eq!(
-            &npy[64 + 2..64 + 4],
+            &npy[pre + 2..pre + 4],
             &half::f16::from_f32(0.1).to_le_bytes()
         );
     }
