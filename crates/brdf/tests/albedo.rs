@@ -62,6 +62,7 @@ fn request() -> AlbedoRequest {
             tolerance: None,
         }),
         integrate_over: Over::Incident,
+        dtype: Default::default(),
     }
 }
 
