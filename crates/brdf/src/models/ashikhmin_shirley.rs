@@ -11,9 +11,9 @@
 //! e and hzᵉ come from the components of the unnormalised H, so exponents up to 1e6 keep
 //! their digits and h = n needs no special angle.
 
+use super::fast_block::{gated, ln_cos2, lobe_exp, per_pair};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -232,21 +232,13 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let prefactor = if components.has(Component::Specular) {
-            self.prefactor_f32
-        } else {
-            0.0
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let prefactor = gated(components, Component::Specular, self.prefactor_f32);
         let (nu, nv, rs) = (self.nu_f32, self.nv_f32, self.rs_f32);
-        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+        per_pair(wi, wo, out, |a, b| {
             // Sums and differences of the directions in f64, then f32 (README, "f32 and
             // sharp lobes"); everything below is f32.
-            let g = pair_geometry(*a, *b);
+            let g = pair_geometry(a, b);
             let (hx2, hy2, hz2) = (g.hx2 as f32, g.hy2 as f32, g.hz2 as f32);
             let (k, one_minus_k) = (g.k as f32, g.one_minus_k as f32);
             let (ci, co) = (a.z as f32, b.z as f32);
@@ -256,19 +248,7 @@ impl FastBrdf for Prepared {
             } else {
                 nu
             };
-            let len2 = sin2_part + hz2;
-            let sin2 = sin2_part / len2;
-            let log_cos2 = if sin2 < 0.5 {
-                lobe_f32::ln_1p(-sin2)
-            } else {
-                lobe_f32::ln(hz2 / len2)
-            };
-            let x = 0.5 * e * log_cos2;
-            let lobe = if x >= -104.0 {
-                lobe_f32::exp(x + super::F32_LOBE_BIAS)
-            } else {
-                0.0
-            };
+            let lobe = lobe_exp(0.5 * e * ln_cos2(sin2_part, hz2));
             // Large factors first, so no intermediate leaves f32's normal range: the lobe
             // over k·max(cos) is ≤ 5e20, and (1 − k)⁵ is multiplied into it one factor at a
             // time instead of being formed alone (it is subnormal for 1 − k < 2e-8).
@@ -276,9 +256,11 @@ impl FastBrdf for Prepared {
             let omk2 = one_minus_k * one_minus_k;
             let common_schlick = common * one_minus_k * omk2 * omk2;
             let shape = diffuse_factor_f32(ci) * diffuse_factor_f32(co);
+            let mut row = [0.0f32; 3];
             for ch in 0..3 {
-                o[ch] = diffuse[ch] * shape + common * rs[ch] + (1.0 - rs[ch]) * common_schlick;
+                row[ch] = diffuse[ch] * shape + common * rs[ch] + (1.0 - rs[ch]) * common_schlick;
             }
-        }
+            row
+        });
     }
 }

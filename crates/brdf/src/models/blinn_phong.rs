@@ -11,9 +11,9 @@
 //! The lobe is exp((n/2)·log(cos²θh)) with cos²θh and sin²θh taken from the components of the
 //! unnormalised H = wi + wo, never pow(h_z, n).
 
+use super::fast_block::{gated, ln_cos2, lobe_exp, per_pair_lobe};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -175,40 +175,15 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let specular = if components.has(Component::Specular) {
-            self.specular_f32
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let specular = gated(components, Component::Specular, self.specular_f32);
         let half_n = self.half_exponent_f32;
-        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
             // H in f64 from the f64 directions, then f32 (README, "f32 and sharp lobes"):
             // the sums cancel near the mirror configuration, the squares below do not.
-            let big_h = *a + *b;
+            let big_h = a + b;
             let (hx, hy, hz) = (big_h.x as f32, big_h.y as f32, big_h.z as f32);
-            let sin2_part = hx * hx + hy * hy;
-            let cos2_part = hz * hz;
-            let len2 = sin2_part + cos2_part;
-            let sin2 = sin2_part / len2;
-            let log_cos2 = if sin2 < 0.5 {
-                lobe_f32::ln_1p(-sin2)
-            } else {
-                lobe_f32::ln(cos2_part / len2)
-            };
-            let x = half_n * log_cos2;
-            let lobe = if x >= -104.0 {
-                lobe_f32::exp(x + super::F32_LOBE_BIAS)
-            } else {
-                0.0
-            };
-            for ch in 0..3 {
-                o[ch] = diffuse[ch] + specular[ch] * lobe;
-            }
-        }
+            lobe_exp(half_n * ln_cos2(hx * hx + hy * hy, hz * hz))
+        });
     }
 }

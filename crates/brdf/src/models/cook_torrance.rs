@@ -10,6 +10,7 @@
 //!
 //! The pieces live in [`crate::microfacet`]; this file combines them and owns the f32 path.
 
+use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::fresnel::{schlick, Dielectric};
 use crate::microfacet::ggx::Ggx;
@@ -244,8 +245,6 @@ impl Brdf for Prepared {
 // f32 over structure-of-arrays buffers, one monomorphised loop per enum combination, so the
 // inner loop has no branches on the variant and vectorises; (3) interleave into the output.
 
-/// Pairs per block: the SoA buffers (a few KiB) stay in L1.
-const BLOCK: usize = 64;
 /// Below this exponent the f32 lobe is 0 (`models/README.md`, rule 3).
 const EXP_MIN_F32: f32 = -104.0;
 const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
@@ -562,21 +561,10 @@ fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
     out: &mut [[f32; 3]],
 ) {
     let mut b = Block::new();
-    for ((wi, wo), out) in wi
-        .chunks(BLOCK)
-        .zip(wo.chunks(BLOCK))
-        .zip(out.chunks_mut(BLOCK))
-    {
-        let n = wi.len().min(wo.len()).min(out.len());
-        stage_geometry::<DIST, GEOM>(p, &wi[..n], &wo[..n], &mut b);
-        stage_value::<DIST, GEOM, FRES, MONO>(p, n, &mut b);
-        for (k, o) in out[..n].iter_mut().enumerate() {
-            *o = [
-                diffuse[0] + b.spec[0][k],
-                diffuse[1] + b.spec[1][k],
-                diffuse[2] + b.spec[2][k],
-            ];
-        }
+    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+        stage_geometry::<DIST, GEOM>(p, wi, wo, &mut b);
+        stage_value::<DIST, GEOM, FRES, MONO>(p, out.len(), &mut b);
+        fast_block::write_rows(out, diffuse, &b.spec);
     }
 }
 
@@ -675,11 +663,7 @@ impl FastBrdf for Prepared {
         out: &mut [[f32; 3]],
     ) {
         let p = &self.fast;
-        let diffuse = if components.has(Component::Diffuse) {
-            p.kd_pi
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = fast_block::gated(components, Component::Diffuse, p.kd_pi);
         if !components.has(Component::Specular) {
             out.fill(diffuse);
             return;

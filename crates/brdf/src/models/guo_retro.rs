@@ -433,10 +433,9 @@ impl Prepared {
             components.has(Component::Diffuse),
         );
         let k = self.fast;
-        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
-            let g = geometry(self, *a, *b);
-            *o = eval_f32::<AS_PORTED>(&k, &g, want);
-        }
+        super::fast_block::per_pair(wi, wo, out, |a, b| {
+            eval_f32::<AS_PORTED>(&k, &geometry(self, a, b), want)
+        });
     }
 }
 

@@ -67,11 +67,10 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let v = if components.has(Component::Diffuse) {
-            self.value_f32
-        } else {
-            [0.0; 3]
-        };
-        out.fill(v);
+        out.fill(super::fast_block::gated(
+            components,
+            Component::Diffuse,
+            self.value_f32,
+        ));
     }
 }

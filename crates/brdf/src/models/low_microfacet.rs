@@ -7,6 +7,7 @@
 //! (G) and [`crate::microfacet::fresnel::Dielectric`] (F). k = π reproduces the published fits
 //! (bbm: their supplement carries an extra factor π); k = 1 is eq. 15 as printed.
 
+use super::fast_block::{gated, per_block, BLOCK};
 use crate::microfacet::abc::Abc;
 use crate::microfacet::fresnel::Dielectric;
 use crate::microfacet::shadowing::v_cavity;
@@ -191,35 +192,20 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        const LANES: usize = 64;
-        // Components become constants (0 when not asked for): no branch in the inner loop.
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let amp = if components.has(Component::Specular) {
-            self.a_over_k_f32
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let amp = gated(components, Component::Specular, self.a_over_k_f32);
         let b = self.distribution.b;
         let c_exp = self.c_f32;
         let e = self.eta2_minus_1_f32;
-        // Fixed-size blocks: the f32 loop runs over all LANES slots (a constant trip count,
-        // no bounds checks) and only the first `len` results are copied out. Unused slots
-        // hold the benign pair wi = wo = n.
-        let mut y = [0.0f32; LANES];
-        let mut hz = [1.0f32; LANES];
-        let mut cd = [1.0f32; LANES];
-        let mut zi = [1.0f32; LANES];
-        let mut zo = [1.0f32; LANES];
-        let mut spec = [0.0f32; LANES];
-        for ((wi, wo), out) in wi
-            .chunks(LANES)
-            .zip(wo.chunks(LANES))
-            .zip(out.chunks_mut(LANES))
-        {
+        // The f32 loop runs over all BLOCK slots (a constant trip count, no bounds checks)
+        // and only the block's own pairs are copied out. Unused slots hold the benign pair
+        // wi = wo = n (or pairs of an earlier block).
+        let mut y = [0.0f32; BLOCK];
+        let mut hz = [1.0f32; BLOCK];
+        let mut cd = [1.0f32; BLOCK];
+        let mut zi = [1.0f32; BLOCK];
+        let mut zo = [1.0f32; BLOCK];
+        per_block(wi, wo, out, diffuse, amp, |wi, wo, spec| {
             // Geometry in f64 (README "f32 and sharp lobes"): B(1 − cos θh), cos θh, cos θd.
             let geometry = y
                 .iter_mut()
@@ -239,7 +225,7 @@ impl FastBrdf for Prepared {
                 *zo = wo.z as f32;
             }
             // Straight-line f32 arithmetic: vectorisable.
-            for k in 0..LANES {
+            for k in 0..BLOCK {
                 // G/(cos θi cos θo) = min(1/(cos θi cos θo), 2 cos θh/(cos θd max(cos θi, cos θo))),
                 // at most 1e12 at the cosine floor.
                 let ratio = (1.0 / (zi[k] * zo[k])).min(2.0 * hz[k] / (cd[k] * zi[k].max(zo[k])));
@@ -250,17 +236,8 @@ impl FastBrdf for Prepared {
                 let ratio_mant = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
                 let t = ratio_exp as f32 - c_exp * log2_f32(1.0 + y[k]);
                 let f = fresnel_f32(e, cd[k]);
-                let s = ratio_mant * f * exp2_f32(t);
-                spec[k] = s;
+                spec[k] = ratio_mant * f * exp2_f32(t);
             }
-            // Channels last: the per-channel constants applied while copying out.
-            for (o, s) in out.iter_mut().zip(&spec) {
-                *o = [
-                    diffuse[0] + amp[0] * s,
-                    diffuse[1] + amp[1] * s,
-                    diffuse[2] + amp[2] * s,
-                ];
-            }
-        }
+        });
     }
 }

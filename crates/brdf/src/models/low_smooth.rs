@@ -7,6 +7,7 @@
 //! reflectance at c = cos θd′ (`projected`, bbm's eq. 14) or c = cos θd (`half`). No
 //! obliquity factor and no shadowing (G′ = 1, as in the implementations).
 
+use super::fast_block::{gated, per_block, BLOCK};
 use crate::microfacet::fresnel::Dielectric;
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
@@ -166,41 +167,26 @@ impl Prepared {
         amp: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
-        // Fixed-size blocks: the f32 loop runs over all LANES slots (a constant trip count,
-        // no bounds checks), and only the first `len` results are copied out.
-        const LANES: usize = 64;
-        let mut y = [0.0f32; LANES];
-        let mut cs = [1.0f32; LANES];
-        let mut spec = [0.0f32; LANES];
+        // The f32 loop runs over all BLOCK slots (a constant trip count, no bounds checks);
+        // only the block's own pairs are copied out.
+        let mut y = [0.0f32; BLOCK];
+        let mut cs = [1.0f32; BLOCK];
         let b = self.b;
         let c_exp = self.c_f32;
         let e = self.eta2_minus_1_f32;
-        for ((wi, wo), out) in wi
-            .chunks(LANES)
-            .zip(wo.chunks(LANES))
-            .zip(out.chunks_mut(LANES))
-        {
+        per_block(wi, wo, out, diffuse, amp, |wi, wo, spec| {
             // Geometry in f64 (README "f32 and sharp lobes"): B‖Dp‖² and c, then rounded.
             for (((y, cs), wi), wo) in y.iter_mut().zip(cs.iter_mut()).zip(wi).zip(wo) {
                 *y = (b * dp2(*wi, *wo)) as f32;
                 *cs = cos_fresnel::<HALF>(*wi, *wo) as f32;
             }
             // Straight-line f32 arithmetic: vectorisable.
-            for k in 0..LANES {
+            for k in 0..BLOCK {
                 let s = inv_pow1p_f32(y[k], c_exp);
                 let f = fresnel_f32(e, cs[k]);
-                let sf = s * f;
-                spec[k] = sf;
+                spec[k] = s * f;
             }
-            // Channels last: the per-channel constants applied while copying out.
-            for (o, s) in out.iter_mut().zip(&spec) {
-                *o = [
-                    diffuse[0] + amp[0] * s,
-                    diffuse[1] + amp[1] * s,
-                    diffuse[2] + amp[2] * s,
-                ];
-            }
-        }
+        });
     }
 }
 
@@ -288,17 +274,8 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        // Components become constants (0 when not asked for), so the inner loop has no branch.
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let amp = if components.has(Component::Specular) {
-            self.a_f32
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let amp = gated(components, Component::Specular, self.a_f32);
         if self.half {
             self.fast_chunk::<true>(wi, wo, diffuse, amp, out);
         } else {

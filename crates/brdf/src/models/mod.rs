@@ -4,6 +4,7 @@ pub mod ashikhmin_shirley;
 pub mod bagher_sgd;
 pub mod blinn_phong;
 pub mod cook_torrance;
+pub(crate) mod fast_block;
 pub mod guo_retro;
 pub mod lambert;
 pub mod low_microfacet;

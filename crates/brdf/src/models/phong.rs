@@ -9,6 +9,7 @@
 //! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
 //! to 1e6 keep their digits near the peak.
 
+use super::fast_block::{gated, lobe_exp, per_pair_lobe};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::special::lobe_f32;
@@ -131,21 +132,13 @@ impl Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let specular = if components.has(Component::Specular) {
-            self.specular_f32
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let specular = gated(components, Component::Specular, self.specular_f32);
         let n = self.exponent_f32;
-        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
             // d and c = 1 − d in f64 from the f64 directions, then f32 (README, "f32 and
             // sharp lobes"); 1 − d is exact there for d ≥ 1/2.
-            let d64 = one_minus_cos_alpha(*a, *b);
+            let d64 = one_minus_cos_alpha(a, b);
             let d = d64 as f32;
             let c = (1.0 - d64) as f32;
             // log c: log1p(−d) near the peak, ln c where c is small (d rounded to 1 in f32
@@ -156,18 +149,13 @@ impl Prepared {
                 lobe_f32::ln(c)
             };
             let x = n * log_c;
-            let mut lobe = if c > 0.0 && x >= -104.0 {
-                lobe_f32::exp(x + super::F32_LOBE_BIAS)
-            } else {
-                0.0
-            };
+            let lobe = if c > 0.0 { lobe_exp(x) } else { 0.0 };
             if ORIGINAL {
-                lobe /= a.z as f32;
+                lobe / a.z as f32
+            } else {
+                lobe
             }
-            for ch in 0..3 {
-                o[ch] = diffuse[ch] + specular[ch] * lobe;
-            }
-        }
+        });
     }
 }
 

@@ -10,9 +10,9 @@
 //!   BRDF Model with Bounded Albedo", CGF 29(4), 2010). The prefactor is 1/π with the
 //!   unnormalised H, not the 1/(4π) of the normalised-h form.
 
+use super::fast_block::{gated, lobe_exp, per_pair_lobe};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::lobe_f32;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -141,38 +141,23 @@ impl Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let diffuse = if components.has(Component::Diffuse) {
-            self.diffuse_f32
-        } else {
-            [0.0; 3]
-        };
-        let specular = if components.has(Component::Specular) {
-            self.specular_f32
-        } else {
-            [0.0; 3]
-        };
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let specular = gated(components, Component::Specular, self.specular_f32);
         let (inv_ax2, inv_ay2) = (self.inv_ax2_f32, self.inv_ay2_f32);
-        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
             // H in f64 from the f64 directions, then f32 (README, "f32 and sharp lobes").
-            let big_h = *a + *b;
+            let big_h = a + b;
             let (hx, hy, hz) = (big_h.x as f32, big_h.y as f32, big_h.z as f32);
             let (ci, co) = (a.z as f32, b.z as f32);
             let hz2 = hz * hz;
             let e = (hx * hx * inv_ax2 + hy * hy * inv_ay2) / hz2;
-            let g = if e <= 104.0 {
-                lobe_f32::exp(super::F32_LOBE_BIAS - e)
-            } else {
-                0.0
-            };
-            let lobe = match V {
+            let g = lobe_exp(-e);
+            match V {
                 ORIGINAL => g / (ci * co).sqrt(),
                 DUR => g / (ci * co),
                 _ => g * (hx * hx + hy * hy + hz2) / (hz2 * hz2),
-            };
-            for ch in 0..3 {
-                o[ch] = diffuse[ch] + specular[ch] * lobe;
             }
-        }
+        });
     }
 }
 

@@ -1,0 +1,139 @@
+//! Scaffolding shared by the models' f32 fast paths (`models/README.md`, "f32 and sharp
+//! lobes"): components turned into per-call constants, the pair loops (one pair at a time, or
+//! blocks of [`BLOCK`] pairs over a model's structure-of-arrays buffers), and the rows
+//! diffuse + amplitude·value written into `out`.
+//!
+//! Everything here is `#[inline(always)]` and takes the model's per-pair code as a closure by
+//! generic parameter, so each model's inner loop is still monomorphised, straight-line and
+//! vectorisable (no trait objects, no per-pair branch on a variant or component set).
+
+use super::F32_LOBE_BIAS;
+use crate::model::{Component, Components};
+use crate::special::lobe_f32;
+use glam::DVec3;
+
+/// Pairs per block: a model's SoA buffers (a few KiB) stay in L1.
+pub(crate) const BLOCK: usize = 64;
+
+/// `value` when `components` asks for `component`, else zero: formed once per call, so the
+/// inner loop multiplies by a constant instead of branching on the component set.
+#[inline(always)]
+pub(crate) fn gated<T: Default>(components: Components, component: Component, value: T) -> T {
+    if components.has(component) {
+        value
+    } else {
+        T::default()
+    }
+}
+
+/// The row diffuse + amp·s, per channel.
+#[inline(always)]
+pub(crate) fn row(diffuse: [f32; 3], amp: [f32; 3], s: f32) -> [f32; 3] {
+    [
+        diffuse[0] + amp[0] * s,
+        diffuse[1] + amp[1] * s,
+        diffuse[2] + amp[2] * s,
+    ]
+}
+
+/// A biased lobe e^(x + F32_LOBE_BIAS) (see [`F32_LOBE_BIAS`]) for x ≥ −104, else 0.
+#[inline(always)]
+pub(crate) fn lobe_exp(x: f32) -> f32 {
+    if x >= -104.0 {
+        lobe_f32::exp(x + F32_LOBE_BIAS)
+    } else {
+        0.0
+    }
+}
+
+/// ln cos²θh from the squared components of H (cos²θh = cos2_part/(sin2_part + cos2_part)):
+/// log1p(−sin²θh) near the normal, ln cos²θh where cos² is the small one.
+#[inline(always)]
+pub(crate) fn ln_cos2(sin2_part: f32, cos2_part: f32) -> f32 {
+    let len2 = sin2_part + cos2_part;
+    let sin2 = sin2_part / len2;
+    if sin2 < 0.5 {
+        lobe_f32::ln_1p(-sin2)
+    } else {
+        lobe_f32::ln(cos2_part / len2)
+    }
+}
+
+/// One pair at a time: out[k] = `pair`(wi[k], wo[k]).
+#[inline(always)]
+pub(crate) fn per_pair<F>(wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]], mut pair: F)
+where
+    F: FnMut(DVec3, DVec3) -> [f32; 3],
+{
+    for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+        *o = pair(*a, *b);
+    }
+}
+
+/// One pair at a time, for a value diffuse + amp·lobe(wi[k], wo[k]).
+#[inline(always)]
+pub(crate) fn per_pair_lobe<F>(
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+    diffuse: [f32; 3],
+    amp: [f32; 3],
+    mut lobe: F,
+) where
+    F: FnMut(DVec3, DVec3) -> f32,
+{
+    per_pair(wi, wo, out, |a, b| row(diffuse, amp, lobe(a, b)));
+}
+
+/// The three slices, cut to a common length, in blocks of [`BLOCK`] pairs (the last one
+/// shorter).
+#[inline(always)]
+pub(crate) fn blocks<'a>(
+    wi: &'a [DVec3],
+    wo: &'a [DVec3],
+    out: &'a mut [[f32; 3]],
+) -> impl Iterator<Item = (&'a [DVec3], &'a [DVec3], &'a mut [[f32; 3]])> {
+    let n = wi.len().min(wo.len()).min(out.len());
+    wi[..n]
+        .chunks(BLOCK)
+        .zip(wo[..n].chunks(BLOCK))
+        .zip(out[..n].chunks_mut(BLOCK))
+        .map(|((wi, wo), out)| (wi, wo, out))
+}
+
+/// Blocks of pairs for a value diffuse + amp·s with one scalar s per pair: `block` gets a
+/// block's directions and fills `s` (it may compute all [`BLOCK`] slots, a constant trip
+/// count; only the block's own pairs are written out). The channels are applied last, while
+/// copying out.
+#[inline(always)]
+pub(crate) fn per_block<F>(
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+    diffuse: [f32; 3],
+    amp: [f32; 3],
+    mut block: F,
+) where
+    F: FnMut(&[DVec3], &[DVec3], &mut [f32; BLOCK]),
+{
+    let mut s = [0.0f32; BLOCK];
+    for (wi, wo, out) in blocks(wi, wo, out) {
+        block(wi, wo, &mut s);
+        for (o, s) in out.iter_mut().zip(&s) {
+            *o = row(diffuse, amp, *s);
+        }
+    }
+}
+
+/// Writes diffuse + spec[ch][k] into the rows of one block (a model with per-channel SoA
+/// results).
+#[inline(always)]
+pub(crate) fn write_rows(out: &mut [[f32; 3]], diffuse: [f32; 3], spec: &[[f32; BLOCK]; 3]) {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = [
+            diffuse[0] + spec[0][k],
+            diffuse[1] + spec[1][k],
+            diffuse[2] + spec[2][k],
+        ];
+    }
+}
