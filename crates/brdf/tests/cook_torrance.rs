@@ -12,7 +12,6 @@ use brdf::microfacet::fresnel::{schlick, Dielectric};
 use brdf::microfacet::ggx::Ggx;
 use brdf::microfacet::shadowing::{smith_g1, v_cavity};
 use brdf::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
-use brdf::special::fast_f32;
 use brdf::{eval_pair, Brdf, Component, Components, ParamInput};
 use glam::DVec3;
 use proptest::prelude::*;
@@ -930,53 +929,7 @@ fn grazing_mirror_is_bounded() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// f32 special functions and the fast path.
-
-#[test]
-fn fast_f32_special_functions() {
-    let mut worst_exp: f64 = 0.0;
-    for k in 0..=200_000 {
-        let x = -104.0 + k as f64 * (192.0 / 200_000.0);
-        let got = fast_f32::exp(x as f32) as f64;
-        let want = (x as f32 as f64).exp();
-        if want > 1.2e-38 {
-            worst_exp = worst_exp.max((got / want - 1.0).abs());
-        }
-    }
-    let (mut worst_erfc, mut worst_erfcx, mut worst_libm): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    let (mut worst_fit, mut worst_fit6): (f64, f64) = (0.0, 0.0);
-    for k in 0..=40_000 {
-        let zf = (k as f64 * 1e-4) as f32;
-        let want = libm::erfc(zf as f64);
-        worst_erfc = worst_erfc.max((fast_f32::erfc(zf) as f64 / want - 1.0).abs());
-        worst_libm = worst_libm.max((libm::erfcf(zf) as f64 / want - 1.0).abs());
-        // The scaled part t·e^P(t) = e^(z²) erfc(z) that Beckmann's Λ uses.
-        let (t, p) = fast_f32::erfc_scaled_tail(zf);
-        let z = zf as f64;
-        let want_x = want * (z * z).exp();
-        worst_erfcx = worst_erfcx.max(((t * fast_f32::exp(p)) as f64 / want_x - 1.0).abs());
-        worst_fit = worst_fit.max((fast_f32::erfcx_small(zf) as f64 / want_x - 1.0).abs());
-    }
-    // The fitted e^(z²) erfc(z) up to its end at z = 6.
-    for k in 40_000..=60_000 {
-        let zf = (k as f64 * 1e-4) as f32;
-        let z = zf as f64;
-        let want_x = libm::erfc(z) * (z * z).exp();
-        worst_fit6 = worst_fit6.max((fast_f32::erfcx_small(zf) as f64 / want_x - 1.0).abs());
-    }
-    println!(
-        "fast_f32::exp worst rel err {worst_exp:.3e}; erfc (z ≤ 4) {worst_erfc:.3e}; \
-         e^(z²) erfc {worst_erfcx:.3e}; libm::erfcf {worst_libm:.3e}; \
-         fitted e^(z²) erfc {worst_fit:.3e} (z ≤ 4), {worst_fit6:.3e} (4 < z ≤ 6)"
-    );
-    assert!(
-        worst_fit < 4e-7 && worst_fit6 < 4e-7,
-        "erfcx fit {worst_fit:e} {worst_fit6:e}"
-    );
-    assert!(worst_exp < 4e-7, "exp {worst_exp:e}");
-    assert!(worst_erfc < 5e-7, "erfc {worst_erfc:e}");
-    assert!(worst_erfcx < 5e-7, "erfcx {worst_erfcx:e}");
-}
+// The fast path (its f32 special functions are tested in `tests/f32_math.rs`).
 
 fn fast_worst(v: (usize, usize, usize), seed: u64, n: usize) -> (f64, String) {
     // A small deterministic generator (xorshift) keeps this test reproducible and fast.

@@ -18,7 +18,7 @@ use crate::microfacet::shadowing::{smith_correlated, smith_separable, v_cavity};
 use crate::microfacet::{Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::fast_f32;
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -392,7 +392,7 @@ fn beckmann_lambda_f32(s: f32, z: f32, inv_r2: f32) -> f32 {
     let inv_a = (2.0 + a) * inv;
     let t = 2.0 * a * inv;
     let lambda =
-        0.5 * fast_f32::exp(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - fast_f32::erfcx_from_t(t));
+        0.5 * f32_math::exp_wide(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
     lambda.max(0.0)
 }
 
@@ -502,7 +502,7 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
         let one_t = 1.0 + t;
         let d = if DIST == BECKMANN {
             let x = b.expo[k];
-            let v = fast_f32::exp(x.max(EXP_MIN_F32)) * (one_t * one_t);
+            let v = f32_math::exp_wide(x.max(EXP_MIN_F32)) * (one_t * one_t);
             if x < EXP_MIN_F32 {
                 0.0
             } else {

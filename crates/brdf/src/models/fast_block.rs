@@ -9,7 +9,7 @@
 
 use super::F32_LOBE_BIAS;
 use crate::model::{Component, Components};
-use crate::special::lobe_f32;
+use crate::special::f32_math;
 use glam::DVec3;
 
 /// Pairs per block: a model's SoA buffers (a few KiB) stay in L1.
@@ -40,7 +40,7 @@ pub(crate) fn row(diffuse: [f32; 3], amp: [f32; 3], s: f32) -> [f32; 3] {
 #[inline(always)]
 pub(crate) fn lobe_exp(x: f32) -> f32 {
     if x >= -104.0 {
-        lobe_f32::exp(x + F32_LOBE_BIAS)
+        f32_math::exp(x + F32_LOBE_BIAS)
     } else {
         0.0
     }
@@ -53,9 +53,9 @@ pub(crate) fn ln_cos2(sin2_part: f32, cos2_part: f32) -> f32 {
     let len2 = sin2_part + cos2_part;
     let sin2 = sin2_part / len2;
     if sin2 < 0.5 {
-        lobe_f32::ln_1p(-sin2)
+        f32_math::ln_1p(-sin2)
     } else {
-        lobe_f32::ln(cos2_part / len2)
+        f32_math::ln(cos2_part / len2)
     }
 }
 

@@ -15,7 +15,7 @@ use crate::microfacet::HalfVector;
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::models::low_smooth::fresnel_f32;
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::pow_f32::{exp2_f32, log2_f32};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -234,9 +234,9 @@ impl FastBrdf for Prepared {
                 let bits = ratio.to_bits();
                 let ratio_exp = (((bits >> 23) & 0xff) as i32).wrapping_sub(127);
                 let ratio_mant = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-                let t = ratio_exp as f32 - c_exp * log2_f32(1.0 + y[k]);
+                let t = ratio_exp as f32 - c_exp * f32_math::log2(1.0 + y[k]);
                 let f = fresnel_f32(e, cd[k]);
-                spec[k] = ratio_mant * f * exp2_f32(t);
+                spec[k] = ratio_mant * f * f32_math::exp2(t);
             }
         });
     }

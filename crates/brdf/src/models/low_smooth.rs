@@ -11,7 +11,7 @@ use super::fast_block::{gated, per_block, BLOCK};
 use crate::microfacet::fresnel::Dielectric;
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::pow_f32::inv_pow1p_f32;
+use crate::special::f32_math;
 use glam::DVec3;
 
 pub struct LowSmooth;
@@ -182,7 +182,7 @@ impl Prepared {
             }
             // Straight-line f32 arithmetic: vectorisable.
             for k in 0..BLOCK {
-                let s = inv_pow1p_f32(y[k], c_exp);
+                let s = f32_math::inv_pow1p(y[k], c_exp);
                 let f = fresnel_f32(e, cs[k]);
                 spec[k] = s * f;
             }

@@ -12,7 +12,7 @@
 use super::fast_block::{gated, lobe_exp, per_pair_lobe};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::lobe_f32;
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -144,9 +144,9 @@ impl Prepared {
             // log c: log1p(−d) near the peak, ln c where c is small (d rounded to 1 in f32
             // must not give −∞·0 at n = 0).
             let log_c = if d < 0.5 {
-                lobe_f32::ln_1p(-d)
+                f32_math::ln_1p(-d)
             } else {
-                lobe_f32::ln(c)
+                f32_math::ln(c)
             };
             let x = n * log_c;
             let lobe = if c > 0.0 { lobe_exp(x) } else { 0.0 };
