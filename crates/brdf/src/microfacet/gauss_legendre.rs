@@ -1,45 +1,34 @@
-//! 24-point Gauss–Legendre rule on [−1, 1] (nodes: the roots of P₂₄; weights 2/((1 − x²)P₂₄'(x)²),
-//! computed to 40 digits and rounded), used by the SGD pieces for their graded quadratures.
+//! The 24-point Gauss–Legendre rule used by the SGD pieces for their graded quadratures:
+//! the nodes and weights of [`crate::quadrature::GaussLegendre`], summed in symmetric pairs.
 
-/// Positive nodes; the rule is symmetric.
-pub const NODES: [f64; 12] = [
-    0.06405689286260563,
-    0.1911188674736163,
-    0.3150426796961634,
-    0.4337935076260451,
-    0.5454214713888396,
-    0.6480936519369755,
-    0.7401241915785544,
-    0.820001985973903,
-    0.8864155270044011,
-    0.9382745520027328,
-    0.9747285559713095,
-    0.9951872199970213,
-];
+use crate::quadrature::GaussLegendre;
+use std::sync::OnceLock;
 
-/// Weights of [`NODES`] (and of their negatives).
-pub const WEIGHTS: [f64; 12] = [
-    0.12793819534675216,
-    0.1258374563468283,
-    0.12167047292780339,
-    0.1155056680537256,
-    0.10744427011596563,
-    0.09761865210411388,
-    0.08619016153195327,
-    0.0733464814110803,
-    0.05929858491543678,
-    0.04427743881741981,
-    0.028531388628933663,
-    0.0123412297999872,
-];
+/// Points of the rule.
+const POINTS: usize = 24;
+const HALF: usize = POINTS / 2;
+
+/// (positive nodes ascending, their weights) on [−1, 1]; the rule is symmetric.
+fn half_rule() -> &'static ([f64; HALF], [f64; HALF]) {
+    static RULE: OnceLock<([f64; HALF], [f64; HALF])> = OnceLock::new();
+    RULE.get_or_init(|| {
+        let rule = GaussLegendre::get(POINTS);
+        let mut nodes = [0.0; HALF];
+        let mut weights = [0.0; HALF];
+        nodes.copy_from_slice(&rule.nodes[HALF..]);
+        weights.copy_from_slice(&rule.weights[HALF..]);
+        (nodes, weights)
+    })
+}
 
 /// ∫ₐᵇ f with the 24-point rule.
 #[inline]
 pub fn integrate<F: FnMut(f64) -> f64>(a: f64, b: f64, mut f: F) -> f64 {
+    let (nodes, weights) = half_rule();
     let half = 0.5 * (b - a);
     let mid = 0.5 * (a + b);
     let mut sum = 0.0;
-    for (x, w) in NODES.iter().zip(WEIGHTS.iter()) {
+    for (x, w) in nodes.iter().zip(weights) {
         let dx = half * x;
         sum += w * (f(mid - dx) + f(mid + dx));
     }
@@ -49,9 +38,10 @@ pub fn integrate<F: FnMut(f64) -> f64>(a: f64, b: f64, mut f: F) -> f64 {
 /// ∫ from a to a + width, with the width given exactly (b − a would round when width ≪ a).
 #[inline]
 pub fn integrate_width<F: FnMut(f64) -> f64>(a: f64, width: f64, mut f: F) -> f64 {
+    let (nodes, weights) = half_rule();
     let half = 0.5 * width;
     let mut sum = 0.0;
-    for (x, w) in NODES.iter().zip(WEIGHTS.iter()) {
+    for (x, w) in nodes.iter().zip(weights) {
         sum += w * (f(a + half * (1.0 - x)) + f(a + half * (1.0 + x)));
     }
     sum * half

@@ -4,44 +4,7 @@
 //! `guo_retro.md`, "Diffuse").
 
 use super::fresnel::Dielectric;
-use std::sync::OnceLock;
-
-/// Gauss–Legendre rule on [0, 1] with 64 nodes: (nodes, weights), built once per process.
-fn gauss_legendre_64() -> &'static ([f64; 64], [f64; 64]) {
-    static RULE: OnceLock<([f64; 64], [f64; 64])> = OnceLock::new();
-    RULE.get_or_init(|| {
-        const N: usize = 64;
-        let mut nodes = [0.0; N];
-        let mut weights = [0.0; N];
-        for i in 0..N / 2 {
-            // Newton's method on P_N from the usual Chebyshev-like start.
-            let mut x = (std::f64::consts::PI * (i as f64 + 0.75) / (N as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for n in 2..=N {
-                    let p2 = ((2 * n - 1) as f64 * x * p1 - (n - 1) as f64 * p0) / n as f64;
-                    p0 = p1;
-                    p1 = p2;
-                }
-                // P_N'(x) from P_N and P_{N−1}.
-                dp = N as f64 * (x * p1 - p0) / (x * x - 1.0);
-                let step = p1 / dp;
-                x -= step;
-                if step.abs() < 1e-16 {
-                    break;
-                }
-            }
-            let w = 2.0 / ((1.0 - x * x) * dp * dp);
-            // Map [−1, 1] to [0, 1]: μ = (1 ± x)/2, weight w/2.
-            nodes[i] = 0.5 * (1.0 - x);
-            nodes[N - 1 - i] = 0.5 * (1.0 + x);
-            weights[i] = 0.5 * w;
-            weights[N - 1 - i] = 0.5 * w;
-        }
-        (nodes, weights)
-    })
-}
+use crate::quadrature::GaussLegendre;
 
 /// The interface seen from air, with its per-request constants.
 #[derive(Clone, Copy, Debug)]
@@ -103,11 +66,9 @@ impl Interface {
     /// F̄ = 2 ∫₀¹ F(μ) μ dμ, the cosine-weighted mean reflectance from air (64-point
     /// Gauss–Legendre; F is analytic on [0, 1] for η > 1, so the error is far below 1e-16).
     pub fn mean_reflectance(&self) -> f64 {
-        let (nodes, weights) = gauss_legendre_64();
-        2.0 * nodes
-            .iter()
-            .zip(weights)
-            .map(|(&mu, &w)| w * self.reflectance(mu) * mu)
+        2.0 * GaussLegendre::get(64)
+            .on(0.0, 1.0)
+            .map(|(mu, w)| w * self.reflectance(mu) * mu)
             .sum::<f64>()
     }
 
