@@ -1,10 +1,10 @@
 //! Tests of `ashikhmin_shirley` (`ashikhmin_shirley.md`): reference values, the closed-form
 //! diffuse albedo, the symmetries, extremes, reciprocity with nu ≠ nv, and the fast path.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
 use std::f64::consts::PI;

@@ -1,10 +1,10 @@
 //! Tests of `blinn_phong` (`blinn_phong.md`): reference values, closed forms, normal-incidence
 //! albedo identities (1-D integrals), extremes, reciprocity and the fast path.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
 use std::f64::consts::PI;

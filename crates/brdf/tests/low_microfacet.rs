@@ -1,39 +1,21 @@
 //! Tests of `low_microfacet` and its ABC distribution piece (spec: `models/low_microfacet.md`).
 
+mod common;
+
 use brdf::evaluate::above_horizon;
-use brdf::geometry::from_angles;
 use brdf::microfacet::abc::Abc;
 use brdf::microfacet::fresnel::Dielectric;
 use brdf::microfacet::Distribution;
 use brdf::{eval_pair, models, prepare, Brdf, Component, Components, ParamInput};
+use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
 use std::f64::consts::PI;
 
 const OPTIONS: [&str; 2] = ["pi", "one"];
 
-fn all() -> Components {
-    Components::of(&[Component::Diffuse, Component::Specular])
-}
-
-fn spec_only() -> Components {
-    Components::of(&[Component::Specular])
-}
-
-fn dir(theta_deg: f64, phi_deg: f64) -> DVec3 {
-    from_angles(theta_deg.to_radians(), phi_deg.to_radians())
-}
-
-fn num(x: f64) -> ParamInput {
-    ParamInput::Number(x)
-}
-
 fn rgb(x: [f64; 3]) -> ParamInput {
     ParamInput::Array(x.to_vec())
-}
-
-fn name(s: &str) -> ParamInput {
-    ParamInput::Name(s.to_string())
 }
 
 fn make(params: &[(&str, ParamInput)]) -> Box<dyn Brdf> {
@@ -217,7 +199,7 @@ fn gray_plastic_reference_values() {
         let brdf = with_option(option);
         for (wi, wo, pi, one) in GRAY {
             let want = if option == "one" { one } else { pi };
-            let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+            let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
             assert_rel(
                 got,
                 want,
@@ -228,7 +210,7 @@ fn gray_plastic_reference_values() {
     }
     let default = make(&[]);
     let (wi, wo, pi, _) = GRAY[3];
-    let got = eval_pair(default.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+    let got = eval_pair(default.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
     assert_rel(got, pi, 1e-10, "default normalization is pi");
 }
 
@@ -240,7 +222,7 @@ fn other_fits_reference_values() {
     ] {
         let brdf = make_fit(fit, "pi");
         for (wi, wo, want) in rows {
-            let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+            let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
             assert_rel(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
         }
     }
@@ -441,7 +423,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
                 for &to in &thetas {
                     for k in 0..=12 {
                         let phi = 15.0 * k as f64;
-                        let f = eval_pair(brdf.as_ref(), dir(ti, 0.0), dir(to, phi), all());
+                        let f = eval_pair(brdf.as_ref(), deg(ti, 0.0), deg(to, phi), all());
                         assert!(finite_nonneg(f), "{} {option}: {f:?}", cols[0]);
                     }
                 }
@@ -456,7 +438,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
         if let Some(spot) = spot {
             let brdf = make_fit(&fit, "pi");
             for (wi, wo, want) in spot {
-                let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+                let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
                 assert_rel(got, want, 1e-10, cols[0]);
             }
         }
@@ -469,7 +451,7 @@ fn smooth_and_microfacet_fits_agree_off_peak() {
     // models/low_microfacet.md: gray-plastic at (30°, 0°)/(40°, 180°): smooth 0.0497,
     // microfacet 0.0528 with k = π and 0.0979 with k = 1.
     let smooth = prepare(models::find("low_smooth").expect("registered"), []).expect("defaults");
-    let (wi, wo) = (dir(30.0, 0.0), dir(40.0, 180.0));
+    let (wi, wo) = (deg(30.0, 0.0), deg(40.0, 180.0));
     let s = eval_pair(smooth.as_ref(), wi, wo, all())[0];
     let p = eval_pair(with_option("pi").as_ref(), wi, wo, all())[0];
     let o = eval_pair(with_option("one").as_ref(), wi, wo, all())[0];
@@ -482,9 +464,9 @@ fn eta_one_and_near_one() {
     let exact = make(&[("eta", num(1.0))]);
     let near = make(&[("eta", num(1.0 + 1e-12))]);
     for (wi, wo) in [
-        (dir(0.0, 0.0), dir(0.0, 0.0)),
-        (dir(30.0, 0.0), dir(40.0, 180.0)),
-        (dir(89.9999, 0.0), dir(89.9999, 180.0)),
+        (deg(0.0, 0.0), deg(0.0, 0.0)),
+        (deg(30.0, 0.0), deg(40.0, 180.0)),
+        (deg(89.9999, 0.0), deg(89.9999, 180.0)),
     ] {
         let f = eval_pair(exact.as_ref(), wi, wo, all());
         assert_rel(
@@ -493,8 +475,8 @@ fn eta_one_and_near_one() {
             1e-15,
             "η = 1 gives only the diffuse term",
         );
-        assert_eq!(eval_pair(exact.as_ref(), wi, wo, spec_only()), [0.0; 3]);
-        let g = eval_pair(near.as_ref(), wi, wo, spec_only());
+        assert_eq!(eval_pair(exact.as_ref(), wi, wo, specular()), [0.0; 3]);
+        let g = eval_pair(near.as_ref(), wi, wo, specular());
         assert!(finite_nonneg(g));
         // F ≈ ε²/4 unless c ≲ √(η² − 1) ≈ 1.4e-6 (the grazing mirror pair, where F → 1 and
         // 1/cos² ≈ 1e12 legitimately dominate).
@@ -508,7 +490,7 @@ fn eta_one_and_near_one() {
     fast.eval_batch_f32(
         &[DVec3::new(1.0, 0.0, 1e-6)],
         &[DVec3::new(-1.0, 0.0, 1e-6)],
-        spec_only(),
+        specular(),
         &mut out,
     );
     assert_eq!(out[0], [0.0; 3]);
@@ -526,7 +508,7 @@ fn normalization_one_is_pi_times_pi() {
         (89.9999, 89.9999, 180.0),
         (60.0, 5.0, 90.0),
     ] {
-        let (wi, wo) = (dir(ti, 0.0), dir(to, phi));
+        let (wi, wo) = (deg(ti, 0.0), deg(to, phi));
         let fp = eval_pair(p.as_ref(), wi, wo, all());
         let fo = eval_pair(o.as_ref(), wi, wo, all());
         let want = [0, 1, 2].map(|c| PI * (fp[c] - rho[c] / PI) + rho[c] / PI);
@@ -543,7 +525,7 @@ fn mirror_configuration_identity() {
     for (option, k) in [("pi", PI), ("one", 1.0)] {
         let brdf = with_option(option);
         for theta in [0.0, 20.0, 45.0, 70.0, 85.0] {
-            let wi = dir(theta, 33.0);
+            let wi = deg(theta, 33.0);
             let wo = DVec3::new(-wi.x, -wi.y, wi.z);
             let got = eval_pair(brdf.as_ref(), wi, wo, all());
             let want = [0, 1, 2].map(|c| rho[c] / PI + a[c] * fr.eval(wi.z) / (k * wi.z * wi.z));
@@ -592,12 +574,12 @@ fn extremes_and_horizon() {
             p.extend(extra.iter().cloned());
             let brdf = make(&p);
             let cases = [
-                (dir(grazing, 0.0), dir(30.0, 180.0)),
-                (dir(grazing, 0.0), dir(grazing, 180.0)),
-                (dir(grazing, 0.0), dir(grazing, 0.0)),
-                (dir(grazing, 0.0), dir(grazing, 179.999)),
-                (dir(40.0, 10.0), dir(40.0, 10.0)),
-                (dir(40.0, 10.0), dir(40.0, 190.0)),
+                (deg(grazing, 0.0), deg(30.0, 180.0)),
+                (deg(grazing, 0.0), deg(grazing, 180.0)),
+                (deg(grazing, 0.0), deg(grazing, 0.0)),
+                (deg(grazing, 0.0), deg(grazing, 179.999)),
+                (deg(40.0, 10.0), deg(40.0, 10.0)),
+                (deg(40.0, 10.0), deg(40.0, 190.0)),
                 (DVec3::new(1.0, 0.0, 0.0), DVec3::new(-1.0, 0.0, 1e-7)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(1.0, 0.0, 1e-9)),
@@ -615,8 +597,8 @@ fn extremes_and_horizon() {
             }
             for wi in [
                 DVec3::new(1.0, 0.0, 0.0),
-                dir(90.0001, 0.0),
-                dir(120.0, 30.0),
+                deg(90.0001, 0.0),
+                deg(120.0, 30.0),
             ] {
                 assert_eq!(eval_pair(brdf.as_ref(), wi, DVec3::Z, all()), [0.0; 3]);
                 assert_eq!(eval_pair(brdf.as_ref(), DVec3::Z, wi, all()), [0.0; 3]);
@@ -633,15 +615,15 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
         // is at most the growth of 1/cos² over that interval.
         let a = eval_pair(
             brdf.as_ref(),
-            dir(89.9999, 0.0),
-            dir(89.9999, 180.0),
-            spec_only(),
+            deg(89.9999, 0.0),
+            deg(89.9999, 180.0),
+            specular(),
         )[0];
         let b = eval_pair(
             brdf.as_ref(),
-            dir(89.99999, 0.0),
-            dir(89.99999, 180.0),
-            spec_only(),
+            deg(89.99999, 0.0),
+            deg(89.99999, 180.0),
+            specular(),
         )[0];
         let growth = (89.9999f64.to_radians().cos() / 1e-6).powi(2);
         assert!(
@@ -649,23 +631,23 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
             "{option}: {a:e} → {b:e} (growth {growth})"
         );
         // Off the mirror, f·cos θi → 0 as θi → 90° with wo fixed.
-        let wo = dir(45.0, 180.0);
+        let wo = deg(45.0, 180.0);
         let peak = (0..=90)
             .map(|t| {
                 let t = t as f64;
-                eval_pair(brdf.as_ref(), dir(t, 0.0), wo, all())[0] * t.to_radians().cos()
+                eval_pair(brdf.as_ref(), deg(t, 0.0), wo, all())[0] * t.to_radians().cos()
             })
             .fold(0.0, f64::max);
         for t in [89.9999, 89.99999] {
-            let v = eval_pair(brdf.as_ref(), dir(t, 0.0), wo, all())[0] * f64::to_radians(t).cos();
+            let v = eval_pair(brdf.as_ref(), deg(t, 0.0), wo, all())[0] * f64::to_radians(t).cos();
             assert!(
                 v.is_finite() && v < 1e-5 * peak,
                 "{option}: {v} vs peak {peak}"
             );
         }
         // wo fixed, wi → grazing: f stays finite and continuous (G cancels 1/cos θi).
-        let f1 = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), wo, all())[0];
-        let f2 = eval_pair(brdf.as_ref(), dir(89.99999, 0.0), wo, all())[0];
+        let f1 = eval_pair(brdf.as_ref(), deg(89.9999, 0.0), wo, all())[0];
+        let f2 = eval_pair(brdf.as_ref(), deg(89.99999, 0.0), wo, all())[0];
         assert!(((f1 - f2) / f1).abs() < 1e-4, "{option}: {f1} vs {f2}");
     }
 }
@@ -721,7 +703,7 @@ proptest! {
     fn finite_nonnegative_and_reciprocal(params in random_params(), wi in direction(), wo in direction()) {
         let brdf = make(&params);
         prop_assert!(brdf.reciprocal());
-        for comps in [all(), spec_only(), Components::of(&[Component::Diffuse])] {
+        for comps in [all(), specular(), Components::of(&[Component::Diffuse])] {
             let f = eval_pair(brdf.as_ref(), wi, wo, comps);
             let r = eval_pair(brdf.as_ref(), wo, wi, comps);
             prop_assert!(finite_nonneg(f), "f = {:?}", f);
@@ -790,7 +772,7 @@ fn fast_path_matches_reference() {
                 wos.push(o);
             }
         }
-        for comps in [all(), spec_only()] {
+        for comps in [all(), specular()] {
             let mut out = vec![[0.0f32; 3]; wis.len()];
             fast.eval_batch_f32(&wis, &wos, comps, &mut out);
             for k in 0..wis.len() {
@@ -823,41 +805,6 @@ fn fast_path_matches_reference() {
     }
 }
 
-/// Gauss–Legendre nodes and weights on [−1, 1] by Newton on Pₙ.
-fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = vec![0.0; n];
-    let mut w = vec![0.0; n];
-    for i in 0..n {
-        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        for _ in 0..100 {
-            let (mut p0, mut p1) = (1.0, z);
-            for k in 2..=n {
-                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
-                p0 = p1;
-                p1 = p2;
-            }
-            let dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
-            let dz = p1 / dp;
-            z -= dz;
-            if dz.abs() < 1e-16 {
-                let dp = {
-                    let (mut p0, mut p1) = (1.0, z);
-                    for k in 2..=n {
-                        let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
-                        p0 = p1;
-                        p1 = p2;
-                    }
-                    n as f64 * (z * p1 - p0) / (z * z - 1.0)
-                };
-                x[i] = z;
-                w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
-                break;
-            }
-        }
-    }
-    (x, w)
-}
-
 #[test]
 fn fast_path_at_extremes() {
     let mut worst = 0.0f64;
@@ -885,15 +832,15 @@ fn fast_path_at_extremes() {
             let mut wis = Vec::new();
             let mut wos = Vec::new();
             for (wi, wo) in [
-                (dir(89.9999, 0.0), dir(89.9999, 180.0)),
-                (dir(89.9999, 0.0), dir(89.9999, 0.0)),
+                (deg(89.9999, 0.0), deg(89.9999, 180.0)),
+                (deg(89.9999, 0.0), deg(89.9999, 0.0)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
                 // Both at the floor, azimuths 180° − 0.028·1e-6 apart: 1 − cos θh ≈ 1e-4, so
                 // D ≈ 1e-40 (below f32) while G/(cos θi cos θo) ≈ 4e12.
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 2.8e-8, 1e-9)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 1e-7, 1e-9)),
-                (dir(30.0, 0.0), dir(30.0003, 180.0)),
-                (dir(0.0, 0.0), dir(0.02, 0.0)),
+                (deg(30.0, 0.0), deg(30.0003, 180.0)),
+                (deg(0.0, 0.0), deg(0.02, 0.0)),
                 (DVec3::Z, DVec3::Z),
             ] {
                 if let Some((a, o)) = above_horizon(wi, wo) {
@@ -942,7 +889,7 @@ fn half_maximum_identity_including_b_1e7() {
             let x = 1.0 / b;
             let w = DVec3::new((x * (2.0 - x)).sqrt(), 0.0, 1.0 - x);
             let want = 2f64.powf(-c) * 0.04 / (k * w.z * w.z);
-            let got = eval_pair(brdf.as_ref(), w, w, spec_only());
+            let got = eval_pair(brdf.as_ref(), w, w, specular());
             assert_rel(got, [want; 3], 1e-9, &format!("{option} B={b} C={c}"));
         }
     }

@@ -1,37 +1,19 @@
 //! Tests of `low_smooth` (spec: `models/low_smooth.md`).
 
+mod common;
+
 use brdf::evaluate::above_horizon;
-use brdf::geometry::from_angles;
 use brdf::microfacet::fresnel::Dielectric;
 use brdf::models::low_smooth::{disk_integral, specular_albedo_approximation};
 use brdf::{eval_pair, models, prepare, Brdf, Component, Components, ParamInput};
+use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
 
 const OPTIONS: [&str; 2] = ["projected", "half"];
 
-fn all() -> Components {
-    Components::of(&[Component::Diffuse, Component::Specular])
-}
-
-fn spec_only() -> Components {
-    Components::of(&[Component::Specular])
-}
-
-fn dir(theta_deg: f64, phi_deg: f64) -> DVec3 {
-    from_angles(theta_deg.to_radians(), phi_deg.to_radians())
-}
-
-fn num(x: f64) -> ParamInput {
-    ParamInput::Number(x)
-}
-
 fn rgb(x: [f64; 3]) -> ParamInput {
     ParamInput::Array(x.to_vec())
-}
-
-fn name(s: &str) -> ParamInput {
-    ParamInput::Name(s.to_string())
 }
 
 fn make(params: &[(&str, ParamInput)]) -> Box<dyn Brdf> {
@@ -213,7 +195,7 @@ fn gray_plastic_reference_values() {
     for option in OPTIONS {
         let brdf = with_option(option);
         for (wi, wo, want) in GRAY_BOTH {
-            let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+            let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
             assert_rel(
                 got,
                 want,
@@ -223,7 +205,7 @@ fn gray_plastic_reference_values() {
         }
         for (wi, wo, projected, half) in GRAY_DIFFER {
             let want = if option == "half" { half } else { projected };
-            let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+            let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
             assert_rel(
                 got,
                 want,
@@ -235,7 +217,7 @@ fn gray_plastic_reference_values() {
     // The default option is `projected`.
     let default = make(&[]);
     let (wi, wo, projected, _) = GRAY_DIFFER[1];
-    let got = eval_pair(default.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+    let got = eval_pair(default.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
     assert_rel(got, projected, 1e-10, "default theta_d");
 }
 
@@ -247,7 +229,7 @@ fn other_fits_reference_values() {
     ] {
         let brdf = make_fit(fit, "projected");
         for (wi, wo, want) in rows {
-            let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+            let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
             assert_rel(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
         }
     }
@@ -330,7 +312,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
                 for &to in &thetas {
                     for k in 0..=12 {
                         let phi = 15.0 * k as f64;
-                        let f = eval_pair(brdf.as_ref(), dir(ti, 0.0), dir(to, phi), all());
+                        let f = eval_pair(brdf.as_ref(), deg(ti, 0.0), deg(to, phi), all());
                         assert!(finite_nonneg(f), "{} {option}: {f:?}", cols[0]);
                     }
                 }
@@ -346,7 +328,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
         if let Some(spot) = spot {
             let brdf = make_fit(&fit, "projected");
             for (wi, wo, want) in spot {
-                let got = eval_pair(brdf.as_ref(), dir(wi.0, wi.1), dir(wo.0, wo.1), all());
+                let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
                 assert_rel(got, *want, 1e-10, cols[0]);
             }
         }
@@ -364,7 +346,7 @@ fn mirror_direction_identity() {
         let brdf = with_option(option);
         for theta in [0.0, 10.0, 35.0, 60.0, 85.0, 89.0] {
             for phi in [0.0, 40.0, 123.0] {
-                let wi = dir(theta, phi);
+                let wi = deg(theta, phi);
                 let wo = DVec3::new(-wi.x, -wi.y, wi.z);
                 let got = eval_pair(brdf.as_ref(), wi, wo, all());
                 let fr = fresnel.eval(wi.z);
@@ -402,7 +384,7 @@ fn half_maximum_identity() {
                 (1.0 - 0.25 * s * s).sqrt()
             };
             let want = 2f64.powf(-c) * Dielectric::from_eta(1.5).eval(cf);
-            let got = eval_pair(brdf.as_ref(), wi, wo, spec_only());
+            let got = eval_pair(brdf.as_ref(), wi, wo, specular());
             assert_rel(got, [want; 3], 1e-12, &format!("half max {option} B={b}"));
         }
     }
@@ -413,8 +395,8 @@ fn options_agree_when_theta_i_equals_theta_o() {
     let p = with_option("projected");
     let h = with_option("half");
     for (t, dphi) in [(20.0, 37.0), (50.0, 90.0), (70.0, 150.0), (85.0, 10.0)] {
-        let wi = dir(t, 0.0);
-        let wo = dir(t, dphi);
+        let wi = deg(t, 0.0);
+        let wo = deg(t, dphi);
         let a = eval_pair(p.as_ref(), wi, wo, all());
         let b = eval_pair(h.as_ref(), wi, wo, all());
         assert_rel(a, b, 1e-12, "θi = θo");
@@ -448,7 +430,7 @@ fn gray_plastic_specular_albedo_at_normal_incidence() {
                 // s ds = (1 + B s²)/(2B) dv
                 let jac = (1.0 + b * s2) / (2.0 * b);
                 let wi = DVec3::new(s, 0.0, (1.0 - s * s).max(0.0).sqrt());
-                let f = eval_pair(brdf.as_ref(), wi, DVec3::Z, spec_only());
+                let f = eval_pair(brdf.as_ref(), wi, DVec3::Z, specular());
                 for ch in 0..3 {
                     sum[ch] += 0.5 * (v1 - v0) * w * f[ch] * jac * 2.0 * std::f64::consts::PI;
                 }
@@ -462,41 +444,6 @@ fn gray_plastic_specular_albedo_at_normal_incidence() {
             );
         }
     }
-}
-
-/// Gauss–Legendre nodes and weights on [−1, 1] by Newton on Pₙ.
-fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = vec![0.0; n];
-    let mut w = vec![0.0; n];
-    for i in 0..n {
-        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
-        for _ in 0..100 {
-            let (mut p0, mut p1) = (1.0, z);
-            for k in 2..=n {
-                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
-                p0 = p1;
-                p1 = p2;
-            }
-            let dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
-            let dz = p1 / dp;
-            z -= dz;
-            if dz.abs() < 1e-16 {
-                let dp = {
-                    let (mut p0, mut p1) = (1.0, z);
-                    for k in 2..=n {
-                        let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
-                        p0 = p1;
-                        p1 = p2;
-                    }
-                    n as f64 * (z * p1 - p0) / (z * z - 1.0)
-                };
-                x[i] = z;
-                w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
-                break;
-            }
-        }
-    }
-    (x, w)
 }
 
 #[test]
@@ -532,12 +479,12 @@ fn extremes_and_horizon() {
             p.extend(extra.iter().cloned());
             let brdf = make(&p);
             let cases = [
-                (dir(grazing, 0.0), dir(30.0, 180.0)),
-                (dir(grazing, 0.0), dir(grazing, 180.0)),
-                (dir(grazing, 0.0), dir(grazing, 0.0)),
-                (dir(grazing, 0.0), dir(grazing, 179.999)),
-                (dir(40.0, 10.0), dir(40.0, 10.0)),
-                (dir(40.0, 10.0), dir(40.0, 190.0)),
+                (deg(grazing, 0.0), deg(30.0, 180.0)),
+                (deg(grazing, 0.0), deg(grazing, 180.0)),
+                (deg(grazing, 0.0), deg(grazing, 0.0)),
+                (deg(grazing, 0.0), deg(grazing, 179.999)),
+                (deg(40.0, 10.0), deg(40.0, 10.0)),
+                (deg(40.0, 10.0), deg(40.0, 190.0)),
                 (DVec3::new(1.0, 0.0, 0.0), DVec3::new(-1.0, 0.0, 1e-7)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(1.0, 0.0, 1e-9)),
@@ -555,8 +502,8 @@ fn extremes_and_horizon() {
             // Exactly at and below the horizon: 0.
             for wi in [
                 DVec3::new(1.0, 0.0, 0.0),
-                dir(90.0001, 0.0),
-                dir(120.0, 30.0),
+                deg(90.0001, 0.0),
+                deg(120.0, 30.0),
             ] {
                 assert_eq!(eval_pair(brdf.as_ref(), wi, DVec3::Z, all()), [0.0; 3]);
                 assert_eq!(eval_pair(brdf.as_ref(), DVec3::Z, wi, all()), [0.0; 3]);
@@ -571,8 +518,8 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
         let brdf = with_option(option);
         // The floor changes only z (1.7e-6 → 1e-6): f has no 1/cos, so values barely move.
         for (wo, phi) in [(30.0, 180.0), (89.9999, 180.0), (60.0, 90.0), (0.0, 0.0)] {
-            let a = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), dir(wo, phi), all());
-            let b = eval_pair(brdf.as_ref(), dir(89.99999, 0.0), dir(wo, phi), all());
+            let a = eval_pair(brdf.as_ref(), deg(89.9999, 0.0), deg(wo, phi), all());
+            let b = eval_pair(brdf.as_ref(), deg(89.99999, 0.0), deg(wo, phi), all());
             for ch in 0..3 {
                 assert!(
                     ((a[ch] - b[ch]) / a[ch]).abs() < 1e-4,
@@ -581,14 +528,14 @@ fn continuity_at_the_cosine_floor_and_cosine_weighting() {
             }
         }
         // f·cos θi → 0 as θi → 90° with wo fixed.
-        let wo = dir(45.0, 180.0);
+        let wo = deg(45.0, 180.0);
         let peak = (0..=90)
             .map(|t| {
                 let t = t as f64;
-                eval_pair(brdf.as_ref(), dir(t, 0.0), wo, all())[0] * t.to_radians().cos()
+                eval_pair(brdf.as_ref(), deg(t, 0.0), wo, all())[0] * t.to_radians().cos()
             })
             .fold(0.0, f64::max);
-        let v = eval_pair(brdf.as_ref(), dir(89.9999, 0.0), wo, all())[0]
+        let v = eval_pair(brdf.as_ref(), deg(89.9999, 0.0), wo, all())[0]
             * 89.9999f64.to_radians().cos();
         assert!(v < 1e-5 * peak, "{option}: {v} vs peak {peak}");
     }
@@ -645,7 +592,7 @@ proptest! {
     fn finite_nonnegative_and_reciprocal(params in random_params(), wi in direction(), wo in direction()) {
         let brdf = make(&params);
         prop_assert!(brdf.reciprocal());
-        for comps in [all(), spec_only(), Components::of(&[Component::Diffuse])] {
+        for comps in [all(), specular(), Components::of(&[Component::Diffuse])] {
             let f = eval_pair(brdf.as_ref(), wi, wo, comps);
             let r = eval_pair(brdf.as_ref(), wo, wi, comps);
             prop_assert!(finite_nonneg(f), "f = {:?}", f);
@@ -703,7 +650,7 @@ fn fast_path_matches_reference() {
                 wos.push(o);
             }
         }
-        for comps in [all(), spec_only()] {
+        for comps in [all(), specular()] {
             let mut out = vec![[0.0f32; 3]; wis.len()];
             fast.eval_batch_f32(&wis, &wos, comps, &mut out);
             for k in 0..wis.len() {
@@ -822,12 +769,12 @@ fn fast_path_at_extremes() {
             let mut wis = Vec::new();
             let mut wos = Vec::new();
             for (wi, wo) in [
-                (dir(89.9999, 0.0), dir(89.9999, 180.0)),
-                (dir(89.9999, 0.0), dir(89.9999, 0.0)),
+                (deg(89.9999, 0.0), deg(89.9999, 180.0)),
+                (deg(89.9999, 0.0), deg(89.9999, 0.0)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
                 (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 2.8e-8, 1e-9)),
-                (dir(30.0, 0.0), dir(30.0003, 180.0)),
-                (dir(0.0, 0.0), dir(0.02, 0.0)),
+                (deg(30.0, 0.0), deg(30.0003, 180.0)),
+                (deg(0.0, 0.0), deg(0.02, 0.0)),
                 (DVec3::Z, DVec3::Z),
             ] {
                 if let Some((a, o)) = above_horizon(wi, wo) {
@@ -861,13 +808,13 @@ fn eta_one_gives_only_the_diffuse_term() {
         let exact = make(&[("eta", num(1.0)), ("theta_d", name(option))]);
         let near = make(&[("eta", num(1.0 + 1e-12)), ("theta_d", name(option))]);
         for (wi, wo) in [
-            (dir(0.0, 0.0), dir(0.0, 0.0)),
-            (dir(30.0, 0.0), dir(40.0, 180.0)),
+            (deg(0.0, 0.0), deg(0.0, 0.0)),
+            (deg(30.0, 0.0), deg(40.0, 180.0)),
             (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
         ] {
             let f = eval_pair(exact.as_ref(), wi, wo, all());
             assert_rel(f, rho.map(|r| r / std::f64::consts::PI), 1e-15, "η = 1");
-            let g = eval_pair(near.as_ref(), wi, wo, spec_only());
+            let g = eval_pair(near.as_ref(), wi, wo, specular());
             assert!(finite_nonneg(g));
             // F ≈ ε²/4 ≈ 2.5e-25 away from c → 0 (A ≈ 360, S ≤ 1).
             if wi.z > 1e-3 {

@@ -1,10 +1,10 @@
 //! Tests of `phong` (`phong.md`): reference values, identities, extremes, reciprocity of
 //! `normalized`, and the fast path against the reference.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
 use std::f64::consts::PI;

@@ -1,10 +1,10 @@
 //! Tests of `ward` (`ward.md`): reference values, the identities listed there, extremes,
 //! reciprocity with αx ≠ αy, and the fast path.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
 use std::f64::consts::PI;

@@ -1,6 +1,6 @@
-//! Helpers shared by the tests of the classic models (`phong`, `blinn_phong`, `ward`,
-//! `ashikhmin_shirley`): construction, component selection, the extreme direction pairs of
-//! `models/README.md` and the fast-versus-reference sweep.
+//! Helpers shared by the integration tests (`mod common;`): construction, component
+//! selection, directions, the extreme direction pairs of `models/README.md`, the
+//! fast-versus-reference sweep and an independent Gauss–Legendre rule for reference integrals.
 #![allow(dead_code)]
 
 use brdf::evaluate::above_horizon;
@@ -395,4 +395,40 @@ pub fn lobe_pairs(rng: &mut SplitMix, count: usize, width: f64) -> Vec<(DVec3, D
 pub fn ln_cos(theta: f64) -> f64 {
     let s = theta.sin();
     0.5 * (-s * s).ln_1p()
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] by Newton on Pₙ (computed here, independently
+/// of `brdf::quadrature`).
+pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            let dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
+            let dz = p1 / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                let dp = {
+                    let (mut p0, mut p1) = (1.0, z);
+                    for k in 2..=n {
+                        let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                        p0 = p1;
+                        p1 = p2;
+                    }
+                    n as f64 * (z * p1 - p0) / (z * z - 1.0)
+                };
+                x[i] = z;
+                w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+                break;
+            }
+        }
+    }
+    (x, w)
 }
