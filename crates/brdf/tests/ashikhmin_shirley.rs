@@ -320,21 +320,6 @@ fn extremes() {
     }
 }
 
-fn theta_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        0.0..std::f64::consts::PI,
-        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
-    ]
-}
-
-fn exponent_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        Just(0.0),
-        Just(1e6),
-        (-4.0f64..6.0).prop_map(|l| 10f64.powf(l))
-    ]
-}
-
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(768))]
 

@@ -288,13 +288,6 @@ fn extremes() {
     assert!(fc.is_finite() && fc > 0.1, "dur f cos at grazing: {fc}");
 }
 
-fn theta_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        0.0..std::f64::consts::PI,
-        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
-    ]
-}
-
 fn alpha_strategy() -> impl Strategy<Value = f64> {
     prop_oneof![
         Just(1e-4),

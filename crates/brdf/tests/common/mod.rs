@@ -7,6 +7,7 @@ use brdf::evaluate::above_horizon;
 use brdf::geometry::from_angles;
 use brdf::{eval_pair, Brdf, Component, Components, ParamInput};
 use glam::DVec3;
+use proptest::prelude::*;
 
 pub fn num(x: f64) -> ParamInput {
     ParamInput::Number(x)
@@ -431,4 +432,21 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
         }
     }
     (x, w)
+}
+
+/// Polar angles above and below the horizon, with extra weight within 1e-2 rad of 90°.
+pub fn theta_strategy() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        0.0..std::f64::consts::PI,
+        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
+    ]
+}
+
+/// Lobe exponents over their whole range 0..1e6, log-uniform, with both ends exactly.
+pub fn exponent_strategy() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(0.0),
+        Just(1e6),
+        (-4.0f64..6.0).prop_map(|l| 10f64.powf(l))
+    ]
 }
