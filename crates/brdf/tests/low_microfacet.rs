@@ -27,39 +27,8 @@ fn with_option(option: &str) -> Box<dyn Brdf> {
     make(&[("normalization", name(option))])
 }
 
-struct Fit {
-    rho_d: [f64; 3],
-    a: [f64; 3],
-    b: f64,
-    c: f64,
-    eta: f64,
-}
-
 fn make_fit(fit: &Fit, option: &str) -> Box<dyn Brdf> {
-    make(&[
-        ("rho_d", rgb(fit.rho_d)),
-        ("a", rgb(fit.a)),
-        ("b", num(fit.b)),
-        ("c", num(fit.c)),
-        ("eta", num(fit.eta)),
-        ("normalization", name(option)),
-    ])
-}
-
-fn assert_rel(got: [f64; 3], want: [f64; 3], tol: f64, what: &str) {
-    for ch in 0..3 {
-        let err = (got[ch] - want[ch]).abs() / want[ch].abs().max(1e-300);
-        assert!(
-            err <= tol,
-            "{what} channel {ch}: got {:.15e}, want {:.15e}, rel err {err:.2e}",
-            got[ch],
-            want[ch]
-        );
-    }
-}
-
-fn finite_nonneg(v: [f64; 3]) -> bool {
-    v.iter().all(|x| x.is_finite() && *x >= 0.0)
+    make(&fit.params("normalization", option))
 }
 
 type Row = ((f64, f64), (f64, f64), [f64; 3]);
@@ -200,7 +169,7 @@ fn gray_plastic_reference_values() {
         for (wi, wo, pi, one) in GRAY {
             let want = if option == "one" { one } else { pi };
             let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-            assert_rel(
+            assert_rel3(
                 got,
                 want,
                 1e-10,
@@ -211,7 +180,7 @@ fn gray_plastic_reference_values() {
     let default = make(&[]);
     let (wi, wo, pi, _) = GRAY[3];
     let got = eval_pair(default.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-    assert_rel(got, pi, 1e-10, "default normalization is pi");
+    assert_rel3(got, pi, 1e-10, "default normalization is pi");
 }
 
 #[test]
@@ -223,7 +192,7 @@ fn other_fits_reference_values() {
         let brdf = make_fit(fit, "pi");
         for (wi, wo, want) in rows {
             let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-            assert_rel(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
+            assert_rel3(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
         }
     }
 }
@@ -439,7 +408,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
             let brdf = make_fit(&fit, "pi");
             for (wi, wo, want) in spot {
                 let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-                assert_rel(got, want, 1e-10, cols[0]);
+                assert_rel3(got, want, 1e-10, cols[0]);
             }
         }
     }
@@ -469,7 +438,7 @@ fn eta_one_and_near_one() {
         (deg(89.9999, 0.0), deg(89.9999, 180.0)),
     ] {
         let f = eval_pair(exact.as_ref(), wi, wo, all());
-        assert_rel(
+        assert_rel3(
             f,
             rho.map(|r| r / PI),
             1e-15,
@@ -512,7 +481,7 @@ fn normalization_one_is_pi_times_pi() {
         let fp = eval_pair(p.as_ref(), wi, wo, all());
         let fo = eval_pair(o.as_ref(), wi, wo, all());
         let want = [0, 1, 2].map(|c| PI * (fp[c] - rho[c] / PI) + rho[c] / PI);
-        assert_rel(fo, want, 1e-12, "one = π(pi − ρd/π) + ρd/π");
+        assert_rel3(fo, want, 1e-12, "one = π(pi − ρd/π) + ρd/π");
     }
 }
 
@@ -529,7 +498,7 @@ fn mirror_configuration_identity() {
             let wo = DVec3::new(-wi.x, -wi.y, wi.z);
             let got = eval_pair(brdf.as_ref(), wi, wo, all());
             let want = [0, 1, 2].map(|c| rho[c] / PI + a[c] * fr.eval(wi.z) / (k * wi.z * wi.z));
-            assert_rel(got, want, 1e-12, &format!("mirror {option} {theta}"));
+            assert_rel3(got, want, 1e-12, &format!("mirror {option} {theta}"));
         }
     }
 }
@@ -890,7 +859,7 @@ fn half_maximum_identity_including_b_1e7() {
             let w = DVec3::new((x * (2.0 - x)).sqrt(), 0.0, 1.0 - x);
             let want = 2f64.powf(-c) * 0.04 / (k * w.z * w.z);
             let got = eval_pair(brdf.as_ref(), w, w, specular());
-            assert_rel(got, [want; 3], 1e-9, &format!("{option} B={b} C={c}"));
+            assert_rel3(got, [want; 3], 1e-9, &format!("{option} B={b} C={c}"));
         }
     }
 }

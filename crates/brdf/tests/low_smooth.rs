@@ -25,40 +25,8 @@ fn with_option(option: &str) -> Box<dyn Brdf> {
     make(&[("theta_d", name(option))])
 }
 
-/// One published fit: (ρd, A, B, C, η).
-struct Fit {
-    rho_d: [f64; 3],
-    a: [f64; 3],
-    b: f64,
-    c: f64,
-    eta: f64,
-}
-
 fn make_fit(fit: &Fit, option: &str) -> Box<dyn Brdf> {
-    make(&[
-        ("rho_d", rgb(fit.rho_d)),
-        ("a", rgb(fit.a)),
-        ("b", num(fit.b)),
-        ("c", num(fit.c)),
-        ("eta", num(fit.eta)),
-        ("theta_d", name(option)),
-    ])
-}
-
-fn assert_rel(got: [f64; 3], want: [f64; 3], tol: f64, what: &str) {
-    for ch in 0..3 {
-        let err = (got[ch] - want[ch]).abs() / want[ch].abs().max(1e-300);
-        assert!(
-            err <= tol,
-            "{what} channel {ch}: got {:.15e}, want {:.15e}, rel err {err:.2e}",
-            got[ch],
-            want[ch]
-        );
-    }
-}
-
-fn finite_nonneg(v: [f64; 3]) -> bool {
-    v.iter().all(|x| x.is_finite() && *x >= 0.0)
+    make(&fit.params("theta_d", option))
 }
 
 type Row = ((f64, f64), (f64, f64), [f64; 3]);
@@ -196,7 +164,7 @@ fn gray_plastic_reference_values() {
         let brdf = with_option(option);
         for (wi, wo, want) in GRAY_BOTH {
             let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-            assert_rel(
+            assert_rel3(
                 got,
                 want,
                 1e-10,
@@ -206,7 +174,7 @@ fn gray_plastic_reference_values() {
         for (wi, wo, projected, half) in GRAY_DIFFER {
             let want = if option == "half" { half } else { projected };
             let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-            assert_rel(
+            assert_rel3(
                 got,
                 want,
                 1e-10,
@@ -218,7 +186,7 @@ fn gray_plastic_reference_values() {
     let default = make(&[]);
     let (wi, wo, projected, _) = GRAY_DIFFER[1];
     let got = eval_pair(default.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-    assert_rel(got, projected, 1e-10, "default theta_d");
+    assert_rel3(got, projected, 1e-10, "default theta_d");
 }
 
 #[test]
@@ -230,7 +198,7 @@ fn other_fits_reference_values() {
         let brdf = make_fit(fit, "projected");
         for (wi, wo, want) in rows {
             let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-            assert_rel(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
+            assert_rel3(got, *want, 1e-10, &format!("{what} {wi:?} {wo:?}"));
         }
     }
 }
@@ -329,7 +297,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
             let brdf = make_fit(&fit, "projected");
             for (wi, wo, want) in spot {
                 let got = eval_pair(brdf.as_ref(), deg(wi.0, wi.1), deg(wo.0, wo.1), all());
-                assert_rel(got, *want, 1e-10, cols[0]);
+                assert_rel3(got, *want, 1e-10, cols[0]);
             }
         }
     }
@@ -351,7 +319,7 @@ fn mirror_direction_identity() {
                 let got = eval_pair(brdf.as_ref(), wi, wo, all());
                 let fr = fresnel.eval(wi.z);
                 let want = [0, 1, 2].map(|c| rho[c] / std::f64::consts::PI + a[c] * fr);
-                assert_rel(got, want, 1e-12, &format!("mirror {option} {theta} {phi}"));
+                assert_rel3(got, want, 1e-12, &format!("mirror {option} {theta} {phi}"));
             }
         }
     }
@@ -385,7 +353,7 @@ fn half_maximum_identity() {
             };
             let want = 2f64.powf(-c) * Dielectric::from_eta(1.5).eval(cf);
             let got = eval_pair(brdf.as_ref(), wi, wo, specular());
-            assert_rel(got, [want; 3], 1e-12, &format!("half max {option} B={b}"));
+            assert_rel3(got, [want; 3], 1e-12, &format!("half max {option} B={b}"));
         }
     }
 }
@@ -399,7 +367,7 @@ fn options_agree_when_theta_i_equals_theta_o() {
         let wo = deg(t, dphi);
         let a = eval_pair(p.as_ref(), wi, wo, all());
         let b = eval_pair(h.as_ref(), wi, wo, all());
-        assert_rel(a, b, 1e-12, "θi = θo");
+        assert_rel3(a, b, 1e-12, "θi = θo");
     }
 }
 
@@ -813,7 +781,7 @@ fn eta_one_gives_only_the_diffuse_term() {
             (DVec3::new(1.0, 0.0, 1e-9), DVec3::new(-1.0, 0.0, 1e-9)),
         ] {
             let f = eval_pair(exact.as_ref(), wi, wo, all());
-            assert_rel(f, rho.map(|r| r / std::f64::consts::PI), 1e-15, "η = 1");
+            assert_rel3(f, rho.map(|r| r / std::f64::consts::PI), 1e-15, "η = 1");
             let g = eval_pair(near.as_ref(), wi, wo, specular());
             assert!(finite_nonneg(g));
             // F ≈ ε²/4 ≈ 2.5e-25 away from c → 0 (A ≈ 360, S ≤ 1).

@@ -450,3 +450,48 @@ pub fn exponent_strategy() -> impl Strategy<Value = f64> {
         (-4.0f64..6.0).prop_map(|l| 10f64.powf(l))
     ]
 }
+
+/// Relative error of each channel, against a tolerance (for values that may be 0).
+pub fn assert_rel3(got: [f64; 3], want: [f64; 3], tol: f64, what: &str) {
+    for ch in 0..3 {
+        let err = (got[ch] - want[ch]).abs() / want[ch].abs().max(1e-300);
+        assert!(
+            err <= tol,
+            "{what} channel {ch}: got {:.15e}, want {:.15e}, rel err {err:.2e}",
+            got[ch],
+            want[ch]
+        );
+    }
+}
+
+pub fn finite_nonneg(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite() && *x >= 0.0)
+}
+
+/// One published fit of the Löw models: (ρd, A, B, C, η).
+pub struct Fit {
+    pub rho_d: [f64; 3],
+    pub a: [f64; 3],
+    pub b: f64,
+    pub c: f64,
+    pub eta: f64,
+}
+
+impl Fit {
+    /// The fit's parameters plus the model's option parameter.
+    pub fn params(
+        &self,
+        option_param: &'static str,
+        option: &str,
+    ) -> Vec<(&'static str, ParamInput)> {
+        let rgb3 = |x: [f64; 3]| ParamInput::Array(x.to_vec());
+        vec![
+            ("rho_d", rgb3(self.rho_d)),
+            ("a", rgb3(self.a)),
+            ("b", num(self.b)),
+            ("c", num(self.c)),
+            ("eta", num(self.eta)),
+            (option_param, name(option)),
+        ]
+    }
+}
