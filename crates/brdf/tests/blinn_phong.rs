@@ -356,20 +356,7 @@ proptest! {
         let b = blinn(kd, ks, n, VARIANTS[v]);
         let wi = brdf::geometry::from_angles(ti, pi);
         let wo = brdf::geometry::from_angles(to, po);
-        let f = brdf::eval_pair(&*b, wi, wo, all());
-        let fast = fast_pair(&*b, wi, wo, all());
-        for ch in 0..3 {
-            prop_assert!(f[ch].is_finite() && f[ch] >= 0.0, "{:?}", f);
-            prop_assert!(fast[ch].is_finite() && fast[ch] >= 0.0, "{:?}", fast);
-        }
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            prop_assert_eq!(f, [0.0; 3]);
-        }
-        prop_assert!(b.reciprocal());
-        let g = brdf::eval_pair(&*b, wo, wi, all());
-        for ch in 0..3 {
-            prop_assert!((f[ch] - g[ch]).abs() <= 1e-12 * f[ch].abs(), "{:?} {:?}", f, g);
-        }
+        check_pair(&*b, wi, wo, true)?;
     }
 }
 

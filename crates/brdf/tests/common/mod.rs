@@ -495,3 +495,38 @@ impl Fit {
         ]
     }
 }
+
+/// The per-pair properties of the proptests: both precisions finite and ≥ 0, exactly 0 at or
+/// below the horizon, and f(wi, wo) = f(wo, wi) to 1e-12 relative wherever the prepared BRDF
+/// claims reciprocity (`must_be_reciprocal`: it has to claim it).
+pub fn check_pair(
+    b: &dyn Brdf,
+    wi: DVec3,
+    wo: DVec3,
+    must_be_reciprocal: bool,
+) -> Result<(), TestCaseError> {
+    let f = eval_pair(b, wi, wo, all());
+    let fast = fast_pair(b, wi, wo, all());
+    for ch in 0..3 {
+        prop_assert!(f[ch].is_finite() && f[ch] >= 0.0, "{:?}", f);
+        prop_assert!(fast[ch].is_finite() && fast[ch] >= 0.0, "{:?}", fast);
+    }
+    if wi.z <= 0.0 || wo.z <= 0.0 {
+        prop_assert_eq!(f, [0.0; 3]);
+    }
+    if must_be_reciprocal {
+        prop_assert!(b.reciprocal());
+    }
+    if b.reciprocal() {
+        let g = eval_pair(b, wo, wi, all());
+        for ch in 0..3 {
+            prop_assert!(
+                (f[ch] - g[ch]).abs() <= 1e-12 * f[ch].abs(),
+                "{:?} {:?}",
+                f,
+                g
+            );
+        }
+    }
+    Ok(())
+}
