@@ -1,10 +1,10 @@
 //! Tests of `phong` (`phong.md`): reference values, identities, extremes, reciprocity of
 //! `normalized`, and the fast path against the reference.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -298,22 +298,6 @@ fn exponent_zero() {
     }
 }
 
-fn theta_strategy() -> impl Strategy<Value = f64> {
-    // Above and below the horizon, with extra weight near 90°.
-    prop_oneof![
-        0.0..std::f64::consts::PI,
-        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
-    ]
-}
-
-fn exponent_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        Just(0.0),
-        Just(1e6),
-        (-4.0f64..6.0).prop_map(|l| 10f64.powf(l))
-    ]
-}
-
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(512))]
 
@@ -327,21 +311,7 @@ proptest! {
         let b = phong(kd, ks, n, VARIANTS[v]);
         let wi = brdf::geometry::from_angles(ti, pi);
         let wo = brdf::geometry::from_angles(to, po);
-        let f = brdf::eval_pair(&*b, wi, wo, all());
-        let fast = fast_pair(&*b, wi, wo, all());
-        for ch in 0..3 {
-            prop_assert!(f[ch].is_finite() && f[ch] >= 0.0, "{:?}", f);
-            prop_assert!(fast[ch].is_finite() && fast[ch] >= 0.0, "{:?}", fast);
-        }
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            prop_assert_eq!(f, [0.0; 3]);
-        }
-        if b.reciprocal() {
-            let g = brdf::eval_pair(&*b, wo, wi, all());
-            for ch in 0..3 {
-                prop_assert!((f[ch] - g[ch]).abs() <= 1e-12 * f[ch].abs(), "{:?} {:?}", f, g);
-            }
-        }
+        check_pair(&*b, wi, wo, false)?;
     }
 }
 

@@ -1,10 +1,10 @@
 //! Tests of `ward` (`ward.md`): reference values, the identities listed there, extremes,
 //! reciprocity with αx ≠ αy, and the fast path.
 
-mod classic_util;
+mod common;
 
 use brdf::Brdf;
-use classic_util::*;
+use common::*;
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -288,13 +288,6 @@ fn extremes() {
     assert!(fc.is_finite() && fc > 0.1, "dur f cos at grazing: {fc}");
 }
 
-fn theta_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        0.0..std::f64::consts::PI,
-        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
-    ]
-}
-
 fn alpha_strategy() -> impl Strategy<Value = f64> {
     prop_oneof![
         Just(1e-4),
@@ -322,20 +315,7 @@ proptest! {
         } else {
             brdf::geometry::from_angles(to, po)
         };
-        let f = brdf::eval_pair(&*b, wi, wo, all());
-        let fast = fast_pair(&*b, wi, wo, all());
-        for ch in 0..3 {
-            prop_assert!(f[ch].is_finite() && f[ch] >= 0.0, "{:?}", f);
-            prop_assert!(fast[ch].is_finite() && fast[ch] >= 0.0, "{:?}", fast);
-        }
-        if wi.z <= 0.0 || wo.z <= 0.0 {
-            prop_assert_eq!(f, [0.0; 3]);
-        }
-        prop_assert!(b.reciprocal());
-        let g = brdf::eval_pair(&*b, wo, wi, all());
-        for ch in 0..3 {
-            prop_assert!((f[ch] - g[ch]).abs() <= 1e-12 * f[ch].abs(), "{:?} {:?}", f, g);
-        }
+        check_pair(&*b, wi, wo, true)?;
     }
 }
 

@@ -1,12 +1,13 @@
-//! Helpers shared by the tests of the classic models (`phong`, `blinn_phong`, `ward`,
-//! `ashikhmin_shirley`): construction, component selection, the extreme direction pairs of
-//! `models/README.md` and the fast-versus-reference sweep.
+//! Helpers shared by the integration tests (`mod common;`): construction, component
+//! selection, directions, the extreme direction pairs of `models/README.md`, the
+//! fast-versus-reference sweep and an independent Gauss–Legendre rule for reference integrals.
 #![allow(dead_code)]
 
 use brdf::evaluate::above_horizon;
 use brdf::geometry::from_angles;
 use brdf::{eval_pair, Brdf, Component, Components, ParamInput};
 use glam::DVec3;
+use proptest::prelude::*;
 
 pub fn num(x: f64) -> ParamInput {
     ParamInput::Number(x)
@@ -395,4 +396,137 @@ pub fn lobe_pairs(rng: &mut SplitMix, count: usize, width: f64) -> Vec<(DVec3, D
 pub fn ln_cos(theta: f64) -> f64 {
     let s = theta.sin();
     0.5 * (-s * s).ln_1p()
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] by Newton on Pₙ (computed here, independently
+/// of `brdf::quadrature`).
+pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            let dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
+            let dz = p1 / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                let dp = {
+                    let (mut p0, mut p1) = (1.0, z);
+                    for k in 2..=n {
+                        let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                        p0 = p1;
+                        p1 = p2;
+                    }
+                    n as f64 * (z * p1 - p0) / (z * z - 1.0)
+                };
+                x[i] = z;
+                w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+                break;
+            }
+        }
+    }
+    (x, w)
+}
+
+/// Polar angles above and below the horizon, with extra weight within 1e-2 rad of 90°.
+pub fn theta_strategy() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        0.0..std::f64::consts::PI,
+        (1e-9f64..1e-2).prop_map(|e| std::f64::consts::FRAC_PI_2 - e),
+    ]
+}
+
+/// Lobe exponents over their whole range 0..1e6, log-uniform, with both ends exactly.
+pub fn exponent_strategy() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(0.0),
+        Just(1e6),
+        (-4.0f64..6.0).prop_map(|l| 10f64.powf(l))
+    ]
+}
+
+/// Relative error of each channel, against a tolerance (for values that may be 0).
+pub fn assert_rel3(got: [f64; 3], want: [f64; 3], tol: f64, what: &str) {
+    for ch in 0..3 {
+        let err = (got[ch] - want[ch]).abs() / want[ch].abs().max(1e-300);
+        assert!(
+            err <= tol,
+            "{what} channel {ch}: got {:.15e}, want {:.15e}, rel err {err:.2e}",
+            got[ch],
+            want[ch]
+        );
+    }
+}
+
+pub fn finite_nonneg(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite() && *x >= 0.0)
+}
+
+/// One published fit of the Löw models: (ρd, A, B, C, η).
+pub struct Fit {
+    pub rho_d: [f64; 3],
+    pub a: [f64; 3],
+    pub b: f64,
+    pub c: f64,
+    pub eta: f64,
+}
+
+impl Fit {
+    /// The fit's parameters plus the model's option parameter.
+    pub fn params(
+        &self,
+        option_param: &'static str,
+        option: &str,
+    ) -> Vec<(&'static str, ParamInput)> {
+        let rgb3 = |x: [f64; 3]| ParamInput::Array(x.to_vec());
+        vec![
+            ("rho_d", rgb3(self.rho_d)),
+            ("a", rgb3(self.a)),
+            ("b", num(self.b)),
+            ("c", num(self.c)),
+            ("eta", num(self.eta)),
+            (option_param, name(option)),
+        ]
+    }
+}
+
+/// The per-pair properties of the proptests: both precisions finite and ≥ 0, exactly 0 at or
+/// below the horizon, and f(wi, wo) = f(wo, wi) to 1e-12 relative wherever the prepared BRDF
+/// claims reciprocity (`must_be_reciprocal`: it has to claim it).
+pub fn check_pair(
+    b: &dyn Brdf,
+    wi: DVec3,
+    wo: DVec3,
+    must_be_reciprocal: bool,
+) -> Result<(), TestCaseError> {
+    let f = eval_pair(b, wi, wo, all());
+    let fast = fast_pair(b, wi, wo, all());
+    for ch in 0..3 {
+        prop_assert!(f[ch].is_finite() && f[ch] >= 0.0, "{:?}", f);
+        prop_assert!(fast[ch].is_finite() && fast[ch] >= 0.0, "{:?}", fast);
+    }
+    if wi.z <= 0.0 || wo.z <= 0.0 {
+        prop_assert_eq!(f, [0.0; 3]);
+    }
+    if must_be_reciprocal {
+        prop_assert!(b.reciprocal());
+    }
+    if b.reciprocal() {
+        let g = eval_pair(b, wo, wi, all());
+        for ch in 0..3 {
+            prop_assert!(
+                (f[ch] - g[ch]).abs() <= 1e-12 * f[ch].abs(),
+                "{:?} {:?}",
+                f,
+                g
+            );
+        }
+    }
+    Ok(())
 }
