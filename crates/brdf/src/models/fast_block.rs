@@ -82,7 +82,29 @@ pub(crate) fn per_pair_lobe<F>(
 ) where
     F: FnMut(DVec3, DVec3) -> f32,
 {
+    if diffuse_only(wi, wo, out, diffuse, amp) {
+        return;
+    }
     per_pair(wi, wo, out, |a, b| row(diffuse, amp, lobe(a, b)));
+}
+
+/// When no lobe was asked for (or its amplitude is 0), the rows are the constant diffuse
+/// term: written without evaluating the lobe, so a diffuse-only request costs a fill.
+/// diffuse + 0·s equals diffuse exactly for the finite s every lobe gives.
+#[inline(always)]
+fn diffuse_only(
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+    diffuse: [f32; 3],
+    amp: [f32; 3],
+) -> bool {
+    if amp != [0.0; 3] {
+        return false;
+    }
+    let n = wi.len().min(wo.len()).min(out.len());
+    out[..n].fill(diffuse);
+    true
 }
 
 /// The three slices, cut to a common length, in blocks of [`BLOCK`] pairs (the last one
@@ -116,6 +138,9 @@ pub(crate) fn per_block<F>(
 ) where
     F: FnMut(&[DVec3], &[DVec3], &mut [f32; BLOCK]),
 {
+    if diffuse_only(wi, wo, out, diffuse, amp) {
+        return;
+    }
     let mut s = [0.0f32; BLOCK];
     for (wi, wo, out) in blocks(wi, wo, out) {
         block(wi, wo, &mut s);
