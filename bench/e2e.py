@@ -273,7 +273,7 @@ def main():
                   f"(runs {', '.join(f'{t * 1e3:.0f}' for t in np_times)} ms).\n")
             print("| service answer | max rel. error vs NumPy | median | values > 1e-30 | service ms | NumPy / service | HTTP + encode share |")
             print("|---|---:|---:|---:|---:|---:|---:|")
-            for precision, dtype in (("reference", "f8"), ("reference", None), ("fast", None)):
+            for precision, dtype in (("reference", "float64"), ("reference", None), ("fast", None)):
                 try:
                     theirs = ref.fetch_npy(url, precision, dtype)
                     mx, md, n, _, _ = ref.compare(ours, theirs)

@@ -21,13 +21,15 @@ pub enum Dtype {
 
 impl Dtype {
     /// Names accepted in the request's `dtype`.
-    pub const NAMES: [&'static str; 6] = ["float32", "float64", "float16", "<f4", "<f8", "<f2"];
+    pub const NAMES: [&'static str; 9] = [
+        "float32", "float64", "float16", "<f4", "<f8", "<f2", "f32", "f64", "f16",
+    ];
 
     pub fn parse(s: &str) -> Option<Dtype> {
         match s {
-            "float32" | "<f4" => Some(Dtype::F32),
-            "float64" | "<f8" => Some(Dtype::F64),
-            "float16" | "<f2" => Some(Dtype::F16),
+            "float32" | "<f4" | "f32" => Some(Dtype::F32),
+            "float64" | "<f8" | "f64" => Some(Dtype::F64),
+            "float16" | "<f2" | "f16" => Some(Dtype::F16),
             _ => None,
         }
     }
