@@ -1,5 +1,5 @@
 //! Tests of `bagher_sgd` and its pieces (SGD distribution, fitted and exact Smith G1, Bagher's
-//! Fresnel, Γ(s, x)). Reference values: /work/shared/models/bagher_sgd.md, computed there with
+//! Fresnel, Γ(s, x)). Reference values: ../shared/models/bagher_sgd.md, computed there with
 //! mpmath (25 to 40 digits; exact Smith G1 by adaptive quadrature of M), unless a test says it
 //! uses a closed form.
 

@@ -1,4 +1,4 @@
-//! Tests for `guo_retro` (reference: /work/shared/models/guo_retro.md; its point values were
+//! Tests for `guo_retro` (reference: ../shared/models/guo_retro.md; its point values were
 //! computed there with mpmath at 30 digits from the spec's formulas, E from the normative
 //! table). Closed forms and the geometric recomputation of the E table below are written from
 //! the spec's definitions, independently of the code under test.
