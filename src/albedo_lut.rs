@@ -8,7 +8,7 @@
 use crate::app::SharedState;
 use crate::encode::JsonValues;
 use crate::evaluate::{
-    check_content_type, deadline_problem, explain, header_value, path_to_pointer,
+    check_content_type, explain, header_value, path_to_pointer, run_on_pool, Failure,
 };
 use crate::problem::{FieldIssue, Problem};
 use crate::table_encode;
@@ -181,11 +181,6 @@ struct Encoded {
     values: u64,
 }
 
-enum Failure {
-    Cancelled,
-    Problem(Problem),
-}
-
 fn issues(errors: Vec<FieldError>) -> Problem {
     Problem::validation(
         errors
@@ -261,44 +256,10 @@ async fn run(
         Ordering::Relaxed,
     );
 
-    let Ok(permit) = st.slots.clone().try_acquire_owned() else {
-        st.metrics.shed.fetch_add(1, Ordering::Relaxed);
-        return Err(Problem::new(
-            "overloaded",
-            format!(
-                "all {} evaluation slots are busy; retry shortly",
-                st.config.concurrency()
-            ),
-        )
-        .retry_after(1));
-    };
-    let cancel = Arc::new(AtomicBool::new(false));
-    let cancel_task = cancel.clone();
-    let st_task = st.clone();
-    let handle = tokio::task::spawn_blocking(move || {
-        // The slot is held until the core work really stops, even after a deadline answer.
-        let _permit = permit;
-        st_task.metrics.in_flight.fetch_add(1, Ordering::Relaxed);
-        let out = compute(job, format, &cancel_task, &progress.done);
-        st_task.metrics.in_flight.fetch_sub(1, Ordering::Relaxed);
-        out
-    });
-    let encoded = match tokio::time::timeout(st.deadline(), handle).await {
-        Err(_elapsed) => {
-            cancel.store(true, Ordering::Relaxed);
-            return Err(deadline_problem(&st));
-        }
-        Ok(Err(join)) => {
-            tracing::error!(error = %join, endpoint = endpoint.path(), "table task failed");
-            return Err(Problem::new(
-                "internal",
-                "internal error; the incident was logged",
-            ));
-        }
-        Ok(Ok(Err(Failure::Cancelled))) => return Err(deadline_problem(&st)),
-        Ok(Ok(Err(Failure::Problem(p)))) => return Err(p),
-        Ok(Ok(Ok(e))) => e,
-    };
+    let encoded = run_on_pool(&st, endpoint.path(), move |cancel| {
+        compute(job, format, cancel, &progress.done)
+    })
+    .await?;
     st.metrics
         .table_values
         .fetch_add(encoded.values, Ordering::Relaxed);

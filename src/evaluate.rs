@@ -73,7 +73,8 @@ struct Encoded {
     values: u64,
 }
 
-enum Failure {
+/// Why CPU work produced no answer.
+pub(crate) enum Failure {
     Cancelled,
     Problem(Problem),
 }
@@ -138,6 +139,24 @@ async fn run(
         })?;
         return Ok(answer(&st, encoded));
     }
+    *eval_started = Some(Instant::now());
+    let encoded = run_on_pool(&st, "evaluation", move |cancel| compute(job, cancel)).await?;
+    Ok(answer(&st, encoded))
+}
+
+/// Takes an evaluation slot (or sheds with 503 + `Retry-After`), runs `work` on the blocking
+/// pool under the request deadline, and raises its cancel flag when the deadline passes so
+/// that the core stops. The slot is held until the work really stops, even after a deadline
+/// answer, so the concurrency limit bounds CPU work, not answers.
+pub(crate) async fn run_on_pool<T, F>(
+    st: &SharedState,
+    what: &'static str,
+    work: F,
+) -> Result<T, Problem>
+where
+    T: Send + 'static,
+    F: FnOnce(&AtomicBool) -> Result<T, Failure> + Send + 'static,
+{
     let Ok(permit) = st.slots.clone().try_acquire_owned() else {
         st.metrics.shed.fetch_add(1, Ordering::Relaxed);
         return Err(Problem::new(
@@ -149,35 +168,32 @@ async fn run(
         )
         .retry_after(1));
     };
-    *eval_started = Some(Instant::now());
     let cancel = Arc::new(AtomicBool::new(false));
     let cancel_task = cancel.clone();
     let st_task = st.clone();
     let handle = tokio::task::spawn_blocking(move || {
-        // The slot is held until the core work really stops, even after a deadline answer.
         let _permit = permit;
         st_task.metrics.in_flight.fetch_add(1, Ordering::Relaxed);
-        let out = compute(job, &cancel_task);
+        let out = work(&cancel_task);
         st_task.metrics.in_flight.fetch_sub(1, Ordering::Relaxed);
         out
     });
-    let encoded = match tokio::time::timeout(st.deadline(), handle).await {
+    match tokio::time::timeout(st.deadline(), handle).await {
         Err(_elapsed) => {
             cancel.store(true, Ordering::Relaxed);
-            return Err(deadline_problem(&st));
+            Err(deadline_problem(st))
         }
         Ok(Err(join)) => {
-            tracing::error!(error = %join, "evaluation task failed");
-            return Err(Problem::new(
+            tracing::error!(error = %join, what, "CPU task failed");
+            Err(Problem::new(
                 "internal",
                 "internal error; the incident was logged",
-            ));
+            ))
         }
-        Ok(Ok(Err(Failure::Cancelled))) => return Err(deadline_problem(&st)),
-        Ok(Ok(Err(Failure::Problem(p)))) => return Err(p),
-        Ok(Ok(Ok(e))) => e,
-    };
-    Ok(answer(&st, encoded))
+        Ok(Ok(Err(Failure::Cancelled))) => Err(deadline_problem(st)),
+        Ok(Ok(Err(Failure::Problem(p)))) => Err(p),
+        Ok(Ok(Ok(v))) => Ok(v),
+    }
 }
 
 /// The most pairs a request may have to be computed inline (see `run`).
