@@ -128,17 +128,9 @@ impl Prepared {
 
 impl Brdf for Prepared {
     fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        let mut f = [0.0; 3];
-        if components.has(Component::Diffuse) {
-            f = self.diffuse;
-        }
-        if components.has(Component::Specular) {
-            let lobe = self.lobe(wi, wo);
-            for (v, s) in f.iter_mut().zip(self.specular) {
-                *v += s * lobe;
-            }
-        }
-        f
+        super::diffuse_plus_lobe(components, self.diffuse, self.specular, || {
+            self.lobe(wi, wo)
+        })
     }
 
     /// (cos θh)^n falls to 1/e at θh ≈ √(2/n) = 1/√(n/2).

@@ -151,17 +151,9 @@ impl Prepared {
 
 impl Brdf for Prepared {
     fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        let mut f = [0.0; 3];
-        if components.has(Component::Diffuse) {
-            f = self.diffuse;
-        }
-        if components.has(Component::Specular) {
-            let s = self.specular(wi, wo);
-            for (v, a) in f.iter_mut().zip(self.a_over_k) {
-                *v += a * s;
-            }
-        }
-        f
+        super::diffuse_plus_lobe(components, self.diffuse, self.a_over_k, || {
+            self.specular(wi, wo)
+        })
     }
 
     fn integration_lobe(

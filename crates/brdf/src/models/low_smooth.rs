@@ -228,17 +228,7 @@ pub(crate) fn fresnel_f32(e: f32, c: f32) -> f32 {
 
 impl Brdf for Prepared {
     fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        let mut f = [0.0; 3];
-        if components.has(Component::Diffuse) {
-            f = self.diffuse;
-        }
-        if components.has(Component::Specular) {
-            let sf = self.specular(wi, wo);
-            for (v, a) in f.iter_mut().zip(self.a) {
-                *v += a * sf;
-            }
-        }
-        f
+        super::diffuse_plus_lobe(components, self.diffuse, self.a, || self.specular(wi, wo))
     }
 
     /// S falls to half at ‖Dp‖ ≈ 1/√B, about that angle from the mirror direction; its

@@ -33,6 +33,32 @@ pub fn find(name: &str) -> Option<&'static dyn Model> {
     MODELS.iter().copied().find(|m| m.info().name == name)
 }
 
+/// The reference value of a model whose terms are a constant diffuse row plus an amplitude
+/// row times one scalar lobe: each term only when its component is asked for, and the lobe
+/// not evaluated at all when the specular component is not (the f64 counterpart of
+/// `fast_block::row`).
+#[inline]
+pub(crate) fn diffuse_plus_lobe(
+    components: crate::model::Components,
+    diffuse: [f64; 3],
+    amplitude: [f64; 3],
+    lobe: impl FnOnce() -> f64,
+) -> [f64; 3] {
+    use crate::model::Component;
+    let mut f = if components.has(Component::Diffuse) {
+        diffuse
+    } else {
+        [0.0; 3]
+    };
+    if components.has(Component::Specular) {
+        let s = lobe();
+        for (v, a) in f.iter_mut().zip(amplitude) {
+            *v += a * s;
+        }
+    }
+    f
+}
+
 /// kd/π per channel: the one diffuse term every model shares, so diffuse parts agree across
 /// models bit for bit (`lambert.md`).
 #[inline]

@@ -161,21 +161,15 @@ impl Prepared {
 
 impl Brdf for Prepared {
     fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        let mut f = [0.0; 3];
-        if components.has(Component::Diffuse) {
-            f = self.diffuse;
-        }
-        if components.has(Component::Specular) {
-            let mut lobe = self.lobe(one_minus_cos_alpha(wi, wo));
+        super::diffuse_plus_lobe(components, self.diffuse, self.specular, || {
+            let lobe = self.lobe(one_minus_cos_alpha(wi, wo));
             if self.variant == Variant::Original {
                 // wi.z is already raised to the cosine floor by the driver.
-                lobe /= wi.z;
+                lobe / wi.z
+            } else {
+                lobe
             }
-            for (v, s) in f.iter_mut().zip(self.specular) {
-                *v += s * lobe;
-            }
-        }
-        f
+        })
     }
 
     /// The lobe c^n about the mirror direction falls to 1/e at about √(2/n) rad.
