@@ -18,6 +18,9 @@ fn cpu_ns(start: Instant) -> f64 {
 }
 
 fn main() {
+    // Optional filter: `ct_speed beckmann v_cavity` times only the variants whose names all
+    // appear among the arguments' words (for profiling one kernel).
+    let filter: Vec<String> = std::env::args().skip(1).collect();
     let epoch = Instant::now();
     let model = brdf::models::find("cook_torrance").expect("registered");
     // The driver evaluates chunks of `brdf::evaluate::CHUNK` pairs; time the same size.
@@ -44,6 +47,13 @@ fn main() {
     for d in ["beckmann", "ggx"] {
         for g in ["v_cavity", "smith", "smith_separable"] {
             for f in ["dielectric", "schlick"] {
+                if !filter.is_empty()
+                    && [d, g, f]
+                        .iter()
+                        .any(|name| !filter.iter().any(|w| w == name))
+                {
+                    continue;
+                }
                 for f0 in [
                     ParamInput::Number(0.04),
                     ParamInput::Array(vec![0.04, 0.5, 0.9]),
@@ -58,7 +68,7 @@ fn main() {
                     let brdf =
                         brdf::prepare(model, input.iter().map(|(k, v)| (*k, v))).expect("valid");
                     let fast = brdf.fast().expect("fast path");
-                    let reps = 1600;
+                    let reps = 16000;
                     let t0 = cpu_ns(epoch);
                     for _ in 0..reps {
                         fast.eval_batch_f32(&wi, &wo, comps, &mut out32);

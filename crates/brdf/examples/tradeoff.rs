@@ -137,8 +137,8 @@ fn options(components: Components, precision: Precision) -> EvalOptions {
     }
 }
 
-/// ns per pair on one core, calling the batch method directly on floored directions:
-/// (thread CPU time, wall time).
+/// ns per pair on one core, calling the batch method directly on floored directions in
+/// chunks of `brdf::evaluate::CHUNK` pairs, as the driver does: (thread CPU time, wall time).
 fn ns_per_eval2(
     brdf: &dyn Brdf,
     precision: Precision,
@@ -148,11 +148,18 @@ fn ns_per_eval2(
     repeats: usize,
 ) -> Option<(f64, f64)> {
     let n = wi.len();
+    let chunk = brdf::evaluate::CHUNK;
     let (cpu, wall) = match precision {
         Precision::Reference => {
             let mut out = vec![[0.0f64; 3]; n];
             median_times(repeats, || {
-                brdf.eval_batch(black_box(wi), black_box(wo), components, &mut out);
+                for ((wi, wo), out) in wi
+                    .chunks(chunk)
+                    .zip(wo.chunks(chunk))
+                    .zip(out.chunks_mut(chunk))
+                {
+                    brdf.eval_batch(black_box(wi), black_box(wo), components, out);
+                }
                 black_box(&out);
             })
         }
@@ -160,7 +167,13 @@ fn ns_per_eval2(
             let fast = brdf.fast()?;
             let mut out = vec![[0.0f32; 3]; n];
             median_times(repeats, || {
-                fast.eval_batch_f32(black_box(wi), black_box(wo), components, &mut out);
+                for ((wi, wo), out) in wi
+                    .chunks(chunk)
+                    .zip(wo.chunks(chunk))
+                    .zip(out.chunks_mut(chunk))
+                {
+                    fast.eval_batch_f32(black_box(wi), black_box(wo), components, out);
+                }
                 black_box(&out);
             })
         }
@@ -230,7 +243,7 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
     println!("## Models: fast against reference\n");
     println!(
         "ns/eval: one core, one (wi, wo) pair with all the model's components and 3 channels, \
-         batch of {} pairs uniform on the hemisphere, defaults, median of {} repeats; CPU = \
+         {} pairs uniform on the hemisphere passed in batches of {} (the batch driver's chunk), defaults, median of {} repeats; CPU = \
          the thread's on-CPU time (`CLOCK_THREAD_CPUTIME_ID`), which other processes on \
          a shared machine inflate far less than wall time. \
          Errors: |fast − reference| / reference per channel over {} direction pairs (normal \
@@ -238,7 +251,11 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
          offsets 1e-7 … 0.5 rad, uniform) × parameter sets (defaults, each parameter alone at \
          its min and max, {} random sets log-uniform over wide ranges), counting values where \
          the reference > 1e-30.\n",
-        cfg.timing_pairs, cfg.repeats, cfg.accuracy_pairs, cfg.random_sets
+        cfg.timing_pairs,
+        brdf::evaluate::CHUNK,
+        cfg.repeats,
+        cfg.accuracy_pairs,
+        cfg.random_sets
     );
     println!(
         "| model | variant | precision | ns/eval (CPU) | ns/eval (wall) | M evals/s (CPU) | max rel. error | median rel. error | values counted | non-finite |"
@@ -246,6 +263,9 @@ fn model_table(cfg: &Config, worst_notes: &mut Vec<String>) {
     println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
     for model in brdf::models::MODELS {
         let info = model.info();
+        if !selected(info.name) {
+            continue;
+        }
         let comps = info.all_components();
         for variant in support::variants(*model) {
             let label = variant.label();
@@ -918,6 +938,17 @@ fn sgd_g1_row(cfg: &Config, worst_notes: &mut Vec<String>) {
          not relative",
         sci(max_abs)
     ));
+}
+
+/// `--model NAME` (repeatable) limits the model table to those models; without it, all.
+fn selected(name: &str) -> bool {
+    let args: Vec<String> = std::env::args().collect();
+    let wanted: Vec<&str> = args
+        .windows(2)
+        .filter(|w| w[0] == "--model")
+        .map(|w| w[1].as_str())
+        .collect();
+    wanted.is_empty() || wanted.contains(&name)
 }
 
 fn main() {

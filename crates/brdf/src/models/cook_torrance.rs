@@ -449,7 +449,7 @@ impl Block {
 }
 
 #[inline(always)]
-fn stage_geometry<const DIST: u8, const GEOM: u8>(
+fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
     p: &FastParams,
     wi: &[DVec3],
     wo: &[DVec3],
@@ -473,12 +473,14 @@ fn stage_geometry<const DIST: u8, const GEOM: u8>(
             b.t[k] = s2 as f32 / hz2 as f32;
         }
         b.len2[k] = (s2 + hz2) as f32;
-        // 1 − |H|/2 = (4 − |H|²)/(4 + 2|H|) with 4 − |H|² = |wi − wo|² + 2(2 − |wi|² − |wo|²),
-        // which keeps its digits as wi → wo.
-        let (dx, dy, dz) = (a.x - c.x, a.y - c.y, a.z - c.z);
-        let four_minus = (dx * dx + dy * dy + dz * dz)
-            + 2.0 * ((1.0 - a.length_squared()) + (1.0 - c.length_squared()));
-        b.one_minus_c[k] = (four_minus.max(0.0) / (4.0 + 2.0 * (s2 + hz2).sqrt())) as f32;
+        if FRES == SCHLICK {
+            // 1 − |H|/2 = (4 − |H|²)/(4 + 2|H|) with 4 − |H|² = |wi − wo|² + 2(2 − |wi|² − |wo|²),
+            // which keeps its digits as wi → wo.
+            let (dx, dy, dz) = (a.x - c.x, a.y - c.y, a.z - c.z);
+            let four_minus = (dx * dx + dy * dy + dz * dz)
+                + 2.0 * ((1.0 - a.length_squared()) + (1.0 - c.length_squared()));
+            b.one_minus_c[k] = (four_minus.max(0.0) / (4.0 + 2.0 * (s2 + hz2).sqrt())) as f32;
+        }
         b.hz[k] = hz as f32;
         b.cos_i[k] = a.z as f32;
         b.cos_o[k] = c.z as f32;
@@ -562,7 +564,7 @@ fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
 ) {
     let mut b = Block::new();
     for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
-        stage_geometry::<DIST, GEOM>(p, wi, wo, &mut b);
+        stage_geometry::<DIST, GEOM, FRES>(p, wi, wo, &mut b);
         stage_value::<DIST, GEOM, FRES, MONO>(p, out.len(), &mut b);
         fast_block::write_rows(out, diffuse, &b.spec);
     }
