@@ -9,7 +9,7 @@
 //! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
 //! to 1e6 keep their digits near the peak.
 
-use super::fast_block::{gated, lobe_exp, per_pair_lobe};
+use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::special::f32_math;
@@ -135,25 +135,26 @@ impl Prepared {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
         let n = self.exponent_f32;
-        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
-            // d and c = 1 − d in f64 from the f64 directions, then f32 (README, "f32 and
-            // sharp lobes"); 1 − d is exact there for d ≥ 1/2.
-            let d64 = one_minus_cos_alpha(a, b);
-            let d = d64 as f32;
-            let c = (1.0 - d64) as f32;
-            // log c: log1p(−d) near the peak, ln c where c is small (d rounded to 1 in f32
-            // must not give −∞·0 at n = 0).
-            let log_c = if d < 0.5 {
-                f32_math::ln_1p(-d)
-            } else {
-                f32_math::ln(c)
-            };
-            let x = n * log_c;
-            let lobe = if c > 0.0 { lobe_exp(x) } else { 0.0 };
-            if ORIGINAL {
-                lobe / a.z as f32
-            } else {
-                lobe
+        // Per block: d, c = 1 − d and cos θi in f64 from the f64 directions, rounded once to
+        // f32 (README, "f32 and sharp lobes"); then one straight-line f32 loop.
+        let mut d = [0.0f32; BLOCK];
+        let mut c = [0.0f32; BLOCK];
+        let mut cos_i = [1.0f32; BLOCK];
+        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
+            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+                let d64 = one_minus_cos_alpha(*a, *b);
+                d[k] = d64 as f32;
+                // Exact in f64 for d ≥ 1/2, where c is the small one.
+                c[k] = (1.0 - d64) as f32;
+                if ORIGINAL {
+                    cos_i[k] = a.z as f32;
+                }
+            }
+            for k in 0..BLOCK {
+                // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
+                let x = n * f32_math::ln_complement(d[k], c[k]);
+                let lobe = if c[k] > 0.0 { lobe_exp(x) } else { 0.0 };
+                s[k] = if ORIGINAL { lobe / cos_i[k] } else { lobe };
             }
         });
     }

@@ -211,6 +211,30 @@ pub fn erfcx_from_t(t: f32) -> f32 {
     t * q
 }
 
+/// ln c for c = 1 − d > 0, given both d and c (each rounded once to f32 from a wider value,
+/// e.g. d = 1 − cos α from the components and c = 1 − d in f64): ln_1p(−d) for d < ½, where
+/// the rounding of c would swamp ln c ≈ −d, else ln c, where c is the small one and carries
+/// full relative accuracy. Branch-free: the two cases share one [`ln_1p`] on a selected
+/// argument (−d, or the mantissa of c minus 1 with c's exponent added), so the result equals
+/// `if d < 0.5 { ln_1p(-d) } else { ln(c) }` and loops calling it still vectorise. The value
+/// for c ≤ 0 is unspecified (callers select it away).
+#[inline(always)]
+pub fn ln_complement(d: f32, c: f32) -> f32 {
+    // As in `ln`: subnormal c is scaled by 2^64 first.
+    let tiny = c < f32::MIN_POSITIVE;
+    let scaled = if tiny {
+        c * 18_446_744_073_709_551_616.0
+    } else {
+        c
+    };
+    let (e, m) = split_exponent(scaled);
+    let e = e - if tiny { 64 } else { 0 };
+    let near_one = d < 0.5;
+    let y = if near_one { -d } else { m - 1.0 };
+    let ef = if near_one { 0.0 } else { e as f32 };
+    ef * LN2_HI + (ef * LN2_LO + ln_1p(y))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
