@@ -67,10 +67,13 @@ fn split_exponent(x: f32) -> (i32, f32) {
 #[inline(always)]
 pub fn exp(x: f32) -> f32 {
     let x = x.clamp(-87.0, 88.0);
-    let k = (x * LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
+    let shifted = x * LOG2_E + ROUND_MAGIC;
+    let k = shifted - ROUND_MAGIC;
     let r = (x - k * LN2_HI) - k * LN2_LO;
-    // k ∈ [−126, 127] after the clamp: 2^k is a normal f32.
-    exp_reduced(r) * pow2i(k as i32)
+    // k ∈ [−126, 127] after the clamp: 2^k is a normal f32. k as an integer from the low
+    // mantissa bits (as in `exp_split`): `k as i32` saturates, which does not vectorise.
+    let k_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+    exp_reduced(r) * pow2i(k_int)
 }
 
 /// e^x for x in [−104, 88] (callers clamp), subnormal results included; about 2 ulp.
