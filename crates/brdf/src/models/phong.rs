@@ -140,6 +140,7 @@ impl Prepared {
         let mut d = [0.0f32; BLOCK];
         let mut c = [0.0f32; BLOCK];
         let mut cos_i = [1.0f32; BLOCK];
+        let mut x = [0.0f32; BLOCK];
         per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
             for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
                 let d64 = one_minus_cos_alpha(*a, *b);
@@ -150,10 +151,14 @@ impl Prepared {
                     cos_i[k] = a.z as f32;
                 }
             }
+            // The log and the exp in two loops: each body is short enough for the core to
+            // overlap several iterations of its long dependency chain.
+            for k in 0..BLOCK {
+                x[k] = n * f32_math::ln_complement(d[k], c[k]);
+            }
             for k in 0..BLOCK {
                 // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
-                let x = n * f32_math::ln_complement(d[k], c[k]);
-                let lobe = if c[k] > 0.0 { lobe_exp(x) } else { 0.0 };
+                let lobe = if c[k] > 0.0 { lobe_exp(x[k]) } else { 0.0 };
                 s[k] = if ORIGINAL { lobe / cos_i[k] } else { lobe };
             }
         });
