@@ -11,9 +11,10 @@
 //! The lobe is exp((n/2)·log(cos²θh)) with cos²θh and sin²θh taken from the components of the
 //! unnormalised H = wi + wo, never pow(h_z, n).
 
-use super::fast_block::{gated, ln_cos2, lobe_exp, per_pair_lobe};
+use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -170,12 +171,29 @@ impl FastBrdf for Prepared {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
         let half_n = self.half_exponent_f32;
-        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
-            // H in f64 from the f64 directions, then f32 (README, "f32 and sharp lobes"):
-            // the sums cancel near the mirror configuration, the squares below do not.
-            let big_h = a + b;
-            let (hx, hy, hz) = (big_h.x as f32, big_h.y as f32, big_h.z as f32);
-            lobe_exp(half_n * ln_cos2(hx * hx + hy * hy, hz * hz))
+        // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
+        // and sharp lobes": the sums cancel near the mirror configuration, the squares do
+        // not), each rounded once to f32; then straight-line f32 loops.
+        let mut sin2 = [0.0f32; BLOCK];
+        let mut cos2 = [1.0f32; BLOCK];
+        let mut x = [0.0f32; BLOCK];
+        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
+            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+                let big_h = *a + *b;
+                let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
+                let cos2_part = big_h.z * big_h.z;
+                let inv_len2 = 1.0 / (sin2_part + cos2_part);
+                sin2[k] = (sin2_part * inv_len2) as f32;
+                cos2[k] = (cos2_part * inv_len2) as f32;
+            }
+            // The log and the exp in two loops: each body is short enough for the core to
+            // overlap several iterations of its long dependency chain.
+            for k in 0..BLOCK {
+                x[k] = half_n * f32_math::ln_complement(sin2[k], cos2[k]);
+            }
+            for k in 0..BLOCK {
+                s[k] = lobe_exp(x[k]);
+            }
         });
     }
 }
