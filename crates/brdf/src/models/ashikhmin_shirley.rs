@@ -11,9 +11,10 @@
 //! e and hzᵉ come from the components of the unnormalised H, so exponents up to 1e6 keep
 //! their digits and h = n needs no special angle.
 
-use super::fast_block::{gated, ln_cos2, lobe_exp, per_pair};
+use super::fast_block::{blocks, gated, lobe_exp, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -74,8 +75,6 @@ impl Model for AshikhminShirley {
             prefactor,
             rs,
             diffuse,
-            nu_f32: nu as f32,
-            nv_f32: nv as f32,
             prefactor_f32: (prefactor * super::f32_lobe_unbias()) as f32,
             rs_f32: rs.map(|v| v as f32),
             diffuse_f32: diffuse.map(|v| v as f32),
@@ -91,8 +90,6 @@ struct Prepared {
     rs: [f64; 3],
     /// 28 rd (1 − rs)/(23π) per channel.
     diffuse: [f64; 3],
-    nu_f32: f32,
-    nv_f32: f32,
     /// `prefactor` times e^(−F32_LOBE_BIAS).
     prefactor_f32: f32,
     rs_f32: [f32; 3],
@@ -234,33 +231,113 @@ impl FastBrdf for Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let prefactor = gated(components, Component::Specular, self.prefactor_f32);
-        let (nu, nv, rs) = (self.nu_f32, self.nv_f32, self.rs_f32);
-        per_pair(wi, wo, out, |a, b| {
-            // Sums and differences of the directions in f64, then f32 (README, "f32 and
-            // sharp lobes"); everything below is f32.
-            let g = pair_geometry(a, b);
-            let (hx2, hy2, hz2) = (g.hx2 as f32, g.hy2 as f32, g.hz2 as f32);
-            let (k, one_minus_k) = (g.k as f32, g.one_minus_k as f32);
-            let (ci, co) = (a.z as f32, b.z as f32);
+        let rs = self.rs_f32;
+        let mut b = FastBlock::new();
+        for (wi, wo, out) in blocks(wi, wo, out) {
+            b.geometry(self.nu, self.nv, wi, wo);
+            b.lobe_terms(prefactor);
+            for (k, o) in out.iter_mut().enumerate() {
+                let (shape, common, schlick) = (b.shape[k], b.common[k], b.common_schlick[k]);
+                for ch in 0..3 {
+                    o[ch] = diffuse[ch] * shape + common * rs[ch] + (1.0 - rs[ch]) * schlick;
+                }
+            }
+        }
+    }
+}
+
+/// The structure-of-arrays buffers of one block of the f32 path.
+struct FastBlock {
+    /// e/2, sin²θh, cos²θh, |H|² and |wi − wo|², formed in f64 and rounded once.
+    half_e: [f32; BLOCK],
+    sin2: [f32; BLOCK],
+    cos2: [f32; BLOCK],
+    len2: [f32; BLOCK],
+    diff2: [f32; BLOCK],
+    cos_i: [f32; BLOCK],
+    cos_o: [f32; BLOCK],
+    /// (e/2)·ln cos²θh, the lobe's exponent.
+    x: [f32; BLOCK],
+    /// The diffuse shape, prefactor·hzᵉ/(k max(cos)) (first hzᵉ alone), and that times
+    /// (1 − k)⁵.
+    shape: [f32; BLOCK],
+    common: [f32; BLOCK],
+    common_schlick: [f32; BLOCK],
+}
+
+impl FastBlock {
+    fn new() -> FastBlock {
+        FastBlock {
+            half_e: [0.0; BLOCK],
+            sin2: [0.0; BLOCK],
+            cos2: [1.0; BLOCK],
+            len2: [4.0; BLOCK],
+            diff2: [0.0; BLOCK],
+            cos_i: [1.0; BLOCK],
+            cos_o: [1.0; BLOCK],
+            x: [0.0; BLOCK],
+            shape: [0.0; BLOCK],
+            common: [0.0; BLOCK],
+            common_schlick: [0.0; BLOCK],
+        }
+    }
+
+    /// Stage 1, in f64 from the f64 directions (README, "f32 and sharp lobes"): the sums and
+    /// differences of the directions, and e itself, whose rounding is multiplied by the
+    /// exponent (up to 104) in the lobe.
+    #[inline(always)]
+    fn geometry(&mut self, nu: f64, nv: f64, wi: &[DVec3], wo: &[DVec3]) {
+        for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+            let big_h = *a + *b;
+            let (hx2, hy2, hz2) = (big_h.x * big_h.x, big_h.y * big_h.y, big_h.z * big_h.z);
             let sin2_part = hx2 + hy2;
-            let e = if sin2_part > 0.0 {
-                (nu * hx2 + nv * hy2) / sin2_part
-            } else {
-                nu
-            };
-            let lobe = lobe_exp(0.5 * e * ln_cos2(sin2_part, hz2));
+            let len2 = sin2_part + hz2;
+            // One division for 1/sin2_part and 1/len2, with sin2_part floored at 1e-200 so
+            // that the product cannot underflow. Below the floor (h = n included) sin²θh
+            // rounds to 0 in f32, so the lobe is e^0 = 1 whatever e is (and hzᵉ = 1 at
+            // h = n, where the weight of nu and nv is undefined); e stays within [0, max(nu,
+            // nv)] there.
+            let inv = 1.0 / (sin2_part.max(1e-200) * len2);
+            let inv_len2 = sin2_part.max(1e-200) * inv;
+            let e = (nu * hx2 + nv * hy2) * (len2 * inv);
+            let (sin2, cos2) = (sin2_part * inv_len2, hz2 * inv_len2);
+            self.half_e[k] = (0.5 * e) as f32;
+            self.sin2[k] = sin2 as f32;
+            self.cos2[k] = cos2 as f32;
+            self.len2[k] = len2 as f32;
+            self.diff2[k] = (*a - *b).length_squared() as f32;
+            self.cos_i[k] = a.z as f32;
+            self.cos_o[k] = b.z as f32;
+        }
+    }
+
+    /// Stage 2: straight-line f32 loops over the whole block (the log, the exp and the rest
+    /// apart, so that the core overlaps iterations of each one's long dependency chain).
+    #[inline(always)]
+    fn lobe_terms(&mut self, prefactor: f32) {
+        for k in 0..BLOCK {
+            self.x[k] = self.half_e[k] * f32_math::ln_complement(self.sin2[k], self.cos2[k]);
+        }
+        for k in 0..BLOCK {
+            self.common[k] = lobe_exp(self.x[k]);
+        }
+        for k in 0..BLOCK {
+            let lobe = self.common[k];
+            let (ci, co) = (self.cos_i[k], self.cos_o[k]);
+            // k = |H|/2, and 1 − k = (1 − k²)/(1 + k) with 1 − k² = |wi − wo|²/4: no
+            // cancellation near k = 1. One division gives 1/(k max(cos)) and 1/(1 + k).
+            let half_len = 0.5 * self.len2[k].sqrt();
+            let k_max_cos = half_len * ci.max(co);
+            let inv = 1.0 / (k_max_cos * (1.0 + half_len));
+            let one_minus_k = 0.25 * self.diff2[k] * (k_max_cos * inv);
             // Large factors first, so no intermediate leaves f32's normal range: the lobe
             // over k·max(cos) is ≤ 5e20, and (1 − k)⁵ is multiplied into it one factor at a
             // time instead of being formed alone (it is subnormal for 1 − k < 2e-8).
-            let common = lobe / (k * ci.max(co)) * prefactor;
+            let common = lobe * ((1.0 + half_len) * inv) * prefactor;
             let omk2 = one_minus_k * one_minus_k;
-            let common_schlick = common * one_minus_k * omk2 * omk2;
-            let shape = diffuse_factor_f32(ci) * diffuse_factor_f32(co);
-            let mut row = [0.0f32; 3];
-            for ch in 0..3 {
-                row[ch] = diffuse[ch] * shape + common * rs[ch] + (1.0 - rs[ch]) * common_schlick;
-            }
-            row
-        });
+            self.common[k] = common;
+            self.common_schlick[k] = common * one_minus_k * omk2 * omk2;
+            self.shape[k] = diffuse_factor_f32(ci) * diffuse_factor_f32(co);
+        }
     }
 }

@@ -46,19 +46,6 @@ pub(crate) fn lobe_exp(x: f32) -> f32 {
     }
 }
 
-/// ln cos²θh from the squared components of H (cos²θh = cos2_part/(sin2_part + cos2_part)):
-/// log1p(−sin²θh) near the normal, ln cos²θh where cos² is the small one.
-#[inline(always)]
-pub(crate) fn ln_cos2(sin2_part: f32, cos2_part: f32) -> f32 {
-    let len2 = sin2_part + cos2_part;
-    let sin2 = sin2_part / len2;
-    if sin2 < 0.5 {
-        f32_math::ln_1p(-sin2)
-    } else {
-        f32_math::ln(cos2_part / len2)
-    }
-}
-
 /// One pair at a time: out[k] = `pair`(wi[k], wo[k]).
 #[inline(always)]
 pub(crate) fn per_pair<F>(wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]], mut pair: F)
