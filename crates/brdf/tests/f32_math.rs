@@ -1,7 +1,9 @@
 //! Accuracy of the branch-free f32 functions of `special::f32_math` against f64 (log2 and
 //! exp2 are tested in the module itself).
 
-use brdf::special::f32_math::{erfc, erfc_scaled_tail, erfcx_small, exp, exp_wide, ln, ln_1p};
+use brdf::special::f32_math::{
+    erfc, erfc_scaled_tail, erfcx_small, exp, exp_wide, ln, ln_1p, ln_complement,
+};
 
 fn ulps(got: f32, want: f64) -> f64 {
     let ulp = (want.abs() as f32).max(f32::MIN_POSITIVE);
@@ -108,4 +110,46 @@ fn exp_wide_and_erfc_accuracy() {
     assert!(worst_exp < 4e-7, "exp {worst_exp:e}");
     assert!(worst_erfc < 5e-7, "erfc {worst_erfc:e}");
     assert!(worst_erfcx < 5e-7, "erfcx {worst_erfcx:e}");
+}
+
+/// ln c from (d, c = 1 − d), each rounded once from f64, against ln(1 − d) in f64: full
+/// relative accuracy from d → 0 (where c rounds to 1) to c → 0 (subnormal c included), and
+/// the same bits as the branchy selection it replaces.
+#[test]
+fn ln_complement_accuracy() {
+    // The relative error at one d (0 where c rounds to 0, whose value is unspecified).
+    let err = |d64: f64| -> f64 {
+        let (d, c) = (d64 as f32, (1.0 - d64) as f32);
+        if c <= 0.0 {
+            return 0.0;
+        }
+        let got = ln_complement(d, c);
+        let branchy = if d < 0.5 { ln_1p(-d) } else { ln(c) };
+        assert_eq!(got.to_bits(), branchy.to_bits(), "d = {d64:e}");
+        let want = (-d64).ln_1p();
+        (got as f64 - want).abs() / want.abs()
+    };
+    let mut worst: f64 = 0.0;
+    // d from 1e-30 up to 1/2, log-spaced.
+    let mut d = 1e-30f64;
+    while d < 0.5 {
+        worst = worst.max(err(d));
+        d *= 1.0 + 1.7e-3;
+    }
+    // d from 1/2 to 1.
+    for i in 0..=100_000 {
+        worst = worst.max(err(0.5 + 0.5 * i as f64 / 100_000.0));
+    }
+    // c from 1/2 down into the subnormals (1 − c is not exact in f64 for c < 2^−53, so d = 1
+    // is passed and the reference is ln of the f32 c itself).
+    let mut c = 0.5f64;
+    while c > 1e-44 {
+        let c32 = c as f32;
+        let want = (c32 as f64).ln();
+        worst = worst.max((ln_complement(1.0, c32) as f64 - want).abs() / want.abs());
+        c *= 0.77;
+    }
+    assert_eq!(ln_complement(0.0, 1.0), 0.0);
+    println!("ln_complement worst rel. err {worst:.3e}");
+    assert!(worst < 2.5e-7, "ln_complement: {worst:e}");
 }
