@@ -320,6 +320,8 @@ impl FastBlock {
         }
         for k in 0..BLOCK {
             self.common[k] = lobe_exp(self.x[k]);
+            // The diffuse shape here: independent work beside the exp's chain.
+            self.shape[k] = diffuse_factor_f32(self.cos_i[k]) * diffuse_factor_f32(self.cos_o[k]);
         }
         for k in 0..BLOCK {
             let lobe = self.common[k];
@@ -337,7 +339,6 @@ impl FastBlock {
             let omk2 = one_minus_k * one_minus_k;
             self.common[k] = common;
             self.common_schlick[k] = common * one_minus_k * omk2 * omk2;
-            self.shape[k] = diffuse_factor_f32(ci) * diffuse_factor_f32(co);
         }
     }
 }
