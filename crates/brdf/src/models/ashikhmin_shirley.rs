@@ -234,7 +234,8 @@ impl FastBrdf for Prepared {
         let rs = self.rs_f32;
         let mut b = FastBlock::new();
         for (wi, wo, out) in blocks(wi, wo, out) {
-            b.geometry(self.nu, self.nv, wi, wo);
+            // e/2 from nu/2 and nv/2 (exact halvings).
+            b.geometry(0.5 * self.nu, 0.5 * self.nv, wi, wo);
             b.lobe_terms(prefactor);
             for (k, o) in out.iter_mut().enumerate() {
                 let (shape, common, schlick) = (b.shape[k], b.common[k], b.common_schlick[k]);
@@ -283,10 +284,10 @@ impl FastBlock {
     }
 
     /// Stage 1, in f64 from the f64 directions (README, "f32 and sharp lobes"): the sums and
-    /// differences of the directions, and e itself, whose rounding is multiplied by the
-    /// exponent (up to 104) in the lobe.
+    /// differences of the directions, and e/2 itself (its relative rounding error reaches
+    /// the lobe multiplied by the exponent's size, up to 104).
     #[inline(always)]
-    fn geometry(&mut self, nu: f64, nv: f64, wi: &[DVec3], wo: &[DVec3]) {
+    fn geometry(&mut self, half_nu: f64, half_nv: f64, wi: &[DVec3], wo: &[DVec3]) {
         for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
             let big_h = *a + *b;
             let (hx2, hy2, hz2) = (big_h.x * big_h.x, big_h.y * big_h.y, big_h.z * big_h.z);
@@ -299,9 +300,9 @@ impl FastBlock {
             // nv)] there.
             let inv = 1.0 / (sin2_part.max(1e-200) * len2);
             let inv_len2 = sin2_part.max(1e-200) * inv;
-            let e = (nu * hx2 + nv * hy2) * (len2 * inv);
+            let half_e = (half_nu * hx2 + half_nv * hy2) * (len2 * inv);
             let (sin2, cos2) = (sin2_part * inv_len2, hz2 * inv_len2);
-            self.half_e[k] = (0.5 * e) as f32;
+            self.half_e[k] = half_e as f32;
             self.sin2[k] = sin2 as f32;
             self.cos2[k] = cos2 as f32;
             self.len2[k] = len2 as f32;
