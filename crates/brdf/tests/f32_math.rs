@@ -1,7 +1,9 @@
 //! Accuracy of the branch-free f32 functions of `special::f32_math` against f64 (log2 and
 //! exp2 are tested in the module itself).
 
-use brdf::special::f32_math::{erfc, erfc_scaled_tail, erfcx_small, exp, exp_wide, ln, ln_1p};
+use brdf::special::f32_math::{
+    erfc, erfc_scaled_tail, erfcx_small, exp, exp_d5, exp_wide, ln, ln_1p,
+};
 
 fn ulps(got: f32, want: f64) -> f64 {
     let ulp = (want.abs() as f32).max(f32::MIN_POSITIVE);
@@ -19,6 +21,22 @@ fn exp_accuracy() {
     assert!(worst <= 2.0, "exp: {worst} ulp");
     assert_eq!(exp(0.0), 1.0);
     assert!(exp(f32::NEG_INFINITY).is_finite() && exp(f32::INFINITY).is_finite());
+}
+
+/// The degree-5 exp: relative error against f64 `exp` of the same f32 argument (reference:
+/// the f64 library function, ~1e-16, far below what is asserted) over its whole range.
+#[test]
+fn exp_d5_accuracy() {
+    let mut worst: f64 = 0.0;
+    for i in 0..=400_000 {
+        let x = -87.0 + 175.0 * i as f32 / 400_000.0;
+        let want = (x as f64).exp();
+        worst = worst.max((exp_d5(x) as f64 / want - 1.0).abs());
+    }
+    assert!(worst <= 2.5e-7, "exp_d5 worst relative error {worst:.3e}");
+    assert!(worst > 0.0);
+    assert!(exp_d5(-1e9) > 0.0 && exp_d5(-1e9).is_normal() && exp_d5(1e9).is_finite());
+    println!("exp_d5 worst relative error {worst:.3e}");
 }
 
 #[test]

@@ -247,6 +247,11 @@ impl Brdf for Prepared {
 
 /// Below this exponent the f32 lobe is 0 (`models/README.md`, rule 3).
 const EXP_MIN_F32: f32 = -104.0;
+/// The Beckmann exponent is stored biased by this (formed in f64, so the bias adds no
+/// rounding), and e^(−bias) travels in `ks`: the biased exponent lies in [−84, 37.3] for every
+/// roughness in range, so e^x is a normal f32 there and one exponent split suffices
+/// (see `F32_LOBE_BIAS`).
+const EXP_BIAS: f32 = super::F32_LOBE_BIAS;
 const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
 
 const BECKMANN: u8 = 0;
@@ -259,9 +264,10 @@ const DIELECTRIC: u8 = 0;
 const SCHLICK: u8 = 1;
 /// Exact dielectric F with two divisions, for η² − 1 up to ~1e33 (f0 within 4e-6 of 1).
 const DIELECTRIC_WIDE: u8 = 2;
-/// Largest η² − 1 for the one-division F: its intermediate (g + c)²(c(η² − 1) + g + c) stays
-/// below 1e25, far from f32 overflow.
-const ONE_DIVISION_MAX: f32 = 1e12;
+/// Largest η² − 1 for the one-division F (η ≤ 1e4, f0 ≤ 0.9996): its denominator S⁴M² stays
+/// below 1e33 (S ≤ 1e4 + 1, M ≤ 1e8 + S), and it is at least 6e-35 (S, M ≥ 2c ≥ 2e-6 at the
+/// cosine floor), so it is a normal f32.
+const ONE_DIVISION_MAX: f32 = 1e8;
 
 /// Per-request f32 constants of the fast path.
 #[derive(Clone, Copy, Debug)]
@@ -271,6 +277,7 @@ struct FastParams {
     fres: u8,
     /// All three f0 equal: F is computed once per pair.
     mono: bool,
+    /// ks, times e^(−EXP_BIAS) for Beckmann (whose D is evaluated biased).
     ks: [f32; 3],
     kd_pi: [f32; 3],
     f0: [f32; 3],
@@ -278,9 +285,9 @@ struct FastParams {
     eta2_minus_1: [f32; 3],
     /// Lower bound applied to the dielectric F: 1 for f0 = 1 (η = ∞), else 0.
     f_min: [f32; 3],
-    /// ln(1/(π r²)), folded into the Beckmann exponent so that D stays a normal f32 for as
-    /// long as the product can matter.
-    ln_d0: f64,
+    /// ln(1/(π r²)) + EXP_BIAS, folded into the Beckmann exponent so that D stays a normal
+    /// f32 for as long as the product can matter.
+    ln_d0_biased: f64,
     inv_r2_f64: f64,
     inv_r2: f32,
     r2: f32,
@@ -331,12 +338,15 @@ impl FastParams {
                 Fres::Schlick => SCHLICK,
             },
             mono: f0[0] == f0[1] && f0[1] == f0[2],
-            ks: ks.map(|v| v as f32),
+            ks: match dist {
+                Dist::Beckmann => ks.map(|v| (v * super::f32_lobe_unbias()) as f32),
+                Dist::Ggx => ks.map(|v| v as f32),
+            },
             kd_pi: kd_pi.map(|v| v as f32),
             f0: f0.map(|v| v as f32),
             eta2_minus_1,
             f_min,
-            ln_d0: -(PI * r2).ln(),
+            ln_d0_biased: -(PI * r2).ln() + f64::from(EXP_BIAS),
             inv_r2_f64: 1.0 / r2,
             inv_r2: (1.0 / r2) as f32,
             r2: r2 as f32,
@@ -357,19 +367,21 @@ fn fresnel_dielectric_wide_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
     (0.5 * a * a * (1.0 + b * b)).max(f_min)
 }
 
-/// The same F with one division, for η² − 1 = e ≤ `ONE_DIVISION_MAX`. With S = g + c and
+/// The same F with one division, for η² − 1 = e ≤ `ONE_DIVISION_MAX`; `c2` = c² (given
+/// separately so that its square root and c's run side by side). With S = g + c and
 /// M = c e + S (so that c(g − c) + 1 = M/S): (g − c)/(g + c) = e/S² and
-/// (c(g + c) − 1)/(c(g − c) + 1) = S(cS − 1)/M, both from R = 1/(S² M).
+/// (c(g + c) − 1)/(c(g − c) + 1) = S(cS − 1)/M, so F = ½ e² (M² + (S(cS − 1))²)/(S⁴ M²):
+/// sums of squares and products only, apart from cS − 1.
 #[inline(always)]
-fn fresnel_dielectric_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
+fn fresnel_dielectric_f32(c: f32, c2: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
     let e = eta2_minus_1;
-    let s = (e + c * c).sqrt() + c;
+    let s = (e + c2).sqrt() + c;
     let m = c * e + s;
+    let v = s * (c * s - 1.0);
     let s2 = s * s;
-    let r = 1.0 / (s2 * m);
-    let a = e * m * r;
-    let b = s2 * s * (c * s - 1.0) * r;
-    (0.5 * a * a * (1.0 + b * b)).max(f_min)
+    let m2 = m * m;
+    let f = (0.5 * (e * e)) * (m2 + v * v) / ((s2 * s2) * m2);
+    f.max(f_min)
 }
 
 /// Schlick from m = 1 − c, which the geometry stage forms in f64: near c = 1, 1 − c in f32
@@ -392,7 +404,7 @@ fn beckmann_lambda_f32(s: f32, z: f32, inv_r2: f32) -> f32 {
     let inv_a = (2.0 + a) * inv;
     let t = 2.0 * a * inv;
     let lambda =
-        0.5 * f32_math::exp_wide(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
+        0.5 * f32_math::exp_d5(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
     lambda.max(0.0)
 }
 
@@ -416,7 +428,7 @@ fn lambda_f32<const DIST: u8>(p: &FastParams, s: f32, z: f32) -> f32 {
 struct Block {
     /// tan²θh.
     t: [f32; BLOCK],
-    /// Beckmann: ln(1/(π r²)) − tan²θh/r², formed in f64.
+    /// Beckmann: ln(1/(π r²)) − tan²θh/r² + EXP_BIAS, formed in f64.
     expo: [f32; BLOCK],
     /// |H|².
     len2: [f32; BLOCK],
@@ -467,7 +479,7 @@ fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
             // The exponent needs tan²θh to ~1e-9 (it reaches ~100), so divide in f64.
             let t = s2 / hz2;
             b.t[k] = t as f32;
-            b.expo[k] = (p.ln_d0 - t * p.inv_r2_f64) as f32;
+            b.expo[k] = (p.ln_d0_biased - t * p.inv_r2_f64) as f32;
         } else {
             // GGX is a rational function of t: f32 relative accuracy of t suffices.
             b.t[k] = s2 as f32 / hz2 as f32;
@@ -504,8 +516,8 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
         let one_t = 1.0 + t;
         let d = if DIST == BECKMANN {
             let x = b.expo[k];
-            let v = f32_math::exp_wide(x.max(EXP_MIN_F32)) * (one_t * one_t);
-            if x < EXP_MIN_F32 {
+            let v = f32_math::exp_d5(x) * (one_t * one_t);
+            if x < EXP_MIN_F32 + EXP_BIAS {
                 0.0
             } else {
                 v
@@ -533,9 +545,10 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
         };
         let dg = d * g_over;
         let c = 0.5 * b.len2[k].sqrt();
+        let c2 = 0.25 * b.len2[k];
         let fres = |ch: usize| {
             if FRES == DIELECTRIC {
-                fresnel_dielectric_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
+                fresnel_dielectric_f32(c, c2, p.eta2_minus_1[ch], p.f_min[ch])
             } else if FRES == DIELECTRIC_WIDE {
                 fresnel_dielectric_wide_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
             } else {
@@ -677,6 +690,34 @@ impl FastBrdf for Prepared {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Both f32 dielectric forms against the f64 piece (reference: `microfacet::fresnel`,
+    /// itself checked against the spec's values), for η² − 1 from 1e-6 to the one-division
+    /// limit and, for the two-division form, far past it; c from the cosine floor to 1.
+    #[test]
+    fn f32_dielectric_forms_match_f64() {
+        let mut worst = [0.0f64; 2];
+        for e in [
+            1e-6, 1e-3, 0.5, 1.25, 40.0, 1443.0, 1e6, 0.99e8, 1e8, 1e10, 1e14,
+        ] {
+            let exact = Dielectric::Index { eta2_minus_1: e };
+            for i in 0..=2000 {
+                let c64 = 1e-6f64.powf(1.0 - i as f64 / 2000.0);
+                let c = c64 as f32;
+                let want = exact.eval(f64::from(c));
+                let c2 = c * c;
+                if e <= f64::from(ONE_DIVISION_MAX) {
+                    let got = fresnel_dielectric_f32(c, c2, e as f32, 0.0);
+                    worst[0] = worst[0].max((f64::from(got) / want - 1.0).abs());
+                }
+                let got = fresnel_dielectric_wide_f32(c, e as f32, 0.0);
+                worst[1] = worst[1].max((f64::from(got) / want - 1.0).abs());
+            }
+        }
+        // η² − 1 itself is rounded to f32 here (as in `FastParams`), which moves F by up to
+        // ~2 ulp near grazing; the forms add a few more.
+        assert!(worst[0] < 1.5e-6 && worst[1] < 1.5e-6, "{worst:?}");
+    }
 
     /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
     /// the same order; only the vector width differs).

@@ -73,6 +73,30 @@ pub fn exp(x: f32) -> f32 {
     exp_reduced(r) * pow2i(k as i32)
 }
 
+/// e^x for x in [−87, 88] (clamped, so always a finite normal f32) with a degree-5
+/// polynomial instead of [`exp`]'s degree 7, evaluated in Estrin's order (a shorter
+/// dependency chain): about 1.8e-7 relative (fit 1.06e-7 plus f32 rounding), for callers whose
+/// own argument rounding is far larger (an f32 exponent of magnitude ~80 already carries
+/// 3.8e-6). The coefficients minimise the relative error of e^r on |r| ≤ ln 2/2 with the
+/// first two fixed at 1 (iteratively reweighted least squares on 4000 Chebyshev nodes, checked
+/// with mpmath at 40 digits after rounding them to f32).
+#[inline(always)]
+pub fn exp_d5(x: f32) -> f32 {
+    const C2: f32 = 0.499_992_3;
+    const C3: f32 = 0.166_671_14;
+    const C4: f32 = 0.041_890_118;
+    const C5: f32 = 0.008_312_527;
+    let x = x.clamp(-87.0, 88.0);
+    let shifted = x * LOG2_E + ROUND_MAGIC;
+    let kf = shifted - ROUND_MAGIC;
+    let k = shifted.to_bits() as i32 - ROUND_MAGIC.to_bits() as i32;
+    let r = (x - kf * LN2_HI) - kf * LN2_LO;
+    let r2 = r * r;
+    let tail = r2 * ((C2 + C3 * r) + r2 * (C4 + C5 * r));
+    // k ∈ [−126, 127] after the clamp: 2^k is a normal f32.
+    (1.0 + (r + tail)) * pow2i(k)
+}
+
 /// e^x for x in [−104, 88] (callers clamp), subnormal results included; about 2 ulp.
 #[inline(always)]
 pub fn exp_wide(x: f32) -> f32 {
