@@ -84,7 +84,7 @@ pub fn exp(x: f32) -> f32 {
 pub fn exp_d5(x: f32) -> f32 {
     const C2: f32 = 0.499_992_3;
     const C3: f32 = 0.166_671_14;
-    const C4: f32 = 0.041_890_118;
+    const C4: f32 = 0.041_890_12;
     const C5: f32 = 0.008_312_527;
     let x = x.clamp(-87.0, 88.0);
     let shifted = x * LOG2_E + ROUND_MAGIC;
