@@ -71,10 +71,28 @@ pub fn std_to_half_diff(wi: DVec3, wo: DVec3) -> HalfDiff {
 /// Half/difference → (wi, wo), with φh = 0: d from (θd, φd), wi = rot_y(d, θh),
 /// wo = 2(wi·h)h − wi.
 pub fn half_diff_to_std(theta_h: f64, theta_d: f64, phi_d: f64) -> (DVec3, DVec3) {
-    let d = from_angles(theta_d, phi_d);
-    let wi = rot_y(d, theta_h);
-    let h = DVec3::new(theta_h.sin(), 0.0, theta_h.cos());
-    let wo = 2.0 * wi.dot(h) * h - wi;
+    pair_from_trig(theta_h.sin_cos(), theta_d.sin_cos(), phi_d.sin_cos())
+}
+
+/// [`half_diff_to_std`] from the (sin, cos) of θh, θd and φd. The rotation about y is in
+/// closed form, (x c + z s, y, z c − x s), not term by term as in [`rodrigues`]: generated
+/// directions need no bit-compatibility with the MERL reference code (only look-ups of given
+/// directions do), and this form is a third of the work.
+#[inline(always)]
+fn pair_from_trig(
+    (sin_h, cos_h): (f64, f64),
+    (sin_d, cos_d): (f64, f64),
+    (sin_phi, cos_phi): (f64, f64),
+) -> (DVec3, DVec3) {
+    let dx = sin_d * cos_phi;
+    let wi = DVec3::new(
+        dx * cos_h + cos_d * sin_h,
+        sin_d * sin_phi,
+        cos_d * cos_h - dx * sin_h,
+    );
+    // wi·h with h = (sin θh, 0, cos θh).
+    let twice_dot = 2.0 * (wi.x * sin_h + wi.z * cos_h);
+    let wo = DVec3::new(twice_dot * sin_h - wi.x, -wi.y, twice_dot * cos_h - wi.z);
     (wi, wo)
 }
 
@@ -182,20 +200,29 @@ pub mod merl {
     /// an invalid bin gets `invalid`.
     pub fn fill_bins(start: usize, wi: &mut [DVec3], wo: &mut [DVec3], invalid: (DVec3, DVec3)) {
         let t = edge_trig();
-        for (k, (a, b)) in wi.iter_mut().zip(wo.iter_mut()).enumerate() {
-            let (i_h, i_d, i_phi) = unflat(start + k);
-            let (st, ct) = t.theta_d[i_d];
-            let (sp, cp) = t.phi_d[i_phi];
-            let d = DVec3::new(st * cp, st * sp, ct);
-            let (sh, ch) = t.theta_h[i_h];
-            let w_i = rodrigues_sc(d, DVec3::Y, sh, ch);
-            let h = DVec3::new(sh, 0.0, ch);
-            let w_o = 2.0 * w_i.dot(h) * h - w_i;
-            (*a, *b) = if w_i.z >= INVALID_Z && w_o.z >= INVALID_Z {
-                (w_i, w_o)
-            } else {
-                invalid
-            };
+        let n = wi.len().min(wo.len());
+        let (mut wi, mut wo) = (&mut wi[..n], &mut wo[..n]);
+        let mut ind = start;
+        // One run of consecutive φd bins per (θh, θd): the θ terms are loop constants and the
+        // φd table is walked as a slice (no index arithmetic or bounds checks per bin).
+        while !wi.is_empty() {
+            let (i_h, i_d, i_phi) = unflat(ind);
+            let run = (N_PHI_D - i_phi).min(wi.len());
+            let (trig_h, trig_d) = (t.theta_h[i_h], t.theta_d[i_d]);
+            let (wi_run, wi_rest) = std::mem::take(&mut wi).split_at_mut(run);
+            let (wo_run, wo_rest) = std::mem::take(&mut wo).split_at_mut(run);
+            for ((a, b), &trig_phi) in wi_run
+                .iter_mut()
+                .zip(wo_run.iter_mut())
+                .zip(&t.phi_d[i_phi..i_phi + run])
+            {
+                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi);
+                let valid = w_i.z >= INVALID_Z && w_o.z >= INVALID_Z;
+                *a = if valid { w_i } else { invalid.0 };
+                *b = if valid { w_o } else { invalid.1 };
+            }
+            (wi, wo) = (wi_rest, wo_rest);
+            ind += run;
         }
     }
 
