@@ -9,12 +9,20 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 use tracing_subscriber::EnvFilter;
 
-fn init_logging(format: LogFormat) {
+/// Logs go to stdout through a background writer thread: a request formats its line and
+/// hands it over a channel, and the thread writes whole batches (one `write` per batch, not
+/// one per line). The channel is not lossy: when it is full, logging waits. The returned guard
+/// flushes what is left when dropped, so it must live until the process ends.
+fn init_logging(format: LogFormat) -> tracing_appender::non_blocking::WorkerGuard {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let (writer, guard) = tracing_appender::non_blocking::NonBlockingBuilder::default()
+        .lossy(false)
+        .thread_name("log-writer")
+        .finish(std::io::BufWriter::new(std::io::stdout()));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::stdout().is_terminal())
-        .with_writer(std::io::stdout);
+        .with_writer(writer);
     let _ = match format {
         LogFormat::Json => builder
             .json()
@@ -23,11 +31,12 @@ fn init_logging(format: LogFormat) {
             .try_init(),
         LogFormat::Text => builder.try_init(),
     };
+    guard
 }
 
 /// Serves until SIGTERM or Ctrl-C, then drains; exit 0 after a clean drain.
 pub fn run(config: Config) -> ExitCode {
-    init_logging(config.log_format);
+    let _log_guard = init_logging(config.log_format);
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
