@@ -118,16 +118,11 @@ def bench_merl(port, models, repeats):
 
 
 # A level-2 long bracket: the JSON body itself contains "]]".
+# No `response` callback: wrk counts non-2xx answers itself, and a Lua call per response
+# would take client CPU from the server on this 2-core machine.
 WRK_LUA = """wrk.method = "POST"
 wrk.body = [==[{body}]==]
 wrk.headers["Content-Type"] = "application/json"
-local shown = 0
-response = function(status, headers, body)
-  if status ~= 200 and shown < 3 then
-    shown = shown + 1
-    io.stderr:write("non-200 answer: " .. status .. " " .. string.sub(body, 1, 200) .. "\\n")
-  end
-end
 """
 
 
