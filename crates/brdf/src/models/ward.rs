@@ -10,9 +10,11 @@
 //!   BRDF Model with Bounded Albedo", CGF 29(4), 2010). The prefactor is 1/π with the
 //!   unnormalised H, not the 1/(4π) of the normalised-h form.
 
-use super::fast_block::{gated, lobe_exp, per_pair_lobe};
+use super::fast_block::{gated, per_block, BLOCK};
+use super::F32_LOBE_BIAS;
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -90,8 +92,6 @@ impl Model for Ward {
             inv_ay2,
             diffuse,
             specular,
-            inv_ax2_f32: inv_ax2 as f32,
-            inv_ay2_f32: inv_ay2 as f32,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
         }))
@@ -107,8 +107,6 @@ struct Prepared {
     diffuse: [f64; 3],
     /// ks times the variant's constant normalisation, per channel.
     specular: [f64; 3],
-    inv_ax2_f32: f32,
-    inv_ay2_f32: f32,
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
@@ -133,7 +131,10 @@ impl Prepared {
         }
     }
 
-    /// The f32 loop, monomorphised per variant.
+    /// The f32 loop, monomorphised per variant. Per block: the exponent in f64 from the f64
+    /// directions (it reaches ~100, where one f32 rounding of H already costs 1e-5; formed in
+    /// f64 and rounded once it costs 4e-6), biased by `F32_LOBE_BIAS` there; then the
+    /// exponential and the variant's factor in one straight-line f32 loop.
     fn fast_loop<const V: u8>(
         &self,
         wi: &[DVec3],
@@ -143,19 +144,38 @@ impl Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let (inv_ax2, inv_ay2) = (self.inv_ax2_f32, self.inv_ay2_f32);
-        per_pair_lobe(wi, wo, out, diffuse, specular, |a, b| {
-            // H in f64 from the f64 directions, then f32 (README, "f32 and sharp lobes").
-            let big_h = a + b;
-            let (hx, hy, hz) = (big_h.x as f32, big_h.y as f32, big_h.z as f32);
-            let (ci, co) = (a.z as f32, b.z as f32);
-            let hz2 = hz * hz;
-            let e = (hx * hx * inv_ax2 + hy * hy * inv_ay2) / hz2;
-            let g = lobe_exp(-e);
-            match V {
-                ORIGINAL => g / (ci * co).sqrt(),
-                DUR => g / (ci * co),
-                _ => g * (hx * hx + hy * hy + hz2) / (hz2 * hz2),
+        let (inv_ax2, inv_ay2) = (self.inv_ax2, self.inv_ay2);
+        let bias = f64::from(F32_LOBE_BIAS);
+        // Every slot starts finite, so the constant-trip f32 loop never meets garbage.
+        let mut expo = [-1e30f32; BLOCK];
+        let mut ci = [1.0f32; BLOCK];
+        let mut co = [1.0f32; BLOCK];
+        let mut len2 = [1.0f32; BLOCK];
+        let mut hz2 = [1.0f32; BLOCK];
+        per_block(wi, wo, out, diffuse, specular, |wi, wo, lobe| {
+            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+                let big_h = *a + *b;
+                let h_z2 = big_h.z * big_h.z;
+                let e = (big_h.x * big_h.x * inv_ax2 + big_h.y * big_h.y * inv_ay2) / h_z2;
+                expo[k] = (bias - e).max(-1e30) as f32;
+                ci[k] = a.z as f32;
+                co[k] = b.z as f32;
+                len2[k] = big_h.length_squared() as f32;
+                hz2[k] = h_z2 as f32;
+            }
+            for k in 0..BLOCK {
+                // Below e = 104 the lobe is 0 (`models/README.md`, rule 3).
+                let x = expo[k];
+                let g = if x >= F32_LOBE_BIAS - 104.0 {
+                    f32_math::exp(x)
+                } else {
+                    0.0
+                };
+                lobe[k] = match V {
+                    ORIGINAL => g / (ci[k] * co[k]).sqrt(),
+                    DUR => g / (ci[k] * co[k]),
+                    _ => g * len2[k] / (hz2[k] * hz2[k]),
+                };
             }
         });
     }
