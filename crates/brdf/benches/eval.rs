@@ -2,7 +2,8 @@
 //! × every enum combination × both precisions,
 //!
 //! - `one_core`: the `Brdf` batch methods called directly on one thread, on a fixed batch of
-//!   65,536 random direction pairs (horizon rule and cosine floor already applied);
+//!   65,536 random direction pairs (horizon rule and cosine floor already applied), passed
+//!   in the batch driver's chunks of `brdf::evaluate::CHUNK` pairs;
 //! - `components`: the same with each component alone (defaults; `fast` where the model has
 //!   it), since asking for one component should cost less than all;
 //! - `merl_all_cores`: `brdf::evaluate_into` on the MERL layout (1,458,000 pairs) into f32,
@@ -36,6 +37,17 @@ const SLOW_SECS: f64 = 5.0;
 /// The slow-table estimate evaluates every this-many-th MERL bin.
 const SAMPLE_STRIDE: usize = 64;
 
+/// The batch in the driver's chunks (`brdf::evaluate::CHUNK` pairs), as the service calls the
+/// models: a chunk's directions and results stay in cache.
+fn chunks<'a, T>(
+    wi: &'a [DVec3],
+    wo: &'a [DVec3],
+    out: &'a mut [T],
+) -> impl Iterator<Item = ((&'a [DVec3], &'a [DVec3]), &'a mut [T])> {
+    let n = brdf::evaluate::CHUNK;
+    wi.chunks(n).zip(wo.chunks(n)).zip(out.chunks_mut(n))
+}
+
 fn bench_batch(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     id: BenchmarkId,
@@ -50,7 +62,9 @@ fn bench_batch(
             let mut out = vec![[0.0f64; 3]; wi.len()];
             g.bench_function(id, |b| {
                 b.iter(|| {
-                    brdf.eval_batch(black_box(wi), black_box(wo), components, &mut out);
+                    for ((wi, wo), out) in chunks(wi, wo, &mut out) {
+                        brdf.eval_batch(black_box(wi), black_box(wo), components, out);
+                    }
                     black_box(&out);
                 })
             });
@@ -60,7 +74,9 @@ fn bench_batch(
             let mut out = vec![[0.0f32; 3]; wi.len()];
             g.bench_function(id, |b| {
                 b.iter(|| {
-                    fast.eval_batch_f32(black_box(wi), black_box(wo), components, &mut out);
+                    for ((wi, wo), out) in chunks(wi, wo, &mut out) {
+                        fast.eval_batch_f32(black_box(wi), black_box(wo), components, out);
+                    }
                     black_box(&out);
                 })
             });
