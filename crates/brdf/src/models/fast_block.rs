@@ -57,24 +57,6 @@ where
     }
 }
 
-/// One pair at a time, for a value diffuse + amp·lobe(wi[k], wo[k]).
-#[inline(always)]
-pub(crate) fn per_pair_lobe<F>(
-    wi: &[DVec3],
-    wo: &[DVec3],
-    out: &mut [[f32; 3]],
-    diffuse: [f32; 3],
-    amp: [f32; 3],
-    mut lobe: F,
-) where
-    F: FnMut(DVec3, DVec3) -> f32,
-{
-    if diffuse_only(wi, wo, out, diffuse, amp) {
-        return;
-    }
-    per_pair(wi, wo, out, |a, b| row(diffuse, amp, lobe(a, b)));
-}
-
 /// When no lobe was asked for (or its amplitude is 0), the rows are the constant diffuse
 /// term: written without evaluating the lobe, so a diffuse-only request costs a fill.
 /// diffuse + 0·s equals diffuse exactly for the finite s every lobe gives.
