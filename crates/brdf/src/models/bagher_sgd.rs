@@ -21,6 +21,9 @@ use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
+use super::fast_block::{self, BLOCK};
+use super::F32_LOBE_BIAS;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
@@ -327,20 +330,92 @@ impl Brdf for Prepared {
     }
 }
 
-/// Per-channel f32 constants of the fast path, built in f64 once per request.
+// ---------------------------------------------------------------------------------------------
+// f32 path.
+//
+// Per block of pairs: (1) in f64, H, tan²θh and cos θd (`HalfVector`, the reference's own
+// rounding, since Bagher's F cancels near its zero), 1/(π cos θi cos θo), and per direction θ
+// (fitted, by a branch-free atan2) or μ = cot θ (smith); (2) per channel one straight-line loop
+// for G1 over the block's directions and one for F·D·G1·G1 over its pairs, both vectorised (f64
+// only where it forms a difference: F, the D exponent, θ − θ0); (3) the rows. The variant is a
+// type parameter and the fitted G1's branch a const generic, chosen outside the loops.
+
+/// Below this exponent the f32 D is 0 (`models/README.md`, rule 3).
+const EXP_MIN_F32: f32 = -104.0;
+/// D = 0 once t > 800 (the reference's cut).
+const T_MAX_F32: f32 = 800.0;
+/// Where the fitted G1 falls below this, 1 − λ·expm1(·) has cancelled a digit: those
+/// directions take the f64 form (they are the rare near-grazing ones).
+const G1_F64_BELOW: f32 = 0.1;
+/// k from which the fitted G1 is set to 1 below u = −½ (see [`Pivot`]): there
+/// 1 − G1 ≤ 0.9·2^−k ≤ 9e-7.
+const STEEP_K: f64 = 20.0;
+
+/// The fitted G1 of one channel, expanded about a pivot angle θc: with u = (θ − θc)/(θc − θ0),
+/// c (θ − θ0)^k = E_c (1 + u)^k, E_c = c (θc − θ0)^k. θc is where G1 = 0.1 (clamped to the
+/// angles that occur), so where G1 is sensitive k·ln(1 + u) is small and an f32 ln_1p of u
+/// (θ − θc formed in f64) keeps the f64 digits of k (θ − θ0) that a sharp fit (large k) needs;
+/// above θc G1 < 0.1 and the f64 form is used.
+#[derive(Clone, Copy, Debug)]
+struct Pivot {
+    active: bool,
+    steep: bool,
+    theta_c: f64,
+    theta0: f64,
+    inv_w: f32,
+    /// ln E_c as an f32 head (in [−60, 88]: below, G1 = 1 to f32) and tail.
+    ln_e_c_hi: f32,
+    ln_e_c_lo: f32,
+    k: f32,
+    lambda: f32,
+}
+
+impl Pivot {
+    fn new(g: &FittedG1) -> Pivot {
+        let mut pivot = Pivot {
+            active: g.active,
+            steep: g.k >= STEEP_K,
+            theta_c: FRAC_PI_2,
+            theta0: g.theta0,
+            inv_w: 0.0,
+            ln_e_c_hi: -60.0,
+            ln_e_c_lo: 0.0,
+            k: g.k as f32,
+            lambda: g.lambda as f32,
+        };
+        if g.active {
+            // G1 = 0.1 ⇔ c (θ − θ0)^k = ln(1 + 0.9/λ).
+            let ln_target = (0.9 / g.lambda).ln_1p().ln();
+            let theta_star = g.theta0 + ((ln_target - g.ln_c) / g.k).exp();
+            let theta_c = theta_star.clamp(g.theta0.max(0.0), FRAC_PI_2);
+            let w = theta_c - g.theta0;
+            pivot.theta_c = theta_c;
+            pivot.inv_w = (1.0 / w).min(f32::MAX as f64) as f32;
+            let ln_e_c = (g.ln_c + g.k * w.ln()).clamp(-60.0, 88.0);
+            pivot.ln_e_c_hi = ln_e_c as f32;
+            pivot.ln_e_c_lo = (ln_e_c - pivot.ln_e_c_hi as f64) as f32;
+        }
+        pivot
+    }
+}
+
+/// Per-channel constants of the fast path, built in f64 once per request.
 struct FastTables {
     diffuse: [f32; 3],
+    /// ρs·e^−bias: D is formed as e^(ln D + [`F32_LOBE_BIAS`]), so it stays a normal f32
+    /// down to the 1e-30 that the other factors (up to ~1e24) can still lift.
     rho_s: [f32; 3],
-    alpha: [f32; 3],
-    inv_alpha: [f32; 3],
+    alpha: [f64; 3],
+    inv_alpha: [f64; 3],
+    ln_k_over_pi: [f64; 3],
     p: [f32; 3],
-    ln_k_over_pi: [f32; 3],
-    /// Fitted G1 (f64 constants): its exponent is formed in f64 per direction, and where
-    /// 1 − λ·expm1(·) cancels (G1 < 0.1) the whole term is, since the 1/cos θ of grazing
-    /// directions would amplify an f32 rounding of it.
+    fresnel: [BagherFresnel; 3],
     fitted: [FittedG1; 3],
+    pivots: [Pivot; 3],
     /// Smith G1 tables (built only for `shadowing = smith`).
     m_tables: Option<[MTable; 3]>,
+    /// Run the AVX2 build of the loops (set only when the CPU has AVX2).
+    avx2: bool,
 }
 
 impl FastTables {
@@ -348,35 +423,35 @@ impl FastTables {
         let ch = &p.channels;
         FastTables {
             diffuse: p.diffuse.map(|v| v as f32),
-            rho_s: ch.map(|c| c.rho_s as f32),
-            alpha: ch.map(|c| c.sgd.alpha as f32),
-            inv_alpha: ch.map(|c| (1.0 / c.sgd.alpha) as f32),
+            rho_s: ch.map(|c| (c.rho_s * super::f32_lobe_unbias()) as f32),
+            alpha: ch.map(|c| c.sgd.alpha),
+            inv_alpha: ch.map(|c| 1.0 / c.sgd.alpha),
+            ln_k_over_pi: ch.map(|c| c.sgd.ln_k_over_pi()),
             p: ch.map(|c| c.sgd.p as f32),
-            ln_k_over_pi: ch.map(|c| c.sgd.ln_k_over_pi() as f32),
+            fresnel: ch.map(|c| c.fresnel),
             fitted: ch.map(|c| c.fitted),
+            pivots: ch.map(|c| Pivot::new(&c.fitted)),
             m_tables: match p.shadowing {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
                 Shadowing::Fitted => None,
             },
+            avx2: avx2_available(),
         }
     }
 }
 
-/// Pairs per block of the fast path: the f64 direction work fills these arrays, then one
-/// straight-line f32 loop per channel runs over them.
-const BLOCK: usize = 64;
-
-/// The direction quantities of one block, formed in f64 and rounded once.
+/// The direction quantities of one block, formed in f64.
 struct Block {
-    len: usize,
-    tan2: [f32; BLOCK],
-    /// F per channel: f0 − f1 c + (1 − f0)(1 − c)⁵ cancels near its zero for large f0, f1
-    /// (up to 10), so this short polynomial is formed in f64.
-    fresnel: [[f32; BLOCK]; 3],
+    tan2: [f64; BLOCK],
+    cos_d: [f64; BLOCK],
     inv_norm: [f32; BLOCK],
-    /// θ (fitted) or μ (smith) of wi and wo, in f64.
-    a_i: [f64; BLOCK],
-    a_o: [f64; BLOCK],
+    /// 2 ln(1 + tan²θh) = −ln cos⁴θh (shared by the channels' D).
+    ln_sec4: [f32; BLOCK],
+    /// θ (fitted) or μ (smith) of wi (first BLOCK) and wo (second BLOCK).
+    dir: [f64; 2 * BLOCK],
+    /// G1 per direction of the current channel, same layout.
+    g: [f32; 2 * BLOCK],
+    spec: [[f32; BLOCK]; 3],
 }
 
 /// The G1 flavour of the fast loop, chosen once outside it (monomorphised).
@@ -384,62 +459,152 @@ trait FastShadow {
     /// The f64 quantity of a direction that G1 depends on (θ or μ).
     fn direction_quantity(w: DVec3) -> f64;
     /// G1 of one channel for each quantity of a block.
-    fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]);
+    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]);
 }
 
 struct FastFitted;
 struct FastSmith;
 
+/// tan(π/8): above it atan(v) is taken as π/4 + atan((v − 1)/(v + 1)).
+const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+/// atan(v) = v + v s P(s), s = v² ≤ tan²(π/8): least-squares fit of this crate on Chebyshev
+/// nodes against 40-digit mpmath atan; relative error of the whole form 2.1e-16.
+const ATAN_P: [f64; 10] = [
+    -0.333_333_333_333_332_5,
+    0.199_999_999_999_012_75,
+    -0.142_857_142_665_395_06,
+    0.111_111_096_629_002_68,
+    -0.090_908_533_441_293_42,
+    0.076_910_683_614_072_45,
+    -0.066_497_438_823_666_85,
+    0.057_370_806_292_899_06,
+    -0.044_856_558_466_269_89,
+    0.022_780_530_526_983_894,
+];
+
+/// atan2(y, x) for y ≥ 0, x > 0 in f64 without a libm call (one division, selects), so the
+/// direction loop vectorises; within a few 1e-16 of atan2.
+#[inline(always)]
+fn atan2_first_quadrant(y: f64, x: f64) -> f64 {
+    let swap = y > x;
+    let (n, d) = if swap { (x, y) } else { (y, x) };
+    let big = n > TAN_PI_8 * d;
+    let v = if big { n - d } else { n } / if big { n + d } else { d };
+    let s = v * v;
+    let mut poly = ATAN_P[9];
+    for c in ATAN_P[..9].iter().rev() {
+        poly = poly * s + c;
+    }
+    let a = v + v * s * poly + if big { std::f64::consts::FRAC_PI_4 } else { 0.0 };
+    if swap {
+        FRAC_PI_2 - a
+    } else {
+        a
+    }
+}
+
 impl FastShadow for FastFitted {
+    /// θ = atan2(√(x² + y²), z) (the reference's form; z ≥ the cosine floor).
+    #[inline(always)]
     fn direction_quantity(w: DVec3) -> f64 {
-        FittedG1::theta_of(w)
+        atan2_first_quadrant((w.x * w.x + w.y * w.y).sqrt(), w.z)
     }
 
-    fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]) {
-        let fitted = &t.fitted[ch];
-        if !fitted.active {
+    #[inline(always)]
+    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
+        let pivot = &t.pivots[ch];
+        if !pivot.active {
             g.fill(1.0);
             return;
         }
-        let lambda = fitted.lambda as f32;
+        if pivot.steep {
+            fitted_loop::<true>(pivot, a, g);
+        } else {
+            fitted_loop::<false>(pivot, a, g);
+        }
+        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot.
+        let fitted = &t.fitted[ch];
         for (gj, theta) in g.iter_mut().zip(a) {
-            let above = theta - fitted.theta0;
-            if above <= 0.0 {
-                *gj = 1.0;
-                continue;
+            if *gj < 0.0 {
+                *gj = fitted.g1(*theta) as f32;
             }
-            // The exponent in f64 (k (θ − θ0) is sharp for large k), the rest in f32. Below
-            // G1 = 0.1 the subtraction 1 − λ·expm1(·) cancels past the f32 budget, so those
-            // directions take the f64 form.
-            let ln_inner = (fitted.ln_c + fitted.k * above.ln()).min(88.0) as f32;
-            let g32 = 1.0 - lambda * ln_inner.exp().exp_m1();
-            *gj = if g32 >= 0.1 {
-                g32.min(1.0)
-            } else {
-                fitted.g1(*theta) as f32
-            };
         }
     }
 }
 
+/// The f32 fitted G1 about the pivot, or −1 where the f64 form must be used. STEEP: k ≥
+/// [`STEEP_K`], G1 = 1 below u = −½ (else ln(1 + u) from θ − θ0 there, small k needing its
+/// relative digits as θ → θ0).
+#[inline(always)]
+fn fitted_loop<const STEEP: bool>(pv: &Pivot, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
+    for (gj, &theta) in g.iter_mut().zip(a) {
+        let d1 = (theta - pv.theta_c) as f32;
+        let u = d1 * pv.inv_w;
+        let ln_1pu = if STEEP {
+            f32_math::ln_1p(u.max(-0.5))
+        } else {
+            let d0 = (theta - pv.theta0) as f32;
+            let far = f32_math::ln((d0 * pv.inv_w).max(f32::MIN_POSITIVE));
+            if u >= -0.5 {
+                f32_math::ln_1p(u.min(0.5))
+            } else {
+                far
+            }
+        };
+        // E = E_c (1 + u)^k, kept ≥ e^−60 (normal f32s only: subnormals are slow, and
+        // λ·e^−60 is invisible next to 1).
+        let hi = pv.ln_e_c_hi;
+        let lo = (pv.ln_e_c_lo + pv.k * ln_1pu).clamp(-60.0 - hi, 88.0 - hi);
+        let inner = f32_math::exp_split(hi, lo);
+        let g32 = 1.0 - pv.lambda * f32_math::exp_m1(inner);
+        let one = theta <= pv.theta0 || (STEEP && u < -0.5);
+        let f64_form = d1 > 0.0 || !(g32 >= G1_F64_BELOW);
+        *gj = if one {
+            1.0
+        } else if f64_form {
+            -1.0
+        } else {
+            g32.min(1.0)
+        };
+    }
+}
+
 impl FastShadow for FastSmith {
+    #[inline(always)]
     fn direction_quantity(w: DVec3) -> f64 {
         mu_of(w)
     }
 
-    fn fill(t: &FastTables, ch: usize, a: &[f64], g: &mut [f32]) {
-        if let Some(tables) = &t.m_tables {
-            let table = &tables[ch];
-            for (gj, aj) in g.iter_mut().zip(a) {
-                *gj = table.g1(*aj as f32);
-            }
-        } else {
+    #[inline(always)]
+    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
+        let Some(tables) = &t.m_tables else {
             g.fill(1.0);
+            return;
+        };
+        let table = &tables[ch];
+        let last = table.coeffs.len() - 1;
+        let last_f = last as f32;
+        for (gj, &mu64) in g.iter_mut().zip(a) {
+            let mu = mu64 as f32;
+            // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
+            // below the table's node spacing.
+            let x = mu * table.inv_alpha;
+            let q = f32_math::ln(x + (x * x + 1.0).sqrt());
+            // pos ≥ 0, so truncation is floor (floorf is a libm call without SSE4.1).
+            let pos = (q * table.inv_h).clamp(0.0, last_f);
+            let idx = (pos as usize).min(last);
+            let tau = pos - idx as f32;
+            let c = table.coeffs[idx];
+            let m = c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
+            let m = if q < table.q_max { m.max(0.0) } else { 0.0 };
+            let g1 = mu / (mu + m);
+            *gj = if mu.is_finite() { g1 } else { 1.0 };
         }
     }
 }
 
 impl Prepared {
+    #[inline(always)]
     fn fast_loop<S: FastShadow>(
         &self,
         wi: &[DVec3],
@@ -448,72 +613,74 @@ impl Prepared {
         out: &mut [[f32; 3]],
     ) {
         let t = self.fast_tables();
-        let diffuse = if components.has(Component::Diffuse) {
-            t.diffuse
-        } else {
-            [0.0; 3]
-        };
-        let specular = components.has(Component::Specular);
+        let diffuse = fast_block::gated(components, Component::Diffuse, t.diffuse);
         let n = wi.len().min(wo.len()).min(out.len());
+        let live: [bool; 3] = std::array::from_fn(|ch| t.rho_s[ch] != 0.0);
+        if !components.has(Component::Specular) || live == [false; 3] {
+            out[..n].fill(diffuse);
+            return;
+        }
         let mut block = Block {
-            len: 0,
             tan2: [0.0; BLOCK],
-            fresnel: [[0.0; BLOCK]; 3],
+            cos_d: [1.0; BLOCK],
             inv_norm: [0.0; BLOCK],
-            a_i: [0.0; BLOCK],
-            a_o: [0.0; BLOCK],
+            ln_sec4: [0.0; BLOCK],
+            dir: [0.0; 2 * BLOCK],
+            g: [1.0; 2 * BLOCK],
+            spec: [[0.0; BLOCK]; 3],
         };
-        let mut g_i = [0.0f32; BLOCK];
-        let mut g_o = [0.0f32; BLOCK];
-        let mut start = 0;
-        while start < n {
-            let len = BLOCK.min(n - start);
-            let out_block = &mut out[start..start + len];
-            out_block.fill(diffuse);
-            if specular {
-                block.len = len;
-                for j in 0..len {
-                    let (a, b) = (wi[start + j], wo[start + j]);
-                    let hv = HalfVector::new(a, b);
-                    block.tan2[j] = hv.tan2_theta_h as f32;
-                    for (f, ch) in block.fresnel.iter_mut().zip(&self.channels) {
-                        f[j] = ch.fresnel.eval(hv.cos_theta_d) as f32;
-                    }
-                    block.inv_norm[j] = (FRAC_1_PI / (a.z * b.z)) as f32;
-                    block.a_i[j] = S::direction_quantity(a);
-                    block.a_o[j] = S::direction_quantity(b);
-                }
-                for ch in 0..3 {
-                    S::fill(t, ch, &block.a_i[..len], &mut g_i[..len]);
-                    S::fill(t, ch, &block.a_o[..len], &mut g_o[..len]);
-                    specular_channel(t, ch, &block, &g_i, &g_o, out_block);
-                }
+        for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+            let len = wi.len();
+            for j in 0..len {
+                let (a, b) = (wi[j], wo[j]);
+                let hv = HalfVector::new(a, b);
+                block.tan2[j] = hv.tan2_theta_h;
+                block.cos_d[j] = hv.cos_theta_d;
+                block.inv_norm[j] = (FRAC_1_PI / (a.z * b.z)) as f32;
+                // From the rounded 1 + tan²θh: an absolute 1.2e-7 on ln D.
+                block.ln_sec4[j] = 2.0 * f32_math::ln(1.0 + hv.tan2_theta_h as f32);
+                block.dir[j] = S::direction_quantity(a);
+                block.dir[BLOCK + j] = S::direction_quantity(b);
             }
-            start += len;
+            for ch in 0..3 {
+                if !live[ch] {
+                    block.spec[ch] = [0.0; BLOCK];
+                    continue;
+                }
+                S::fill(t, ch, &block.dir, &mut block.g);
+                specular_channel(t, ch, &mut block);
+            }
+            fast_block::write_rows(out, diffuse, &block.spec);
         }
     }
 }
 
-/// The straight-line f32 specular loop of one channel over a block.
-#[inline]
-fn specular_channel(
-    t: &FastTables,
-    ch: usize,
-    block: &Block,
-    g_i: &[f32; BLOCK],
-    g_o: &[f32; BLOCK],
-    out: &mut [[f32; 3]],
-) {
-    let (alpha, inv_alpha, p) = (t.alpha[ch], t.inv_alpha[ch], t.p[ch]);
-    let (ln_k_over_pi, rho_s) = (t.ln_k_over_pi[ch], t.rho_s[ch]);
-    for j in 0..block.len {
+/// The straight-line specular loop of one channel over a block: F and the D exponent formed
+/// in f64 (F cancels near its zero; t reaches 800, so −t is split into an exact f32 head and
+/// a tail), the rest in f32.
+#[inline(always)]
+fn specular_channel(t: &FastTables, ch: usize, block: &mut Block) {
+    let (alpha, inv_alpha) = (t.alpha[ch], t.inv_alpha[ch]);
+    let ln_k_over_pi_biased = t.ln_k_over_pi[ch] + F32_LOBE_BIAS as f64;
+    let (p, rho_s, fresnel) = (t.p[ch], t.rho_s[ch], t.fresnel[ch]);
+    let (g_i, g_o) = block.g.split_at(BLOCK);
+    for j in 0..BLOCK {
         let tan2 = block.tan2[j];
         let tt = alpha + tan2 * inv_alpha;
-        // One exponent: ln K − ln π − t − p ln t + 2 ln(1 + tan²θh); far tails underflow to 0.
-        let ln_d = ln_k_over_pi - tt - p * tt.ln() + 2.0 * tan2.ln_1p();
-        let d = ln_d.exp();
-        let f = block.fresnel[ch][j];
-        out[j][ch] += rho_s * f * d * g_i[j] * g_o[j] * block.inv_norm[j];
+        let head64 = ln_k_over_pi_biased - tt;
+        let head = head64 as f32;
+        let tail = (head64 - head as f64) as f32;
+        let tt32 = tt as f32;
+        // ln D + bias = ln K − ln π + bias − t − p ln t + 2 ln(1 + tan²θh).
+        let lo = tail - p * f32_math::ln(tt32) + block.ln_sec4[j];
+        let hi = head.max(-150.0);
+        let d = if tt32 <= T_MAX_F32 && hi + lo >= EXP_MIN_F32 + F32_LOBE_BIAS {
+            f32_math::exp_split(hi, lo.clamp(-64.0, 64.0))
+        } else {
+            0.0
+        };
+        let f = fresnel.eval(block.cos_d[j]) as f32;
+        block.spec[ch][j] = rho_s * f * d * g_i[j] * g_o[j] * block.inv_norm[j];
     }
 }
 
@@ -525,9 +692,57 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.fast_tables().avx2 {
+            // SAFETY: `avx2` is true only when `is_x86_feature_detected!("avx2")` returned
+            // true, so the CPU executes every instruction of the AVX2 build.
+            unsafe { self.fast_avx2(wi, wo, components, out) };
+            return;
+        }
+        self.fast_baseline(wi, wo, components, out);
+    }
+}
+
+impl Prepared {
+    fn fast_baseline(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
         match self.shadowing {
             Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
             Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
         }
+    }
+
+    /// The same loops compiled with AVX2 (8 lanes, SSE4.1 floor and blends). Same operations
+    /// in the same order (no FMA contraction), so the values equal the baseline's.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fast_avx2(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        match self.shadowing {
+            Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
+            Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
+        }
+    }
+}
+
+/// Whether the AVX2 build may run on this CPU.
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }

@@ -16,6 +16,8 @@
 //!   the rounding of the sum never enters.
 //! - [`exp2`]: the Löw models' (1 + y)^(−C): any argument, exactly 0 below 2^−126 (never a
 //!   subnormal with lost digits), clamped above 127.
+//! - [`exp_m1`]: `bagher_sgd`'s fitted G1, 1 − λ·(e^x − 1) with λ up to 1e8: e^x − 1 to full
+//!   relative accuracy as x → 0, x clamped to [−87, 88].
 //! - [`ln`] (all positive f32, subnormals included) and [`ln_1p`] ([−½, ½], full relative
 //!   accuracy at 0) through 2 atanh(t), t = x/(2 + x), to t¹³; about 1–2 ulp.
 //! - [`log2`]: positive normal arguments, 2 atanh(s), s = (m − 1)/(m + 1), to s⁹ (absolute
@@ -209,6 +211,29 @@ pub fn erfcx_from_t(t: f32) -> f32 {
                                 + t * (6.465_965e-1
                                     + t * (-2.147_750_8e-1 + t * 2.896_629_5e-2))))))));
     t * q
+}
+
+/// e^x − 1 for x in [−87, 88] (clamped), keeping its relative digits as x → 0 (about 2 ulp):
+/// x = k ln 2 + r as in [`exp`], then 2^k (e^r − 1) + (2^k − 1) with e^r − 1 a degree-8 Taylor
+/// polynomial without its leading 1 (truncation ≈ 6e-10 relative), so k = 0 never subtracts.
+#[inline(always)]
+pub fn exp_m1(x: f32) -> f32 {
+    let x = x.clamp(-87.0, 88.0);
+    // k from the low mantissa bits of the rounded sum, as in [`exp_split`]: no saturating
+    // float-to-int conversion, which does not vectorise.
+    let shifted = x * LOG2_E + ROUND_MAGIC;
+    let k = shifted - ROUND_MAGIC;
+    let k_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let em1_r = r
+        * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0
+                            + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0))))))));
+    let two_k = pow2i(k_int);
+    two_k * em1_r + (two_k - 1.0)
 }
 
 #[cfg(test)]
