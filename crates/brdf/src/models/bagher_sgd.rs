@@ -14,6 +14,8 @@
 //! cached per distinct θ) and a per-request Chebyshev table of it for batches (`eval_batch`,
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
+use super::fast_block::{self, BLOCK};
+use super::F32_LOBE_BIAS;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::Sgd;
 use crate::microfacet::sgd_fitted_g1::FittedG1;
@@ -22,8 +24,6 @@ use crate::microfacet::{Distribution, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::special::f32_math;
-use super::fast_block::{self, BLOCK};
-use super::F32_LOBE_BIAS;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
@@ -344,6 +344,8 @@ impl Brdf for Prepared {
 const EXP_MIN_F32: f32 = -104.0;
 /// D = 0 once t > 800 (the reference's cut).
 const T_MAX_F32: f32 = 800.0;
+/// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
+const ROUND_MAGIC: f32 = 12_582_912.0;
 /// Where the fitted G1 falls below this, 1 − λ·expm1(·) has cancelled a digit: those
 /// directions take the f64 form (they are the rare near-grazing ones).
 const G1_F64_BELOW: f32 = 0.1;
@@ -449,6 +451,8 @@ struct Block {
     ln_sec4: [f32; BLOCK],
     /// θ (fitted) or μ (smith) of wi (first BLOCK) and wo (second BLOCK).
     dir: [f64; 2 * BLOCK],
+    /// z of wi and wo, same layout.
+    z: [f64; 2 * BLOCK],
     /// G1 per direction of the current channel, same layout.
     g: [f32; 2 * BLOCK],
     spec: [[f32; BLOCK]; 3],
@@ -456,8 +460,8 @@ struct Block {
 
 /// The G1 flavour of the fast loop, chosen once outside it (monomorphised).
 trait FastShadow {
-    /// The f64 quantity of a direction that G1 depends on (θ or μ).
-    fn direction_quantity(w: DVec3) -> f64;
+    /// The f64 quantity of a direction that G1 depends on (θ or μ), from x² + y² and z.
+    fn direction_quantity(r2: f64, z: f64) -> f64;
     /// G1 of one channel for each quantity of a block.
     fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]);
 }
@@ -495,7 +499,13 @@ fn atan2_first_quadrant(y: f64, x: f64) -> f64 {
     for c in ATAN_P[..9].iter().rev() {
         poly = poly * s + c;
     }
-    let a = v + v * s * poly + if big { std::f64::consts::FRAC_PI_4 } else { 0.0 };
+    let a = v
+        + v * s * poly
+        + if big {
+            std::f64::consts::FRAC_PI_4
+        } else {
+            0.0
+        };
     if swap {
         FRAC_PI_2 - a
     } else {
@@ -506,8 +516,8 @@ fn atan2_first_quadrant(y: f64, x: f64) -> f64 {
 impl FastShadow for FastFitted {
     /// θ = atan2(√(x² + y²), z) (the reference's form; z ≥ the cosine floor).
     #[inline(always)]
-    fn direction_quantity(w: DVec3) -> f64 {
-        atan2_first_quadrant((w.x * w.x + w.y * w.y).sqrt(), w.z)
+    fn direction_quantity(r2: f64, z: f64) -> f64 {
+        atan2_first_quadrant(r2.sqrt(), z)
     }
 
     #[inline(always)]
@@ -571,8 +581,9 @@ fn fitted_loop<const STEEP: bool>(pv: &Pivot, a: &[f64; 2 * BLOCK], g: &mut [f32
 
 impl FastShadow for FastSmith {
     #[inline(always)]
-    fn direction_quantity(w: DVec3) -> f64 {
-        mu_of(w)
+    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0).
+    fn direction_quantity(r2: f64, z: f64) -> f64 {
+        z / r2.sqrt()
     }
 
     #[inline(always)]
@@ -584,19 +595,38 @@ impl FastShadow for FastSmith {
         let table = &tables[ch];
         let last = table.coeffs.len() - 1;
         let last_f = last as f32;
-        for (gj, &mu64) in g.iter_mut().zip(a) {
-            let mu = mu64 as f32;
+        let mut idx = [0u32; 2 * BLOCK];
+        let mut tau = [0.0f32; 2 * BLOCK];
+        let mut inside = [0.0f32; 2 * BLOCK];
+        // Vectorised: the node position, floor(pos) as round(pos − ½) by the rounding trick
+        // (at an exact node either neighbour interval gives the same spline value).
+        for (((ij, tj), inj), &mu64) in idx
+            .iter_mut()
+            .zip(tau.iter_mut())
+            .zip(inside.iter_mut())
+            .zip(a)
+        {
+            let x = mu64 as f32 * table.inv_alpha;
             // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
-            // below the table's node spacing.
-            let x = mu * table.inv_alpha;
+            // below the node spacing.
             let q = f32_math::ln(x + (x * x + 1.0).sqrt());
-            // pos ≥ 0, so truncation is floor (floorf is a libm call without SSE4.1).
             let pos = (q * table.inv_h).clamp(0.0, last_f);
-            let idx = (pos as usize).min(last);
-            let tau = pos - idx as f32;
-            let c = table.coeffs[idx];
-            let m = c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
-            let m = if q < table.q_max { m.max(0.0) } else { 0.0 };
+            let shifted = (pos - 0.5) + ROUND_MAGIC;
+            let node = (shifted - ROUND_MAGIC).max(0.0);
+            let node_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+            *ij = node_int.clamp(0, last as i32) as u32;
+            *tj = pos - node;
+            *inj = if q < table.q_max { 1.0 } else { 0.0 };
+        }
+        // Scalar: the look-up.
+        for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
+            let c = table.coeffs[(ij as usize).min(last)];
+            *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
+        }
+        // Vectorised: G1 = μ/(μ + M); M = 0 beyond the table (M/μ < e^−745 there).
+        for ((gj, &mu64), &inj) in g.iter_mut().zip(a).zip(&inside) {
+            let mu = mu64 as f32;
+            let m = if inj > 0.0 { gj.max(0.0) } else { 0.0 };
             let g1 = mu / (mu + m);
             *gj = if mu.is_finite() { g1 } else { 1.0 };
         }
@@ -626,6 +656,7 @@ impl Prepared {
             inv_norm: [0.0; BLOCK],
             ln_sec4: [0.0; BLOCK],
             dir: [0.0; 2 * BLOCK],
+            z: [1.0; 2 * BLOCK],
             g: [1.0; 2 * BLOCK],
             spec: [[0.0; BLOCK]; 3],
         };
@@ -636,11 +667,20 @@ impl Prepared {
                 let hv = HalfVector::new(a, b);
                 block.tan2[j] = hv.tan2_theta_h;
                 block.cos_d[j] = hv.cos_theta_d;
-                block.inv_norm[j] = (FRAC_1_PI / (a.z * b.z)) as f32;
+                block.dir[j] = a.x * a.x + a.y * a.y;
+                block.dir[BLOCK + j] = b.x * b.x + b.y * b.y;
+                block.z[j] = a.z;
+                block.z[BLOCK + j] = b.z;
+            }
+            // Vectorised over the block's pairs and directions (SoA).
+            for j in 0..BLOCK {
+                let (z_i, z_o) = (block.z[j], block.z[BLOCK + j]);
+                block.inv_norm[j] = (FRAC_1_PI / (z_i * z_o)) as f32;
                 // From the rounded 1 + tan²θh: an absolute 1.2e-7 on ln D.
-                block.ln_sec4[j] = 2.0 * f32_math::ln(1.0 + hv.tan2_theta_h as f32);
-                block.dir[j] = S::direction_quantity(a);
-                block.dir[BLOCK + j] = S::direction_quantity(b);
+                block.ln_sec4[j] = 2.0 * f32_math::ln(1.0 + block.tan2[j] as f32);
+            }
+            for (d, &z) in block.dir.iter_mut().zip(&block.z) {
+                *d = S::direction_quantity(*d, z);
             }
             for ch in 0..3 {
                 if !live[ch] {
@@ -721,13 +761,7 @@ impl Prepared {
     /// in the same order (no FMA contraction), so the values equal the baseline's.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn fast_avx2(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+    fn fast_avx2(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         match self.shadowing {
             Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
             Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
