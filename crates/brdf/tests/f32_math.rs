@@ -109,3 +109,23 @@ fn exp_wide_and_erfc_accuracy() {
     assert!(worst_erfc < 5e-7, "erfc {worst_erfc:e}");
     assert!(worst_erfcx < 5e-7, "erfcx {worst_erfcx:e}");
 }
+
+#[test]
+fn exp_m1_accuracy() {
+    use brdf::special::f32_math::exp_m1;
+    let mut worst: f64 = 0.0;
+    for i in 0..=200_000 {
+        let x = -87.0 + 175.0 * i as f32 / 200_000.0;
+        worst = worst.max(ulps(exp_m1(x), (x as f64).exp_m1()));
+    }
+    // Near 0, where e^x − 1 would cancel: relative digits kept down to the smallest normal.
+    for k in 0..126 {
+        for sign in [1.0f32, -1.0] {
+            let x = sign * 2f32.powi(-k) * 1.37;
+            worst = worst.max(ulps(exp_m1(x), (x as f64).exp_m1()));
+        }
+    }
+    assert!(worst <= 3.0, "exp_m1: {worst} ulp");
+    assert_eq!(exp_m1(0.0), 0.0);
+    assert!(exp_m1(f32::INFINITY).is_finite() && exp_m1(f32::NEG_INFINITY) == -1.0);
+}

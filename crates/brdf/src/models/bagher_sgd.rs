@@ -133,6 +133,12 @@ impl Model for BagherSgd {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)?))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Result<Prepared, ParamError> {
+    {
         let shadowing = match params.choice("shadowing") {
             "smith" => Shadowing::Smith,
             _ => Shadowing::Fitted,
@@ -169,14 +175,14 @@ impl Model for BagherSgd {
             Shadowing::Smith => Some(channels.map(|ch| G1Table::new(ch.smith))),
             Shadowing::Fitted => None,
         };
-        Ok(Box::new(Prepared {
+        Ok(Prepared {
             diffuse: super::lambertian(rho_d),
             channels,
             shadowing,
             smith_tables,
             smith_cache: std::array::from_fn(|_| Mutex::new(HashMap::new())),
             fast_tables: OnceLock::new(),
-        }))
+        })
     }
 }
 
@@ -401,6 +407,83 @@ impl Pivot {
     }
 }
 
+/// Intervals of [`G1Table32`].
+const G1_TABLE_INTERVALS: usize = 1024;
+/// G1 below 1 − this is tabulated; closer to 1 it is set to 1.
+const G1_TABLE_EPS: f64 = 1e-9;
+/// A table is used only if it holds G1 to this relative error at its interval midpoints.
+const G1_TABLE_TOL: f64 = 2e-7;
+/// 1.5·2^52: adding and subtracting it rounds an f64 of magnitude < 2^51 to an integer.
+const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
+
+/// The fitted G1 of a steep channel (k ≥ [`STEEP_K`]) as a cubic Hermite table in θ over
+/// [θ_lo, θc], where it falls from 1 − [`G1_TABLE_EPS`] to 0.1: in y = k ln(1 + u) that is
+/// y ∈ [ln(ε/0.9)-ish, 0] whatever k is, so a fixed node count holds it (checked when
+/// built). The position is formed in f64 from θ (a sharp fit needs θ's f64 digits).
+#[derive(Clone, Debug)]
+struct G1Table32 {
+    theta_lo: f64,
+    inv_h: f64,
+    /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
+    coeffs: Vec<[f32; 4]>,
+}
+
+impl G1Table32 {
+    /// None where the table would not hold G1 to [`G1_TABLE_TOL`] (the analytic f32 form is
+    /// used then).
+    fn new(g: &FittedG1, pivot: &Pivot) -> Option<G1Table32> {
+        if !g.active || !pivot.steep {
+            return None;
+        }
+        let (theta0, theta_c, k) = (g.theta0, pivot.theta_c, g.k);
+        let w = theta_c - theta0;
+        // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
+        let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
+        let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / k).exp()).max(theta0 + 0.01 * w);
+        if !(theta_lo < theta_c) || !(w > 0.0) {
+            return None;
+        }
+        let n = G1_TABLE_INTERVALS;
+        let h = (theta_c - theta_lo) / n as f64;
+        let g1 = |theta: f64| -> (f64, f64) {
+            // G1 and dG1/dθ (unclamped: inside the window G1 ∈ [0.1, 1]).
+            let ln_e = g.ln_c + k * (theta - theta0).ln();
+            let e = ln_e.exp();
+            (
+                1.0 - g.lambda * e.exp_m1(),
+                -g.lambda * e.exp() * e * k / (theta - theta0),
+            )
+        };
+        let nodes: Vec<(f64, f64)> = (0..=n).map(|i| g1(theta_lo + i as f64 * h)).collect();
+        let mut coeffs = Vec::with_capacity(n);
+        for i in 0..n {
+            let (y0, s0) = nodes[i];
+            let (y1, s1) = nodes[i + 1];
+            let (d0, d1) = (s0 * h, s1 * h);
+            let c = [
+                y0,
+                d0,
+                3.0 * (y1 - y0) - 2.0 * d0 - d1,
+                2.0 * (y0 - y1) + d0 + d1,
+            ];
+            let c32 = c.map(|v| v as f32);
+            for tau in [0.25f32, 0.5, 0.75] {
+                let want = g.g1(theta_lo + (i as f64 + tau as f64) * h);
+                let got = c32[0] + tau * (c32[1] + tau * (c32[2] + tau * c32[3]));
+                if !(((got as f64 - want) / want).abs() <= G1_TABLE_TOL) {
+                    return None;
+                }
+            }
+            coeffs.push(c32);
+        }
+        Some(G1Table32 {
+            theta_lo,
+            inv_h: 1.0 / h,
+            coeffs,
+        })
+    }
+}
+
 /// Per-channel constants of the fast path, built in f64 once per request.
 struct FastTables {
     diffuse: [f32; 3],
@@ -414,6 +497,8 @@ struct FastTables {
     fresnel: [BagherFresnel; 3],
     fitted: [FittedG1; 3],
     pivots: [Pivot; 3],
+    /// Tabulated fitted G1 of the steep channels (`shadowing = fitted`).
+    g1_tables: [Option<G1Table32>; 3],
     /// Smith G1 tables (built only for `shadowing = smith`).
     m_tables: Option<[MTable; 3]>,
     /// Run the AVX2 build of the loops (set only when the CPU has AVX2).
@@ -433,6 +518,10 @@ impl FastTables {
             fresnel: ch.map(|c| c.fresnel),
             fitted: ch.map(|c| c.fitted),
             pivots: ch.map(|c| Pivot::new(&c.fitted)),
+            g1_tables: std::array::from_fn(|i| match p.shadowing {
+                Shadowing::Fitted => G1Table32::new(&ch[i].fitted, &Pivot::new(&ch[i].fitted)),
+                Shadowing::Smith => None,
+            }),
             m_tables: match p.shadowing {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
                 Shadowing::Fitted => None,
@@ -527,7 +616,9 @@ impl FastShadow for FastFitted {
             g.fill(1.0);
             return;
         }
-        if pivot.steep {
+        if let Some(table) = &t.g1_tables[ch] {
+            fitted_table(pivot, table, a, g);
+        } else if pivot.steep {
             fitted_loop::<true>(pivot, a, g);
         } else {
             fitted_loop::<false>(pivot, a, g);
@@ -539,6 +630,43 @@ impl FastShadow for FastFitted {
                 *gj = fitted.g1(*theta) as f32;
             }
         }
+    }
+}
+
+/// The tabulated fitted G1 of a steep channel, or −1 where the f64 form must be used (above
+/// θc, where G1 < 0.1).
+#[inline(always)]
+fn fitted_table(pv: &Pivot, table: &G1Table32, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
+    let last = table.coeffs.len() - 1;
+    let last_f = last as f64;
+    let mut idx = [0u32; 2 * BLOCK];
+    let mut tau = [0.0f32; 2 * BLOCK];
+    // Vectorised: node and τ in f64, floor as round(pos − ½) (at an exact node either
+    // neighbour interval gives the same value).
+    for ((ij, tj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(a) {
+        let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
+        let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
+        let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
+        let node_int = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC_F64.to_bits() as i64);
+        *ij = node_int.clamp(0, last as i64) as u32;
+        *tj = (pos - node) as f32;
+    }
+    // Scalar: the look-up.
+    for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
+        let c = table.coeffs[(ij as usize).min(last)];
+        *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
+    }
+    // Vectorised: 1 below the window, the f64 form above θc.
+    for (gj, &theta) in g.iter_mut().zip(a) {
+        let one = theta <= table.theta_lo;
+        let f64_form = theta > pv.theta_c || !(*gj >= G1_F64_BELOW);
+        *gj = if one {
+            1.0
+        } else if f64_form {
+            -1.0
+        } else {
+            gj.min(1.0)
+        };
     }
 }
 
@@ -778,5 +906,63 @@ fn avx2_available() -> bool {
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamInput;
+
+    fn prepared(shadowing: &str, k: f64) -> Prepared {
+        let sh = ParamInput::Name(shadowing.to_string());
+        let k = ParamInput::Array(vec![k, 24.0, 3.0]);
+        let input = vec![("shadowing", &sh), ("k", &k)];
+        let params = Params::resolve(INFO.parameters, input).expect("valid");
+        prepare_concrete(&params).expect("valid")
+    }
+
+    #[test]
+    fn avx2_and_baseline_builds_agree() {
+        if !avx2_available() {
+            return;
+        }
+        let n = 1000;
+        let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for j in 0..n {
+            let x = j as f64;
+            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5708), x * 0.37);
+            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5708), -x * 0.91);
+            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
+            wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        for shadowing in ["fitted", "smith"] {
+            for k in [0.5, 24.0, 900.0] {
+                let p = prepared(shadowing, k);
+                let mut a = vec![[0.0f32; 3]; n];
+                let mut b = vec![[0.0f32; 3]; n];
+                p.fast_baseline(&wi, &wo, comps, &mut a);
+                // SAFETY: guarded by avx2_available() above.
+                unsafe { p.fast_avx2(&wi, &wo, comps, &mut b) };
+                for j in 0..n {
+                    for ch in 0..3 {
+                        assert_eq!(a[j][ch].to_bits(), b[j][ch].to_bits(), "{shadowing} k {k}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn atan2_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=100_000 {
+            let theta = std::f64::consts::FRAC_PI_2 * i as f64 / 100_000.0;
+            let (y, x) = (theta.sin(), theta.cos().max(1e-6));
+            let want = y.atan2(x);
+            worst = worst.max((atan2_first_quadrant(y, x) - want).abs());
+        }
+        assert!(worst < 1e-15, "atan2 abs error {worst:e}");
     }
 }
