@@ -440,7 +440,7 @@ impl G1Table32 {
         // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
         let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
         let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / k).exp()).max(theta0 + 0.01 * w);
-        if !(theta_lo < theta_c) || !(w > 0.0) {
+        if theta_lo.is_nan() || theta_lo >= theta_c || w.is_nan() || w <= 0.0 {
             return None;
         }
         let n = G1_TABLE_INTERVALS;
@@ -470,7 +470,8 @@ impl G1Table32 {
             for tau in [0.25f32, 0.5, 0.75] {
                 let want = g.g1(theta_lo + (i as f64 + tau as f64) * h);
                 let got = c32[0] + tau * (c32[1] + tau * (c32[2] + tau * c32[3]));
-                if !(((got as f64 - want) / want).abs() <= G1_TABLE_TOL) {
+                let err = ((got as f64 - want) / want).abs();
+                if err.is_nan() || err > G1_TABLE_TOL {
                     return None;
                 }
             }
@@ -659,7 +660,7 @@ fn fitted_table(pv: &Pivot, table: &G1Table32, a: &[f64; 2 * BLOCK], g: &mut [f3
     // Vectorised: 1 below the window, the f64 form above θc.
     for (gj, &theta) in g.iter_mut().zip(a) {
         let one = theta <= table.theta_lo;
-        let f64_form = theta > pv.theta_c || !(*gj >= G1_F64_BELOW);
+        let f64_form = theta > pv.theta_c || gj.is_nan() || *gj < G1_F64_BELOW;
         *gj = if one {
             1.0
         } else if f64_form {
@@ -696,7 +697,7 @@ fn fitted_loop<const STEEP: bool>(pv: &Pivot, a: &[f64; 2 * BLOCK], g: &mut [f32
         let inner = f32_math::exp_split(hi, lo);
         let g32 = 1.0 - pv.lambda * f32_math::exp_m1(inner);
         let one = theta <= pv.theta0 || (STEEP && u < -0.5);
-        let f64_form = d1 > 0.0 || !(g32 >= G1_F64_BELOW);
+        let f64_form = d1 > 0.0 || g32.is_nan() || g32 < G1_F64_BELOW;
         *gj = if one {
             1.0
         } else if f64_form {
@@ -810,8 +811,8 @@ impl Prepared {
             for (d, &z) in block.dir.iter_mut().zip(&block.z) {
                 *d = S::direction_quantity(*d, z);
             }
-            for ch in 0..3 {
-                if !live[ch] {
+            for (ch, &is_live) in live.iter().enumerate() {
+                if !is_live {
                     block.spec[ch] = [0.0; BLOCK];
                     continue;
                 }
@@ -931,8 +932,8 @@ mod tests {
         let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for j in 0..n {
             let x = j as f64;
-            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5708), x * 0.37);
-            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5708), -x * 0.91);
+            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(FRAC_PI_2), x * 0.37);
+            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(FRAC_PI_2), -x * 0.91);
             wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
             wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
         }
