@@ -801,6 +801,16 @@ impl Prepared {
                 block.z[j] = a.z;
                 block.z[BLOCK + j] = b.z;
             }
+            // A short last block: its unused slots become normal incidence (G1 = 1 there for
+            // most fits), so stale angles do not send them to the f64 G1.
+            for j in len..BLOCK {
+                block.tan2[j] = 0.0;
+                block.cos_d[j] = 1.0;
+                block.dir[j] = 0.0;
+                block.dir[BLOCK + j] = 0.0;
+                block.z[j] = 1.0;
+                block.z[BLOCK + j] = 1.0;
+            }
             // Vectorised over the block's pairs and directions (SoA).
             for j in 0..BLOCK {
                 let (z_i, z_o) = (block.z[j], block.z[BLOCK + j]);
