@@ -14,12 +14,14 @@
 //!
 //! with T = 1 − F. Not reciprocal: E, θt and α_o depend on wi only.
 
+use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::corner_cube;
 use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -101,39 +103,19 @@ impl Model for GuoRetro {
         let prepared = Prepared {
             ks,
             alpha2: alpha * alpha,
-            inv_alpha2: 1.0 / (alpha * alpha),
             beckmann: Beckmann::new(alpha),
             interface,
             lobe_width,
             diffuse_scale,
-            fast: FastConstants {
-                ks: ks as f32,
-                inv_alpha: (1.0 / alpha) as f32,
-                inv_pi_alpha2: (1.0 / (PI * alpha * alpha)) as f32,
-                eta2: interface.eta2 as f32,
-                eta2_minus_1: interface.eta2_minus_1 as f32,
-                diffuse_scale: diffuse_scale.map(|v| v as f32),
-            },
+            fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
         };
         Ok(Box::new(prepared))
     }
 }
 
-/// Per-request constants of the f32 path.
-#[derive(Clone, Copy, Debug)]
-struct FastConstants {
-    ks: f32,
-    inv_alpha: f32,
-    inv_pi_alpha2: f32,
-    eta2: f32,
-    eta2_minus_1: f32,
-    diffuse_scale: [f32; 3],
-}
-
 struct Prepared {
     ks: f64,
     alpha2: f64,
-    inv_alpha2: f64,
     beckmann: Beckmann,
     interface: Interface,
     lobe_width: LobeWidth,
@@ -254,188 +236,357 @@ impl Prepared {
 }
 
 // ---------------------------------------------------------------------------------------------
-// f32 path. The direction-derived quantities (tan²θh, cos θd, tan²θ′ from the cross product,
-// η cos θt, α_o², the two lobe exponents, the position in the E table and E itself) are formed
-// in f64 and rounded once; everything after that (G1 with erfc, Fresnel, transmittances, the
-// exponentials and all products) is f32. Exponentials are split as exp(−e/2)·P·exp(−e/2) so that no intermediate becomes
-// subnormal while the result is a normal f32.
+// f32 path, in blocks of `BLOCK` pairs:
+// (1) f64, from the f64 inputs: the two lobe exponents (each split into an f32 hi + lo pair,
+//     so that their rounding never enters the exponential), 1 + tan² of both lobes, α_o⁻²,
+//     the squared sines and θt (by half angles and a series: no atan2 call, so the loop
+//     vectorises), then, in a short scalar loop, E(θt) from the table;
+// (2) one straight-line f32 loop (selects only, `f32_math` special functions) for G1 ×3,
+//     Fresnel, the transmittances and the products;
+// (3) the rows. The requested components are const generics, chosen once per call.
 
-/// f32 exponent cut: beyond it the lobe is below 1e-30 for every parameter in range.
-const EXP_CUT_F32: f32 = 104.0;
+/// The lobes are evaluated as e^(F32_LOBE_BIAS − e) (see [`super::F32_LOBE_BIAS`]), cut at
+/// e > `EXP_CUT`: the argument stays in [−84, 20], so the f32 exponential is a normal number
+/// while the factors (up to ~1e18) can still lift the product above 1e-30.
+const EXP_CUT: f64 = 104.0;
+/// hi part of a cut exponent (any value below −84 − 1 selects 0 in stage 2).
+const CUT_SENTINEL: f32 = -1.0e4;
+const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
 
-/// Smith G1 for Beckmann from a = 1/(α tan θ) (erfc form, as in the f64 piece). Λ < 1e-9 for
-/// a > 4, so G1 = 1 in f32 there.
-#[inline(always)]
-fn g1_f32(a: f32) -> f32 {
-    let lambda = 0.5 * (libm::expf(-a * a) / (a * 1.772_453_9) - libm::erfcf(a));
-    let lambda = if a > 4.0 { 0.0 } else { lambda.max(0.0) };
-    1.0 / (1.0 + lambda)
+/// Per-request constants of the f32 path.
+#[derive(Clone, Copy, Debug)]
+struct FastConstants {
+    inv_alpha2: f64,
+    eta: f64,
+    eta2: f64,
+    inv_eta: f64,
+    /// `derived`: 1/(2α²(η² − 1)²), so α_o⁻² = ci (η ct + ci)²·lobe_k with no division.
+    /// `as_ported`: α² (α_o⁻² = ct ci/(α² (ci + η ct)² (ct + ci))).
+    lobe_k: f64,
+    inv_alpha2_f32: f32,
+    eta2_f32: f32,
+    eta2_minus_1_f32: f32,
+    /// ks e^(−bias)/(4π α²): the specular amplitude with the lobe bias undone.
+    spec_k: f32,
+    /// e^(−bias)/π for the retro lobe.
+    retro_k: f32,
+    diffuse_scale: [f32; 3],
 }
 
-/// Cook's exact dielectric F(c) (see `microfacet::fresnel`), in f32.
+impl FastConstants {
+    fn new(alpha: f64, eta: f64, ks: f64, lobe_width: LobeWidth, diffuse_scale: [f64; 3]) -> Self {
+        let alpha2 = alpha * alpha;
+        let eta2_minus_1 = (eta - 1.0) * (eta + 1.0);
+        let unbias = super::f32_lobe_unbias();
+        FastConstants {
+            inv_alpha2: 1.0 / alpha2,
+            eta,
+            eta2: eta * eta,
+            inv_eta: 1.0 / eta,
+            lobe_k: match lobe_width {
+                LobeWidth::Derived => 1.0 / (2.0 * alpha2 * eta2_minus_1 * eta2_minus_1),
+                LobeWidth::AsPorted => alpha2,
+            },
+            inv_alpha2_f32: (1.0 / alpha2) as f32,
+            eta2_f32: (eta * eta) as f32,
+            eta2_minus_1_f32: eta2_minus_1 as f32,
+            spec_k: (ks * unbias / (4.0 * PI * alpha2)) as f32,
+            retro_k: (unbias / PI) as f32,
+            diffuse_scale: diffuse_scale.map(|v| v as f32),
+        }
+    }
+}
+
+/// Structure-of-arrays buffers of one block.
+struct Block {
+    ci: [f32; BLOCK],
+    co: [f32; BLOCK],
+    /// x² + y² of wi and wo, at least 1e-18 (G1 is 1 far above that: a² ≥ 36 already).
+    sin2_i: [f32; BLOCK],
+    sin2_o: [f32; BLOCK],
+    /// |H|² (cos θd = |H|/2).
+    len2: [f32; BLOCK],
+    /// Specular exponent bias − tan²θh/α² as hi + lo (hi = `CUT_SENTINEL` when cut).
+    eh_hi: [f32; BLOCK],
+    eh_lo: [f32; BLOCK],
+    /// 1 + tan²θh.
+    one_th: [f32; BLOCK],
+    /// Retro exponent bias − tan²θ′/α_o² as hi + lo.
+    ep_hi: [f32; BLOCK],
+    ep_lo: [f32; BLOCK],
+    /// 1 + tan²θ′ (capped at 1e10: larger values are always cut).
+    one_tp: [f32; BLOCK],
+    inv_alpha_o2: [f32; BLOCK],
+    /// θt in radians (f64: the table position near E → 0 needs it to ~1e-12).
+    theta_t: [f64; BLOCK],
+    era: [f32; BLOCK],
+    one_minus_era: [f32; BLOCK],
+    /// Results: the channel-independent part, and T(ci) T(co) (1 − E) for the diffuse rows.
+    surface: [f32; BLOCK],
+    diffuse: [f32; BLOCK],
+}
+
+impl Block {
+    fn new() -> Block {
+        Block {
+            ci: [0.0; BLOCK],
+            co: [0.0; BLOCK],
+            sin2_i: [0.0; BLOCK],
+            sin2_o: [0.0; BLOCK],
+            len2: [0.0; BLOCK],
+            eh_hi: [0.0; BLOCK],
+            eh_lo: [0.0; BLOCK],
+            one_th: [0.0; BLOCK],
+            ep_hi: [0.0; BLOCK],
+            ep_lo: [0.0; BLOCK],
+            one_tp: [0.0; BLOCK],
+            inv_alpha_o2: [0.0; BLOCK],
+            theta_t: [0.0; BLOCK],
+            era: [0.0; BLOCK],
+            one_minus_era: [0.0; BLOCK],
+            surface: [0.0; BLOCK],
+            diffuse: [0.0; BLOCK],
+        }
+    }
+}
+
+/// bias − e as an f32 pair hi + lo (exact to ~1e-15), or the cut sentinel when e > `EXP_CUT`.
 #[inline(always)]
-fn fresnel_f32(eta2_minus_1: f32, c: f32) -> f32 {
-    let g = (eta2_minus_1 + c * c).sqrt();
-    let g_plus_c = g + c;
-    let g_minus_c = eta2_minus_1 / g_plus_c;
-    let a = g_minus_c / g_plus_c;
-    let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
+fn split_exponent(e: f64) -> (f32, f32) {
+    let x = super::F32_LOBE_BIAS as f64 - e;
+    let hi = x as f32;
+    let lo = (x - hi as f64) as f32;
+    if e <= EXP_CUT {
+        (hi, lo)
+    } else {
+        (CUT_SENTINEL, 0.0)
+    }
+}
+
+/// θt = atan2(sin θi, η ct) without atan2: with A = η + η ct, tan(θt/2) = sin θi/A and
+/// tan(θt/4) = sin θi/(A + sqrt(A² + sin²θi)) ≤ tan(16.4°) (θt ≤ asin(1/1.1)), then the atan
+/// series to z¹¹ (z = tan²(θt/4) ≤ 0.06 where E > 0, i.e. θt < 55°: truncation < 1e-16).
+#[inline(always)]
+fn theta_t_f64(sin2_i: f64, eta: f64, eta_ct: f64) -> f64 {
+    let a = eta + eta_ct;
+    let t = sin2_i.sqrt() / (a + (a * a + sin2_i).sqrt());
+    let z = t * t;
+    let mut s = -1.0 / 23.0;
+    s = 1.0 / 21.0 + z * s;
+    s = -1.0 / 19.0 + z * s;
+    s = 1.0 / 17.0 + z * s;
+    s = -1.0 / 15.0 + z * s;
+    s = 1.0 / 13.0 + z * s;
+    s = -1.0 / 11.0 + z * s;
+    s = 1.0 / 9.0 + z * s;
+    s = -1.0 / 7.0 + z * s;
+    s = 1.0 / 5.0 + z * s;
+    s = -1.0 / 3.0 + z * s;
+    4.0 * (t + t * (z * s))
+}
+
+/// Stage 1: the f64 geometry of one block, rounded once.
+#[inline(always)]
+fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    b: &mut Block,
+) {
+    // E(θt) enters both the retro and the diffuse term.
+    let trans = RETRO || DIFF;
+    let n = wi.len().min(wo.len()).min(BLOCK);
+    for k in 0..n {
+        let (a, c) = (wi[k], wo[k]);
+        let sin2_i = a.x * a.x + a.y * a.y;
+        let sin2_o = c.x * c.x + c.y * c.y;
+        b.ci[k] = a.z as f32;
+        b.co[k] = c.z as f32;
+        b.sin2_i[k] = sin2_i.max(1e-18) as f32;
+        b.sin2_o[k] = sin2_o.max(1e-18) as f32;
+        if SPEC {
+            let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
+            let s2 = hx * hx + hy * hy;
+            let hz2 = hz * hz;
+            // The exponent reaches 104: it needs tan²θh to ~1e-9, so divide in f64.
+            let tan2_h = s2 / hz2;
+            let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
+            b.eh_hi[k] = hi;
+            b.eh_lo[k] = lo;
+            b.one_th[k] = (1.0 + tan2_h.min(1e10)) as f32;
+            b.len2[k] = (s2 + hz2) as f32;
+        }
+        let eta_ct = (p.eta2 - sin2_i).sqrt();
+        if RETRO {
+            let ci = a.z;
+            let cos_p = a.dot(c);
+            let cos_p2 = cos_p * cos_p;
+            let cross2 = a.cross(c).length_squared();
+            // α_o⁻² = num/den; one division serves the exponent, α_o⁻² and 1 + tan²θ′.
+            let (num, den) = if AS_PORTED {
+                let ct = eta_ct * p.inv_eta;
+                let s = ci + eta_ct;
+                (ct * ci, p.lobe_k * s * s * (ct + ci))
+            } else {
+                let s = eta_ct + ci;
+                (ci * s * s * p.lobe_k, 1.0)
+            };
+            let r = 1.0 / (cos_p2 * den);
+            let e = cross2 * num * r;
+            let (hi, lo) = split_exponent(if cos_p > 0.0 { e } else { f64::INFINITY });
+            b.ep_hi[k] = hi;
+            b.ep_lo[k] = lo;
+            // 1 + tan²θ′ = (|wi × wo|² + (wi·wo)²)/(wi·wo)².
+            b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
+            b.inv_alpha_o2[k] = if AS_PORTED { num / den } else { num } as f32;
+        }
+        if trans {
+            b.theta_t[k] = theta_t_f64(sin2_i, p.eta, eta_ct);
+        }
+    }
+    if trans {
+        let table = corner_cube::table();
+        for k in 0..n {
+            let (j, below, above) = corner_cube::position(b.theta_t[k]);
+            let era = table[j] * below + table[j + 1] * above;
+            b.era[k] = era as f32;
+            b.one_minus_era[k] = (1.0 - era) as f32;
+        }
+    }
+}
+
+/// Beckmann Λ from a² = 1/(α tan θ)² (capped at 36, where Λ < 1e-17):
+/// Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)); one division gives 1/a and t = 2/(2 + a).
+#[inline(always)]
+fn lambda_f32(a2: f32) -> f32 {
+    let a2 = a2.min(36.0);
+    let a = a2.sqrt();
+    let inv = 1.0 / (a * (2.0 + a));
+    let inv_a = (2.0 + a) * inv;
+    let t = 2.0 * a * inv;
+    let lambda =
+        0.5 * f32_math::exp_wide(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
+    lambda.max(0.0)
+}
+
+/// Cook's exact dielectric F(c) with one division (e = η² − 1 ≤ 8): with S = g + c and
+/// M = c e + S, (g − c)/(g + c) = e M R and (c(g + c) − 1)/(c(g − c) + 1) = S³(cS − 1) R,
+/// R = 1/(S² M).
+#[inline(always)]
+fn fresnel_f32(e: f32, c: f32) -> f32 {
+    let s = (e + c * c).sqrt() + c;
+    let m = c * e + s;
+    let s2 = s * s;
+    let r = 1.0 / (s2 * m);
+    let a = e * m * r;
+    let b = s2 * s * (c * s - 1.0) * r;
     0.5 * a * a * (1.0 + b * b)
 }
 
-/// T = 1 − F without cancellation (see `microfacet::refraction`), in f32.
+/// T(c) = 2cg [1/s² + η²/p²] (s = c + g, p = η² c + g) as a numerator and a denominator, so
+/// that T(ci) T(co) takes one division.
 #[inline(always)]
-fn transmittance_f32(eta2: f32, eta2_minus_1: f32, c: f32) -> f32 {
+fn transmittance_parts(eta2: f32, eta2_minus_1: f32, c: f32) -> (f32, f32) {
     let g = (eta2_minus_1 + c * c).sqrt();
     let s = c + g;
-    let p = eta2 * c + g;
-    2.0 * c * g * (1.0 / (s * s) + eta2 / (p * p))
+    let pp = eta2 * c + g;
+    let s2 = s * s;
+    let p2 = pp * pp;
+    (2.0 * c * g * (p2 + eta2 * s2), s2 * p2)
 }
 
-/// The f64 geometry of one pair, rounded to f32. The two lobe exponents are formed here too:
-/// with e up to 104, an f32 exponent argument carrying the few roundings of α_o² would cost
-/// e·3e-7 ≈ 3e-5 in relative error, while one rounding of the f64 value costs e·6e-8.
-struct Geometry {
-    ci: f32,
-    co: f32,
-    sin2_i: f32,
-    sin2_o: f32,
-    tan2_h: f32,
-    cos_d: f32,
-    /// tan²θh/α².
-    exponent_h: f32,
-    /// tan²θ′ about wi (clamped to 1e30).
-    tan2_p: f32,
-    /// tan²θ′/α_o², or 1e30 when wi·wo ≤ 0 (the lobe is then cut).
-    exponent_p: f32,
-    /// η cos θt and 1/α_o².
-    eta_ct: f32,
-    inv_alpha_o2: f32,
-    era: f32,
-    one_minus_era: f32,
+/// Stage 2: the f32 values of one block.
+#[inline(always)]
+fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
+    let n = n.min(BLOCK);
+    for k in 0..n {
+        let (ci, co) = (b.ci[k], b.co[k]);
+        let (u_i, u_o) = (b.sin2_i[k], b.sin2_o[k]);
+        // 1/(α² sin²θi) and 1/(α² sin²θo) from one division (u_i u_o ≥ 1e-36 is normal).
+        let inv_uu = p.inv_alpha2_f32 / (u_i * u_o);
+        let inv_ui = u_o * inv_uu;
+        let inv_uo = u_i * inv_uu;
+        // G1(wi) G1(wo) [G1(θt)²] as 1/((1 + Λi)(1 + Λo) [(1 + Λt)²]), divided once below.
+        let pio = if SPEC || RETRO {
+            (1.0 + lambda_f32(ci * ci * inv_ui)) * (1.0 + lambda_f32(co * co * inv_uo))
+        } else {
+            1.0
+        };
+        let pt = if RETRO {
+            // a² at θt: (η ct)²/(α² sin²θi) = (η² − sin²θi)/(α² sin²θi).
+            let l = 1.0 + lambda_f32((p.eta2_f32 - u_i) * inv_ui);
+            l * l
+        } else {
+            1.0
+        };
+        let inv_g = 1.0 / (pio * pt * (ci * co));
+        let mut surface = 0.0f32;
+        if SPEC {
+            let hi = b.eh_hi[k];
+            let x = f32_math::exp_split(hi.max(-84.0), b.eh_lo[k]);
+            let one_t = b.one_th[k];
+            let c = 0.5 * b.len2[k].sqrt();
+            let v = (x * (one_t * one_t))
+                * p.spec_k
+                * (fresnel_f32(p.eta2_minus_1_f32, c) * (inv_g * pt));
+            surface += if hi > -1000.0 { v } else { 0.0 };
+        }
+        if RETRO || DIFF {
+            let (num_i, den_i) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, ci);
+            let (num_o, den_o) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, co);
+            let tt = (num_i * num_o) / (den_i * den_o);
+            if RETRO {
+                let hi = b.ep_hi[k];
+                let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
+                let one_t = b.one_tp[k];
+                let v = (x * (one_t * one_t))
+                    * (b.inv_alpha_o2[k] * p.retro_k)
+                    * (b.era[k] * tt * (inv_g * ci));
+                surface += if hi > -1000.0 { v } else { 0.0 };
+            }
+            if DIFF {
+                b.diffuse[k] = tt * b.one_minus_era[k];
+            }
+        }
+        b.surface[k] = surface;
+    }
 }
 
 #[inline(always)]
-fn geometry(p: &Prepared, wi: DVec3, wo: DVec3) -> Geometry {
-    let big_h = wi + wo;
-    let hz2 = big_h.z * big_h.z;
-    let h_len = big_h.length();
-    let tan2_h = (big_h.x * big_h.x + big_h.y * big_h.y) / hz2;
-    let sin2_i = wi.x * wi.x + wi.y * wi.y;
-    let sin2_o = wo.x * wo.x + wo.y * wo.y;
-    let eta_ct = p.interface.eta_cos_t(sin2_i);
-    let inv_alpha_o2 = 1.0 / p.alpha_o2(wi.z, eta_ct);
-    let cos_p = wi.dot(wo);
-    let (tan2_p, exponent_p) = if cos_p > 0.0 {
-        let t = wi.cross(wo).length_squared() / (cos_p * cos_p);
-        (t.min(1e30), (t * inv_alpha_o2).min(1e30))
-    } else {
-        (1e30, 1e30)
-    };
-    // θt = atan2(sin θi, η cos θt) (the factor 1/η cancels).
-    let (k, below, above) = corner_cube::position(sin2_i.sqrt().atan2(eta_ct));
-    let table = corner_cube::table();
-    let era = table[k] * below + table[k + 1] * above;
-    Geometry {
-        ci: wi.z as f32,
-        co: wo.z as f32,
-        sin2_i: sin2_i as f32,
-        sin2_o: sin2_o as f32,
-        tan2_h: tan2_h as f32,
-        // ½(wi·h + wo·h), the symmetric form of HalfVector.
-        cos_d: (0.5 * (wi.dot(big_h) + wo.dot(big_h)) / h_len) as f32,
-        exponent_h: (tan2_h * p.inv_alpha2).min(1e30) as f32,
-        tan2_p: tan2_p as f32,
-        exponent_p: exponent_p as f32,
-        eta_ct: eta_ct as f32,
-        inv_alpha_o2: inv_alpha_o2 as f32,
-        era: era as f32,
-        one_minus_era: (1.0 - era) as f32,
-    }
-}
-
-/// One pair in f32; `AS_PORTED` selects the lobe width at compile time.
-#[inline(always)]
-fn eval_f32<const AS_PORTED: bool>(
-    k: &FastConstants,
-    g: &Geometry,
-    want: (bool, bool, bool),
-) -> [f32; 3] {
-    let (want_specular, want_retro, want_diffuse) = want;
-    let inv_ci = 1.0 / g.ci;
-    let inv_co = 1.0 / g.co;
-    // a = cos θ/(α sin θ) for G1; ∞ at the normal gives G1 = 1 through the a > 4 cut.
-    let g1_i = g1_f32(g.ci * k.inv_alpha / g.sin2_i.sqrt());
-    let g1_o = g1_f32(g.co * k.inv_alpha / g.sin2_o.sqrt());
-
-    let mut surface = 0.0f32;
-    if want_specular {
-        let e = g.exponent_h;
-        let half = libm::expf(-0.5 * e);
-        let one_t = 1.0 + g.tan2_h;
-        let rest = k.ks
-            * fresnel_f32(k.eta2_minus_1, g.cos_d)
-            * (g1_i * inv_ci)
-            * (g1_o * inv_co)
-            * 0.25
-            * one_t
-            * one_t
-            * k.inv_pi_alpha2;
-        let v = half * rest * half;
-        surface += if e <= EXP_CUT_F32 { v } else { 0.0 };
-    }
-
-    let t_in = transmittance_f32(k.eta2, k.eta2_minus_1, g.ci);
-    let t_out = transmittance_f32(k.eta2, k.eta2_minus_1, g.co);
-    if want_retro {
-        let eta_ct = g.eta_ct;
-        let inv_alpha_o2 = g.inv_alpha_o2;
-        let e = g.exponent_p;
-        let half = libm::expf(-0.5 * e);
-        let one_t = 1.0 + g.tan2_p;
-        // a at θt: 1/(α tan θt) = η ct/(α sin θi).
-        let g1_t = g1_f32(eta_ct * k.inv_alpha / g.sin2_i.sqrt());
-        let rest = g.era
-            * t_in
-            * t_out
-            * g1_i
-            * g1_t
-            * g1_t
-            * (g1_o * inv_co)
-            * one_t
-            * one_t
-            * (inv_alpha_o2 * std::f32::consts::FRAC_1_PI);
-        let v = half * rest * half;
-        surface += if e <= EXP_CUT_F32 { v } else { 0.0 };
-    }
-
-    let mut out = [surface; 3];
-    if want_diffuse {
-        let common = t_in * t_out * g.one_minus_era;
-        for (o, scale) in out.iter_mut().zip(k.diffuse_scale) {
-            *o += scale * common;
+fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    let mut b = Block::new();
+    let scale = if DIFF { p.diffuse_scale } else { [0.0; 3] };
+    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+        stage_geometry::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, &mut b);
+        stage_value::<SPEC, RETRO, DIFF>(p, out.len(), &mut b);
+        for (k, o) in out.iter_mut().enumerate() {
+            let (s, d) = (b.surface[k], b.diffuse[k]);
+            *o = [s + scale[0] * d, s + scale[1] * d, s + scale[2] * d];
         }
     }
-    out
 }
 
-impl Prepared {
-    fn batch_f32<const AS_PORTED: bool>(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        let want = (
-            components.has(Component::Specular) && self.ks > 0.0,
-            components.has(Component::Retro),
-            components.has(Component::Diffuse),
-        );
-        let k = self.fast;
-        super::fast_block::per_pair(wi, wo, out, |a, b| {
-            eval_f32::<AS_PORTED>(&k, &geometry(self, a, b), want)
-        });
+type Kernel = fn(&FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
+
+fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel {
+    match (spec, retro, diff) {
+        (true, true, true) => run::<true, true, true, AS_PORTED>,
+        (true, true, false) => run::<true, true, false, AS_PORTED>,
+        (true, false, true) => run::<true, false, true, AS_PORTED>,
+        (true, false, false) => run::<true, false, false, AS_PORTED>,
+        (false, true, true) => run::<false, true, true, AS_PORTED>,
+        (false, true, false) => run::<false, true, false, AS_PORTED>,
+        (false, false, true) => run::<false, false, true, AS_PORTED>,
+        (false, false, false) => |_, _, _, out| out.fill([0.0; 3]),
     }
 }
 
@@ -447,10 +598,15 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        match self.lobe_width {
-            LobeWidth::Derived => self.batch_f32::<false>(wi, wo, components, out),
-            LobeWidth::AsPorted => self.batch_f32::<true>(wi, wo, components, out),
-        }
+        let spec = components.has(Component::Specular) && self.ks > 0.0;
+        let retro = components.has(Component::Retro);
+        let diff = components.has(Component::Diffuse);
+        let kernel = match self.lobe_width {
+            LobeWidth::Derived => kernel_for::<false>(spec, retro, diff),
+            LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff),
+        };
+        let n = wi.len().min(wo.len()).min(out.len());
+        kernel(&self.fast, &wi[..n], &wo[..n], &mut out[..n]);
     }
 }
 
