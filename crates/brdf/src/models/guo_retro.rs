@@ -577,16 +577,74 @@ fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: b
 
 type Kernel = fn(&FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
 
-fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel {
+/// The same loops compiled with AVX2 enabled (8 f32 lanes, 4 f64). The chains of dependent
+/// operations (square roots, divisions, polynomials) are long, so twice the lanes per
+/// instruction pays even on a CPU that splits 256-bit operations. Same operations in the same
+/// order (no FMA contraction), so the values equal the baseline's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2_inner<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    run::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+fn run_avx2<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    // SAFETY: `pick` hands out this function only after `avx2_available()` returned true, so
+    // the CPU executes every instruction of `run_avx2_inner`.
+    unsafe { run_avx2_inner::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out) }
+}
+
+/// Whether the AVX2 kernels may run on this CPU (the detection is cached by std).
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The kernel for one component set: AVX2 when asked for and available, else baseline.
+fn pick<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    avx2: bool,
+) -> Kernel {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 && avx2_available() {
+        return run_avx2::<SPEC, RETRO, DIFF, AS_PORTED>;
+    }
+    let _ = avx2;
+    run::<SPEC, RETRO, DIFF, AS_PORTED>
+}
+
+fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
     match (spec, retro, diff) {
-        (true, true, true) => run::<true, true, true, AS_PORTED>,
-        (true, true, false) => run::<true, true, false, AS_PORTED>,
-        (true, false, true) => run::<true, false, true, AS_PORTED>,
-        (true, false, false) => run::<true, false, false, AS_PORTED>,
-        (false, true, true) => run::<false, true, true, AS_PORTED>,
-        (false, true, false) => run::<false, true, false, AS_PORTED>,
-        (false, false, true) => run::<false, false, true, AS_PORTED>,
+        (true, true, true) => pick::<true, true, true, AS_PORTED>(avx2),
+        (true, true, false) => pick::<true, true, false, AS_PORTED>(avx2),
+        (true, false, true) => pick::<true, false, true, AS_PORTED>(avx2),
+        (true, false, false) => pick::<true, false, false, AS_PORTED>(avx2),
+        (false, true, true) => pick::<false, true, true, AS_PORTED>(avx2),
+        (false, true, false) => pick::<false, true, false, AS_PORTED>(avx2),
+        (false, false, true) => pick::<false, false, true, AS_PORTED>(avx2),
         (false, false, false) => |_, _, _, out| out.fill([0.0; 3]),
+    }
+}
+
+fn kernel(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
+    match lobe_width {
+        LobeWidth::Derived => kernel_for::<false>(spec, retro, diff, avx2),
+        LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff, avx2),
     }
 }
 
@@ -601,10 +659,7 @@ impl FastBrdf for Prepared {
         let spec = components.has(Component::Specular) && self.ks > 0.0;
         let retro = components.has(Component::Retro);
         let diff = components.has(Component::Diffuse);
-        let kernel = match self.lobe_width {
-            LobeWidth::Derived => kernel_for::<false>(spec, retro, diff),
-            LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff),
-        };
+        let kernel = kernel(self.lobe_width, spec, retro, diff, true);
         let n = wi.len().min(wo.len()).min(out.len());
         kernel(&self.fast, &wi[..n], &wo[..n], &mut out[..n]);
     }
@@ -628,4 +683,53 @@ pub fn retro_alpha_o(alpha: f64, eta: f64, as_ported: bool, wi: DVec3) -> f64 {
         interface.eta_cos_t(sin2_i),
     )
     .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
+    /// the same order; only the vector width differs).
+    #[test]
+    fn avx2_and_baseline_kernels_agree() {
+        if !avx2_available() {
+            return;
+        }
+        let n = 1000;
+        let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let x = k as f64;
+            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5708), x * 0.37);
+            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5708), -x * 0.91);
+            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
+            // Every fourth pair near the retro peak.
+            wo.push(if k % 4 == 0 {
+                (a + 0.01 * b).normalize()
+            } else {
+                DVec3::new(b.x, b.y, b.z.max(1e-6))
+            });
+        }
+        for lobe_width in [LobeWidth::Derived, LobeWidth::AsPorted] {
+            for (alpha, eta) in [(1e-3, 1.1), (0.1, 1.56), (1.0, 3.0)] {
+                let p = FastConstants::new(alpha, eta, 0.7, lobe_width, [0.1, 0.2, 0.3]);
+                for comps in 1..8u8 {
+                    let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
+                    let mut a = vec![[0.0f32; 3]; n];
+                    let mut b = vec![[0.0f32; 3]; n];
+                    kernel(lobe_width, spec, retro, diff, false)(&p, &wi, &wo, &mut a);
+                    kernel(lobe_width, spec, retro, diff, true)(&p, &wi, &wo, &mut b);
+                    for k in 0..n {
+                        for ch in 0..3 {
+                            assert_eq!(
+                                a[k][ch].to_bits(),
+                                b[k][ch].to_bits(),
+                                "{lobe_width:?} α {alpha} η {eta} {comps} pair {k}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
