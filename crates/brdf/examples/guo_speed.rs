@@ -37,7 +37,15 @@ fn main() {
             wo.push(b);
         }
     }
-    let comps = Components::of(&[Component::Diffuse, Component::Specular, Component::Retro]);
+    let sets: [(&str, &[Component]); 4] = [
+        (
+            "all",
+            &[Component::Diffuse, Component::Specular, Component::Retro],
+        ),
+        ("diffuse", &[Component::Diffuse]),
+        ("specular", &[Component::Specular]),
+        ("retro", &[Component::Retro]),
+    ];
     let mut out32 = vec![[0.0f32; 3]; n];
     for lobe in ["derived", "as_ported"] {
         if !filter.is_empty() && !filter.iter().any(|w| w == lobe) {
@@ -46,13 +54,16 @@ fn main() {
         let input = [("lobe_width", ParamInput::Name(lobe.into()))];
         let brdf = brdf::prepare(model, input.iter().map(|(k, v)| (*k, v))).expect("valid");
         let fast = brdf.fast().expect("fast path");
-        let reps = 20000;
-        let t0 = cpu_ns(epoch);
-        for _ in 0..reps {
-            fast.eval_batch_f32(&wi, &wo, comps, &mut out32);
-            std::hint::black_box(&mut out32);
+        for (name, set) in sets {
+            let comps = Components::of(set);
+            let reps = 10000;
+            let t0 = cpu_ns(epoch);
+            for _ in 0..reps {
+                fast.eval_batch_f32(&wi, &wo, comps, &mut out32);
+                std::hint::black_box(&mut out32);
+            }
+            let ns = (cpu_ns(epoch) - t0) / (reps * n) as f64;
+            println!("guo_retro {lobe} {name}: fast {ns:.1} ns/eval");
         }
-        let ns = (cpu_ns(epoch) - t0) / (reps * n) as f64;
-        println!("guo_retro {lobe}: fast {ns:.1} ns/eval");
     }
 }

@@ -263,7 +263,7 @@ struct FastConstants {
     /// `derived`: 1/(2α²(η² − 1)²), so α_o⁻² = ci (η ct + ci)²·lobe_k with no division.
     /// `as_ported`: α² (α_o⁻² = ct ci/(α² (ci + η ct)² (ct + ci))).
     lobe_k: f64,
-    inv_alpha2_f32: f32,
+    inv_alpha_f32: f32,
     eta2_f32: f32,
     eta2_minus_1_f32: f32,
     /// ks e^(−bias)/(4π α²): the specular amplitude with the lobe bias undone.
@@ -287,7 +287,7 @@ impl FastConstants {
                 LobeWidth::Derived => 1.0 / (2.0 * alpha2 * eta2_minus_1 * eta2_minus_1),
                 LobeWidth::AsPorted => alpha2,
             },
-            inv_alpha2_f32: (1.0 / alpha2) as f32,
+            inv_alpha_f32: (1.0 / alpha) as f32,
             eta2_f32: (eta * eta) as f32,
             eta2_minus_1_f32: eta2_minus_1 as f32,
             spec_k: (ks * unbias / (4.0 * PI * alpha2)) as f32,
@@ -301,9 +301,12 @@ impl FastConstants {
 struct Block {
     ci: [f32; BLOCK],
     co: [f32; BLOCK],
-    /// x² + y² of wi and wo, at least 1e-18 (G1 is 1 far above that: a² ≥ 36 already).
-    sin2_i: [f32; BLOCK],
+    /// sin θi (from the f64 square root) and x² + y² of wo, both floored (1e-9, 1e-18) so that
+    /// 1/(sin θi sin θo) stays finite; G1 is exactly 1 far above the floors (a ≥ 6 already).
+    sin_i: [f32; BLOCK],
     sin2_o: [f32; BLOCK],
+    /// η cos θt.
+    eta_ct: [f32; BLOCK],
     /// |H|² (cos θd = |H|/2).
     len2: [f32; BLOCK],
     /// Specular exponent bias − tan²θh/α² as hi + lo (hi = `CUT_SENTINEL` when cut).
@@ -317,10 +320,18 @@ struct Block {
     /// 1 + tan²θ′ (capped at 1e10: larger values are always cut).
     one_tp: [f32; BLOCK],
     inv_alpha_o2: [f32; BLOCK],
-    /// θt in radians (f64: the table position near E → 0 needs it to ~1e-12).
-    theta_t: [f64; BLOCK],
+    /// f64 sin²θi and η cos θt, for θt.
+    sin2_i_f64: [f64; BLOCK],
+    eta_ct_f64: [f64; BLOCK],
+    /// The E table position: index and the two interpolation weights.
+    era_k: [u32; BLOCK],
+    era_below: [f64; BLOCK],
+    era_above: [f64; BLOCK],
     era: [f32; BLOCK],
     one_minus_era: [f32; BLOCK],
+    /// G1(wi) G1(wo)/(ci co) and G1(wi) G1(θt)² G1(wo)/co.
+    g_spec: [f32; BLOCK],
+    g_retro: [f32; BLOCK],
     /// Results: the channel-independent part, and T(ci) T(co) (1 − E) for the diffuse rows.
     surface: [f32; BLOCK],
     diffuse: [f32; BLOCK],
@@ -331,8 +342,9 @@ impl Block {
         Block {
             ci: [0.0; BLOCK],
             co: [0.0; BLOCK],
-            sin2_i: [0.0; BLOCK],
+            sin_i: [0.0; BLOCK],
             sin2_o: [0.0; BLOCK],
+            eta_ct: [0.0; BLOCK],
             len2: [0.0; BLOCK],
             eh_hi: [0.0; BLOCK],
             eh_lo: [0.0; BLOCK],
@@ -341,9 +353,15 @@ impl Block {
             ep_lo: [0.0; BLOCK],
             one_tp: [0.0; BLOCK],
             inv_alpha_o2: [0.0; BLOCK],
-            theta_t: [0.0; BLOCK],
+            sin2_i_f64: [0.0; BLOCK],
+            eta_ct_f64: [0.0; BLOCK],
+            era_k: [0; BLOCK],
+            era_below: [0.0; BLOCK],
+            era_above: [0.0; BLOCK],
             era: [0.0; BLOCK],
             one_minus_era: [0.0; BLOCK],
+            g_spec: [0.0; BLOCK],
+            g_retro: [0.0; BLOCK],
             surface: [0.0; BLOCK],
             diffuse: [0.0; BLOCK],
         }
@@ -363,26 +381,61 @@ fn split_exponent(e: f64) -> (f32, f32) {
     }
 }
 
-/// θt = atan2(sin θi, η ct) without atan2: with A = η + η ct, tan(θt/2) = sin θi/A and
-/// tan(θt/4) = sin θi/(A + sqrt(A² + sin²θi)) ≤ tan(16.4°) (θt ≤ asin(1/1.1)), then the atan
-/// series to z¹¹ (z = tan²(θt/4) ≤ 0.06 where E > 0, i.e. θt < 55°: truncation < 1e-16).
+/// θt = atan2(sin θi, η ct) without atan2 and with a short dependent chain: with A = η + η ct,
+/// tan(θt/2) = sin θi/A, and θt = 2 t P(z)/Q(z), t = sin θi/A, z = t² = sin²θi/A², with P/Q
+/// the [6/6] Padé approximant of atan(√z)/√z = Σ (−1)ⁿ zⁿ/(2n + 1) (coefficients exact
+/// rationals; relative error 2e-16 for θt < 55°, where E > 0, and 2e-14 up to
+/// asin(1/1.1) = 65.4°). P and Q are evaluated homogeneously in u = sin²θi and w = A²
+/// (all terms positive, no cancellation), so the only division is the last one.
 #[inline(always)]
-fn theta_t_f64(sin2_i: f64, eta: f64, eta_ct: f64) -> f64 {
+fn theta_t_f64(sin_i: f64, sin2_i: f64, eta: f64, eta_ct: f64) -> f64 {
+    const P: [f64; 7] = [
+        1.0,
+        209.0 / 75.0,
+        1662.0 / 575.0,
+        27558.0 / 20125.0,
+        199559.0 / 688275.0,
+        949477.0 / 42902475.0,
+        1048576.0 / 3904125225.0,
+    ];
+    const Q: [f64; 7] = [
+        1.0,
+        78.0 / 25.0,
+        429.0 / 115.0,
+        1716.0 / 805.0,
+        1287.0 / 2185.0,
+        2574.0 / 37145.0,
+        429.0 / 185725.0,
+    ];
     let a = eta + eta_ct;
-    let t = sin2_i.sqrt() / (a + (a * a + sin2_i).sqrt());
-    let z = t * t;
-    let mut s = -1.0 / 23.0;
-    s = 1.0 / 21.0 + z * s;
-    s = -1.0 / 19.0 + z * s;
-    s = 1.0 / 17.0 + z * s;
-    s = -1.0 / 15.0 + z * s;
-    s = 1.0 / 13.0 + z * s;
-    s = -1.0 / 11.0 + z * s;
-    s = 1.0 / 9.0 + z * s;
-    s = -1.0 / 7.0 + z * s;
-    s = 1.0 / 5.0 + z * s;
-    s = -1.0 / 3.0 + z * s;
-    4.0 * (t + t * (z * s))
+    let (u, w) = (sin2_i, a * a);
+    let (u2, w2) = (u * u, w * w);
+    // The degree-3 monomials u^i w^(3−i); the degree-6 ones are products of two of them.
+    let (m0, m1, m2, m3) = (w2 * w, u * w2, u2 * w, u2 * u);
+    let hom = |c: &[f64; 7]| {
+        m0 * (c[0] * m0 + c[1] * m1 + c[2] * m2)
+            + m3 * ((c[3] * m0 + c[4] * m1) + (c[5] * m2 + c[6] * m3))
+    };
+    // θt = 2 (sin θi/A) P̃/Q̃ = 2 sin θi A P̃/(w Q̃).
+    2.0 * sin_i * a * hom(&P) / (w * hom(&Q))
+}
+
+/// Table positions per radian of θt.
+const ERA_STEPS_PER_RADIAN: f64 = 1800.0 / PI;
+/// 1.5·2^52: adding and subtracting it rounds an f64 below 2^51 to an integer.
+const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
+
+/// The E table with one more 0 at the end, so that position 550 can read entry k + 1.
+fn era_table_padded() -> &'static [f64; corner_cube::ENTRIES + 1] {
+    static TABLE: std::sync::OnceLock<[f64; corner_cube::ENTRIES + 1]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = [0.0; corner_cube::ENTRIES + 1];
+        t[..corner_cube::ENTRIES].copy_from_slice(corner_cube::table());
+        // E = 0 from 54.7356° on, so the last entry (55°) is 0 and clamping θt to 55° below
+        // gives the reference's 0 beyond the table.
+        t[corner_cube::ENTRIES - 1] = 0.0;
+        t
+    })
 }
 
 /// Stage 1: the f64 geometry of one block, rounded once.
@@ -402,8 +455,8 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
         let sin2_o = c.x * c.x + c.y * c.y;
         b.ci[k] = a.z as f32;
         b.co[k] = c.z as f32;
-        b.sin2_i[k] = sin2_i.max(1e-18) as f32;
         b.sin2_o[k] = sin2_o.max(1e-18) as f32;
+        b.sin2_i_f64[k] = sin2_i;
         if SPEC {
             let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
             let s2 = hx * hx + hy * hy;
@@ -417,6 +470,8 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
             b.len2[k] = (s2 + hz2) as f32;
         }
         let eta_ct = (p.eta2 - sin2_i).sqrt();
+        b.eta_ct_f64[k] = eta_ct;
+        b.eta_ct[k] = eta_ct as f32;
         if RETRO {
             let ci = a.z;
             let cos_p = a.dot(c);
@@ -440,32 +495,43 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
             b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
             b.inv_alpha_o2[k] = if AS_PORTED { num / den } else { num } as f32;
         }
+    }
+    // A separate loop, so that the long dependent chain of θt overlaps between iterations.
+    for k in 0..n {
+        let sin2_i = b.sin2_i_f64[k];
+        let sin_i = sin2_i.sqrt();
+        b.sin_i[k] = sin_i.max(1e-9) as f32;
         if trans {
-            b.theta_t[k] = theta_t_f64(sin2_i, p.eta, eta_ct);
+            let theta_t = theta_t_f64(sin_i, sin2_i, p.eta, b.eta_ct_f64[k]);
+            // The position as in `corner_cube::position`, clamped to the table's end (where
+            // E = 0); k = floor(x) by the rounding trick (a tie at an integer x may give k − 1
+            // with weight 1 on entry k: the same E).
+            let x = (theta_t * ERA_STEPS_PER_RADIAN).clamp(0.0, (corner_cube::ENTRIES - 1) as f64);
+            let shifted = (x - 0.5) + ROUND_MAGIC_F64;
+            let kf = (shifted - ROUND_MAGIC_F64).max(0.0);
+            b.era_k[k] = kf as u32;
+            b.era_below[k] = (kf + 1.0) - x;
+            b.era_above[k] = x - kf;
         }
     }
     if trans {
-        let table = corner_cube::table();
+        let table = era_table_padded();
         for k in 0..n {
-            let (j, below, above) = corner_cube::position(b.theta_t[k]);
-            let era = table[j] * below + table[j + 1] * above;
+            let j = (b.era_k[k] as usize).min(corner_cube::ENTRIES - 1);
+            let era = table[j] * b.era_below[k] + table[j + 1] * b.era_above[k];
             b.era[k] = era as f32;
             b.one_minus_era[k] = (1.0 - era) as f32;
         }
     }
 }
 
-/// Beckmann Λ from a² = 1/(α tan θ)² (capped at 36, where Λ < 1e-17):
-/// Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)); one division gives 1/a and t = 2/(2 + a).
+/// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) for a = 1/(α tan θ) ≤ 6 (callers clamp:
+/// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
 #[inline(always)]
-fn lambda_f32(a2: f32) -> f32 {
-    let a2 = a2.min(36.0);
-    let a = a2.sqrt();
-    let inv = 1.0 / (a * (2.0 + a));
-    let inv_a = (2.0 + a) * inv;
-    let t = 2.0 * a * inv;
-    let lambda =
-        0.5 * f32_math::exp_wide(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
+fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
+    let lambda = 0.5
+        * f32_math::exp_wide(-(a * a))
+        * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
     lambda.max(0.0)
 }
 
@@ -495,7 +561,51 @@ fn transmittance_parts(eta2: f32, eta2_minus_1: f32, c: f32) -> (f32, f32) {
     (2.0 * c * g * (p2 + eta2 * s2), s2 * p2)
 }
 
-/// Stage 2: the f32 values of one block.
+/// Stage 2a: the shadowing factors of one block.
+#[inline(always)]
+fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
+    let n = n.min(BLOCK);
+    for k in 0..n {
+        let (ci, co) = (b.ci[k], b.co[k]);
+        let (sin_i, sin_o) = (b.sin_i[k], b.sin2_o[k].sqrt());
+        // a = cos θ/(α sin θ) for wi, wo and θt (η ct/(α sin θi)), from one division.
+        let r = p.inv_alpha_f32 / (sin_i * sin_o);
+        let a_i = (ci * sin_o * r).min(6.0);
+        let a_o = (co * sin_i * r).min(6.0);
+        let a_t = if RETRO {
+            (b.eta_ct[k] * sin_o * r).min(6.0)
+        } else {
+            1.0
+        };
+        // 1/a and 2/(2 + a) of all three from one division of the product of a(2 + a)
+        // (each in [2e-12, 48]: the product is a normal f32).
+        let (d_i, d_o, d_t) = (a_i * (2.0 + a_i), a_o * (2.0 + a_o), a_t * (2.0 + a_t));
+        let inv = 1.0 / (d_i * d_o * d_t);
+        let (inv_di, inv_do, inv_dt) = (d_o * d_t * inv, d_i * d_t * inv, d_i * d_o * inv);
+        let l_i = lambda_f32(a_i, (2.0 + a_i) * inv_di, 2.0 * a_i * inv_di);
+        let l_o = lambda_f32(a_o, (2.0 + a_o) * inv_do, 2.0 * a_o * inv_do);
+        let pio = (1.0 + l_i) * (1.0 + l_o);
+        let pt = if RETRO {
+            let l = 1.0 + lambda_f32(a_t, (2.0 + a_t) * inv_dt, 2.0 * a_t * inv_dt);
+            l * l
+        } else {
+            1.0
+        };
+        let inv_g = 1.0 / (pio * pt * (ci * co));
+        if SPEC {
+            b.g_spec[k] = inv_g * pt;
+        }
+        if RETRO {
+            b.g_retro[k] = inv_g * ci;
+        }
+    }
+}
+
+/// Stage 2b: the f32 values of one block.
 #[inline(always)]
 fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     p: &FastConstants,
@@ -505,25 +615,6 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     let n = n.min(BLOCK);
     for k in 0..n {
         let (ci, co) = (b.ci[k], b.co[k]);
-        let (u_i, u_o) = (b.sin2_i[k], b.sin2_o[k]);
-        // 1/(α² sin²θi) and 1/(α² sin²θo) from one division (u_i u_o ≥ 1e-36 is normal).
-        let inv_uu = p.inv_alpha2_f32 / (u_i * u_o);
-        let inv_ui = u_o * inv_uu;
-        let inv_uo = u_i * inv_uu;
-        // G1(wi) G1(wo) [G1(θt)²] as 1/((1 + Λi)(1 + Λo) [(1 + Λt)²]), divided once below.
-        let pio = if SPEC || RETRO {
-            (1.0 + lambda_f32(ci * ci * inv_ui)) * (1.0 + lambda_f32(co * co * inv_uo))
-        } else {
-            1.0
-        };
-        let pt = if RETRO {
-            // a² at θt: (η ct)²/(α² sin²θi) = (η² − sin²θi)/(α² sin²θi).
-            let l = 1.0 + lambda_f32((p.eta2_f32 - u_i) * inv_ui);
-            l * l
-        } else {
-            1.0
-        };
-        let inv_g = 1.0 / (pio * pt * (ci * co));
         let mut surface = 0.0f32;
         if SPEC {
             let hi = b.eh_hi[k];
@@ -532,7 +623,7 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
             let c = 0.5 * b.len2[k].sqrt();
             let v = (x * (one_t * one_t))
                 * p.spec_k
-                * (fresnel_f32(p.eta2_minus_1_f32, c) * (inv_g * pt));
+                * (fresnel_f32(p.eta2_minus_1_f32, c) * b.g_spec[k]);
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
         if RETRO || DIFF {
@@ -545,7 +636,7 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
                 let one_t = b.one_tp[k];
                 let v = (x * (one_t * one_t))
                     * (b.inv_alpha_o2[k] * p.retro_k)
-                    * (b.era[k] * tt * (inv_g * ci));
+                    * (b.era[k] * tt * b.g_retro[k]);
                 surface += if hi > -1000.0 { v } else { 0.0 };
             }
             if DIFF {
@@ -567,6 +658,9 @@ fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: b
     let scale = if DIFF { p.diffuse_scale } else { [0.0; 3] };
     for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
         stage_geometry::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, &mut b);
+        if SPEC || RETRO {
+            stage_shadowing::<SPEC, RETRO>(p, out.len(), &mut b);
+        }
         stage_value::<SPEC, RETRO, DIFF>(p, out.len(), &mut b);
         for (k, o) in out.iter_mut().enumerate() {
             let (s, d) = (b.surface[k], b.diffuse[k]);
