@@ -55,6 +55,9 @@ fn main() {
         let brdf = brdf::prepare(model, input.iter().map(|(k, v)| (*k, v))).expect("valid");
         let fast = brdf.fast().expect("fast path");
         for (name, set) in sets {
+            if filter.len() > 1 && !filter.iter().any(|w| w == name) {
+                continue;
+            }
             let comps = Components::of(set);
             let reps = 10000;
             let t0 = cpu_ns(epoch);

@@ -329,9 +329,9 @@ struct Block {
     era_above: [f64; BLOCK],
     era: [f32; BLOCK],
     one_minus_era: [f32; BLOCK],
-    /// G1(wi) G1(wo)/(ci co) and G1(wi) G1(θt)² G1(wo)/co.
-    g_spec: [f32; BLOCK],
-    g_retro: [f32; BLOCK],
+    /// (ci co)/(G1(wi) G1(wo) G1(θt)²) (G1(θt) only with the retro term) and 1/G1(θt)².
+    g_den: [f32; BLOCK],
+    g_pt: [f32; BLOCK],
     /// Results: the channel-independent part, and T(ci) T(co) (1 − E) for the diffuse rows.
     surface: [f32; BLOCK],
     diffuse: [f32; BLOCK],
@@ -360,8 +360,8 @@ impl Block {
             era_above: [0.0; BLOCK],
             era: [0.0; BLOCK],
             one_minus_era: [0.0; BLOCK],
-            g_spec: [0.0; BLOCK],
-            g_retro: [0.0; BLOCK],
+            g_den: [0.0; BLOCK],
+            g_pt: [0.0; BLOCK],
             surface: [0.0; BLOCK],
             diffuse: [0.0; BLOCK],
         }
@@ -535,18 +535,20 @@ fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
     lambda.max(0.0)
 }
 
-/// Cook's exact dielectric F(c) with one division (e = η² − 1 ≤ 8): with S = g + c and
-/// M = c e + S, (g − c)/(g + c) = e M R and (c(g + c) − 1)/(c(g − c) + 1) = S³(cS − 1) R,
-/// R = 1/(S² M).
+/// Cook's exact dielectric F as a numerator and a denominator, from c² (no square root of
+/// |H|² needed) and e = η² − 1: with g² = e + c² and gc = sqrt(c² g²) (the one square root),
+/// (g − c)/(g + c) = e/(g + c)² = e/(e + 2c² + 2gc) and
+/// (c(g + c) − 1)/(c(g − c) + 1) = (gc + c² − 1)/(gc − c² + 1), so
+/// F = ½ e² (M² + N²)/(S² M²) with S = e + 2c² + 2gc, N = gc + c² − 1, M = gc − c² + 1 ≥ 1.
+/// Every sum that could cancel (N) only enters squared next to M² ≥ 1.
 #[inline(always)]
-fn fresnel_f32(e: f32, c: f32) -> f32 {
-    let s = (e + c * c).sqrt() + c;
-    let m = c * e + s;
-    let s2 = s * s;
-    let r = 1.0 / (s2 * m);
-    let a = e * m * r;
-    let b = s2 * s * (c * s - 1.0) * r;
-    0.5 * a * a * (1.0 + b * b)
+fn fresnel_parts(e: f32, c2: f32) -> (f32, f32) {
+    let gc = (c2 * (e + c2)).sqrt();
+    let s = e + 2.0 * c2 + 2.0 * gc;
+    let n = (gc + c2) - 1.0;
+    let m = (gc - c2) + 1.0;
+    let m2 = m * m;
+    (0.5 * (e * e) * (m2 + n * n), (s * s) * m2)
 }
 
 /// T(c) = 2cg [1/s² + η²/p²] (s = c + g, p = η² c + g) as a numerator and a denominator, so
@@ -595,17 +597,16 @@ fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
         } else {
             1.0
         };
-        let inv_g = 1.0 / (pio * pt * (ci * co));
-        if SPEC {
-            b.g_spec[k] = inv_g * pt;
-        }
-        if RETRO {
-            b.g_retro[k] = inv_g * ci;
-        }
+        // Divided in stage 2b, together with the Fresnel and transmittance denominators.
+        b.g_den[k] = pio * pt * (ci * co);
+        b.g_pt[k] = pt;
     }
 }
 
-/// Stage 2b: the f32 values of one block.
+/// Stage 2b: the f32 values of one block. The Fresnel, transmittance and shadowing
+/// denominators share one division: with D = 1/(F_den T_den G_den),
+/// F/G_den = F_num T_den D, T/G_den = T_num F_den D and T = T_num F_den G_den D (each
+/// denominator is 1 when its term is not needed; all stay within 1e-16 … 1e13).
 #[inline(always)]
 fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     p: &FastConstants,
@@ -615,33 +616,39 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     let n = n.min(BLOCK);
     for k in 0..n {
         let (ci, co) = (b.ci[k], b.co[k]);
+        let (f_num, f_den) = if SPEC {
+            fresnel_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
+        } else {
+            (1.0, 1.0)
+        };
+        let (t_num, t_den) = if RETRO || DIFF {
+            let (num_i, den_i) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, ci);
+            let (num_o, den_o) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, co);
+            (num_i * num_o, den_i * den_o)
+        } else {
+            (1.0, 1.0)
+        };
+        let g_den = if SPEC || RETRO { b.g_den[k] } else { 1.0 };
+        let d = 1.0 / (f_den * t_den * g_den);
         let mut surface = 0.0f32;
         if SPEC {
             let hi = b.eh_hi[k];
             let x = f32_math::exp_split(hi.max(-84.0), b.eh_lo[k]);
             let one_t = b.one_th[k];
-            let c = 0.5 * b.len2[k].sqrt();
-            let v = (x * (one_t * one_t))
-                * p.spec_k
-                * (fresnel_f32(p.eta2_minus_1_f32, c) * b.g_spec[k]);
+            let v = (x * (one_t * one_t)) * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
-        if RETRO || DIFF {
-            let (num_i, den_i) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, ci);
-            let (num_o, den_o) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, co);
-            let tt = (num_i * num_o) / (den_i * den_o);
-            if RETRO {
-                let hi = b.ep_hi[k];
-                let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
-                let one_t = b.one_tp[k];
-                let v = (x * (one_t * one_t))
-                    * (b.inv_alpha_o2[k] * p.retro_k)
-                    * (b.era[k] * tt * b.g_retro[k]);
-                surface += if hi > -1000.0 { v } else { 0.0 };
-            }
-            if DIFF {
-                b.diffuse[k] = tt * b.one_minus_era[k];
-            }
+        if RETRO {
+            let hi = b.ep_hi[k];
+            let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
+            let one_t = b.one_tp[k];
+            let v = (x * (one_t * one_t))
+                * (b.inv_alpha_o2[k] * p.retro_k)
+                * (b.era[k] * t_num * ci * (f_den * d));
+            surface += if hi > -1000.0 { v } else { 0.0 };
+        }
+        if DIFF {
+            b.diffuse[k] = t_num * b.one_minus_era[k] * ((f_den * g_den) * d);
         }
         b.surface[k] = surface;
     }
