@@ -270,6 +270,9 @@ struct FastConstants {
     spec_k: f32,
     /// e^(−bias)/π for the retro lobe.
     retro_k: f32,
+    /// a = η ct/(α sin θi) ≥ sqrt(η² − 1)/α ≥ 4.5 for every light direction: then
+    /// Λ(θt) < 1e-9 and 1 + Λ rounds to 1 in f32, so G1(θt) = 1 is skipped (same bits).
+    g1_t_is_one: bool,
     diffuse_scale: [f32; 3],
 }
 
@@ -292,6 +295,7 @@ impl FastConstants {
             eta2_minus_1_f32: eta2_minus_1 as f32,
             spec_k: (ks * unbias / (4.0 * PI * alpha2)) as f32,
             retro_k: (unbias / PI) as f32,
+            g1_t_is_one: eta2_minus_1.sqrt() >= 4.5 * alpha,
             diffuse_scale: diffuse_scale.map(|v| v as f32),
         }
     }
@@ -508,8 +512,10 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
             // with weight 1 on entry k: the same E).
             let x = (theta_t * ERA_STEPS_PER_RADIAN).clamp(0.0, (corner_cube::ENTRIES - 1) as f64);
             let shifted = (x - 0.5) + ROUND_MAGIC_F64;
-            let kf = (shifted - ROUND_MAGIC_F64).max(0.0);
-            b.era_k[k] = kf as u32;
+            let kf = shifted - ROUND_MAGIC_F64;
+            // k sits in the low mantissa bits (no float-to-int conversion, which would not
+            // vectorise); x − 0.5 ≥ −0.5 rounds to −0 at worst, i.e. k = 0.
+            b.era_k[k] = shifted.to_bits() as u32;
             b.era_below[k] = (kf + 1.0) - x;
             b.era_above[k] = x - kf;
         }
@@ -570,6 +576,20 @@ fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
     n: usize,
     b: &mut Block,
 ) {
+    if RETRO && p.g1_t_is_one {
+        stage_shadowing_inner::<SPEC, RETRO, false>(p, n, b)
+    } else {
+        stage_shadowing_inner::<SPEC, RETRO, RETRO>(p, n, b)
+    }
+}
+
+/// Stage 2a for a known need of G1(θt) (`LAMBDA_T`).
+#[inline(always)]
+fn stage_shadowing_inner<const SPEC: bool, const RETRO: bool, const LAMBDA_T: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
     let n = n.min(BLOCK);
     for k in 0..n {
         let (ci, co) = (b.ci[k], b.co[k]);
@@ -578,7 +598,7 @@ fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
         let r = p.inv_alpha_f32 / (sin_i * sin_o);
         let a_i = (ci * sin_o * r).min(6.0);
         let a_o = (co * sin_i * r).min(6.0);
-        let a_t = if RETRO {
+        let a_t = if LAMBDA_T {
             (b.eta_ct[k] * sin_o * r).min(6.0)
         } else {
             1.0
@@ -591,7 +611,7 @@ fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
         let l_i = lambda_f32(a_i, (2.0 + a_i) * inv_di, 2.0 * a_i * inv_di);
         let l_o = lambda_f32(a_o, (2.0 + a_o) * inv_do, 2.0 * a_o * inv_do);
         let pio = (1.0 + l_i) * (1.0 + l_o);
-        let pt = if RETRO {
+        let pt = if LAMBDA_T {
             let l = 1.0 + lambda_f32(a_t, (2.0 + a_t) * inv_dt, 2.0 * a_t * inv_dt);
             l * l
         } else {
