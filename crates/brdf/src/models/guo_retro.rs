@@ -461,43 +461,51 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
         b.co[k] = c.z as f32;
         b.sin2_o[k] = sin2_o.max(1e-18) as f32;
         b.sin2_i_f64[k] = sin2_i;
+        // η ct (θt, T, G1(θt) and α_o need it; the specular term alone does not).
+        let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
+        b.eta_ct_f64[k] = eta_ct;
+        b.eta_ct[k] = eta_ct as f32;
+        // The specular and retro quotients share one f64 division: q = 1/(Hz² · (wi·wo)² den).
+        let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
+        let s2 = hx * hx + hy * hy;
+        let hz2 = hz * hz;
+        let spec_den = if SPEC { hz2 } else { 1.0 };
+        let ci = a.z;
+        let cos_p = a.dot(c);
+        // Floored so that the product stays normal; below the floor the lobe is cut anyway
+        // (the exponent is then > 1e100).
+        let cos_p2 = (cos_p * cos_p).max(1e-150);
+        // α_o⁻² = num/den.
+        let (num, den) = if AS_PORTED {
+            let ct = eta_ct * p.inv_eta;
+            let s = ci + eta_ct;
+            (ct * ci, p.lobe_k * s * s * (ct + ci))
+        } else {
+            let s = eta_ct + ci;
+            (ci * s * s * p.lobe_k, 1.0)
+        };
+        let retro_den = if RETRO { cos_p2 * den } else { 1.0 };
+        let q = 1.0 / (spec_den * retro_den);
         if SPEC {
-            let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
-            let s2 = hx * hx + hy * hy;
-            let hz2 = hz * hz;
             // The exponent reaches 104: it needs tan²θh to ~1e-9, so divide in f64.
-            let tan2_h = s2 / hz2;
+            let tan2_h = s2 * retro_den * q;
             let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
             b.eh_hi[k] = hi;
             b.eh_lo[k] = lo;
             b.one_th[k] = (1.0 + tan2_h.min(1e10)) as f32;
             b.len2[k] = (s2 + hz2) as f32;
         }
-        let eta_ct = (p.eta2 - sin2_i).sqrt();
-        b.eta_ct_f64[k] = eta_ct;
-        b.eta_ct[k] = eta_ct as f32;
         if RETRO {
-            let ci = a.z;
-            let cos_p = a.dot(c);
-            let cos_p2 = cos_p * cos_p;
+            // r = 1/((wi·wo)² den).
+            let r = spec_den * q;
             let cross2 = a.cross(c).length_squared();
-            // α_o⁻² = num/den; one division serves the exponent, α_o⁻² and 1 + tan²θ′.
-            let (num, den) = if AS_PORTED {
-                let ct = eta_ct * p.inv_eta;
-                let s = ci + eta_ct;
-                (ct * ci, p.lobe_k * s * s * (ct + ci))
-            } else {
-                let s = eta_ct + ci;
-                (ci * s * s * p.lobe_k, 1.0)
-            };
-            let r = 1.0 / (cos_p2 * den);
             let e = cross2 * num * r;
             let (hi, lo) = split_exponent(if cos_p > 0.0 { e } else { f64::INFINITY });
             b.ep_hi[k] = hi;
             b.ep_lo[k] = lo;
             // 1 + tan²θ′ = (|wi × wo|² + (wi·wo)²)/(wi·wo)².
             b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
-            b.inv_alpha_o2[k] = if AS_PORTED { num / den } else { num } as f32;
+            b.inv_alpha_o2[k] = if AS_PORTED { num * (cos_p2 * r) } else { num } as f32;
         }
     }
     // A separate loop, so that the long dependent chain of θt overlaps between iterations.
