@@ -387,38 +387,37 @@ fn split_exponent(e: f64) -> (f32, f32) {
 
 /// θt = atan2(sin θi, η ct) without atan2 and with a short dependent chain: with A = η + η ct,
 /// tan(θt/2) = sin θi/A, and θt = 2 t P(z)/Q(z), t = sin θi/A, z = t² = sin²θi/A², with P/Q
-/// the [6/6] Padé approximant of atan(√z)/√z = Σ (−1)ⁿ zⁿ/(2n + 1) (coefficients exact
-/// rationals; relative error 2e-16 for θt < 55°, where E > 0, and 2e-14 up to
-/// asin(1/1.1) = 65.4°). P and Q are evaluated homogeneously in u = sin²θi and w = A²
-/// (all terms positive, no cancellation), so the only division is the last one.
+/// the [5/5] Padé approximant of atan(√z)/√z = Σ (−1)ⁿ zⁿ/(2n + 1) (coefficients exact
+/// rationals; relative error 5.5e-14 for θt < 55°, where E > 0, and 3e-12 up to
+/// asin(1/1.1) = 65.4°, where only x ≥ 550 matters). At 5.5e-14 the table position moves
+/// by < 3e-11 steps, far below f32 resolution of E except within 1e-6 steps of E's zero at
+/// 54.74°. P and Q are evaluated homogeneously in u = sin²θi and w = A² (all terms
+/// positive, no cancellation), so the only division is the last one.
 #[inline(always)]
 fn theta_t_f64(sin_i: f64, sin2_i: f64, eta: f64, eta_ct: f64) -> f64 {
-    const P: [f64; 7] = [
+    const P: [f64; 6] = [
         1.0,
-        209.0 / 75.0,
-        1662.0 / 575.0,
-        27558.0 / 20125.0,
-        199559.0 / 688275.0,
-        949477.0 / 42902475.0,
-        1048576.0 / 3904125225.0,
+        16.0 / 7.0,
+        1546.0 / 855.0,
+        3904.0 / 6783.0,
+        8963.0 / 142443.0,
+        65536.0 / 61108047.0,
     ];
-    const Q: [f64; 7] = [
+    const Q: [f64; 6] = [
         1.0,
-        78.0 / 25.0,
-        429.0 / 115.0,
-        1716.0 / 805.0,
-        1287.0 / 2185.0,
-        2574.0 / 37145.0,
-        429.0 / 185725.0,
+        55.0 / 21.0,
+        330.0 / 133.0,
+        330.0 / 323.0,
+        55.0 / 323.0,
+        33.0 / 4199.0,
     ];
     let a = eta + eta_ct;
     let (u, w) = (sin2_i, a * a);
-    let (u2, w2) = (u * u, w * w);
-    // The degree-3 monomials u^i w^(3−i); the degree-6 ones are products of two of them.
-    let (m0, m1, m2, m3) = (w2 * w, u * w2, u2 * w, u2 * u);
-    let hom = |c: &[f64; 7]| {
-        m0 * (c[0] * m0 + c[1] * m1 + c[2] * m2)
-            + m3 * ((c[3] * m0 + c[4] * m1) + (c[5] * m2 + c[6] * m3))
+    // Monomials u^i w^(5−i) = w³·(w², uw, u²) and u³·(w², uw, u²).
+    let (w2, uw, u2) = (w * w, u * w, u * u);
+    let (w3, u3) = (w2 * w, u2 * u);
+    let hom = |c: &[f64; 6]| {
+        w3 * (c[0] * w2 + c[1] * uw + c[2] * u2) + u3 * (c[3] * w2 + c[4] * uw + c[5] * u2)
     };
     // θt = 2 (sin θi/A) P̃/Q̃ = 2 sin θi A P̃/(w Q̃).
     2.0 * sin_i * a * hom(&P) / (w * hom(&Q))
@@ -817,6 +816,30 @@ pub fn retro_alpha_o(alpha: f64, eta: f64, as_ported: bool, wi: DVec3) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// θt by the Padé form against atan2, over the whole range of sin θi and η.
+    #[test]
+    fn theta_t_matches_atan2() {
+        let mut worst = 0.0f64;
+        for j in 0..=40 {
+            let eta = 1.1 + 1.9 * j as f64 / 40.0;
+            for i in 0..=2000 {
+                let sin2_i = i as f64 / 2000.0;
+                let sin_i = sin2_i.sqrt();
+                let eta_ct = (eta * eta - sin2_i).sqrt();
+                let want = sin_i.atan2(eta_ct);
+                let got = theta_t_f64(sin_i, sin2_i, eta, eta_ct);
+                if want > 0.0 && want < 55f64.to_radians() {
+                    worst = worst.max(((got - want) / want).abs());
+                }
+                assert!(
+                    (got - want).abs() <= 1e-11 * want,
+                    "η {eta} sin²θi {sin2_i}"
+                );
+            }
+        }
+        assert!(worst < 1e-13, "worst relative error {worst:e}");
+    }
 
     /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
     /// the same order; only the vector width differs).
