@@ -852,8 +852,14 @@ mod tests {
         let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
             let x = k as f64;
-            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5708), x * 0.37);
-            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5708), -x * 0.91);
+            let a = crate::geometry::from_angles(
+                (x * 0.61803).rem_euclid(std::f64::consts::FRAC_PI_2),
+                x * 0.37,
+            );
+            let b = crate::geometry::from_angles(
+                (x * 0.41421).rem_euclid(std::f64::consts::FRAC_PI_2),
+                -x * 0.91,
+            );
             wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
             // Every fourth pair near the retro peak.
             wo.push(if k % 4 == 0 {
