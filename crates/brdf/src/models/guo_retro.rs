@@ -538,13 +538,40 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
     }
 }
 
+/// `f32_math::erfcx_from_t` (t·Q(t), the same degree-9 Q) summed in Estrin's order: the
+/// three Λ of a pair are latency-bound, and this halves the dependent chain.
+#[inline(always)]
+fn erfcx_from_t_estrin(t: f32) -> f32 {
+    const C: [f32; 10] = [
+        2.819_957_5e-1,
+        2.841_518_8e-1,
+        2.281_713_3e-1,
+        2.733_091_3e-1,
+        -2.338_061_7e-1,
+        6.694_532e-1,
+        -9.640_628e-1,
+        6.465_965e-1,
+        -2.147_750_8e-1,
+        2.896_629_5e-2,
+    ];
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
+    let p01 = C[0] + C[1] * t;
+    let p23 = C[2] + C[3] * t;
+    let p45 = C[4] + C[5] * t;
+    let p67 = C[6] + C[7] * t;
+    let p89 = C[8] + C[9] * t;
+    let q = (p01 + t2 * p23) + t4 * (p45 + t2 * p67) + t8 * p89;
+    t * q
+}
+
 /// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) for a = 1/(α tan θ) ≤ 6 (callers clamp:
 /// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
 #[inline(always)]
 fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
-    let lambda = 0.5
-        * f32_math::exp_wide(-(a * a))
-        * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
+    let lambda =
+        0.5 * f32_math::exp_wide(-(a * a)) * (FRAC_1_SQRT_PI_F32 * inv_a - erfcx_from_t_estrin(t));
     lambda.max(0.0)
 }
 
