@@ -21,7 +21,6 @@ use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -538,6 +537,30 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
     }
 }
 
+/// `f32_math::exp_split` (same reduction, same degree-7 Taylor polynomial for e^r, 2^k in two
+/// halves) with the polynomial summed in Estrin's order, for the same reason as below.
+/// hi + lo in [−104, 88].
+#[inline(always)]
+fn exp_split_estrin(hi: f32, lo: f32) -> f32 {
+    const ROUND_MAGIC: f32 = 12_582_912.0;
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7200);
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let shifted = (hi + lo) * std::f32::consts::LOG2_E + ROUND_MAGIC;
+    let kf = shifted - ROUND_MAGIC;
+    let k = shifted.to_bits() as i32 - ROUND_MAGIC.to_bits() as i32;
+    let r = ((hi - kf * LN2_HI) + lo) - kf * LN2_LO;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let p01 = 1.0 + r;
+    let p23 = 0.5 + r * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
+    let e_r = (p01 + r2 * p23) + r4 * (p45 + r2 * p67);
+    let pow2 = |k: i32| f32::from_bits((k.wrapping_add(127) as u32) << 23);
+    let k1 = k >> 1;
+    e_r * pow2(k1) * pow2(k - k1)
+}
+
 /// `f32_math::erfcx_from_t` (t·Q(t), the same degree-9 Q) summed in Estrin's order: the
 /// three Λ of a pair are latency-bound, and this halves the dependent chain.
 #[inline(always)]
@@ -570,8 +593,9 @@ fn erfcx_from_t_estrin(t: f32) -> f32 {
 /// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
 #[inline(always)]
 fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
-    let lambda =
-        0.5 * f32_math::exp_wide(-(a * a)) * (FRAC_1_SQRT_PI_F32 * inv_a - erfcx_from_t_estrin(t));
+    let lambda = 0.5
+        * exp_split_estrin(-(a * a), 0.0)
+        * (FRAC_1_SQRT_PI_F32 * inv_a - erfcx_from_t_estrin(t));
     lambda.max(0.0)
 }
 
@@ -687,14 +711,14 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
         let mut surface = 0.0f32;
         if SPEC {
             let hi = b.eh_hi[k];
-            let x = f32_math::exp_split(hi.max(-84.0), b.eh_lo[k]);
+            let x = exp_split_estrin(hi.max(-84.0), b.eh_lo[k]);
             let one_t = b.one_th[k];
             let v = (x * (one_t * one_t)) * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
         if RETRO {
             let hi = b.ep_hi[k];
-            let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
+            let x = exp_split_estrin(hi.max(-84.0), b.ep_lo[k]);
             let one_t = b.one_tp[k];
             let v = (x * (one_t * one_t))
                 * (b.inv_alpha_o2[k] * p.retro_k)
