@@ -14,6 +14,7 @@
 //!
 //! with T = 1 − F. Not reciprocal: E, θt and α_o depend on wi only.
 
+use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::corner_cube;
 use crate::microfacet::refraction::Interface;
@@ -101,39 +102,19 @@ impl Model for GuoRetro {
         let prepared = Prepared {
             ks,
             alpha2: alpha * alpha,
-            inv_alpha2: 1.0 / (alpha * alpha),
             beckmann: Beckmann::new(alpha),
             interface,
             lobe_width,
             diffuse_scale,
-            fast: FastConstants {
-                ks: ks as f32,
-                inv_alpha: (1.0 / alpha) as f32,
-                inv_pi_alpha2: (1.0 / (PI * alpha * alpha)) as f32,
-                eta2: interface.eta2 as f32,
-                eta2_minus_1: interface.eta2_minus_1 as f32,
-                diffuse_scale: diffuse_scale.map(|v| v as f32),
-            },
+            fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
         };
         Ok(Box::new(prepared))
     }
 }
 
-/// Per-request constants of the f32 path.
-#[derive(Clone, Copy, Debug)]
-struct FastConstants {
-    ks: f32,
-    inv_alpha: f32,
-    inv_pi_alpha2: f32,
-    eta2: f32,
-    eta2_minus_1: f32,
-    diffuse_scale: [f32; 3],
-}
-
 struct Prepared {
     ks: f64,
     alpha2: f64,
-    inv_alpha2: f64,
     beckmann: Beckmann,
     interface: Interface,
     lobe_width: LobeWidth,
@@ -254,188 +235,595 @@ impl Prepared {
 }
 
 // ---------------------------------------------------------------------------------------------
-// f32 path. The direction-derived quantities (tan²θh, cos θd, tan²θ′ from the cross product,
-// η cos θt, α_o², the two lobe exponents, the position in the E table and E itself) are formed
-// in f64 and rounded once; everything after that (G1 with erfc, Fresnel, transmittances, the
-// exponentials and all products) is f32. Exponentials are split as exp(−e/2)·P·exp(−e/2) so that no intermediate becomes
-// subnormal while the result is a normal f32.
+// f32 path, in blocks of `BLOCK` pairs:
+// (1) f64, from the f64 inputs: the two lobe exponents (each split into an f32 hi + lo pair,
+//     so that their rounding never enters the exponential), 1 + tan² of both lobes, α_o⁻²,
+//     the squared sines and θt (by half angles and a series: no atan2 call, so the loop
+//     vectorises), then, in a short scalar loop, E(θt) from the table;
+// (2) one straight-line f32 loop (selects only, `f32_math` special functions) for G1 ×3,
+//     Fresnel, the transmittances and the products;
+// (3) the rows. The requested components are const generics, chosen once per call.
 
-/// f32 exponent cut: beyond it the lobe is below 1e-30 for every parameter in range.
-const EXP_CUT_F32: f32 = 104.0;
+/// The lobes are evaluated as e^(F32_LOBE_BIAS − e) (see [`super::F32_LOBE_BIAS`]), cut at
+/// e > `EXP_CUT`: the argument stays in [−84, 20], so the f32 exponential is a normal number
+/// while the factors (up to ~1e18) can still lift the product above 1e-30.
+const EXP_CUT: f64 = 104.0;
+/// hi part of a cut exponent (any value below −84 − 1 selects 0 in stage 2).
+const CUT_SENTINEL: f32 = -1.0e4;
+const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
 
-/// Smith G1 for Beckmann from a = 1/(α tan θ) (erfc form, as in the f64 piece). Λ < 1e-9 for
-/// a > 4, so G1 = 1 in f32 there.
-#[inline(always)]
-fn g1_f32(a: f32) -> f32 {
-    let lambda = 0.5 * (libm::expf(-a * a) / (a * 1.772_453_9) - libm::erfcf(a));
-    let lambda = if a > 4.0 { 0.0 } else { lambda.max(0.0) };
-    1.0 / (1.0 + lambda)
+/// Per-request constants of the f32 path.
+#[derive(Clone, Copy, Debug)]
+struct FastConstants {
+    inv_alpha2: f64,
+    eta: f64,
+    eta2: f64,
+    inv_eta: f64,
+    /// `derived`: 1/(2α²(η² − 1)²), so α_o⁻² = ci (η ct + ci)²·lobe_k with no division.
+    /// `as_ported`: α² (α_o⁻² = ct ci/(α² (ci + η ct)² (ct + ci))).
+    lobe_k: f64,
+    inv_alpha_f32: f32,
+    eta2_f32: f32,
+    eta2_minus_1_f32: f32,
+    /// ks e^(−bias)/(4π α²): the specular amplitude with the lobe bias undone.
+    spec_k: f32,
+    /// e^(−bias)/π for the retro lobe.
+    retro_k: f32,
+    /// a = η ct/(α sin θi) ≥ sqrt(η² − 1)/α ≥ 4.5 for every light direction: then
+    /// Λ(θt) < 1e-9 and 1 + Λ rounds to 1 in f32, so G1(θt) = 1 is skipped (same bits).
+    g1_t_is_one: bool,
+    diffuse_scale: [f32; 3],
 }
 
-/// Cook's exact dielectric F(c) (see `microfacet::fresnel`), in f32.
-#[inline(always)]
-fn fresnel_f32(eta2_minus_1: f32, c: f32) -> f32 {
-    let g = (eta2_minus_1 + c * c).sqrt();
-    let g_plus_c = g + c;
-    let g_minus_c = eta2_minus_1 / g_plus_c;
-    let a = g_minus_c / g_plus_c;
-    let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
-    0.5 * a * a * (1.0 + b * b)
-}
-
-/// T = 1 − F without cancellation (see `microfacet::refraction`), in f32.
-#[inline(always)]
-fn transmittance_f32(eta2: f32, eta2_minus_1: f32, c: f32) -> f32 {
-    let g = (eta2_minus_1 + c * c).sqrt();
-    let s = c + g;
-    let p = eta2 * c + g;
-    2.0 * c * g * (1.0 / (s * s) + eta2 / (p * p))
-}
-
-/// The f64 geometry of one pair, rounded to f32. The two lobe exponents are formed here too:
-/// with e up to 104, an f32 exponent argument carrying the few roundings of α_o² would cost
-/// e·3e-7 ≈ 3e-5 in relative error, while one rounding of the f64 value costs e·6e-8.
-struct Geometry {
-    ci: f32,
-    co: f32,
-    sin2_i: f32,
-    sin2_o: f32,
-    tan2_h: f32,
-    cos_d: f32,
-    /// tan²θh/α².
-    exponent_h: f32,
-    /// tan²θ′ about wi (clamped to 1e30).
-    tan2_p: f32,
-    /// tan²θ′/α_o², or 1e30 when wi·wo ≤ 0 (the lobe is then cut).
-    exponent_p: f32,
-    /// η cos θt and 1/α_o².
-    eta_ct: f32,
-    inv_alpha_o2: f32,
-    era: f32,
-    one_minus_era: f32,
-}
-
-#[inline(always)]
-fn geometry(p: &Prepared, wi: DVec3, wo: DVec3) -> Geometry {
-    let big_h = wi + wo;
-    let hz2 = big_h.z * big_h.z;
-    let h_len = big_h.length();
-    let tan2_h = (big_h.x * big_h.x + big_h.y * big_h.y) / hz2;
-    let sin2_i = wi.x * wi.x + wi.y * wi.y;
-    let sin2_o = wo.x * wo.x + wo.y * wo.y;
-    let eta_ct = p.interface.eta_cos_t(sin2_i);
-    let inv_alpha_o2 = 1.0 / p.alpha_o2(wi.z, eta_ct);
-    let cos_p = wi.dot(wo);
-    let (tan2_p, exponent_p) = if cos_p > 0.0 {
-        let t = wi.cross(wo).length_squared() / (cos_p * cos_p);
-        (t.min(1e30), (t * inv_alpha_o2).min(1e30))
-    } else {
-        (1e30, 1e30)
-    };
-    // θt = atan2(sin θi, η cos θt) (the factor 1/η cancels).
-    let (k, below, above) = corner_cube::position(sin2_i.sqrt().atan2(eta_ct));
-    let table = corner_cube::table();
-    let era = table[k] * below + table[k + 1] * above;
-    Geometry {
-        ci: wi.z as f32,
-        co: wo.z as f32,
-        sin2_i: sin2_i as f32,
-        sin2_o: sin2_o as f32,
-        tan2_h: tan2_h as f32,
-        // ½(wi·h + wo·h), the symmetric form of HalfVector.
-        cos_d: (0.5 * (wi.dot(big_h) + wo.dot(big_h)) / h_len) as f32,
-        exponent_h: (tan2_h * p.inv_alpha2).min(1e30) as f32,
-        tan2_p: tan2_p as f32,
-        exponent_p: exponent_p as f32,
-        eta_ct: eta_ct as f32,
-        inv_alpha_o2: inv_alpha_o2 as f32,
-        era: era as f32,
-        one_minus_era: (1.0 - era) as f32,
-    }
-}
-
-/// One pair in f32; `AS_PORTED` selects the lobe width at compile time.
-#[inline(always)]
-fn eval_f32<const AS_PORTED: bool>(
-    k: &FastConstants,
-    g: &Geometry,
-    want: (bool, bool, bool),
-) -> [f32; 3] {
-    let (want_specular, want_retro, want_diffuse) = want;
-    let inv_ci = 1.0 / g.ci;
-    let inv_co = 1.0 / g.co;
-    // a = cos θ/(α sin θ) for G1; ∞ at the normal gives G1 = 1 through the a > 4 cut.
-    let g1_i = g1_f32(g.ci * k.inv_alpha / g.sin2_i.sqrt());
-    let g1_o = g1_f32(g.co * k.inv_alpha / g.sin2_o.sqrt());
-
-    let mut surface = 0.0f32;
-    if want_specular {
-        let e = g.exponent_h;
-        let half = libm::expf(-0.5 * e);
-        let one_t = 1.0 + g.tan2_h;
-        let rest = k.ks
-            * fresnel_f32(k.eta2_minus_1, g.cos_d)
-            * (g1_i * inv_ci)
-            * (g1_o * inv_co)
-            * 0.25
-            * one_t
-            * one_t
-            * k.inv_pi_alpha2;
-        let v = half * rest * half;
-        surface += if e <= EXP_CUT_F32 { v } else { 0.0 };
-    }
-
-    let t_in = transmittance_f32(k.eta2, k.eta2_minus_1, g.ci);
-    let t_out = transmittance_f32(k.eta2, k.eta2_minus_1, g.co);
-    if want_retro {
-        let eta_ct = g.eta_ct;
-        let inv_alpha_o2 = g.inv_alpha_o2;
-        let e = g.exponent_p;
-        let half = libm::expf(-0.5 * e);
-        let one_t = 1.0 + g.tan2_p;
-        // a at θt: 1/(α tan θt) = η ct/(α sin θi).
-        let g1_t = g1_f32(eta_ct * k.inv_alpha / g.sin2_i.sqrt());
-        let rest = g.era
-            * t_in
-            * t_out
-            * g1_i
-            * g1_t
-            * g1_t
-            * (g1_o * inv_co)
-            * one_t
-            * one_t
-            * (inv_alpha_o2 * std::f32::consts::FRAC_1_PI);
-        let v = half * rest * half;
-        surface += if e <= EXP_CUT_F32 { v } else { 0.0 };
-    }
-
-    let mut out = [surface; 3];
-    if want_diffuse {
-        let common = t_in * t_out * g.one_minus_era;
-        for (o, scale) in out.iter_mut().zip(k.diffuse_scale) {
-            *o += scale * common;
+impl FastConstants {
+    fn new(alpha: f64, eta: f64, ks: f64, lobe_width: LobeWidth, diffuse_scale: [f64; 3]) -> Self {
+        let alpha2 = alpha * alpha;
+        let eta2_minus_1 = (eta - 1.0) * (eta + 1.0);
+        let unbias = super::f32_lobe_unbias();
+        FastConstants {
+            inv_alpha2: 1.0 / alpha2,
+            eta,
+            eta2: eta * eta,
+            inv_eta: 1.0 / eta,
+            lobe_k: match lobe_width {
+                LobeWidth::Derived => 1.0 / (2.0 * alpha2 * eta2_minus_1 * eta2_minus_1),
+                LobeWidth::AsPorted => alpha2,
+            },
+            inv_alpha_f32: (1.0 / alpha) as f32,
+            eta2_f32: (eta * eta) as f32,
+            eta2_minus_1_f32: eta2_minus_1 as f32,
+            spec_k: (ks * unbias / (4.0 * PI * alpha2)) as f32,
+            retro_k: (unbias / PI) as f32,
+            g1_t_is_one: eta2_minus_1.sqrt() >= 4.5 * alpha,
+            diffuse_scale: diffuse_scale.map(|v| v as f32),
         }
     }
-    out
 }
 
-impl Prepared {
-    fn batch_f32<const AS_PORTED: bool>(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        let want = (
-            components.has(Component::Specular) && self.ks > 0.0,
-            components.has(Component::Retro),
-            components.has(Component::Diffuse),
-        );
-        let k = self.fast;
-        super::fast_block::per_pair(wi, wo, out, |a, b| {
-            eval_f32::<AS_PORTED>(&k, &geometry(self, a, b), want)
-        });
+/// Structure-of-arrays buffers of one block.
+struct Block {
+    ci: [f32; BLOCK],
+    co: [f32; BLOCK],
+    /// sin θi (from the f64 square root) and x² + y² of wo, both floored (1e-9, 1e-18) so that
+    /// 1/(sin θi sin θo) stays finite; G1 is exactly 1 far above the floors (a ≥ 6 already).
+    sin_i: [f32; BLOCK],
+    sin2_o: [f32; BLOCK],
+    /// η cos θt.
+    eta_ct: [f32; BLOCK],
+    /// |H|² (cos θd = |H|/2).
+    len2: [f32; BLOCK],
+    /// Specular exponent bias − tan²θh/α² as hi + lo (hi = `CUT_SENTINEL` when cut).
+    eh_hi: [f32; BLOCK],
+    eh_lo: [f32; BLOCK],
+    /// 1 + tan²θh.
+    one_th: [f32; BLOCK],
+    /// Retro exponent bias − tan²θ′/α_o² as hi + lo.
+    ep_hi: [f32; BLOCK],
+    ep_lo: [f32; BLOCK],
+    /// 1 + tan²θ′ (capped at 1e10: larger values are always cut).
+    one_tp: [f32; BLOCK],
+    inv_alpha_o2: [f32; BLOCK],
+    /// f64 sin²θi and η cos θt, for θt.
+    sin2_i_f64: [f64; BLOCK],
+    eta_ct_f64: [f64; BLOCK],
+    /// The E table position: index and the two interpolation weights.
+    era_k: [u32; BLOCK],
+    era_below: [f64; BLOCK],
+    era_above: [f64; BLOCK],
+    era: [f32; BLOCK],
+    one_minus_era: [f32; BLOCK],
+    /// (ci co)/(G1(wi) G1(wo) G1(θt)²) (G1(θt) only with the retro term) and 1/G1(θt)².
+    g_den: [f32; BLOCK],
+    g_pt: [f32; BLOCK],
+    /// Results: the channel-independent part, and T(ci) T(co) (1 − E) for the diffuse rows.
+    surface: [f32; BLOCK],
+    diffuse: [f32; BLOCK],
+}
+
+impl Block {
+    fn new() -> Block {
+        Block {
+            ci: [0.0; BLOCK],
+            co: [0.0; BLOCK],
+            sin_i: [0.0; BLOCK],
+            sin2_o: [0.0; BLOCK],
+            eta_ct: [0.0; BLOCK],
+            len2: [0.0; BLOCK],
+            eh_hi: [0.0; BLOCK],
+            eh_lo: [0.0; BLOCK],
+            one_th: [0.0; BLOCK],
+            ep_hi: [0.0; BLOCK],
+            ep_lo: [0.0; BLOCK],
+            one_tp: [0.0; BLOCK],
+            inv_alpha_o2: [0.0; BLOCK],
+            sin2_i_f64: [0.0; BLOCK],
+            eta_ct_f64: [0.0; BLOCK],
+            era_k: [0; BLOCK],
+            era_below: [0.0; BLOCK],
+            era_above: [0.0; BLOCK],
+            era: [0.0; BLOCK],
+            one_minus_era: [0.0; BLOCK],
+            g_den: [0.0; BLOCK],
+            g_pt: [0.0; BLOCK],
+            surface: [0.0; BLOCK],
+            diffuse: [0.0; BLOCK],
+        }
+    }
+}
+
+/// bias − e as an f32 pair hi + lo (exact to ~1e-15), or the cut sentinel when e > `EXP_CUT`.
+#[inline(always)]
+fn split_exponent(e: f64) -> (f32, f32) {
+    let x = super::F32_LOBE_BIAS as f64 - e;
+    let hi = x as f32;
+    let lo = (x - hi as f64) as f32;
+    if e <= EXP_CUT {
+        (hi, lo)
+    } else {
+        (CUT_SENTINEL, 0.0)
+    }
+}
+
+/// θt = atan2(sin θi, η ct) without atan2 and with a short dependent chain: with A = η + η ct,
+/// tan(θt/2) = sin θi/A, and θt = 2 t P(z)/Q(z), t = sin θi/A, z = t² = sin²θi/A², with P/Q
+/// the [5/5] Padé approximant of atan(√z)/√z = Σ (−1)ⁿ zⁿ/(2n + 1) (coefficients exact
+/// rationals; relative error 5.5e-14 for θt < 55°, where E > 0, and 3e-12 up to
+/// asin(1/1.1) = 65.4°, where only x ≥ 550 matters). At 5.5e-14 the table position moves
+/// by < 3e-11 steps, far below f32 resolution of E except within 1e-6 steps of E's zero at
+/// 54.74°. P and Q are evaluated homogeneously in u = sin²θi and w = A² (all terms
+/// positive, no cancellation), so the only division is the last one.
+#[inline(always)]
+fn theta_t_f64(sin_i: f64, sin2_i: f64, eta: f64, eta_ct: f64) -> f64 {
+    const P: [f64; 6] = [
+        1.0,
+        16.0 / 7.0,
+        1546.0 / 855.0,
+        3904.0 / 6783.0,
+        8963.0 / 142443.0,
+        65536.0 / 61108047.0,
+    ];
+    const Q: [f64; 6] = [
+        1.0,
+        55.0 / 21.0,
+        330.0 / 133.0,
+        330.0 / 323.0,
+        55.0 / 323.0,
+        33.0 / 4199.0,
+    ];
+    let a = eta + eta_ct;
+    let (u, w) = (sin2_i, a * a);
+    // Monomials u^i w^(5−i) = w³·(w², uw, u²) and u³·(w², uw, u²).
+    let (w2, uw, u2) = (w * w, u * w, u * u);
+    let (w3, u3) = (w2 * w, u2 * u);
+    let hom = |c: &[f64; 6]| {
+        w3 * (c[0] * w2 + c[1] * uw + c[2] * u2) + u3 * (c[3] * w2 + c[4] * uw + c[5] * u2)
+    };
+    // θt = 2 (sin θi/A) P̃/Q̃ = 2 sin θi A P̃/(w Q̃).
+    2.0 * sin_i * a * hom(&P) / (w * hom(&Q))
+}
+
+/// Table positions per radian of θt.
+const ERA_STEPS_PER_RADIAN: f64 = 1800.0 / PI;
+/// 1.5·2^52: adding and subtracting it rounds an f64 below 2^51 to an integer.
+const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
+
+/// The E table with one more 0 at the end, so that position 550 can read entry k + 1.
+fn era_table_padded() -> &'static [f64; corner_cube::ENTRIES + 1] {
+    static TABLE: std::sync::OnceLock<[f64; corner_cube::ENTRIES + 1]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = [0.0; corner_cube::ENTRIES + 1];
+        t[..corner_cube::ENTRIES].copy_from_slice(corner_cube::table());
+        // E = 0 from 54.7356° on, so the last entry (55°) is 0 and clamping θt to 55° below
+        // gives the reference's 0 beyond the table.
+        t[corner_cube::ENTRIES - 1] = 0.0;
+        t
+    })
+}
+
+/// Stage 1: the f64 geometry of one block, rounded once.
+#[inline(always)]
+fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    b: &mut Block,
+) {
+    // E(θt) enters both the retro and the diffuse term.
+    let trans = RETRO || DIFF;
+    let n = wi.len().min(wo.len()).min(BLOCK);
+    for k in 0..n {
+        let (a, c) = (wi[k], wo[k]);
+        let sin2_i = a.x * a.x + a.y * a.y;
+        let sin2_o = c.x * c.x + c.y * c.y;
+        b.ci[k] = a.z as f32;
+        b.co[k] = c.z as f32;
+        b.sin2_o[k] = sin2_o.max(1e-18) as f32;
+        b.sin2_i_f64[k] = sin2_i;
+        // η ct (θt, T, G1(θt) and α_o need it; the specular term alone does not).
+        let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
+        b.eta_ct_f64[k] = eta_ct;
+        b.eta_ct[k] = eta_ct as f32;
+        // The specular and retro quotients share one f64 division: q = 1/(Hz² · (wi·wo)² den).
+        let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
+        let s2 = hx * hx + hy * hy;
+        let hz2 = hz * hz;
+        let spec_den = if SPEC { hz2 } else { 1.0 };
+        let ci = a.z;
+        let cos_p = a.dot(c);
+        // Floored so that the product stays normal; below the floor the lobe is cut anyway
+        // (the exponent is then > 1e100).
+        let cos_p2 = (cos_p * cos_p).max(1e-150);
+        // α_o⁻² = num/den.
+        let (num, den) = if AS_PORTED {
+            let ct = eta_ct * p.inv_eta;
+            let s = ci + eta_ct;
+            (ct * ci, p.lobe_k * s * s * (ct + ci))
+        } else {
+            let s = eta_ct + ci;
+            (ci * s * s * p.lobe_k, 1.0)
+        };
+        let retro_den = if RETRO { cos_p2 * den } else { 1.0 };
+        let q = 1.0 / (spec_den * retro_den);
+        if SPEC {
+            // The exponent reaches 104: it needs tan²θh to ~1e-9, so divide in f64.
+            let tan2_h = s2 * retro_den * q;
+            let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
+            b.eh_hi[k] = hi;
+            b.eh_lo[k] = lo;
+            b.one_th[k] = (1.0 + tan2_h.min(1e10)) as f32;
+            b.len2[k] = (s2 + hz2) as f32;
+        }
+        if RETRO {
+            // r = 1/((wi·wo)² den).
+            let r = spec_den * q;
+            let cross2 = a.cross(c).length_squared();
+            let e = cross2 * num * r;
+            let (hi, lo) = split_exponent(if cos_p > 0.0 { e } else { f64::INFINITY });
+            b.ep_hi[k] = hi;
+            b.ep_lo[k] = lo;
+            // 1 + tan²θ′ = (|wi × wo|² + (wi·wo)²)/(wi·wo)².
+            b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
+            b.inv_alpha_o2[k] = if AS_PORTED { num * (cos_p2 * r) } else { num } as f32;
+        }
+    }
+    // A separate loop, so that the long dependent chain of θt overlaps between iterations.
+    for k in 0..n {
+        let sin2_i = b.sin2_i_f64[k];
+        let sin_i = sin2_i.sqrt();
+        b.sin_i[k] = sin_i.max(1e-9) as f32;
+        if trans {
+            let theta_t = theta_t_f64(sin_i, sin2_i, p.eta, b.eta_ct_f64[k]);
+            // The position as in `corner_cube::position`, clamped to the table's end (where
+            // E = 0); k = floor(x) by the rounding trick (a tie at an integer x may give k − 1
+            // with weight 1 on entry k: the same E).
+            let x = (theta_t * ERA_STEPS_PER_RADIAN).clamp(0.0, (corner_cube::ENTRIES - 1) as f64);
+            let shifted = (x - 0.5) + ROUND_MAGIC_F64;
+            let kf = shifted - ROUND_MAGIC_F64;
+            // k sits in the low mantissa bits (no float-to-int conversion, which would not
+            // vectorise); x − 0.5 ≥ −0.5 rounds to −0 at worst, i.e. k = 0.
+            b.era_k[k] = shifted.to_bits() as u32;
+            b.era_below[k] = (kf + 1.0) - x;
+            b.era_above[k] = x - kf;
+        }
+    }
+    if trans {
+        let table = era_table_padded();
+        for k in 0..n {
+            let j = (b.era_k[k] as usize).min(corner_cube::ENTRIES - 1);
+            let era = table[j] * b.era_below[k] + table[j + 1] * b.era_above[k];
+            b.era[k] = era as f32;
+            b.one_minus_era[k] = (1.0 - era) as f32;
+        }
+    }
+}
+
+/// `f32_math::exp_split` (same reduction, same degree-7 Taylor polynomial for e^r, 2^k in two
+/// halves) with the polynomial summed in Estrin's order, for the same reason as below.
+/// hi + lo in [−104, 88].
+#[inline(always)]
+fn exp_split_estrin(hi: f32, lo: f32) -> f32 {
+    const ROUND_MAGIC: f32 = 12_582_912.0;
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7200);
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let shifted = (hi + lo) * std::f32::consts::LOG2_E + ROUND_MAGIC;
+    let kf = shifted - ROUND_MAGIC;
+    let k = shifted.to_bits() as i32 - ROUND_MAGIC.to_bits() as i32;
+    let r = ((hi - kf * LN2_HI) + lo) - kf * LN2_LO;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let p01 = 1.0 + r;
+    let p23 = 0.5 + r * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
+    let e_r = (p01 + r2 * p23) + r4 * (p45 + r2 * p67);
+    let pow2 = |k: i32| f32::from_bits((k.wrapping_add(127) as u32) << 23);
+    let k1 = k >> 1;
+    e_r * pow2(k1) * pow2(k - k1)
+}
+
+/// `f32_math::erfcx_from_t` (t·Q(t), the same degree-9 Q) summed in Estrin's order: the
+/// three Λ of a pair are latency-bound, and this halves the dependent chain.
+#[inline(always)]
+fn erfcx_from_t_estrin(t: f32) -> f32 {
+    const C: [f32; 10] = [
+        2.819_957_5e-1,
+        2.841_518_8e-1,
+        2.281_713_3e-1,
+        2.733_091_3e-1,
+        -2.338_061_7e-1,
+        6.694_532e-1,
+        -9.640_628e-1,
+        6.465_965e-1,
+        -2.147_750_8e-1,
+        2.896_629_5e-2,
+    ];
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
+    let p01 = C[0] + C[1] * t;
+    let p23 = C[2] + C[3] * t;
+    let p45 = C[4] + C[5] * t;
+    let p67 = C[6] + C[7] * t;
+    let p89 = C[8] + C[9] * t;
+    let q = (p01 + t2 * p23) + t4 * (p45 + t2 * p67) + t8 * p89;
+    t * q
+}
+
+/// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) for a = 1/(α tan θ) ≤ 6 (callers clamp:
+/// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
+#[inline(always)]
+fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
+    let lambda = 0.5
+        * exp_split_estrin(-(a * a), 0.0)
+        * (FRAC_1_SQRT_PI_F32 * inv_a - erfcx_from_t_estrin(t));
+    lambda.max(0.0)
+}
+
+/// Cook's exact dielectric F as a numerator and a denominator, from c² (no square root of
+/// |H|² needed) and e = η² − 1: with g² = e + c² and gc = sqrt(c² g²) (the one square root),
+/// (g − c)/(g + c) = e/(g + c)² = e/(e + 2c² + 2gc) and
+/// (c(g + c) − 1)/(c(g − c) + 1) = (gc + c² − 1)/(gc − c² + 1), so
+/// F = ½ e² (M² + N²)/(S² M²) with S = e + 2c² + 2gc, N = gc + c² − 1, M = gc − c² + 1 ≥ 1.
+/// Every sum that could cancel (N) only enters squared next to M² ≥ 1.
+#[inline(always)]
+fn fresnel_parts(e: f32, c2: f32) -> (f32, f32) {
+    let gc = (c2 * (e + c2)).sqrt();
+    let s = e + 2.0 * c2 + 2.0 * gc;
+    let n = (gc + c2) - 1.0;
+    let m = (gc - c2) + 1.0;
+    let m2 = m * m;
+    (0.5 * (e * e) * (m2 + n * n), (s * s) * m2)
+}
+
+/// T(c) = 2cg [1/s² + η²/p²] (s = c + g, p = η² c + g) as a numerator and a denominator, so
+/// that T(ci) T(co) takes one division.
+#[inline(always)]
+fn transmittance_parts(eta2: f32, eta2_minus_1: f32, c: f32) -> (f32, f32) {
+    let g = (eta2_minus_1 + c * c).sqrt();
+    let s = c + g;
+    let pp = eta2 * c + g;
+    let s2 = s * s;
+    let p2 = pp * pp;
+    (2.0 * c * g * (p2 + eta2 * s2), s2 * p2)
+}
+
+/// Stage 2a: the shadowing factors of one block.
+#[inline(always)]
+fn stage_shadowing<const SPEC: bool, const RETRO: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
+    if RETRO && p.g1_t_is_one {
+        stage_shadowing_inner::<SPEC, RETRO, false>(p, n, b)
+    } else {
+        stage_shadowing_inner::<SPEC, RETRO, RETRO>(p, n, b)
+    }
+}
+
+/// Stage 2a for a known need of G1(θt) (`LAMBDA_T`).
+#[inline(always)]
+fn stage_shadowing_inner<const SPEC: bool, const RETRO: bool, const LAMBDA_T: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
+    let n = n.min(BLOCK);
+    for k in 0..n {
+        let (ci, co) = (b.ci[k], b.co[k]);
+        let (sin_i, sin_o) = (b.sin_i[k], b.sin2_o[k].sqrt());
+        // a = cos θ/(α sin θ) for wi, wo and θt (η ct/(α sin θi)), from one division.
+        let r = p.inv_alpha_f32 / (sin_i * sin_o);
+        let a_i = (ci * sin_o * r).min(6.0);
+        let a_o = (co * sin_i * r).min(6.0);
+        let a_t = if LAMBDA_T {
+            (b.eta_ct[k] * sin_o * r).min(6.0)
+        } else {
+            1.0
+        };
+        // 1/a and 2/(2 + a) of all three from one division of the product of a(2 + a)
+        // (each in [2e-12, 48]: the product is a normal f32).
+        let (d_i, d_o, d_t) = (a_i * (2.0 + a_i), a_o * (2.0 + a_o), a_t * (2.0 + a_t));
+        let inv = 1.0 / (d_i * d_o * d_t);
+        let (inv_di, inv_do, inv_dt) = (d_o * d_t * inv, d_i * d_t * inv, d_i * d_o * inv);
+        let l_i = lambda_f32(a_i, (2.0 + a_i) * inv_di, 2.0 * a_i * inv_di);
+        let l_o = lambda_f32(a_o, (2.0 + a_o) * inv_do, 2.0 * a_o * inv_do);
+        let pio = (1.0 + l_i) * (1.0 + l_o);
+        let pt = if LAMBDA_T {
+            let l = 1.0 + lambda_f32(a_t, (2.0 + a_t) * inv_dt, 2.0 * a_t * inv_dt);
+            l * l
+        } else {
+            1.0
+        };
+        // Divided in stage 2b, together with the Fresnel and transmittance denominators.
+        b.g_den[k] = pio * pt * (ci * co);
+        b.g_pt[k] = pt;
+    }
+}
+
+/// Stage 2b: the f32 values of one block. The Fresnel, transmittance and shadowing
+/// denominators share one division: with D = 1/(F_den T_den G_den),
+/// F/G_den = F_num T_den D, T/G_den = T_num F_den D and T = T_num F_den G_den D (each
+/// denominator is 1 when its term is not needed; all stay within 1e-16 … 1e13).
+#[inline(always)]
+fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
+    p: &FastConstants,
+    n: usize,
+    b: &mut Block,
+) {
+    let n = n.min(BLOCK);
+    for k in 0..n {
+        let (ci, co) = (b.ci[k], b.co[k]);
+        let (f_num, f_den) = if SPEC {
+            fresnel_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
+        } else {
+            (1.0, 1.0)
+        };
+        let (t_num, t_den) = if RETRO || DIFF {
+            let (num_i, den_i) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, ci);
+            let (num_o, den_o) = transmittance_parts(p.eta2_f32, p.eta2_minus_1_f32, co);
+            (num_i * num_o, den_i * den_o)
+        } else {
+            (1.0, 1.0)
+        };
+        let g_den = if SPEC || RETRO { b.g_den[k] } else { 1.0 };
+        let d = 1.0 / (f_den * t_den * g_den);
+        let mut surface = 0.0f32;
+        if SPEC {
+            let hi = b.eh_hi[k];
+            let x = exp_split_estrin(hi.max(-84.0), b.eh_lo[k]);
+            let one_t = b.one_th[k];
+            let v = (x * (one_t * one_t)) * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
+            surface += if hi > -1000.0 { v } else { 0.0 };
+        }
+        if RETRO {
+            let hi = b.ep_hi[k];
+            let x = exp_split_estrin(hi.max(-84.0), b.ep_lo[k]);
+            let one_t = b.one_tp[k];
+            let v = (x * (one_t * one_t))
+                * (b.inv_alpha_o2[k] * p.retro_k)
+                * (b.era[k] * t_num * ci * (f_den * d));
+            surface += if hi > -1000.0 { v } else { 0.0 };
+        }
+        if DIFF {
+            b.diffuse[k] = t_num * b.one_minus_era[k] * ((f_den * g_den) * d);
+        }
+        b.surface[k] = surface;
+    }
+}
+
+#[inline(always)]
+fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    let mut b = Block::new();
+    let scale = if DIFF { p.diffuse_scale } else { [0.0; 3] };
+    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+        stage_geometry::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, &mut b);
+        if SPEC || RETRO {
+            stage_shadowing::<SPEC, RETRO>(p, out.len(), &mut b);
+        }
+        stage_value::<SPEC, RETRO, DIFF>(p, out.len(), &mut b);
+        for (k, o) in out.iter_mut().enumerate() {
+            let (s, d) = (b.surface[k], b.diffuse[k]);
+            *o = [s + scale[0] * d, s + scale[1] * d, s + scale[2] * d];
+        }
+    }
+}
+
+type Kernel = fn(&FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
+
+/// The same loops compiled with AVX2 enabled (8 f32 lanes, 4 f64). The chains of dependent
+/// operations (square roots, divisions, polynomials) are long, so twice the lanes per
+/// instruction pays even on a CPU that splits 256-bit operations. Same operations in the same
+/// order (no FMA contraction), so the values equal the baseline's.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2_inner<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    run::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+fn run_avx2<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    p: &FastConstants,
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+) {
+    // SAFETY: `pick` hands out this function only after `avx2_available()` returned true, so
+    // the CPU executes every instruction of `run_avx2_inner`.
+    unsafe { run_avx2_inner::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out) }
+}
+
+/// Whether the AVX2 kernels may run on this CPU (the detection is cached by std).
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The kernel for one component set: AVX2 when asked for and available, else baseline.
+fn pick<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    avx2: bool,
+) -> Kernel {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 && avx2_available() {
+        return run_avx2::<SPEC, RETRO, DIFF, AS_PORTED>;
+    }
+    let _ = avx2;
+    run::<SPEC, RETRO, DIFF, AS_PORTED>
+}
+
+fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
+    match (spec, retro, diff) {
+        (true, true, true) => pick::<true, true, true, AS_PORTED>(avx2),
+        (true, true, false) => pick::<true, true, false, AS_PORTED>(avx2),
+        (true, false, true) => pick::<true, false, true, AS_PORTED>(avx2),
+        (true, false, false) => pick::<true, false, false, AS_PORTED>(avx2),
+        (false, true, true) => pick::<false, true, true, AS_PORTED>(avx2),
+        (false, true, false) => pick::<false, true, false, AS_PORTED>(avx2),
+        (false, false, true) => pick::<false, false, true, AS_PORTED>(avx2),
+        (false, false, false) => |_, _, _, out| out.fill([0.0; 3]),
+    }
+}
+
+fn kernel(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
+    match lobe_width {
+        LobeWidth::Derived => kernel_for::<false>(spec, retro, diff, avx2),
+        LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff, avx2),
     }
 }
 
@@ -447,10 +835,12 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        match self.lobe_width {
-            LobeWidth::Derived => self.batch_f32::<false>(wi, wo, components, out),
-            LobeWidth::AsPorted => self.batch_f32::<true>(wi, wo, components, out),
-        }
+        let spec = components.has(Component::Specular) && self.ks > 0.0;
+        let retro = components.has(Component::Retro);
+        let diff = components.has(Component::Diffuse);
+        let kernel = kernel(self.lobe_width, spec, retro, diff, true);
+        let n = wi.len().min(wo.len()).min(out.len());
+        kernel(&self.fast, &wi[..n], &wo[..n], &mut out[..n]);
     }
 }
 
@@ -472,4 +862,83 @@ pub fn retro_alpha_o(alpha: f64, eta: f64, as_ported: bool, wi: DVec3) -> f64 {
         interface.eta_cos_t(sin2_i),
     )
     .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// θt by the Padé form against atan2, over the whole range of sin θi and η.
+    #[test]
+    fn theta_t_matches_atan2() {
+        let mut worst = 0.0f64;
+        for j in 0..=40 {
+            let eta = 1.1 + 1.9 * j as f64 / 40.0;
+            for i in 0..=2000 {
+                let sin2_i = i as f64 / 2000.0;
+                let sin_i = sin2_i.sqrt();
+                let eta_ct = (eta * eta - sin2_i).sqrt();
+                let want = sin_i.atan2(eta_ct);
+                let got = theta_t_f64(sin_i, sin2_i, eta, eta_ct);
+                if want > 0.0 && want < 55f64.to_radians() {
+                    worst = worst.max(((got - want) / want).abs());
+                }
+                assert!(
+                    (got - want).abs() <= 1e-11 * want,
+                    "η {eta} sin²θi {sin2_i}"
+                );
+            }
+        }
+        assert!(worst < 1e-13, "worst relative error {worst:e}");
+    }
+
+    /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
+    /// the same order; only the vector width differs).
+    #[test]
+    fn avx2_and_baseline_kernels_agree() {
+        if !avx2_available() {
+            return;
+        }
+        let n = 1000;
+        let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let x = k as f64;
+            let a = crate::geometry::from_angles(
+                (x * 0.61803).rem_euclid(std::f64::consts::FRAC_PI_2),
+                x * 0.37,
+            );
+            let b = crate::geometry::from_angles(
+                (x * 0.41421).rem_euclid(std::f64::consts::FRAC_PI_2),
+                -x * 0.91,
+            );
+            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
+            // Every fourth pair near the retro peak.
+            wo.push(if k % 4 == 0 {
+                (a + 0.01 * b).normalize()
+            } else {
+                DVec3::new(b.x, b.y, b.z.max(1e-6))
+            });
+        }
+        for lobe_width in [LobeWidth::Derived, LobeWidth::AsPorted] {
+            for (alpha, eta) in [(1e-3, 1.1), (0.1, 1.56), (1.0, 3.0)] {
+                let p = FastConstants::new(alpha, eta, 0.7, lobe_width, [0.1, 0.2, 0.3]);
+                for comps in 1..8u8 {
+                    let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
+                    let mut a = vec![[0.0f32; 3]; n];
+                    let mut b = vec![[0.0f32; 3]; n];
+                    kernel(lobe_width, spec, retro, diff, false)(&p, &wi, &wo, &mut a);
+                    kernel(lobe_width, spec, retro, diff, true)(&p, &wi, &wo, &mut b);
+                    for k in 0..n {
+                        for ch in 0..3 {
+                            assert_eq!(
+                                a[k][ch].to_bits(),
+                                b[k][ch].to_bits(),
+                                "{lobe_width:?} α {alpha} η {eta} {comps} pair {k}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
