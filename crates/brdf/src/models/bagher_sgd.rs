@@ -14,6 +14,7 @@
 //! cached per distinct θ) and a per-request Chebyshev table of it for batches (`eval_batch`,
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
+use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use super::F32_LOBE_BIAS;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
@@ -905,18 +906,6 @@ impl Prepared {
             Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
             Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
         }
-    }
-}
-
-/// Whether the AVX2 build may run on this CPU.
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 

@@ -10,6 +10,7 @@
 //!
 //! The pieces live in [`crate::microfacet`]; this file combines them and owns the f32 path.
 
+use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::fresnel::{schlick, Dielectric};
@@ -621,18 +622,6 @@ fn run_avx2<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
     // SAFETY: `pick` hands out this function only after `is_x86_feature_detected!("avx2")`
     // returned true, so the CPU executes every instruction of `run_avx2_inner`.
     unsafe { run_avx2_inner::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out) }
-}
-
-/// Whether the AVX2 kernels may run on this CPU.
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// `avx2` must only be true when [`avx2_available`] is.

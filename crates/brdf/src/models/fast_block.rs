@@ -1,7 +1,7 @@
 //! Scaffolding shared by the models' f32 fast paths (`models/README.md`, "f32 and sharp
-//! lobes"): components turned into per-call constants, the pair loops (one pair at a time, or
-//! blocks of [`BLOCK`] pairs over a model's structure-of-arrays buffers), and the rows
-//! diffuse + amplitude·value written into `out`.
+//! lobes"): components turned into per-call constants, the loops over blocks of [`BLOCK`]
+//! pairs (a model fills its structure-of-arrays buffers per block), the rows
+//! diffuse + amplitude·value written into `out`, and the AVX2 detection.
 //!
 //! Everything here is `#[inline(always)]` and takes the model's per-pair code as a closure by
 //! generic parameter, so each model's inner loop is still monomorphised, straight-line and
@@ -43,17 +43,6 @@ pub(crate) fn lobe_exp(x: f32) -> f32 {
         f32_math::exp(x + F32_LOBE_BIAS)
     } else {
         0.0
-    }
-}
-
-/// One pair at a time: out[k] = `pair`(wi[k], wo[k]).
-#[inline(always)]
-pub(crate) fn per_pair<F>(wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]], mut pair: F)
-where
-    F: FnMut(DVec3, DVec3) -> [f32; 3],
-{
-    for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
-        *o = pair(*a, *b);
     }
 }
 
@@ -129,5 +118,19 @@ pub(crate) fn write_rows(out: &mut [[f32; 3]], diffuse: [f32; 3], spec: &[[f32; 
             diffuse[1] + spec[1][k],
             diffuse[2] + spec[2][k],
         ];
+    }
+}
+
+/// Whether the AVX2 builds of the models' f32 loops may run on this CPU (runtime detection,
+/// cached by std). The AVX2 builds are the same code compiled with 8-lane vectors and no FMA
+/// contraction, so they give the same bits as the baseline build.
+pub(crate) fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }

@@ -14,6 +14,7 @@
 //!
 //! with T = 1 − F. Not reciprocal: E, θt and α_o depend on wi only.
 
+use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::corner_cube;
@@ -21,6 +22,7 @@ use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -537,65 +539,13 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
     }
 }
 
-/// `f32_math::exp_split` (same reduction, same degree-7 Taylor polynomial for e^r, 2^k in two
-/// halves) with the polynomial summed in Estrin's order, for the same reason as below.
-/// hi + lo in [−104, 88].
-#[inline(always)]
-fn exp_split_estrin(hi: f32, lo: f32) -> f32 {
-    const ROUND_MAGIC: f32 = 12_582_912.0;
-    const LN2_HI: f32 = f32::from_bits(0x3f31_7200);
-    const LN2_LO: f32 = 1.428_606_8e-6;
-    let shifted = (hi + lo) * std::f32::consts::LOG2_E + ROUND_MAGIC;
-    let kf = shifted - ROUND_MAGIC;
-    let k = shifted.to_bits() as i32 - ROUND_MAGIC.to_bits() as i32;
-    let r = ((hi - kf * LN2_HI) + lo) - kf * LN2_LO;
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let p01 = 1.0 + r;
-    let p23 = 0.5 + r * (1.0 / 6.0);
-    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
-    let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
-    let e_r = (p01 + r2 * p23) + r4 * (p45 + r2 * p67);
-    let pow2 = |k: i32| f32::from_bits((k.wrapping_add(127) as u32) << 23);
-    let k1 = k >> 1;
-    e_r * pow2(k1) * pow2(k - k1)
-}
-
-/// `f32_math::erfcx_from_t` (t·Q(t), the same degree-9 Q) summed in Estrin's order: the
-/// three Λ of a pair are latency-bound, and this halves the dependent chain.
-#[inline(always)]
-fn erfcx_from_t_estrin(t: f32) -> f32 {
-    const C: [f32; 10] = [
-        2.819_957_5e-1,
-        2.841_518_8e-1,
-        2.281_713_3e-1,
-        2.733_091_3e-1,
-        -2.338_061_7e-1,
-        6.694_532e-1,
-        -9.640_628e-1,
-        6.465_965e-1,
-        -2.147_750_8e-1,
-        2.896_629_5e-2,
-    ];
-    let t2 = t * t;
-    let t4 = t2 * t2;
-    let t8 = t4 * t4;
-    let p01 = C[0] + C[1] * t;
-    let p23 = C[2] + C[3] * t;
-    let p45 = C[4] + C[5] * t;
-    let p67 = C[6] + C[7] * t;
-    let p89 = C[8] + C[9] * t;
-    let q = (p01 + t2 * p23) + t4 * (p45 + t2 * p67) + t8 * p89;
-    t * q
-}
-
 /// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) for a = 1/(α tan θ) ≤ 6 (callers clamp:
 /// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
 #[inline(always)]
 fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
     let lambda = 0.5
-        * exp_split_estrin(-(a * a), 0.0)
-        * (FRAC_1_SQRT_PI_F32 * inv_a - erfcx_from_t_estrin(t));
+        * f32_math::exp_split(-(a * a), 0.0)
+        * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
     lambda.max(0.0)
 }
 
@@ -711,14 +661,14 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
         let mut surface = 0.0f32;
         if SPEC {
             let hi = b.eh_hi[k];
-            let x = exp_split_estrin(hi.max(-84.0), b.eh_lo[k]);
+            let x = f32_math::exp_split(hi.max(-84.0), b.eh_lo[k]);
             let one_t = b.one_th[k];
             let v = (x * (one_t * one_t)) * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
         if RETRO {
             let hi = b.ep_hi[k];
-            let x = exp_split_estrin(hi.max(-84.0), b.ep_lo[k]);
+            let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
             let one_t = b.one_tp[k];
             let v = (x * (one_t * one_t))
                 * (b.inv_alpha_o2[k] * p.retro_k)
@@ -781,18 +731,6 @@ fn run_avx2<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORT
     // SAFETY: `pick` hands out this function only after `avx2_available()` returned true, so
     // the CPU executes every instruction of `run_avx2_inner`.
     unsafe { run_avx2_inner::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out) }
-}
-
-/// Whether the AVX2 kernels may run on this CPU (the detection is cached by std).
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// The kernel for one component set: AVX2 when asked for and available, else baseline.

@@ -38,15 +38,17 @@ const LN2_HI: f32 = f32::from_bits(0x3f31_7200);
 /// ln 2 − LN2_HI.
 const LN2_LO: f32 = 1.428_606_8e-6;
 
-/// e^r for |r| ≤ ln 2/2: degree-7 Taylor polynomial (truncation ≈ 6e-9).
+/// e^r for |r| ≤ ln 2/2: degree-7 Taylor polynomial (truncation ≈ 6e-9), summed in Estrin's
+/// order: half the dependent chain of Horner's, which matters in latency-bound loops.
 #[inline(always)]
 fn exp_reduced(r: f32) -> f32 {
-    1.0 + r
-        * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0
-                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))))
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let p01 = 1.0 + r;
+    let p23 = 0.5 + r * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
+    (p01 + r2 * p23) + r4 * (p45 + r2 * p67)
 }
 
 /// 2^k for k in [−126, 127], from the exponent bits.
@@ -225,18 +227,31 @@ pub fn erfcx_small(z: f32) -> f32 {
     erfcx_from_t(1.0 / (1.0 + 0.5 * z))
 }
 
-/// [`erfcx_small`] from t = 1/(1 + z/2), for a caller that shares the division.
+/// [`erfcx_small`] from t = 1/(1 + z/2), for a caller that shares the division. Q is summed
+/// in Estrin's order (Beckmann's Λ is latency-bound, and this halves the dependent chain).
 #[inline(always)]
 pub fn erfcx_from_t(t: f32) -> f32 {
-    let q = 2.819_957_5e-1
-        + t * (2.841_518_8e-1
-            + t * (2.281_713_3e-1
-                + t * (2.733_091_3e-1
-                    + t * (-2.338_061_7e-1
-                        + t * (6.694_532e-1
-                            + t * (-9.640_628e-1
-                                + t * (6.465_965e-1
-                                    + t * (-2.147_750_8e-1 + t * 2.896_629_5e-2))))))));
+    const C: [f32; 10] = [
+        2.819_957_5e-1,
+        2.841_518_8e-1,
+        2.281_713_3e-1,
+        2.733_091_3e-1,
+        -2.338_061_7e-1,
+        6.694_532e-1,
+        -9.640_628e-1,
+        6.465_965e-1,
+        -2.147_750_8e-1,
+        2.896_629_5e-2,
+    ];
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
+    let p01 = C[0] + C[1] * t;
+    let p23 = C[2] + C[3] * t;
+    let p45 = C[4] + C[5] * t;
+    let p67 = C[6] + C[7] * t;
+    let p89 = C[8] + C[9] * t;
+    let q = (p01 + t2 * p23) + t4 * (p45 + t2 * p67) + t8 * p89;
     t * q
 }
 
