@@ -265,12 +265,33 @@ impl TableElement for f16 {
 }
 
 pub fn all_finite<E: TableElement>(v: &[E]) -> bool {
-    v.iter().all(|x| x.is_finite())
+    // Branch-free within a block, so that the check vectorises (an early exit per element
+    // does not, and cost 3 ms on a MERL table); blocks still stop at the first bad one.
+    v.chunks(4096)
+        .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn all_finite_finds_any_bad_value() {
+        let mut v = vec![1.0f32; 10_000];
+        assert!(all_finite(&v));
+        for (k, bad) in [
+            (0, f32::NAN),
+            (4095, f32::INFINITY),
+            (4096, f32::NEG_INFINITY),
+            (9_999, f32::NAN),
+        ] {
+            v[k] = bad;
+            assert!(!all_finite(&v), "{bad} at {k}");
+            v[k] = 1.0;
+        }
+        assert!(all_finite::<f64>(&[]));
+        assert!(!all_finite(&[f16::from_f32(1.0), f16::INFINITY]));
+    }
 
     #[test]
     fn npy_preamble_is_aligned_and_well_formed() {
