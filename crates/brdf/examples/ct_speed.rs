@@ -1,21 +1,13 @@
 //! Rough single-core throughput of `cook_torrance` (fast and reference paths), per variant.
 //! `cargo run --release -p brdf --example ct_speed`. Prints ns per evaluation; no assertions.
-//! Time is the thread's on-CPU time (Linux `/proc/thread-self/schedstat`) when available, so a
-//! busy machine inflates it less than wall time; otherwise wall time.
+//! Time is the thread's on-CPU time (`CLOCK_THREAD_CPUTIME_ID`) when available, so a busy
+//! machine inflates it less than wall time; otherwise wall time.
 
-use brdf::evaluate::above_horizon;
-use brdf::geometry::from_angles;
 use brdf::{Component, Components, ParamInput};
-use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Nanoseconds this thread has run on a CPU, or wall time as a fallback.
-fn cpu_ns(start: Instant) -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .unwrap_or_else(|| start.elapsed().as_secs_f64() * 1e9)
-}
+#[path = "../benches/support/mod.rs"]
+mod support;
 
 fn main() {
     // Optional filter: `ct_speed beckmann v_cavity` times only the variants whose names all
@@ -25,22 +17,7 @@ fn main() {
     let model = brdf::models::find("cook_torrance").expect("registered");
     // The driver evaluates chunks of `brdf::evaluate::CHUNK` pairs; time the same size.
     let n = brdf::evaluate::CHUNK;
-    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    while wi.len() < n {
-        let a = from_angles(0.5 * PI * next(), 2.0 * PI * next());
-        let b = from_angles(0.5 * PI * next(), 2.0 * PI * next());
-        if let Some((a, b)) = above_horizon(a, b) {
-            wi.push(a);
-            wo.push(b);
-        }
-    }
+    let (wi, wo) = support::timing_pairs(0x2545_F491_4F6C_DD1D, n);
     let comps = Components::of(&[Component::Diffuse, Component::Specular]);
     let mut out32 = vec![[0.0f32; 3]; n];
     let mut out64 = vec![[0.0f64; 3]; n];
@@ -69,19 +46,19 @@ fn main() {
                         brdf::prepare(model, input.iter().map(|(k, v)| (*k, v))).expect("valid");
                     let fast = brdf.fast().expect("fast path");
                     let reps = 16000;
-                    let t0 = cpu_ns(epoch);
+                    let t0 = 1e9 * support::cpu_or_wall_secs(epoch);
                     for _ in 0..reps {
                         fast.eval_batch_f32(&wi, &wo, comps, &mut out32);
                         std::hint::black_box(&mut out32);
                     }
-                    let ns_fast = (cpu_ns(epoch) - t0) / (reps * n) as f64;
+                    let ns_fast = (1e9 * support::cpu_or_wall_secs(epoch) - t0) / (reps * n) as f64;
                     let reps = 160;
-                    let t0 = cpu_ns(epoch);
+                    let t0 = 1e9 * support::cpu_or_wall_secs(epoch);
                     for _ in 0..reps {
                         brdf.eval_batch(&wi, &wo, comps, &mut out64);
                         std::hint::black_box(&mut out64);
                     }
-                    let ns_ref = (cpu_ns(epoch) - t0) / (reps * n) as f64;
+                    let ns_ref = (1e9 * support::cpu_or_wall_secs(epoch) - t0) / (reps * n) as f64;
                     let rgb = if matches!(f0, ParamInput::Number(_)) {
                         "grey"
                     } else {

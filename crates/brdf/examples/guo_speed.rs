@@ -2,41 +2,18 @@
 //! `cargo run --release -p brdf --example guo_speed [derived|as_ported]`. Prints ns per
 //! evaluation of the f32 path with all components; no assertions.
 
-use brdf::evaluate::above_horizon;
-use brdf::geometry::from_angles;
 use brdf::{Component, Components, ParamInput};
-use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Nanoseconds this thread has run on a CPU, or wall time as a fallback.
-fn cpu_ns(start: Instant) -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .unwrap_or_else(|| start.elapsed().as_secs_f64() * 1e9)
-}
+#[path = "../benches/support/mod.rs"]
+mod support;
 
 fn main() {
     let epoch = Instant::now();
     let filter: Vec<String> = std::env::args().skip(1).collect();
     let model = brdf::models::find("guo_retro").expect("registered");
     let n = brdf::evaluate::CHUNK;
-    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
-    while wi.len() < n {
-        let a = from_angles(0.5 * PI * next(), 2.0 * PI * next());
-        let b = from_angles(0.5 * PI * next(), 2.0 * PI * next());
-        if let Some((a, b)) = above_horizon(a, b) {
-            wi.push(a);
-            wo.push(b);
-        }
-    }
+    let (wi, wo) = support::timing_pairs(0x2545_F491_4F6C_DD1D, n);
     let sets: [(&str, &[Component]); 4] = [
         (
             "all",
@@ -60,12 +37,12 @@ fn main() {
             }
             let comps = Components::of(set);
             let reps = 10000;
-            let t0 = cpu_ns(epoch);
+            let t0 = 1e9 * support::cpu_or_wall_secs(epoch);
             for _ in 0..reps {
                 fast.eval_batch_f32(&wi, &wo, comps, &mut out32);
                 std::hint::black_box(&mut out32);
             }
-            let ns = (cpu_ns(epoch) - t0) / (reps * n) as f64;
+            let ns = (1e9 * support::cpu_or_wall_secs(epoch) - t0) / (reps * n) as f64;
             println!("guo_retro {lobe} {name}: fast {ns:.1} ns/eval");
         }
     }

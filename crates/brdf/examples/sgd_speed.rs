@@ -2,7 +2,7 @@
 //! direct quadrature per distinct θ (`Brdf::eval`, per-request cache) against the batch path
 //! with the per-request G1 tables (`Brdf::eval_batch`), and the cost of building every table
 //! panel. `cargo run --release -p brdf --example sgd_speed`. Prints times; no assertions.
-//! Time is the thread's on-CPU time (Linux `/proc/thread-self/schedstat`) when available, so a
+//! Time is the thread's on-CPU time (`CLOCK_THREAD_CPUTIME_ID`) when available, so a
 //! busy machine inflates it less than wall time; otherwise wall time.
 
 use brdf::evaluate::above_horizon;
@@ -13,14 +13,8 @@ use glam::DVec3;
 use std::f64::consts::PI;
 use std::time::Instant;
 
-/// Seconds this thread has run on a CPU, or wall time since `epoch` as a fallback.
-fn cpu_s(epoch: Instant) -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .map(|ns| ns * 1e-9)
-        .unwrap_or_else(|| epoch.elapsed().as_secs_f64())
-}
+#[path = "../benches/support/mod.rs"]
+mod support;
 
 fn main() {
     let epoch = Instant::now();
@@ -50,18 +44,18 @@ fn main() {
     // Before: the direct quadrature (on a subset: ~50 µs per pair).
     let brdf = prepare();
     let m = 20_000;
-    let start = cpu_s(epoch);
+    let start = support::cpu_or_wall_secs(epoch);
     let mut sum = 0.0;
     for k in 0..m {
         sum += brdf.eval(wi[k], wo[k], comps)[0];
     }
-    let direct = (cpu_s(epoch) - start) / m as f64 * 1e9;
+    let direct = (support::cpu_or_wall_secs(epoch) - start) / m as f64 * 1e9;
     println!("direct quadrature (eval):   {direct:10.0} ns/pair  ({m} pairs, sum {sum:.6e})");
 
     // After: eval_batch with the tables, a fresh request (panels built on the way).
     let brdf = prepare();
     let mut out = vec![[0.0f64; 3]; brdf::evaluate::CHUNK];
-    let start = cpu_s(epoch);
+    let start = support::cpu_or_wall_secs(epoch);
     let mut sum = 0.0;
     for (a, b) in wi
         .chunks(brdf::evaluate::CHUNK)
@@ -70,7 +64,7 @@ fn main() {
         brdf.eval_batch(a, b, comps, &mut out[..a.len()]);
         sum += out[..a.len()].iter().map(|v| v[0]).sum::<f64>();
     }
-    let total = cpu_s(epoch) - start;
+    let total = support::cpu_or_wall_secs(epoch) - start;
     println!(
         "tables (eval_batch):        {:10.0} ns/pair  ({n} pairs in {total:.3} s, sum {sum:.6e})",
         total / n as f64 * 1e9

@@ -1,4 +1,4 @@
-//! Shared by `benches/eval.rs` and `examples/tradeoff.rs`: every model × variant of the
+//! Shared by `benches/eval.rs` and the examples (`tradeoff` and the profiling ones): every model × variant of the
 //! registry (enum combinations read from each catalogue, so models appear as they are added),
 //! a seeded generator, fixed direction sets and parameter sampling over the documented ranges.
 #![allow(dead_code)]
@@ -335,6 +335,11 @@ pub fn thread_cpu_secs() -> Option<f64> {
 #[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
 pub fn thread_cpu_secs() -> Option<f64> {
     None
+}
+
+/// Thread CPU seconds, or wall seconds since `epoch` where the system does not report them.
+pub fn cpu_or_wall_secs(epoch: Instant) -> f64 {
+    thread_cpu_secs().unwrap_or_else(|| epoch.elapsed().as_secs_f64())
 }
 
 /// Medians of `repeats` timings of `f` in seconds, (thread CPU time, wall time), after one
