@@ -63,6 +63,24 @@ impl Dielectric {
     }
 }
 
+/// Cook's exact dielectric F as a numerator and a denominator, from c² (no square root of
+/// |H|² needed) and e = η² − 1: with g² = e + c² and gc = sqrt(c² g²) (the one square root),
+/// (g − c)/(g + c) = e/(g + c)² = e/(e + 2c² + 2gc) and
+/// (c(g + c) − 1)/(c(g − c) + 1) = (gc + c² − 1)/(gc − c² + 1), so
+/// F = ½ e² (M² + N²)/(S² M²) with S = e + 2c² + 2gc, N = gc + c² − 1, M = gc − c² + 1 ≥ 1.
+/// Every sum that could cancel (N) only enters squared next to M² ≥ 1. For the f32 fast
+/// paths (one division, one square root): with c ≥ 1e-6 (the cosine floor) and e ≤ 1e8 both
+/// parts are normal f32 (the denominator lies in [1e-23, 1e24]) or the numerator is 0 (e = 0).
+#[inline(always)]
+pub(crate) fn dielectric_f32_parts(e: f32, c2: f32) -> (f32, f32) {
+    let gc = (c2 * (e + c2)).sqrt();
+    let s = e + 2.0 * c2 + 2.0 * gc;
+    let n = (gc + c2) - 1.0;
+    let m = (gc - c2) + 1.0;
+    let m2 = m * m;
+    (0.5 * (e * e) * (m2 + n * n), (s * s) * m2)
+}
+
 /// Schlick: F = f0 + (1 − f0)(1 − c)⁵.
 #[inline]
 pub fn schlick(f0: f64, c: f64) -> f64 {

@@ -13,6 +13,7 @@
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
+use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::fresnel::{schlick, Dielectric};
 use crate::microfacet::ggx::Ggx;
 use crate::microfacet::shadowing::{smith_correlated, smith_separable, v_cavity};
@@ -265,9 +266,8 @@ const DIELECTRIC: u8 = 0;
 const SCHLICK: u8 = 1;
 /// Exact dielectric F with two divisions, for η² − 1 up to ~1e33 (f0 within 4e-6 of 1).
 const DIELECTRIC_WIDE: u8 = 2;
-/// Largest η² − 1 for the one-division F (η ≤ 1e4, f0 ≤ 0.9996): its denominator S⁴M² stays
-/// below 1e33 (S ≤ 1e4 + 1, M ≤ 1e8 + S), and it is at least 6e-35 (S, M ≥ 2c ≥ 2e-6 at the
-/// cosine floor), so it is a normal f32.
+/// Largest η² − 1 for the one-division F (η ≤ 1e4, f0 ≤ 0.9996), where its parts are normal
+/// f32 (see [`dielectric_f32_parts`]).
 const ONE_DIVISION_MAX: f32 = 1e8;
 
 /// Per-request f32 constants of the fast path.
@@ -368,21 +368,12 @@ fn fresnel_dielectric_wide_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
     (0.5 * a * a * (1.0 + b * b)).max(f_min)
 }
 
-/// The same F with one division, for η² − 1 = e ≤ `ONE_DIVISION_MAX`; `c2` = c² (given
-/// separately so that its square root and c's run side by side). With S = g + c and
-/// M = c e + S (so that c(g − c) + 1 = M/S): (g − c)/(g + c) = e/S² and
-/// (c(g + c) − 1)/(c(g − c) + 1) = S(cS − 1)/M, so F = ½ e² (M² + (S(cS − 1))²)/(S⁴ M²):
-/// sums of squares and products only, apart from cS − 1.
+/// The same F with one division and one square root, for η² − 1 = e ≤ `ONE_DIVISION_MAX`,
+/// from c² alone (see [`dielectric_f32_parts`]).
 #[inline(always)]
-fn fresnel_dielectric_f32(c: f32, c2: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
-    let e = eta2_minus_1;
-    let s = (e + c2).sqrt() + c;
-    let m = c * e + s;
-    let v = s * (c * s - 1.0);
-    let s2 = s * s;
-    let m2 = m * m;
-    let f = (0.5 * (e * e)) * (m2 + v * v) / ((s2 * s2) * m2);
-    f.max(f_min)
+fn fresnel_dielectric_f32(c2: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
+    let (num, den) = dielectric_f32_parts(eta2_minus_1, c2);
+    (num / den).max(f_min)
 }
 
 /// Schlick from m = 1 − c, which the geometry stage forms in f64: near c = 1, 1 − c in f32
@@ -545,13 +536,12 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
             1.0 / (inv_g * (4.0 * (ci * co)))
         };
         let dg = d * g_over;
-        let c = 0.5 * b.len2[k].sqrt();
         let c2 = 0.25 * b.len2[k];
         let fres = |ch: usize| {
             if FRES == DIELECTRIC {
-                fresnel_dielectric_f32(c, c2, p.eta2_minus_1[ch], p.f_min[ch])
+                fresnel_dielectric_f32(c2, p.eta2_minus_1[ch], p.f_min[ch])
             } else if FRES == DIELECTRIC_WIDE {
-                fresnel_dielectric_wide_f32(c, p.eta2_minus_1[ch], p.f_min[ch])
+                fresnel_dielectric_wide_f32(c2.sqrt(), p.eta2_minus_1[ch], p.f_min[ch])
             } else {
                 fresnel_schlick_f32(b.one_minus_c[k], p.f0[ch])
             }
@@ -696,7 +686,7 @@ mod tests {
                 let want = exact.eval(f64::from(c));
                 let c2 = c * c;
                 if e <= f64::from(ONE_DIVISION_MAX) {
-                    let got = fresnel_dielectric_f32(c, c2, e as f32, 0.0);
+                    let got = fresnel_dielectric_f32(c2, e as f32, 0.0);
                     worst[0] = worst[0].max((f64::from(got) / want - 1.0).abs());
                 }
                 let got = fresnel_dielectric_wide_f32(c, e as f32, 0.0);

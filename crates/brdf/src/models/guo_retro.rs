@@ -18,6 +18,7 @@ use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::corner_cube;
+use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
@@ -549,22 +550,6 @@ fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
     lambda.max(0.0)
 }
 
-/// Cook's exact dielectric F as a numerator and a denominator, from c² (no square root of
-/// |H|² needed) and e = η² − 1: with g² = e + c² and gc = sqrt(c² g²) (the one square root),
-/// (g − c)/(g + c) = e/(g + c)² = e/(e + 2c² + 2gc) and
-/// (c(g + c) − 1)/(c(g − c) + 1) = (gc + c² − 1)/(gc − c² + 1), so
-/// F = ½ e² (M² + N²)/(S² M²) with S = e + 2c² + 2gc, N = gc + c² − 1, M = gc − c² + 1 ≥ 1.
-/// Every sum that could cancel (N) only enters squared next to M² ≥ 1.
-#[inline(always)]
-fn fresnel_parts(e: f32, c2: f32) -> (f32, f32) {
-    let gc = (c2 * (e + c2)).sqrt();
-    let s = e + 2.0 * c2 + 2.0 * gc;
-    let n = (gc + c2) - 1.0;
-    let m = (gc - c2) + 1.0;
-    let m2 = m * m;
-    (0.5 * (e * e) * (m2 + n * n), (s * s) * m2)
-}
-
 /// T(c) = 2cg [1/s² + η²/p²] (s = c + g, p = η² c + g) as a numerator and a denominator, so
 /// that T(ci) T(co) takes one division.
 #[inline(always)]
@@ -645,7 +630,7 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     for k in 0..n {
         let (ci, co) = (b.ci[k], b.co[k]);
         let (f_num, f_den) = if SPEC {
-            fresnel_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
+            dielectric_f32_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
         } else {
             (1.0, 1.0)
         };
