@@ -8,14 +8,14 @@
 use crate::app::SharedState;
 use crate::encode::JsonValues;
 use crate::evaluate::{
-    check_content_type, explain, header_value, path_to_pointer, run_on_pool, Failure,
+    check_content_type, explain, path_to_pointer, run_on_pool, Encoded, Failure,
 };
 use crate::problem::{FieldIssue, Problem};
 use crate::table_encode;
-use axum::body::{Body, Bytes};
+use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{RawQuery, State};
-use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Extension;
 use brdf::albedo::{AlbedoRequest, AlbedoTable};
@@ -171,16 +171,6 @@ enum Job {
     Lut(brdf::lut::LutJob),
 }
 
-/// A finished answer.
-struct Encoded {
-    body: Vec<u8>,
-    content_type: &'static str,
-    headers: Vec<(&'static str, String)>,
-    eval_ms: f64,
-    encode_ms: f64,
-    values: u64,
-}
-
 fn issues(errors: Vec<FieldError>) -> Problem {
     Problem::validation(
         errors
@@ -263,23 +253,7 @@ async fn run(
     st.metrics
         .table_values
         .fetch_add(encoded.values, Ordering::Relaxed);
-    let mut resp = Response::new(Body::from(encoded.body));
-    let h = resp.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static(encoded.content_type),
-    );
-    h.insert(
-        HeaderName::from_static("server-timing"),
-        header_value(&format!(
-            "eval;dur={:.3}, encode;dur={:.3}",
-            encoded.eval_ms, encoded.encode_ms
-        )),
-    );
-    for (name, value) in encoded.headers {
-        h.insert(HeaderName::from_static(name), header_value(&value));
-    }
-    Ok(resp)
+    Ok(encoded.into_response())
 }
 
 /// `?format=` wins over `Accept`.
@@ -488,7 +462,7 @@ fn encode_lut(mut table: LutTable, format: TableFormat, eval_ms: f64) -> Result<
         }
     };
     Ok(Encoded {
-        body,
+        body: Bytes::from(body),
         content_type: format.media_type(),
         headers,
         eval_ms,
@@ -626,7 +600,7 @@ fn encode_albedo(
         }
     };
     Ok(Encoded {
-        body,
+        body: Bytes::from(body),
         content_type: format.media_type(),
         headers,
         eval_ms,

@@ -63,14 +63,38 @@ struct Job {
     dtype: Option<Dtype>,
 }
 
-/// A finished answer.
-struct Encoded {
-    body: Bytes,
-    content_type: &'static str,
-    headers: Vec<(&'static str, String)>,
-    eval_ms: f64,
-    encode_ms: f64,
-    values: u64,
+/// A finished table answer (of `/v1/evaluate`, `/v1/albedo` or `/v1/lut`).
+pub(crate) struct Encoded {
+    pub body: Bytes,
+    pub content_type: &'static str,
+    pub headers: Vec<(&'static str, String)>,
+    pub eval_ms: f64,
+    pub encode_ms: f64,
+    /// Values in the table, for the metrics.
+    pub values: u64,
+}
+
+impl Encoded {
+    /// The response: body, content type, `Server-Timing` and the answer's own headers.
+    pub(crate) fn into_response(self) -> Response {
+        let mut resp = Response::new(Body::from(self.body));
+        let h = resp.headers_mut();
+        h.insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(self.content_type),
+        );
+        h.insert(
+            HeaderName::from_static("server-timing"),
+            header_value(&format!(
+                "eval;dur={:.3}, encode;dur={:.3}",
+                self.eval_ms, self.encode_ms
+            )),
+        );
+        for (name, value) in self.headers {
+            h.insert(HeaderName::from_static(name), header_value(&value));
+        }
+        resp
+    }
 }
 
 /// Why CPU work produced no answer.
@@ -203,23 +227,7 @@ fn answer(st: &SharedState, encoded: Encoded) -> Response {
     st.metrics
         .evaluations
         .fetch_add(encoded.values, Ordering::Relaxed);
-    let mut resp = Response::new(Body::from(encoded.body));
-    let h = resp.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static(encoded.content_type),
-    );
-    h.insert(
-        HeaderName::from_static("server-timing"),
-        header_value(&format!(
-            "eval;dur={:.3}, encode;dur={:.3}",
-            encoded.eval_ms, encoded.encode_ms
-        )),
-    );
-    for (name, value) in encoded.headers {
-        h.insert(HeaderName::from_static(name), header_value(&value));
-    }
-    resp
+    encoded.into_response()
 }
 
 pub(crate) fn deadline_problem(st: &SharedState) -> Problem {
