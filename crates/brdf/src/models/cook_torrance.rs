@@ -385,34 +385,49 @@ fn fresnel_schlick_f32(one_minus_c: f32, f0: f32) -> f32 {
     f0 + (1.0 - f0) * (m2 * m2 * m)
 }
 
-/// Beckmann Λ from s = x² + y² and z of a direction:
+/// Beckmann Λ of both directions, from s = x² + y² and z of each:
 /// a² = z²/(r² s) (capped at 36, where Λ < 1e-17), Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)).
-/// One division gives both 1/a and t = 2/(2 + a) (the erfcx variable).
+/// The two directions share their divisions: one for both a², one for both 1/(a(2 + a)),
+/// which gives 1/a and t = 2/(2 + a) (the erfcx variable). With s floored at 1e-18 the
+/// product of the s is a normal f32; where r²·s_i·s_o is so small that the quotient
+/// overflows, each a² is ∞ and capped (z ≥ 1e-6, so no 0·∞); a(2 + a) ∈ [1e-6, 48], so
+/// their product is normal too.
 #[inline(always)]
-fn beckmann_lambda_f32(s: f32, z: f32, inv_r2: f32) -> f32 {
-    let a2 = (z * z * inv_r2 / s).min(36.0);
-    let a = a2.sqrt();
-    let inv = 1.0 / (a * (2.0 + a));
-    let inv_a = (2.0 + a) * inv;
-    let t = 2.0 * a * inv;
-    let lambda =
-        0.5 * f32_math::exp_d5(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
-    lambda.max(0.0)
+fn beckmann_lambda_pair_f32(s_i: f32, z_i: f32, s_o: f32, z_o: f32, inv_r2: f32) -> (f32, f32) {
+    let (s_i, s_o) = (s_i.max(1e-18), s_o.max(1e-18));
+    let q = inv_r2 / (s_i * s_o);
+    let a2_i = (z_i * z_i * s_o * q).min(36.0);
+    let a2_o = (z_o * z_o * s_i * q).min(36.0);
+    let (a_i, a_o) = (a2_i.sqrt(), a2_o.sqrt());
+    let (d_i, d_o) = (a_i * (2.0 + a_i), a_o * (2.0 + a_o));
+    let r = 1.0 / (d_i * d_o);
+    let lambda = |a2: f32, a: f32, inv_d: f32| {
+        let inv_a = (2.0 + a) * inv_d;
+        let t = 2.0 * a * inv_d;
+        let v =
+            0.5 * f32_math::exp_d5(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
+        v.max(0.0)
+    };
+    (lambda(a2_i, a_i, d_o * r), lambda(a2_o, a_o, d_i * r))
 }
 
-/// GGX Λ = r²T/(2(1 + sqrt(1 + r²T))), T = s/z².
+/// G/(4 cos θi cos θo) for GGX Smith with one division. With x = r² s/z² per direction
+/// (both from one division of r² by z_i² z_o² ≥ 1e-24) and P = 1 + sqrt(1 + x), Λ = x/(2P):
+/// correlated 1/(1 + Λi + Λo) = 2PiPo/(2PiPo + xiPo + xoPi), separable
+/// 1/((1 + Λi)(1 + Λo)) = 4PiPo/((2Pi + xi)(2Po + xo)). x ≤ 4e12, so every product stays
+/// below 1e27.
 #[inline(always)]
-fn ggx_lambda_f32(s: f32, z: f32, r2: f32) -> f32 {
-    let x = r2 * s / (z * z);
-    x / (2.0 * (1.0 + (1.0 + x).sqrt()))
-}
-
-#[inline(always)]
-fn lambda_f32<const DIST: u8>(p: &FastParams, s: f32, z: f32) -> f32 {
-    if DIST == BECKMANN {
-        beckmann_lambda_f32(s, z, p.inv_r2)
+fn ggx_g_over_f32<const GEOM: u8>(s_i: f32, z_i: f32, s_o: f32, z_o: f32, r2: f32) -> f32 {
+    let (zi2, zo2) = (z_i * z_i, z_o * z_o);
+    let q = r2 / (zi2 * zo2);
+    let (x_i, x_o) = (s_i * zo2 * q, s_o * zi2 * q);
+    let (p_i, p_o) = (1.0 + (1.0 + x_i).sqrt(), 1.0 + (1.0 + x_o).sqrt());
+    let four_cc = 4.0 * (z_i * z_o);
+    if GEOM == SMITH {
+        let pp2 = 2.0 * (p_i * p_o);
+        pp2 / ((pp2 + (x_i * p_o + x_o * p_i)) * four_cc)
     } else {
-        ggx_lambda_f32(s, z, p.r2)
+        (4.0 * (p_i * p_o)) / (((2.0 * p_i + x_i) * (2.0 * p_o + x_o)) * four_cc)
     }
 }
 
@@ -525,9 +540,10 @@ fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>
             // G = min(1, 2 (Hz/|H|) min(cos)/c) with c = |H|/2, i.e. min(|H|², 4 Hz min)/|H|².
             let len2 = b.len2[k];
             (4.0 * b.hz[k] * ci.min(co)).min(len2) / (len2 * (4.0 * (ci * co)))
+        } else if DIST == GGX {
+            ggx_g_over_f32::<GEOM>(b.sin2_i[k], ci, b.sin2_o[k], co, p.r2)
         } else {
-            let li = lambda_f32::<DIST>(p, b.sin2_i[k], ci);
-            let lo = lambda_f32::<DIST>(p, b.sin2_o[k], co);
+            let (li, lo) = beckmann_lambda_pair_f32(b.sin2_i[k], ci, b.sin2_o[k], co, p.inv_r2);
             let inv_g = if GEOM == SMITH {
                 1.0 + (li + lo)
             } else {
