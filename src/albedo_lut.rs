@@ -7,9 +7,7 @@
 
 use crate::app::SharedState;
 use crate::encode::JsonValues;
-use crate::evaluate::{
-    check_content_type, explain, path_to_pointer, run_on_pool, Encoded, Failure,
-};
+use crate::evaluate::{check_content_type, parse_json_body, run_on_pool, Encoded, Failure};
 use crate::problem::{FieldIssue, Problem};
 use crate::table_encode;
 use axum::body::Bytes;
@@ -21,7 +19,6 @@ use axum::Extension;
 use brdf::albedo::{AlbedoRequest, AlbedoTable};
 use brdf::lut::{self, LutError, LutKind, LutRequest, LutTable};
 use brdf::FieldError;
-use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -85,27 +82,9 @@ impl TableFormat {
             Some(a) if a.trim().is_empty() => return Some(TableFormat::Json),
             Some(a) => a,
         };
-        let mut best: Option<(f32, TableFormat)> = None;
-        for item in accept.split(',') {
-            let mut parts = item.split(';');
-            let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
-            let mut q = 1.0f32;
-            for p in parts {
-                let p = p.trim();
-                if let Some(v) = p.strip_prefix("q=").or_else(|| p.strip_prefix("Q=")) {
-                    q = v.trim().parse().unwrap_or(0.0);
-                }
-            }
-            if q <= 0.0 || q.is_nan() {
-                continue;
-            }
-            if let Some(f) = Self::from_media_type(&media).filter(|f| allowed.contains(f)) {
-                if best.is_none_or(|(bq, _)| q > bq) {
-                    best = Some((q, f));
-                }
-            }
-        }
-        best.map(|(_, f)| f)
+        crate::encode::best_accepted(accept, |media| {
+            Self::from_media_type(media).filter(|f| allowed.contains(f))
+        })
     }
 }
 
@@ -214,7 +193,7 @@ async fn run(
     // The work limit comes first: nothing is validated or allocated for a refused request.
     let job = match endpoint {
         Endpoint::Albedo => {
-            let req: AlbedoRequest = parse_body(&body)?;
+            let req: AlbedoRequest = parse_json_body(&body)?;
             let work = req.max_work();
             if work > limit {
                 return Err(limit_problem(
@@ -226,7 +205,7 @@ async fn run(
             Job::Albedo(req.validate().map_err(issues)?, req.dtype)
         }
         Endpoint::Lut => {
-            let req: LutRequest = parse_body(&body)?;
+            let req: LutRequest = parse_json_body(&body)?;
             let work = req.max_work();
             if work > limit {
                 return Err(limit_problem(
@@ -301,33 +280,6 @@ fn choose_format(
             ),
         )
     })
-}
-
-/// Parses the body; syntax errors are 400, shape errors 422 with a pointer.
-fn parse_body<T: DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
-    let mut de = serde_json::Deserializer::from_slice(body);
-    let parsed: Result<T, _> = serde_path_to_error::deserialize(&mut de);
-    let value = match parsed {
-        Ok(v) => v,
-        Err(err) => {
-            let pointer = path_to_pointer(err.path());
-            let inner = err.into_inner();
-            use serde_json::error::Category;
-            return Err(match inner.classify() {
-                Category::Syntax | Category::Eof | Category::Io => Problem::new(
-                    "malformed-json",
-                    format!("the body is not valid JSON: {inner}"),
-                ),
-                Category::Data => {
-                    let (pointer, detail) = explain(pointer, &inner.to_string());
-                    Problem::field(pointer, detail)
-                }
-            });
-        }
-    };
-    de.end()
-        .map_err(|e| Problem::new("malformed-json", format!("the body is not valid JSON: {e}")))?;
-    Ok(value)
 }
 
 fn ms(since: Instant) -> f64 {

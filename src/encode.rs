@@ -111,37 +111,38 @@ impl Format {
         if accept.trim().is_empty() {
             return Some(Format::Json);
         }
-        let mut best: Option<(f32, usize, Format)> = None;
-        for (pos, item) in accept.split(',').enumerate() {
-            let mut parts = item.split(';');
-            let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
-            let mut q = 1.0f32;
-            for p in parts {
-                let p = p.trim();
-                if let Some(v) = p.strip_prefix("q=").or_else(|| p.strip_prefix("Q=")) {
-                    q = v.trim().parse().unwrap_or(0.0);
-                }
-            }
-            if q <= 0.0 || q.is_nan() {
-                continue;
-            }
-            let fmt = match media.as_str() {
-                "*/*" | "application/*" => Some(Format::Json),
-                m => Format::from_media_type(m),
-            };
-            if let Some(f) = fmt {
-                // Highest q wins; among equals, the first listed.
-                let better = match best {
-                    None => true,
-                    Some((bq, _, _)) => q > bq,
-                };
-                if better {
-                    best = Some((q, pos, f));
-                }
+        best_accepted(accept, |media| match media {
+            "*/*" | "application/*" => Some(Format::Json),
+            m => Format::from_media_type(m),
+        })
+    }
+}
+
+/// Content negotiation shared by the endpoints: among the media ranges of an `Accept` header
+/// (lower-cased; q ≤ 0 and unparsable q skipped) that `pick` maps to a value, the one with
+/// the highest q, the first listed among equals.
+pub fn best_accepted<T>(accept: &str, pick: impl Fn(&str) -> Option<T>) -> Option<T> {
+    let mut best: Option<(f32, T)> = None;
+    for item in accept.split(',') {
+        let mut parts = item.split(';');
+        let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
+        let mut q = 1.0f32;
+        for p in parts {
+            let p = p.trim();
+            if let Some(v) = p.strip_prefix("q=").or_else(|| p.strip_prefix("Q=")) {
+                q = v.trim().parse().unwrap_or(0.0);
             }
         }
-        best.map(|(_, _, f)| f)
+        if q <= 0.0 || q.is_nan() {
+            continue;
+        }
+        if let Some(value) = pick(&media) {
+            if best.as_ref().is_none_or(|(bq, _)| q > *bq) {
+                best = Some((q, value));
+            }
+        }
     }
+    best.map(|(_, value)| value)
 }
 
 /// The `.npy` v1.0 preamble (magic, version, header length, header dict, padding and `\n`),

@@ -149,7 +149,7 @@ async fn run(
     })?;
     check_content_type(&headers)?;
     let format = choose_format(query.as_deref(), &headers)?;
-    let req = parse_body(&body)?;
+    let req: EvaluateRequest = parse_json_body(&body)?;
     let job = validate(&st, req, format)?;
 
     // A table of a few pairs costs microseconds, less than the hand-off to the blocking pool:
@@ -303,10 +303,11 @@ fn choose_format(query: Option<&str>, headers: &HeaderMap) -> Result<Format, Pro
     })
 }
 
-/// Parses the body; syntax errors are 400, shape errors 422 with a pointer.
-fn parse_body(body: &[u8]) -> Result<EvaluateRequest, Problem> {
+/// Parses a request body of any of the endpoints; syntax errors are 400, shape errors 422
+/// with a pointer.
+pub(crate) fn parse_json_body<T: serde::de::DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
     let mut de = serde_json::Deserializer::from_slice(body);
-    let parsed: Result<EvaluateRequest, _> = serde_path_to_error::deserialize(&mut de);
+    let parsed: Result<T, _> = serde_path_to_error::deserialize(&mut de);
     let value = match parsed {
         Ok(v) => v,
         Err(err) => {

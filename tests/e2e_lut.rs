@@ -628,3 +628,36 @@ fn filament_reference_values_through_the_endpoint() {
     assert_eq!(meta["layout"], "filament_multiscatter");
     assert_eq!(meta["channels"], json!(["bias", "albedo"]));
 }
+
+/// The table endpoints parse bodies as `/v1/evaluate` does: a number beyond the range of a
+/// double is a 422 naming its field, not a 400 for malformed JSON.
+#[test]
+fn out_of_range_number_is_a_field_error() {
+    let s = Server::start(&[]);
+    for (path, body) in [
+        (
+            "/v1/lut",
+            &br#"{"kind": "dfg", "model": "cook_torrance", "size": [1e400, 8]}"#[..],
+        ),
+        (
+            "/v1/albedo",
+            &br#"{"model": "lambert", "params": {"albedo": 1e400}}"#[..],
+        ),
+    ] {
+        let r = common::request(
+            s.addr,
+            "POST",
+            path,
+            &[("Content-Type", "application/json")],
+            body,
+        );
+        let p = r.problem(422);
+        assert!(
+            p["detail"]
+                .as_str()
+                .unwrap()
+                .contains("number out of range"),
+            "{path}: {p}"
+        );
+    }
+}
