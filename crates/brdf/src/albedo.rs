@@ -9,8 +9,10 @@
 use crate::directions::{Axis, FieldError};
 use crate::evaluate::eval_pair;
 use crate::geometry::from_angles;
-use crate::model::{Brdf, Component, Components, Model};
-use crate::params::{ParamInput, ParamValue, Params};
+use crate::dtype::Dtype;
+use crate::model::{Brdf, Components};
+use crate::params::{ParamInput, ParamValue};
+use crate::request::{present, resolve_model, Resolved};
 use crate::quadrature::{integrate, Estimate, Lobe, Rule};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -240,7 +242,11 @@ pub struct AlbedoRequest {
     #[serde(default)]
     pub params: BTreeMap<String, ParamInput>,
     /// Default: all the model's components.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "present",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub components: Option<Vec<String>>,
     /// Polar angles of the fixed direction (radians).
     pub theta_o: Axis,
@@ -255,86 +261,7 @@ pub struct AlbedoRequest {
     pub integrate_over: Over,
     /// Storage type of binary answers (`f32` default, `f16`); JSON always carries f64.
     #[serde(default)]
-    pub dtype: crate::lut::Dtype,
-}
-
-/// The model, validated parameters and prepared evaluator of a request.
-pub struct Resolved {
-    pub model: &'static dyn Model,
-    pub params: Params,
-    pub brdf: Box<dyn Brdf>,
-    pub components: Components,
-}
-
-/// Looks the model up, validates parameters and components. Errors carry JSON pointers into
-/// the request (`/model`, `/params/<name>`, `/components/<i>`).
-pub fn resolve_model(
-    name: &str,
-    params: &BTreeMap<String, ParamInput>,
-    components: Option<&[String]>,
-    errors: &mut Vec<FieldError>,
-) -> Option<Resolved> {
-    let Some(model) = crate::models::find(name) else {
-        let known: Vec<&str> = crate::models::MODELS
-            .iter()
-            .map(|m| m.info().name)
-            .collect();
-        errors.push(FieldError::new(
-            "/model",
-            format!("unknown model `{name}`; known: {}", known.join(", ")),
-        ));
-        return None;
-    };
-    let info = model.info();
-    let comps = match components {
-        None => info.all_components(),
-        Some(list) => {
-            let mut set = Components::NONE;
-            for (i, c) in list.iter().enumerate() {
-                match Component::from_name(c).filter(|c| info.components.contains(c)) {
-                    Some(c) => set = set.with(c),
-                    None => {
-                        let names: Vec<&str> = info.components.iter().map(|c| c.name()).collect();
-                        errors.push(FieldError::new(
-                            format!("/components/{i}"),
-                            format!(
-                                "`{c}` is not a component of {}; it has: {}",
-                                info.name,
-                                names.join(", ")
-                            ),
-                        ));
-                    }
-                }
-            }
-            if list.is_empty() {
-                errors.push(FieldError::new("/components", "must not be empty"));
-            }
-            set
-        }
-    };
-    let params = match Params::resolve(info.parameters, params.iter().map(|(k, v)| (k.as_str(), v)))
-    {
-        Ok(p) => p,
-        Err(es) => {
-            for e in es {
-                errors.push(FieldError::new(format!("/params/{}", e.param), e.detail));
-            }
-            return None;
-        }
-    };
-    let brdf = match model.prepare(&params) {
-        Ok(b) => b,
-        Err(e) => {
-            errors.push(FieldError::new(format!("/params/{}", e.param), e.detail));
-            return None;
-        }
-    };
-    Some(Resolved {
-        model,
-        params,
-        brdf,
-        components: comps,
-    })
+    pub dtype: Dtype,
 }
 
 /// A validated `/v1/albedo` request, ready to run.
@@ -403,6 +330,7 @@ impl AlbedoRequest {
             "/accuracy",
             &mut errors,
         );
+        self.dtype.check_f32_table("/dtype", &mut errors);
         let (Some(resolved), true) = (resolved, errors.is_empty()) else {
             return Err(errors);
         };

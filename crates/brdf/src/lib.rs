@@ -6,7 +6,9 @@
 
 pub mod albedo;
 pub mod directions;
+pub mod dtype;
 pub mod evaluate;
+pub mod evaluate_request;
 pub mod geometry;
 pub mod lut;
 pub mod microfacet;
@@ -14,9 +16,12 @@ pub mod model;
 pub mod models;
 pub mod params;
 pub mod quadrature;
+pub mod request;
 pub mod special;
 
 pub use directions::{Directions, DirectionsInput, FieldError};
+pub use dtype::Dtype;
+pub use evaluate_request::{EvaluateJob, EvaluateRequest};
 pub use evaluate::{eval_pair, evaluate, evaluate_into, EvalError, EvalOptions, Precision};
 pub use model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 pub use params::{ParamError, ParamInput, ParamSpec, ParamValue, Params};

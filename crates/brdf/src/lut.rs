@@ -9,7 +9,9 @@
 //! Every texel is a fixed Gauss–Legendre product rule over h (the model's own inverse CDF of
 //! D cos θh), so tables are deterministic; rows are computed in parallel.
 
-use crate::albedo::{resolve_model, Accuracy, AccuracyInput, Resolved, MAX_NODES};
+use crate::albedo::{Accuracy, AccuracyInput, MAX_NODES};
+pub use crate::dtype::Dtype;
+use crate::request::{resolve_model, Resolved};
 use crate::directions::FieldError;
 use crate::evaluate::eval_pair;
 use crate::microfacet::abc::Abc;
@@ -100,19 +102,6 @@ impl Mapping {
             Mapping::Log => lo * (hi / lo).powf(r),
         }
     }
-}
-
-/// Storage type of the encoded table (the server encodes; the core checks range).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Dtype {
-    /// Also spelled as `/v1/evaluate` does: `float32`, `<f4`.
-    #[default]
-    #[serde(alias = "float32", alias = "<f4")]
-    F32,
-    /// Also `float16`, `<f2`.
-    #[serde(alias = "float16", alias = "<f2")]
-    F16,
 }
 
 /// The roughness axis of a request.
@@ -464,6 +453,7 @@ impl LutRequest {
             Some(&["specular".to_string()]),
             &mut errors,
         );
+        self.dtype.check_f32_table("/dtype", &mut errors);
         let defaults = default_roughness(&self.model);
         if resolved.is_some() && defaults.is_none() {
             errors.push(FieldError::new(

@@ -112,12 +112,84 @@ impl ParamSpec {
 }
 
 /// A raw parameter value as a client sent it.
-#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+///
+/// Any JSON value deserialises: what is not a number, an array of numbers or a string becomes
+/// [`ParamInput::Invalid`], so that a wrongly typed parameter is reported by
+/// [`Params::resolve`] beside every other mistake of the request, with the same sentence on
+/// every endpoint, instead of stopping the parse.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum ParamInput {
     Number(f64),
     Array(Vec<f64>),
     Name(String),
+    /// Neither of the above (`true`, `null`, an object, an array holding a non-number).
+    #[serde(serialize_with = "serialize_invalid")]
+    Invalid,
+}
+
+fn serialize_invalid<S: serde::Serializer>(s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_unit()
+}
+
+impl<'de> Deserialize<'de> for ParamInput {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(ParamInputVisitor)
+    }
+}
+
+struct ParamInputVisitor;
+
+impl<'de> serde::de::Visitor<'de> for ParamInputVisitor {
+    type Value = ParamInput;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a number, an array of numbers or a name")
+    }
+    fn visit_f64<E>(self, v: f64) -> Result<ParamInput, E> {
+        Ok(ParamInput::Number(v))
+    }
+    fn visit_i64<E>(self, v: i64) -> Result<ParamInput, E> {
+        Ok(ParamInput::Number(v as f64))
+    }
+    fn visit_u64<E>(self, v: u64) -> Result<ParamInput, E> {
+        Ok(ParamInput::Number(v as f64))
+    }
+    fn visit_str<E>(self, v: &str) -> Result<ParamInput, E> {
+        Ok(ParamInput::Name(v.to_string()))
+    }
+    fn visit_bool<E>(self, _: bool) -> Result<ParamInput, E> {
+        Ok(ParamInput::Invalid)
+    }
+    fn visit_unit<E>(self) -> Result<ParamInput, E> {
+        Ok(ParamInput::Invalid)
+    }
+    fn visit_none<E>(self) -> Result<ParamInput, E> {
+        Ok(ParamInput::Invalid)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<ParamInput, A::Error> {
+        // Every element is read (so the parse goes on); one non-number spoils the array.
+        let mut values = Vec::new();
+        let mut all_numbers = true;
+        while let Some(item) = seq.next_element::<ParamInput>()? {
+            match item {
+                ParamInput::Number(x) if all_numbers => values.push(x),
+                _ => all_numbers = false,
+            }
+        }
+        Ok(if all_numbers {
+            ParamInput::Array(values)
+        } else {
+            ParamInput::Invalid
+        })
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<ParamInput, A::Error> {
+        while map
+            .next_entry::<serde::de::IgnoredAny, serde::de::IgnoredAny>()?
+            .is_some()
+        {}
+        Ok(ParamInput::Invalid)
+    }
 }
 
 /// A validated parameter value.
