@@ -1,84 +1,85 @@
-//! The router, its shared state and the layers every request passes through (request id,
-//! log line, metrics, problem bodies for bare error statuses, panic catcher).
+//! The router and the layers every request passes through (request id, log line, metrics,
+//! problem bodies for bare error statuses, panic catcher).
 
-use crate::config::Config;
-use crate::metrics::Metrics;
 use crate::problem::{Problem, PROBLEM_JSON};
+use crate::routes::{albedo, evaluate, lut, meta};
+use crate::state::SharedState;
 use axum::body::{Body, HttpBody};
-use axum::extract::{DefaultBodyLimit, MatchedPath, Path, Request, State};
+use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
-use axum::{Json, Router};
-use brdf::models::MODELS;
-use serde_json::json;
+use axum::routing::{get, post, MethodRouter};
+use axum::Router;
 use std::any::Any;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
-use std::time::{Duration, Instant};
-use tokio::sync::Semaphore;
-use tower_http::catch_panic::CatchPanicLayer;
+use std::time::Instant;
 
-/// The OpenAPI document, served as it is.
-pub const OPENAPI: &str = include_str!("../openapi/openapi.json");
-
-/// State shared by all handlers.
-pub struct AppState {
-    pub config: Config,
-    pub metrics: Metrics,
-    /// One permit per evaluation allowed to run at once.
-    pub slots: Arc<Semaphore>,
-    /// Set on SIGTERM/Ctrl-C: `/readyz` answers 503 from then on.
-    pub draining: AtomicBool,
-    next_id: AtomicU64,
+/// A route: method (lower case, as OpenAPI writes it), path template, handler.
+pub struct Route {
+    pub method: &'static str,
+    pub path: &'static str,
+    pub handler: fn() -> MethodRouter<SharedState>,
 }
 
-pub type SharedState = Arc<AppState>;
-
-impl AppState {
-    pub fn new(config: Config) -> SharedState {
-        let slots = Arc::new(Semaphore::new(config.concurrency()));
-        Arc::new(AppState {
-            config,
-            metrics: Metrics::default(),
-            slots,
-            draining: AtomicBool::new(false),
-            next_id: AtomicU64::new(1),
-        })
-    }
-
-    pub fn deadline(&self) -> Duration {
-        Duration::from_millis(self.config.deadline_ms)
-    }
-}
-
-/// Every route of the service; `openapi/openapi.json` documents exactly these.
-pub const ROUTES: &[(&str, &str)] = &[
-    ("get", "/v1/models"),
-    ("get", "/v1/models/{name}"),
-    ("post", "/v1/evaluate"),
-    ("post", "/v1/albedo"),
-    ("post", "/v1/lut"),
-    ("get", "/healthz"),
-    ("get", "/readyz"),
-    ("get", "/metrics"),
-    ("get", "/version"),
-    ("get", "/openapi.json"),
+/// Every route of the service; the router is built from this list, and
+/// `openapi/openapi.json` documents exactly these (a test checks both ways).
+pub const ROUTES: &[Route] = &[
+    Route {
+        method: "get",
+        path: "/v1/models",
+        handler: || get(meta::list_models),
+    },
+    Route {
+        method: "get",
+        path: "/v1/models/{name}",
+        handler: || get(meta::one_model),
+    },
+    Route {
+        method: "post",
+        path: "/v1/evaluate",
+        handler: || post(evaluate::evaluate),
+    },
+    Route {
+        method: "post",
+        path: "/v1/albedo",
+        handler: || post(albedo::albedo),
+    },
+    Route {
+        method: "post",
+        path: "/v1/lut",
+        handler: || post(lut::lut),
+    },
+    Route {
+        method: "get",
+        path: "/healthz",
+        handler: || get(meta::healthz),
+    },
+    Route {
+        method: "get",
+        path: "/readyz",
+        handler: || get(meta::readyz),
+    },
+    Route {
+        method: "get",
+        path: "/metrics",
+        handler: || get(meta::metrics),
+    },
+    Route {
+        method: "get",
+        path: "/version",
+        handler: || get(meta::version),
+    },
+    Route {
+        method: "get",
+        path: "/openapi.json",
+        handler: || get(meta::openapi),
+    },
 ];
 
 pub fn router(state: SharedState) -> Router {
-    let routes = Router::new()
-        .route("/v1/models", get(list_models))
-        .route("/v1/models/{name}", get(one_model))
-        .route("/v1/evaluate", post(crate::evaluate::evaluate))
-        .route("/v1/albedo", post(crate::albedo_lut::albedo))
-        .route("/v1/lut", post(crate::albedo_lut::lut))
-        .route("/healthz", get(healthz))
-        .route("/readyz", get(readyz))
-        .route("/metrics", get(metrics))
-        .route("/version", get(version))
-        .route("/openapi.json", get(openapi));
+    let routes = ROUTES.iter().fold(Router::new(), |r, route| {
+        r.route(route.path, (route.handler)())
+    });
     with_layers(routes, state)
 }
 
@@ -89,65 +90,12 @@ fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
     routes
         .fallback(not_found)
         .layer(DefaultBodyLimit::max(body_limit))
-        .layer(CatchPanicLayer::custom(panic_to_problem))
+        .layer(tower_http::catch_panic::CatchPanicLayer::custom(
+            panic_to_problem,
+        ))
         .layer(middleware::map_response(problem_for_bare_errors))
         .layer(middleware::from_fn_with_state(state.clone(), observe))
         .with_state(state)
-}
-
-async fn list_models() -> Response {
-    let models: Vec<_> = MODELS.iter().map(|m| m.info()).collect();
-    Json(json!({ "models": models })).into_response()
-}
-
-async fn one_model(Path(name): Path<String>) -> Response {
-    match brdf::models::find(&name) {
-        Some(m) => Json(m.info()).into_response(),
-        None => Problem::new(
-            "not-found",
-            format!("no model named `{name}`; GET /v1/models lists them"),
-        )
-        .into_response(),
-    }
-}
-
-async fn healthz() -> Response {
-    Json(json!({"status": "ok"})).into_response()
-}
-
-async fn readyz(State(st): State<SharedState>) -> Response {
-    if st.draining.load(Ordering::Relaxed) {
-        Problem::new("draining", "the server is shutting down").into_response()
-    } else {
-        Json(json!({"status": "ready"})).into_response()
-    }
-}
-
-async fn metrics(State(st): State<SharedState>) -> Response {
-    (
-        [(
-            header::CONTENT_TYPE,
-            "text/plain; version=0.0.4; charset=utf-8",
-        )],
-        st.metrics.render(),
-    )
-        .into_response()
-}
-
-async fn version() -> Response {
-    let models: Vec<&str> = MODELS.iter().map(|m| m.info().name).collect();
-    Json(json!({
-        "name": env!("CARGO_PKG_NAME"),
-        "version": env!("CARGO_PKG_VERSION"),
-        "git_commit": option_env!("REFLECTANCE_GIT_COMMIT").unwrap_or("unknown"),
-        "api": "v1",
-        "models": models,
-    }))
-    .into_response()
-}
-
-async fn openapi() -> Response {
-    ([(header::CONTENT_TYPE, "application/json")], OPENAPI).into_response()
 }
 
 async fn not_found() -> Response {
@@ -205,7 +153,7 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
         .and_then(|v| v.to_str().ok())
         .filter(|v| !v.is_empty() && v.len() <= 128)
         .map(str::to_string)
-        .unwrap_or_else(|| format!("{:016x}", st.next_id.fetch_add(1, Ordering::Relaxed)));
+        .unwrap_or_else(|| st.next_request_id());
     // Only matched route templates become labels, so unknown paths cannot grow the registry.
     let route = req
         .extensions()
@@ -241,6 +189,8 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
+    use crate::state::AppState;
     use tower::ServiceExt;
 
     #[test]

@@ -5,11 +5,13 @@
 //! decides for itself how long it may take. A progress bar goes to stderr for jobs that take
 //! more than a moment (when stderr is a terminal).
 
-use crate::albedo_lut::Progress;
-use crate::app::{router, AppState};
+use crate::app::router;
 use crate::config::Config;
+use crate::progress::Progress;
+use crate::state::AppState;
 use axum::body::{to_bytes, Body};
 use axum::http::{header, Request};
+use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{Read, Write};
 use std::path::PathBuf;
@@ -18,6 +20,46 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tower::ServiceExt;
+
+/// reflectance: a headless HTTP service that evaluates BRDFs and returns them as tables.
+#[derive(Clone, Debug, Parser)]
+#[command(version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub config: Config,
+}
+
+#[derive(Clone, Debug, Subcommand)]
+pub enum Command {
+    /// Serve HTTP (the default when no subcommand is given).
+    Serve,
+    /// GET /healthz on the configured address; exit 0 when it answers 200, 1 otherwise.
+    /// Used as the container's HEALTHCHECK (no shell or curl needed).
+    Healthcheck {
+        /// Give up after this many milliseconds.
+        #[arg(long, default_value_t = 2000)]
+        timeout_ms: u64,
+    },
+    /// Compute a lookup table (the body of POST /v1/lut) and write it to a file, without a
+    /// server: the same bytes as the endpoint's answer.
+    Lut(TableArgs),
+    /// Compute a BRDF table (the body of POST /v1/evaluate) and write it to a file.
+    Table(TableArgs),
+    /// Compute directional albedos (the body of POST /v1/albedo) and write them to a file.
+    Albedo(TableArgs),
+    /// Rewrite the model-derived parts of the OpenAPI document (the model-name enum and
+    /// the per-model parameter schemas) from the registry, in place, or check them.
+    Openapi {
+        /// The document to update.
+        #[arg(long, default_value = "openapi/openapi.json")]
+        path: PathBuf,
+        /// Only check; exit 1 when the file is out of date.
+        #[arg(long)]
+        check: bool,
+    },
+}
 
 #[derive(Clone, Debug, clap::Args)]
 pub struct TableArgs {

@@ -1,6 +1,6 @@
 //! Command line and environment: every setting is a flag and a `REFLECTANCE_*` variable.
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::ValueEnum;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -20,46 +20,7 @@ pub enum LogFormat {
     Json,
 }
 
-/// reflectance: a headless HTTP service that evaluates BRDFs and returns them as tables.
-#[derive(Clone, Debug, Parser)]
-#[command(version, about)]
-pub struct Cli {
-    #[command(subcommand)]
-    pub command: Option<Command>,
-    #[command(flatten)]
-    pub config: Config,
-}
-
-#[derive(Clone, Debug, Subcommand)]
-pub enum Command {
-    /// Serve HTTP (the default when no subcommand is given).
-    Serve,
-    /// GET /healthz on the configured address; exit 0 when it answers 200, 1 otherwise.
-    /// Used as the container's HEALTHCHECK (no shell or curl needed).
-    Healthcheck {
-        /// Give up after this many milliseconds.
-        #[arg(long, default_value_t = 2000)]
-        timeout_ms: u64,
-    },
-    /// Rewrite the model-derived parts of the OpenAPI document (the model-name enum and
-    /// the per-model parameter schemas) from the registry, in place.
-    /// Compute a lookup table (the body of POST /v1/lut) and write it to a file, without a
-    /// server: the same bytes as the endpoint's answer.
-    Lut(crate::cli::TableArgs),
-    /// Compute a BRDF table (the body of POST /v1/evaluate) and write it to a file.
-    Table(crate::cli::TableArgs),
-    /// Compute directional albedos (the body of POST /v1/albedo) and write them to a file.
-    Albedo(crate::cli::TableArgs),
-    Openapi {
-        /// The document to update.
-        #[arg(long, default_value = "openapi/openapi.json")]
-        path: PathBuf,
-        /// Only check; exit 1 when the file is out of date.
-        #[arg(long)]
-        check: bool,
-    },
-}
-
+/// The server's settings.
 #[derive(Clone, Debug, clap::Args)]
 pub struct Config {
     /// Address to listen on (port 0 picks a free port).

@@ -1,14 +1,19 @@
-//! `reflectance`: the HTTP service over the `brdf` core. No numerics here: request shapes,
-//! validation of what the core does not validate, calls into `brdf`, and encoding.
+//! `reflectance`: the HTTP service over the `brdf` core. No numerics here: requests come in
+//! through one extractor ([`extract`]), the core validates and computes, the encoders
+//! ([`encode`]) write the answer; one module per endpoint ([`routes`]).
 
-pub mod albedo_lut;
+pub mod answer;
 pub mod app;
 pub mod cli;
 pub mod config;
 pub mod encode;
-pub mod evaluate;
+pub mod extract;
+pub mod format;
 pub mod metrics;
 pub mod openapi;
+pub mod pool;
 pub mod problem;
+pub mod progress;
+pub mod routes;
 pub mod serve;
-pub mod table_encode;
+pub mod state;

@@ -1,5 +1,5 @@
 use clap::Parser;
-use reflectance::config::{Cli, Command};
+use reflectance::cli::{Cli, Command};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -7,21 +7,9 @@ use serde::Serialize;
 /// The media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
-/// One offending field, located by a JSON Pointer into the request body.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct FieldIssue {
-    pub pointer: String,
-    pub detail: String,
-}
-
-impl FieldIssue {
-    pub fn new(pointer: impl Into<String>, detail: impl Into<String>) -> Self {
-        FieldIssue {
-            pointer: pointer.into(),
-            detail: detail.into(),
-        }
-    }
-}
+/// One offending field, located by a JSON Pointer into the request body (the core's type:
+/// the core validates, the server only reports).
+pub use brdf::FieldError;
 
 /// A problem document and the status it is sent with.
 #[derive(Clone, Debug, Serialize)]
@@ -32,10 +20,14 @@ pub struct Problem {
     pub status: u16,
     pub detail: String,
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub errors: Vec<FieldIssue>,
+    pub errors: Vec<FieldError>,
     /// Seconds a client should wait before retrying (503 only); also sent as `Retry-After`.
     #[serde(skip)]
     pub retry_after: Option<u32>,
+    /// Milliseconds spent evaluating before the request failed, for the `Server-Timing`
+    /// header of the table endpoints (`None`: no such header).
+    #[serde(skip)]
+    pub eval_ms: Option<f64>,
 }
 
 /// The problem types this service uses: `(slug, status, title)`. The `type` member is
@@ -71,11 +63,12 @@ impl Problem {
             detail: detail.into(),
             errors: Vec::new(),
             retry_after: None,
+            eval_ms: None,
         }
     }
 
     /// A 422 listing the offending fields.
-    pub fn validation(errors: Vec<FieldIssue>) -> Problem {
+    pub fn validation(errors: Vec<FieldError>) -> Problem {
         let detail = match errors.as_slice() {
             [one] => format!("{}: {}", one.pointer, one.detail),
             many => format!("{} fields are invalid; see `errors`", many.len()),
@@ -88,12 +81,24 @@ impl Problem {
 
     /// A 422 for a single field.
     pub fn field(pointer: impl Into<String>, detail: impl Into<String>) -> Problem {
-        Problem::validation(vec![FieldIssue::new(pointer, detail)])
+        Problem::validation(vec![FieldError::new(pointer, detail)])
     }
 
-    pub fn with_errors(mut self, errors: Vec<FieldIssue>) -> Problem {
+    pub fn with_errors(mut self, errors: Vec<FieldError>) -> Problem {
         self.errors = errors;
         self
+    }
+
+    /// Records the evaluation time this failure cost (sent as `Server-Timing`).
+    pub fn timed(mut self, eval_ms: f64) -> Problem {
+        self.eval_ms = Some(eval_ms);
+        self
+    }
+
+    /// The 500 answer of a bug; `what` goes to the log, not to the client.
+    pub fn internal(what: &str) -> Problem {
+        tracing::error!(error = what, "internal error");
+        Problem::new("internal", "internal error; the incident was logged")
     }
 
     pub fn retry_after(mut self, seconds: u32) -> Problem {
@@ -142,6 +147,7 @@ impl Problem {
             detail: status.canonical_reason().unwrap_or("").to_string(),
             errors: Vec::new(),
             retry_after: None,
+            eval_ms: None,
         }
     }
 
@@ -160,11 +166,18 @@ impl IntoResponse for Problem {
             resp.headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(s));
         }
+        if let Some(eval_ms) = self.eval_ms {
+            resp.headers_mut().insert(
+                crate::answer::SERVER_TIMING,
+                crate::answer::server_timing(eval_ms, 0.0),
+            );
+        }
         resp
     }
 }
 
-/// Escapes one JSON Pointer reference token (RFC 6901: `~` → `~0`, `/` → `~1`).
-pub fn escape_token(token: &str) -> String {
-    token.replace('~', "~0").replace('/', "~1")
+impl From<Vec<FieldError>> for Problem {
+    fn from(errors: Vec<FieldError>) -> Problem {
+        Problem::validation(errors)
+    }
 }

@@ -1,7 +1,8 @@
 //! Process life: logging, the listener, graceful shutdown, and the healthcheck client.
 
-use crate::app::{router, AppState};
+use crate::app::router;
 use crate::config::{Config, LogFormat};
+use crate::state::AppState;
 use std::io::{IsTerminal, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::process::ExitCode;

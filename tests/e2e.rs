@@ -1,4 +1,6 @@
-//! End-to-end: the real server binary on a free port, spoken to over HTTP.
+//! The contract of `/v1/evaluate` and the operational endpoints: the router in process for
+//! answers and errors, the real server binary on a free port for what needs a socket (the
+//! listener, shedding, signals, the healthcheck command).
 
 mod common;
 
@@ -135,7 +137,7 @@ fn operational_endpoints() {
 
 #[test]
 fn models_are_listed_and_described() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let r = s.get("/v1/models");
     assert_eq!(r.status, 200);
     let list = r.json();
@@ -169,7 +171,7 @@ fn models_are_listed_and_described() {
 /// Every model (default parameters) and every direction kind, as JSON, equals the core.
 #[test]
 fn json_matches_the_core_for_every_model_and_direction_kind() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     for m in brdf::models::MODELS {
         let name = m.info().name;
         for (kind, dirs) in direction_sets() {
@@ -214,7 +216,7 @@ fn json_matches_the_core_for_every_model_and_direction_kind() {
 
 #[test]
 fn lambert_closed_form_params_components_and_fast() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let req = json!({"model": "lambert", "params": {"albedo": [0.2, 0.4, 0.6]},
         "components": ["diffuse"],
         "directions": {"pairs": {"wi": [[0, 0, 1], [0, 0, -1]], "wo": [[0.6, 0, 0.8], [0, 0, 1]]}}});
@@ -259,7 +261,7 @@ fn lambert_closed_form_params_components_and_fast() {
 
 #[test]
 fn npy_and_raw_match_the_core_in_every_dtype() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     for (kind, dirs) in direction_sets() {
         let base = json!({"model": "lambert", "params": {"albedo": [0.1, 0.5, 0.9]},
                           "directions": dirs, "cosine_weighted": true});
@@ -339,7 +341,7 @@ fn npy_and_raw_match_the_core_in_every_dtype() {
 /// The MERL `.binary` answer, read back with a reader written from formats.md §1.
 #[test]
 fn merl_binary_reads_back() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let albedo = [0.2, 0.4, 0.6];
     let req = json!({"model": "lambert", "params": {"albedo": albedo}, "directions": {"merl": {}}});
     let r = s.post_json("/v1/evaluate?format=merl", &req);
@@ -413,7 +415,7 @@ fn merl_binary_reads_back() {
 
 #[test]
 fn every_error_class_is_a_problem() {
-    let s = Server::start(&["--max-body-bytes", "4096"]);
+    let s = App::start(&["--max-body-bytes", "4096"]);
     let ok_dirs = json!({"pairs": {"wi": [[0, 0, 1]], "wo": [[0, 0, 1]]}});
     let json_ct = [("Content-Type", "application/json")];
 
@@ -564,7 +566,7 @@ fn every_error_class_is_a_problem() {
     let r = s.get("/v1/evaluate");
     r.problem(405);
     assert_eq!(r.header("allow"), Some("POST"));
-    let r = request(s.addr, "DELETE", "/healthz", &[], b"");
+    let r = s.send("DELETE", "/healthz", &[], b"");
     r.problem(405);
     assert!(r.header("allow").unwrap().contains("GET"));
     // Too large a body.
@@ -575,7 +577,7 @@ fn every_error_class_is_a_problem() {
 
 #[test]
 fn work_limit_is_checked_before_anything_else() {
-    let s = Server::start(&["--max-evaluations", "10"]);
+    let s = App::start(&["--max-evaluations", "10"]);
     let ok = s.post_json("/v1/evaluate", &json!({"model": "lambert",
         "directions": {"isotropic_grid": {"theta_i": {"start": 0, "stop": 1, "count": 2}, "theta_o": {"values": [0.1]}, "phi_d": {"start": 0, "stop": 1, "count": 5}}}}));
     assert_eq!(ok.status, 200);
@@ -648,7 +650,7 @@ fn overload_is_shed_with_retry_after() {
 
 #[test]
 fn deadline_cancels_and_answers_503() {
-    let s = Server::start(&["--deadline-ms", "5"]);
+    let s = App::start(&["--deadline-ms", "5"]);
     let r = s.post(
         "/v1/evaluate?format=npy",
         &[("Content-Type", "application/json")],

@@ -1,6 +1,6 @@
 //! End-to-end tests of `/v1/albedo`, `/v1/lut` and the `lut` / `table` / `albedo` commands:
-//! the real server binary over HTTP, every format compared value by value with direct core
-//! calls, EXR files read back with the `exr` crate, errors, and CLI files identical to the
+//! the router in process (the command line through the real binary), every format compared
+//! value by value with direct core calls, EXR files read back with the `exr` crate, errors, and CLI files identical to the
 //! endpoints' bytes.
 
 mod common;
@@ -26,7 +26,7 @@ fn core_albedo(req: &Value) -> brdf::albedo::AlbedoTable {
     job.run(&AtomicBool::new(false)).unwrap()
 }
 
-fn post(s: &Server, path: &str, body: &Value, accept: Option<&str>) -> Resp {
+fn post(s: &impl Http, path: &str, body: &Value, accept: Option<&str>) -> Resp {
     let b = serde_json::to_vec(body).unwrap();
     let mut h = vec![("Content-Type", "application/json")];
     if let Some(a) = accept {
@@ -62,7 +62,7 @@ fn lut_requests() -> Vec<Value> {
 
 #[test]
 fn lut_npy_raw_and_json_match_the_core() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     for req in lut_requests() {
         let table = core_lut(&req);
         let r = post(&s, "/v1/lut?format=npy", &req, None);
@@ -141,7 +141,7 @@ fn lut_npy_raw_and_json_match_the_core() {
 
 #[test]
 fn lut_f16_is_rounded_to_nearest_even() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let mut req = lut_requests()[0].clone();
     req["dtype"] = json!("f16");
     let table = core_lut(&req);
@@ -182,7 +182,7 @@ fn text_attr(attrs: &exr::meta::header::LayerAttributes, name: &str) -> String {
 
 #[test]
 fn lut_exr_reads_back_with_the_values_and_the_metadata() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     for (req, accept) in [
         (lut_requests()[1].clone(), Some("image/x-exr")),
         (lut_requests()[3].clone(), None),
@@ -268,7 +268,7 @@ fn lut_exr_reads_back_with_the_values_and_the_metadata() {
 
 #[test]
 fn albedo_json_and_npy_match_the_core() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let reqs = [
         json!({"model": "cook_torrance", "params": {"roughness": 0.5, "f0": 1.0, "kd": 0.0},
                "components": ["specular"], "theta_o": {"start": 0, "stop": 1.4, "count": 3},
@@ -343,7 +343,7 @@ fn pointers(p: &Value) -> Vec<String> {
 
 #[test]
 fn errors_are_problems_with_pointers() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let cases: Vec<(Value, &str)> = vec![
         (json!({"kind": "bogus", "model": "cook_torrance"}), "/kind"),
         (
@@ -409,7 +409,7 @@ fn errors_are_problems_with_pointers() {
 
 #[test]
 fn f16_overflow_is_refused_naming_the_dtype() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     // An unnormalised ABC lobe scaled by the largest A: its albedo is far above 65504.
     let req = json!({"kind": "albedo", "model": "low_microfacet", "size": [2],
                      "params": {"a": 1e6, "c": 0.001},
@@ -435,7 +435,7 @@ fn f16_overflow_is_refused_naming_the_dtype() {
 
 #[test]
 fn work_limit_and_deadline() {
-    let s = Server::start(&["--max-table-work", "100000"]);
+    let s = App::start(&["--max-table-work", "100000"]);
     let req = json!({"kind": "dfg", "model": "cook_torrance", "size": [64, 64]});
     let p = s.post_json("/v1/lut", &req).problem(422);
     assert_eq!(p["type"], "urn:reflectance:problem:work-limit");
@@ -463,7 +463,7 @@ fn work_limit_and_deadline() {
     );
     assert_eq!(ok.status, 200);
 
-    let s = Server::start(&["--deadline-ms", "1"]);
+    let s = App::start(&["--deadline-ms", "1"]);
     let r = s.post_json(
         "/v1/lut",
         &json!({"kind": "dfg", "model": "cook_torrance", "size": [256, 256]}),
@@ -475,7 +475,7 @@ fn work_limit_and_deadline() {
 
 #[test]
 fn metrics_count_table_requests() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let r = post(&s, "/v1/lut", &lut_requests()[2], Some("application/x-npy"));
     assert_eq!(r.status, 200);
     let m = String::from_utf8(s.get("/metrics").body).unwrap();
@@ -511,7 +511,7 @@ fn cli(args: &[&str], stdin: Option<&[u8]>) -> std::process::Output {
 
 #[test]
 fn cli_writes_the_endpoints_bytes() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let dir = std::env::temp_dir().join(format!("reflectance-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let req = lut_requests()[1].clone();
@@ -597,7 +597,7 @@ fn filament_reference_values_through_the_endpoint() {
     // formats.md §3, "Reference values" (tolerance 2e-4): cook_torrance, ggx, smith, α = p².
     // `node` texels on a 3 × 3 table put μ at {floor, 0.5, 1} and r at {0, 0.5, 1}; with the
     // perceptual mapping the parameter is r², i.e. α for p = r.
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     let req = json!({"kind": "dfg", "model": "cook_torrance",
                      "params": {"distribution": "ggx", "geometry": "smith"},
                      "size": [3, 3], "texel": "node", "layout": "filament_multiscatter",
@@ -633,7 +633,7 @@ fn filament_reference_values_through_the_endpoint() {
 /// double is a 422 naming its field, not a 400 for malformed JSON.
 #[test]
 fn out_of_range_number_is_a_field_error() {
-    let s = Server::start(&[]);
+    let s = App::start(&[]);
     for (path, body) in [
         (
             "/v1/lut",
@@ -644,13 +644,7 @@ fn out_of_range_number_is_a_field_error() {
             &br#"{"model": "lambert", "params": {"albedo": 1e400}}"#[..],
         ),
     ] {
-        let r = common::request(
-            s.addr,
-            "POST",
-            path,
-            &[("Content-Type", "application/json")],
-            body,
-        );
+        let r = s.send("POST", path, &[("Content-Type", "application/json")], body);
         let p = r.problem(422);
         assert!(
             p["detail"]

@@ -3,8 +3,9 @@
 
 use axum::body::Body;
 use axum::http::{Method, Request, StatusCode};
-use reflectance::app::{router, AppState, OPENAPI, ROUTES};
+use reflectance::app::{router, ROUTES};
 use reflectance::config::Config;
+use reflectance::state::AppState;
 use serde_json::Value;
 use tower::ServiceExt;
 
@@ -26,12 +27,34 @@ fn documented_operations(doc: &Value) -> Vec<(String, String)> {
     ops
 }
 
+/// What `GET /openapi.json` answers is the file in the repository, byte for byte.
 #[test]
 fn served_copy_is_the_file() {
-    let file =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json"))
-            .unwrap();
-    assert_eq!(OPENAPI, file, "rebuild: the binary serves an older copy");
+    let file = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json")).unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let app = router(AppState::new(Config::default()));
+    let req = Request::builder()
+        .uri("/openapi.json")
+        .body(Body::empty())
+        .unwrap();
+    let served = rt.block_on(async {
+        let resp = app.oneshot(req).await.unwrap();
+        assert_eq!(resp.status(), StatusCode::OK);
+        assert_eq!(
+            resp.headers().get("content-type").unwrap(),
+            "application/json"
+        );
+        axum::body::to_bytes(resp.into_body(), usize::MAX)
+            .await
+            .unwrap()
+    });
+    assert!(
+        served.as_ref() == file.as_slice(),
+        "the served document differs from openapi/openapi.json (rebuild?)"
+    );
     assert_eq!(document()["openapi"], "3.1.0");
 }
 
@@ -92,9 +115,10 @@ fn every_reference_resolves() {
 fn router_and_document_agree() {
     let doc = document();
     let documented = documented_operations(&doc);
+    // The router is built from ROUTES, so this is the router's own list.
     let mut routed: Vec<(String, String)> = ROUTES
         .iter()
-        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .map(|r| (r.method.to_string(), r.path.to_string()))
         .collect();
     routed.sort();
     assert_eq!(

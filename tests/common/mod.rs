@@ -1,5 +1,9 @@
-//! Test harness: starts the real server binary on a free port and talks HTTP/1.1 to it over
-//! plain TCP (no client library, so that the bytes on the wire are what is tested).
+//! Test harness. [`App`] runs the service's router in process (`tower::ServiceExt::oneshot`),
+//! for everything that does not need a socket; [`Server`] starts the real binary on a free
+//! port and talks HTTP/1.1 to it over plain TCP (no client library, so that the bytes on the
+//! wire are what is tested), for what does: the listener, shedding under concurrent load,
+//! signals, the command line. Both answer through [`Http`], so a test reads the same either
+//! way.
 
 #![allow(dead_code)]
 
@@ -9,6 +13,84 @@ use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
+
+/// One HTTP exchange, and the shorthands built on it.
+pub trait Http {
+    fn send(&self, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp;
+
+    fn get(&self, path: &str) -> Resp {
+        self.send("GET", path, &[], b"")
+    }
+
+    fn post_json(&self, path: &str, body: &serde_json::Value) -> Resp {
+        let b = serde_json::to_vec(body).unwrap();
+        self.send("POST", path, &[("Content-Type", "application/json")], &b)
+    }
+
+    fn post(&self, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
+        self.send("POST", path, headers, body)
+    }
+}
+
+/// The router in process, configured by the same flags as the binary.
+pub struct App {
+    router: axum::Router,
+    runtime: tokio::runtime::Runtime,
+}
+
+impl App {
+    pub fn start(args: &[&str]) -> App {
+        use clap::Parser;
+        let cli = reflectance::cli::Cli::try_parse_from(
+            std::iter::once("reflectance").chain(args.iter().copied()),
+        )
+        .expect("flags");
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let router = reflectance::app::router(reflectance::state::AppState::new(cli.config));
+        App { router, runtime }
+    }
+}
+
+impl Http for App {
+    fn send(&self, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
+        use tower::ServiceExt;
+        let mut req = axum::http::Request::builder().method(method).uri(path);
+        for (k, v) in headers {
+            req = req.header(*k, *v);
+        }
+        let req = req
+            .body(axum::body::Body::from(body.to_vec()))
+            .expect("request");
+        let router = self.router.clone();
+        self.runtime.block_on(async move {
+            let resp = router.oneshot(req).await.expect("infallible");
+            let status = resp.status().as_u16();
+            let headers = resp
+                .headers()
+                .iter()
+                .map(|(k, v)| {
+                    (
+                        k.as_str().to_string(),
+                        String::from_utf8_lossy(v.as_bytes()).into_owned(),
+                    )
+                })
+                .collect();
+            let body = axum::body::to_bytes(resp.into_body(), usize::MAX)
+                .await
+                .expect("body")
+                .to_vec();
+            Resp {
+                status,
+                headers,
+                body,
+            }
+        })
+    }
+}
 
 pub struct Server {
     pub child: Child,
@@ -55,25 +137,6 @@ impl Server {
         }
     }
 
-    pub fn get(&self, path: &str) -> Resp {
-        request(self.addr, "GET", path, &[], b"")
-    }
-
-    pub fn post_json(&self, path: &str, body: &serde_json::Value) -> Resp {
-        let b = serde_json::to_vec(body).unwrap();
-        request(
-            self.addr,
-            "POST",
-            path,
-            &[("Content-Type", "application/json")],
-            &b,
-        )
-    }
-
-    pub fn post(&self, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
-        request(self.addr, "POST", path, headers, body)
-    }
-
     /// Sends SIGTERM (through `kill`, which every POSIX system has).
     pub fn sigterm(&self) {
         let ok = Command::new("kill")
@@ -94,6 +157,12 @@ impl Server {
             assert!(start.elapsed() < timeout, "server did not exit in time");
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+}
+
+impl Http for Server {
+    fn send(&self, method: &str, path: &str, headers: &[(&str, &str)], body: &[u8]) -> Resp {
+        request(self.addr, method, path, headers, body)
     }
 }
 

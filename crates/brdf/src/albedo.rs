@@ -7,13 +7,13 @@
 //! deterministic.
 
 use crate::directions::{Axis, FieldError};
+use crate::dtype::Dtype;
 use crate::evaluate::eval_pair;
 use crate::geometry::from_angles;
-use crate::dtype::Dtype;
 use crate::model::{Brdf, Components};
 use crate::params::{ParamInput, ParamValue};
-use crate::request::{present, resolve_model, Resolved};
 use crate::quadrature::{integrate, Estimate, Lobe, Rule};
+use crate::request::{present, resolve_model, Resolved};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -7,8 +7,9 @@ use crate::geometry::{from_angles, half_diff_to_std, merl};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-/// A validation failure, located by a JSON Pointer relative to the `directions` object.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// A validation failure, located by a JSON Pointer (RFC 6901) into the request, or relative
+/// to the object being validated until the caller prefixes it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct FieldError {
     pub pointer: String,
     pub detail: String,

@@ -10,9 +10,8 @@
 //! D cos θh), so tables are deterministic; rows are computed in parallel.
 
 use crate::albedo::{Accuracy, AccuracyInput, MAX_NODES};
-pub use crate::dtype::Dtype;
-use crate::request::{resolve_model, Resolved};
 use crate::directions::FieldError;
+pub use crate::dtype::Dtype;
 use crate::evaluate::eval_pair;
 use crate::microfacet::abc::Abc;
 use crate::microfacet::beckmann::Beckmann;
@@ -21,6 +20,7 @@ use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components};
 use crate::params::{ParamInput, ParamKind, ParamValue, Params};
 use crate::quadrature::{integrate, Estimate, GaussLegendre, Lobe, Rule};
+use crate::request::{resolve_model, Resolved};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -57,6 +57,17 @@ pub enum LutKind {
     Dfg,
     Albedo,
     AlbedoAverage,
+}
+
+impl LutKind {
+    /// The name a request uses (also in file names and EXR attributes).
+    pub fn name(self) -> &'static str {
+        match self {
+            LutKind::Dfg => "dfg",
+            LutKind::Albedo => "albedo",
+            LutKind::AlbedoAverage => "albedo_average",
+        }
+    }
 }
 
 /// Channel layout of a DFG table.

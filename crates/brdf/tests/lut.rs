@@ -368,7 +368,7 @@ fn unit_fresnel_terms_match_the_models() {
     let spec = Components::of(&[Component::Specular]);
     for (model, eta) in [("low_microfacet", 1.40044), ("guo_retro", 1.56)] {
         let mut errors = Vec::new();
-        let r = brdf::albedo::resolve_model(model, &Default::default(), None, &mut errors)
+        let r = brdf::request::resolve_model(model, &Default::default(), None, &mut errors)
             .expect("registered");
         let unit = brdf::lut::unit_fresnel_specular(&r, &r.params).expect("LUT model");
         let fresnel = Dielectric::from_eta(eta);

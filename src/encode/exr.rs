@@ -1,46 +1,10 @@
-//! Encoders of the f32 tables that `/v1/albedo` and `/v1/lut` answer with (`formats.md` §3):
-//! `.npy` and raw little-endian bytes (f32 or IEEE binary16), and OpenEXR for lookup tables.
-//! The server and the command line both go through these (the CLI runs the router in
-//! process), so files and answers are the same bytes.
+//! OpenEXR files of lookup tables (`docs/formats.md` §3): the metadata as attributes, the
+//! bytes reproducible.
 
-use crate::encode::{npy_preamble, Dtype};
-use brdf::lut::{self, LutKind, LutTable};
+use brdf::lut::{LutKind, LutTable};
+use brdf::Dtype;
 use exr::prelude::*;
 use std::io::Cursor;
-
-/// The encode module's dtype for a table dtype.
-pub fn dtype(d: lut::Dtype) -> Dtype {
-    match d {
-        lut::Dtype::F32 => Dtype::F32,
-        lut::Dtype::F16 => Dtype::F16,
-    }
-}
-
-/// Values as little-endian bytes of `dtype` (f16 rounded to nearest even), preceded by the
-/// `.npy` preamble of `shape` when `npy`.
-pub fn binary(values: &[f32], shape: &[usize], dtype: lut::Dtype, npy: bool) -> Vec<u8> {
-    let d = self::dtype(dtype);
-    let preamble = if npy {
-        npy_preamble(d, shape)
-    } else {
-        Vec::new()
-    };
-    let mut out = Vec::with_capacity(preamble.len() + d.size() * values.len());
-    out.extend_from_slice(&preamble);
-    match dtype {
-        lut::Dtype::F32 => {
-            for v in values {
-                out.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        lut::Dtype::F16 => {
-            for v in values {
-                out.extend_from_slice(&half::f16::from_f32(*v).to_le_bytes());
-            }
-        }
-    }
-    out
-}
 
 /// EXR channel names, by table channel: renderers upload DFG tables as RG(B) textures.
 pub const EXR_CHANNELS: [&str; 3] = ["R", "G", "B"];
@@ -50,7 +14,10 @@ pub const EXR_CHANNELS: [&str; 3] = ["R", "G", "B"];
 /// holding the table's channels in order, f32 or f16 samples, ZIP compression. The metadata
 /// goes in as text attributes (each also as part of the whole JSON in `metadata`); the file
 /// is byte-for-byte reproducible.
-pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Result<Vec<u8>, String> {
+pub fn encode(
+    table: &LutTable,
+    metadata: &serde_json::Value,
+) -> std::result::Result<Vec<u8>, String> {
     let (height, width, channels) = match table.kind {
         LutKind::AlbedoAverage => (table.shape[0], 1, 1),
         _ => (table.shape[0], table.shape[1], table.shape[2]),
@@ -60,22 +27,22 @@ pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Resul
         .map(|c| {
             let column = table.values.iter().skip(c).step_by(channels).copied();
             let samples = match table.dtype {
-                lut::Dtype::F32 => FlatSamples::F32(column.collect()),
-                lut::Dtype::F16 => FlatSamples::F16(column.map(f16::from_f32).collect()),
+                Dtype::F16 => FlatSamples::F16(column.map(f16::from_f32).collect()),
+                _ => FlatSamples::F32(column.collect()),
             };
             AnyChannel::new(EXR_CHANNELS[c], samples)
         })
         .collect();
     debug_assert!(list.iter().all(|c| c.sample_data.len() == texels));
 
-    let mut attributes = LayerAttributes::named(kind_name(table.kind));
+    let mut attributes = LayerAttributes::named(table.kind.name());
     attributes.software_name = Some(Text::from(concat!(
         "reflectance ",
         env!("CARGO_PKG_VERSION")
     )));
     attributes.comments = Some(text(&format!(
         "{} {} lookup table of {}; see the attribute `metadata`",
-        kind_name(table.kind),
+        table.kind.name(),
         table
             .shape
             .iter()
@@ -102,7 +69,7 @@ pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Resul
             .other
             .insert(Text::from(name), AttributeValue::Text(text(&value)));
     };
-    add("kind", kind_name(table.kind).to_string());
+    add("kind", table.kind.name().to_string());
     add("model", table.model.to_string());
     add("params", field("params"));
     add("component", table.component.to_string());
@@ -147,14 +114,6 @@ pub fn exr(table: &LutTable, metadata: &serde_json::Value) -> std::result::Resul
     let mut bytes = out.into_inner();
     sort_header_attributes(&mut bytes)?;
     Ok(bytes)
-}
-
-fn kind_name(kind: LutKind) -> &'static str {
-    match kind {
-        LutKind::Dfg => "dfg",
-        LutKind::Albedo => "albedo",
-        LutKind::AlbedoAverage => "albedo_average",
-    }
 }
 
 /// EXR text is Latin-1; anything else (not produced by this service) becomes `?`.
@@ -218,21 +177,6 @@ fn sort_header_attributes(bytes: &mut [u8]) -> std::result::Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn binary_layouts() {
-        let v = [1.0f32, 0.1, 65504.0];
-        let raw = binary(&v, &[3], lut::Dtype::F32, false);
-        assert_eq!(raw.len(), 12);
-        assert_eq!(&raw[4..8], &0.1f32.to_le_bytes());
-        let npy = binary(&v, &[3], lut::Dtype::F16, true);
-        let pre = npy_preamble(Dtype::F16, &[3]).len();
-        assert_eq!(npy.len(), pre + 6);
-        assert_eq!(
-            &npy[pre + 2..pre + 4],
-            &half::f16::from_f32(0.1).to_le_bytes()
-        );
-    }
 
     /// A header with attributes out of order: sorting keeps the length and the records.
     #[test]

@@ -1,0 +1,51 @@
+//! A finished table answer of `/v1/evaluate`, `/v1/albedo` or `/v1/lut`, and the
+//! `Server-Timing` header every such answer carries.
+
+use axum::body::{Body, Bytes};
+use axum::http::{header, HeaderName, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use std::time::Instant;
+
+pub const SERVER_TIMING: HeaderName = HeaderName::from_static("server-timing");
+
+/// An encoded table with its metadata headers and timings.
+pub struct Encoded {
+    pub body: Bytes,
+    pub content_type: &'static str,
+    pub headers: Vec<(&'static str, String)>,
+    pub eval_ms: f64,
+    pub encode_ms: f64,
+    /// Values in the table, for the metrics.
+    pub values: u64,
+}
+
+impl IntoResponse for Encoded {
+    fn into_response(self) -> Response {
+        let mut resp = Response::new(Body::from(self.body));
+        let h = resp.headers_mut();
+        h.insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(self.content_type),
+        );
+        h.insert(SERVER_TIMING, server_timing(self.eval_ms, self.encode_ms));
+        for (name, value) in self.headers {
+            h.insert(HeaderName::from_static(name), header_value(&value));
+        }
+        resp
+    }
+}
+
+/// `eval;dur=…, encode;dur=…` in milliseconds (W3C Server Timing).
+pub fn server_timing(eval_ms: f64, encode_ms: f64) -> HeaderValue {
+    header_value(&format!("eval;dur={eval_ms:.3}, encode;dur={encode_ms:.3}"))
+}
+
+/// A header value from text the server wrote (never from raw client input).
+pub fn header_value(s: &str) -> HeaderValue {
+    HeaderValue::from_str(s).unwrap_or_else(|_| HeaderValue::from_static("invalid"))
+}
+
+/// Milliseconds since `since`.
+pub fn ms_since(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}

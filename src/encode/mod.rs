@@ -1,0 +1,139 @@
+//! Table encodings (`docs/formats.md`): JSON values, NumPy `.npy` v1.0 and raw bytes
+//! ([`npy`]), the MERL `.binary` file ([`merl`]) and OpenEXR ([`exr`]).
+//!
+//! Binary tables of `/v1/evaluate` are evaluated straight into the response buffer: a `Vec`
+//! of the element type whose first elements hold the `.npy` preamble (its length is a
+//! multiple of 64 bytes, so a whole number of elements), handed to the body without a copy.
+
+pub mod exr;
+pub mod merl;
+pub mod npy;
+
+use crate::pool::Failure;
+use crate::problem::Problem;
+use brdf::Dtype;
+use bytes::Bytes;
+use half::f16;
+use serde::Serialize;
+
+/// A table buffer whose bytes become a response body without a copy.
+pub struct PodBytes<E: bytemuck::Pod>(pub Vec<E>);
+
+impl<E: bytemuck::Pod> AsRef<[u8]> for PodBytes<E> {
+    fn as_ref(&self) -> &[u8] {
+        bytemuck::cast_slice(&self.0)
+    }
+}
+
+impl<E: bytemuck::Pod + Send + Sync> PodBytes<E> {
+    pub fn into_bytes(self) -> Bytes {
+        Bytes::from_owner(self)
+    }
+}
+
+/// JSON `values` of any element type, written through serde_json's float formatting without
+/// building intermediate values.
+pub struct JsonValues<'a, E>(pub &'a [E]);
+
+impl Serialize for JsonValues<'_, f64> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter())
+    }
+}
+
+impl Serialize for JsonValues<'_, f32> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter())
+    }
+}
+
+impl Serialize for JsonValues<'_, f16> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(|v| v.to_f32()))
+    }
+}
+
+/// An element type of tables: how the core writes it, how it is sent, and its dtype.
+pub trait TableElement: brdf::evaluate::Element + bytemuck::Pod + Send + Sync + 'static {
+    const DTYPE: Dtype;
+    /// The core guarantees finite values; the server still checks before sending any.
+    fn is_finite(self) -> bool;
+}
+
+impl TableElement for f64 {
+    const DTYPE: Dtype = Dtype::F64;
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+}
+
+impl TableElement for f32 {
+    const DTYPE: Dtype = Dtype::F32;
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+}
+
+impl TableElement for f16 {
+    const DTYPE: Dtype = Dtype::F16;
+    fn is_finite(self) -> bool {
+        f16::is_finite(self)
+    }
+}
+
+pub fn all_finite<E: TableElement>(v: &[E]) -> bool {
+    // Branch-free within a block, so that the check vectorises (an early exit per element
+    // does not, and cost 3 ms on a MERL table); blocks still stop at the first bad one.
+    v.chunks(4096)
+        .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()))
+}
+
+/// The refusal of a table with a non-finite value: a bug in the core (logged with what
+/// produced it), never sent.
+pub fn non_finite(model: &str, params: &dyn std::fmt::Display) -> Failure {
+    tracing::error!(
+        model,
+        params = %params,
+        "core bug: non-finite value in a table; refusing to send it"
+    );
+    Failure::Problem(Problem::new(
+        "internal",
+        "the computation produced a non-finite value (a bug in the model, logged); nothing was sent",
+    ))
+}
+
+/// The 500 of a failed encoding.
+pub fn failed(what: &str) -> Failure {
+    Failure::Problem(Problem::internal(&format!("table encoding failed: {what}")))
+}
+
+/// `a,b,c` from a list.
+pub fn join<T: ToString>(v: &[T]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_finite_finds_any_bad_value() {
+        let mut v = vec![1.0f32; 10_000];
+        assert!(all_finite(&v));
+        for (k, bad) in [
+            (0, f32::NAN),
+            (4095, f32::INFINITY),
+            (4096, f32::NEG_INFINITY),
+            (9_999, f32::NAN),
+        ] {
+            v[k] = bad;
+            assert!(!all_finite(&v), "{bad} at {k}");
+            v[k] = 1.0;
+        }
+        assert!(all_finite::<f64>(&[]));
+        assert!(!all_finite(&[f16::from_f32(1.0), f16::INFINITY]));
+    }
+}

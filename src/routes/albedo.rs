@@ -1,0 +1,160 @@
+//! `POST /v1/albedo`: directional albedos with error estimates. The request, its validation
+//! and the numbers are the core's (`brdf::albedo`); here are the work limit and the
+//! encoders: JSON (values, errors and metadata), `.npy` and raw bytes (metadata in headers).
+
+use super::{admit_table_work, count_table_values};
+use crate::answer::{ms_since, Encoded};
+use crate::encode::{self, npy};
+use crate::extract::{Endpoint, TableRequest};
+use crate::format::Format;
+use crate::pool::{self, Failure, Placement};
+use crate::problem::Problem;
+use crate::progress::Progress;
+use crate::state::SharedState;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::Extension;
+use brdf::albedo::{AlbedoRequest, AlbedoTable};
+use brdf::Dtype;
+use serde::Serialize;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+impl Endpoint for AlbedoRequest {
+    const PATH: &'static str = "/v1/albedo";
+    const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw];
+}
+
+pub async fn albedo(
+    State(st): State<SharedState>,
+    progress: Option<Extension<Progress>>,
+    TableRequest { format, body }: TableRequest<AlbedoRequest>,
+) -> Result<Encoded, Problem> {
+    let Extension(progress) = progress.unwrap_or_default();
+    admit_table_work(
+        &st,
+        body.max_work(),
+        "/accuracy",
+        "these points at this accuracy",
+    )?;
+    let dtype = body.dtype;
+    let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
+    progress.total.store(job.points(), Ordering::Relaxed);
+    let started = Instant::now();
+    let encoded = pool::run(&st, AlbedoRequest::PATH, Placement::Pool, move |cancel| {
+        let t0 = Instant::now();
+        let table = job
+            .run_with_progress(cancel, &progress.done)
+            .map_err(|e| match e {
+                brdf::EvalError::Cancelled => Failure::Cancelled,
+                other => encode::failed(&other.to_string()),
+            })?;
+        encode_albedo(table, dtype, format, ms_since(t0))
+    })
+    .await
+    .map_err(|p| p.timed(ms_since(started)))?;
+    count_table_values(&st, &encoded);
+    Ok(encoded)
+}
+
+#[derive(Serialize)]
+struct Timing {
+    eval_ms: f64,
+    encode_ms: f64,
+}
+
+#[derive(Serialize)]
+struct AlbedoJson<'a> {
+    #[serde(flatten)]
+    meta: &'a AlbedoTable,
+    timing: Timing,
+}
+
+fn encode_albedo(
+    table: AlbedoTable,
+    dtype: Dtype,
+    format: Format,
+    eval_ms: f64,
+) -> Result<Encoded, Failure> {
+    let t1 = Instant::now();
+    if !table
+        .values
+        .iter()
+        .chain(&table.errors)
+        .all(|v| v.is_finite())
+    {
+        let params = serde_json::to_value(&table.params).unwrap_or_default();
+        return Err(encode::non_finite(table.model, &params));
+    }
+    let values = table.values.len() as u64;
+    let descr = match format {
+        Format::Json => Dtype::F64.descr(),
+        _ => dtype.descr(),
+    };
+    let mut headers = albedo_headers(&table, descr);
+    let body = match format {
+        Format::Json => {
+            let answer = AlbedoJson {
+                meta: &table,
+                timing: Timing {
+                    eval_ms,
+                    encode_ms: ms_since(t1),
+                },
+            };
+            serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
+        }
+        _ => {
+            let v32: Vec<f32> = table.values.iter().map(|v| *v as f32).collect();
+            if dtype == Dtype::F16 {
+                if let Some(v) = v32.iter().find(|v| v.abs() > 65504.0) {
+                    return Err(Failure::Problem(Problem::field(
+                        "/dtype",
+                        format!("a value ({v}) exceeds the largest f16 (65504); use dtype f32"),
+                    )));
+                }
+            }
+            let npy = format == Format::Npy;
+            if npy {
+                headers.push((
+                    "content-disposition",
+                    format!("attachment; filename=\"{}_albedo.npy\"", table.model),
+                ));
+            }
+            npy::encode(&v32, &table.shape, dtype, npy)
+        }
+    };
+    Ok(Encoded {
+        body: Bytes::from(body),
+        content_type: format.media_type(),
+        headers,
+        eval_ms,
+        encode_ms: ms_since(t1),
+        values,
+    })
+}
+
+/// The metadata of albedo answers as headers (the per-point lists stay out: clients limit
+/// header line lengths).
+fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, String)> {
+    let mut meta = serde_json::to_value(table).unwrap_or_default();
+    if let Some(o) = meta.as_object_mut() {
+        for k in ["values", "errors", "theta_o", "phi_o"] {
+            o.remove(k);
+        }
+    }
+    vec![
+        ("x-model", table.model.to_string()),
+        ("x-shape", encode::join(&table.shape)),
+        ("x-dtype", descr.to_string()),
+        ("x-channels", "r,g,b".to_string()),
+        ("x-components", table.components.join(",")),
+        ("x-precision", table.precision.to_string()),
+        (
+            "x-rule",
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+        ),
+        ("x-max-error", format!("{:e}", table.max_error)),
+        ("x-converged", table.converged.to_string()),
+        ("x-albedo-metadata", meta.to_string()),
+    ]
+}

@@ -1,0 +1,330 @@
+//! `POST /v1/evaluate`: a BRDF table over a direction set (JSON, `.npy`, raw or MERL
+//! `.binary`). The core validates the request (`brdf::EvaluateRequest`) and computes; here
+//! are the work limit, the format's own conditions and the encoders.
+//!
+//! Order of work: parse (400/415/406/422, in the extractor), refuse too much work before
+//! anything is validated or allocated, validate everything else (one 422 listing every
+//! field), take an evaluation slot or shed (503), then evaluate and encode under the
+//! deadline (503 past it, with the core's work cancelled).
+
+use crate::answer::{ms_since, Encoded};
+use crate::encode::{self, all_finite, merl, npy, JsonValues, PodBytes, TableElement};
+use crate::extract::{Endpoint, TableRequest};
+use crate::format::Format;
+use crate::pool::{self, Failure, Placement};
+use crate::problem::{FieldError, Problem};
+use crate::state::SharedState;
+use axum::body::Bytes;
+use axum::extract::State;
+use brdf::EvaluateRequest;
+use brdf::{Components, Directions, DirectionsInput, Dtype, EvalError, EvaluateJob};
+use serde::Serialize;
+use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+impl Endpoint for EvaluateRequest {
+    const PATH: &'static str = "/v1/evaluate";
+    const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw, Format::Merl];
+}
+
+/// The most pairs a request may have to be computed inline (see [`Placement::Inline`]).
+const INLINE_PAIRS: usize = 64;
+
+pub async fn evaluate(
+    State(st): State<SharedState>,
+    TableRequest { format, body }: TableRequest<EvaluateRequest>,
+) -> Result<Encoded, Problem> {
+    let job = admit(&st, format, body).map_err(|p| p.timed(0.0))?;
+    let placement = if job.directions.len() <= INLINE_PAIRS {
+        Placement::Inline
+    } else {
+        Placement::Pool
+    };
+    let started = Instant::now();
+    let encoded = pool::run(&st, "evaluation", placement, move |cancel| {
+        compute(job, format, cancel)
+    })
+    .await
+    .map_err(|p| p.timed(ms_since(started)))?;
+    st.metrics
+        .evaluations
+        .fetch_add(encoded.values, Ordering::Relaxed);
+    Ok(encoded)
+}
+
+/// The work limit first (nothing is validated or allocated for a refused request), then the
+/// core's validation and the format's own conditions, in one list.
+fn admit(st: &SharedState, format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
+    let count = req.pairs();
+    let limit = st.config.max_evaluations;
+    if count > limit {
+        let detail = format!(
+            "{count} direction pairs exceed the limit of {limit} per request (--max-evaluations / REFLECTANCE_MAX_EVALUATIONS)"
+        );
+        return Err(Problem::new("work-limit", detail.clone())
+            .with_errors(vec![FieldError::new("/directions", detail)]));
+    }
+    let mut errors = Vec::new();
+    if format == Format::Merl {
+        if !matches!(req.directions, DirectionsInput::Merl(_)) {
+            errors.push(FieldError::new(
+                "/directions",
+                "the MERL .binary format needs the MERL layout: \"directions\": {\"merl\": {}}",
+            ));
+        }
+        if req
+            .dtype
+            .as_deref()
+            .and_then(Dtype::parse)
+            .is_some_and(|d| d != Dtype::F64)
+        {
+            errors.push(FieldError::new(
+                "/dtype",
+                "the MERL .binary file always holds float64",
+            ));
+        }
+    }
+    match req.validate() {
+        Ok(job) if errors.is_empty() => Ok(job),
+        Ok(_) => Err(errors.into()),
+        Err(mut es) => {
+            es.extend(errors);
+            Err(es.into())
+        }
+    }
+}
+
+fn compute(job: EvaluateJob, format: Format, cancel: &AtomicBool) -> Result<Encoded, Failure> {
+    match (format, job.dtype) {
+        (Format::Json, None | Some(Dtype::F64)) => json_answer::<f64>(job, cancel),
+        (Format::Json, Some(Dtype::F32)) => json_answer::<f32>(job, cancel),
+        (Format::Json, Some(Dtype::F16)) => json_answer::<half::f16>(job, cancel),
+        (Format::Merl, _) => merl_answer(job, cancel),
+        (_, Some(Dtype::F64)) => binary_answer::<f64>(job, format, cancel),
+        (_, None | Some(Dtype::F32)) => binary_answer::<f32>(job, format, cancel),
+        (_, Some(Dtype::F16)) => binary_answer::<half::f16>(job, format, cancel),
+    }
+}
+
+fn eval_error(e: EvalError) -> Failure {
+    match e {
+        EvalError::Cancelled => Failure::Cancelled,
+        EvalError::FastUnsupported => Failure::Problem(Problem::field(
+            "/precision",
+            "precision \"fast\" is not available for this model; use \"reference\"",
+        )),
+        other => Failure::Problem(Problem::internal(&format!(
+            "core refused a validated job: {other}"
+        ))),
+    }
+}
+
+/// Evaluates into a fresh buffer with `pre` leading elements left for a preamble.
+fn eval_buffer<E: TableElement>(
+    job: &EvaluateJob,
+    pre: usize,
+    cancel: &AtomicBool,
+) -> Result<Vec<E>, Failure> {
+    let n = 3 * job.directions.len();
+    let mut buf = vec![E::default(); pre + n];
+    brdf::evaluate_into(
+        job.brdf.as_ref(),
+        &job.directions,
+        &job.options,
+        &mut buf[pre..],
+        cancel,
+    )
+    .map_err(eval_error)?;
+    if !all_finite(&buf[pre..]) {
+        return Err(encode::non_finite(job.model, &params_json(job)));
+    }
+    Ok(buf)
+}
+
+/// The resolved parameters (every one, defaults included) as the answer echoes them.
+fn params_json(job: &EvaluateJob) -> serde_json::Value {
+    serde_json::Value::Object(
+        job.params
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.to_string(),
+                    serde_json::to_value(v).unwrap_or(serde_json::Value::Null),
+                )
+            })
+            .collect(),
+    )
+}
+
+fn table_shape(job: &EvaluateJob) -> Vec<usize> {
+    let mut shape = job.directions.shape();
+    shape.push(3);
+    shape
+}
+
+fn component_names(c: Components) -> Vec<&'static str> {
+    c.list().into_iter().map(|c| c.name()).collect()
+}
+
+fn is_merl(job: &EvaluateJob) -> bool {
+    matches!(job.directions, Directions::Merl)
+}
+
+/// Headers every binary answer carries (JSON carries the same in its body).
+fn describe(job: &EvaluateJob, dtype: &str) -> Vec<(&'static str, String)> {
+    let mut h = vec![
+        ("x-model", job.model.to_string()),
+        ("x-precision", job.options.precision.name().to_string()),
+        ("x-components", component_names(job.components).join(",")),
+        ("x-cosine-weighted", job.options.cosine_weighted.to_string()),
+        ("x-reciprocal", job.brdf.reciprocal().to_string()),
+        ("x-directions", job.kind.to_string()),
+        ("x-shape", encode::join(&table_shape(job))),
+        ("x-channels", "r,g,b".to_string()),
+        ("x-dtype", dtype.to_string()),
+    ];
+    if is_merl(job) {
+        h.push(("x-sampling", "bin_lower_edge".to_string()));
+    }
+    h
+}
+
+fn binary_answer<E: TableElement>(
+    job: EvaluateJob,
+    format: Format,
+    cancel: &AtomicBool,
+) -> Result<Encoded, Failure> {
+    let dtype = E::DTYPE;
+    let shape = table_shape(&job);
+    let preamble = match format {
+        Format::Npy => npy::preamble(dtype, &shape),
+        _ => Vec::new(),
+    };
+    let pre = preamble.len() / std::mem::size_of::<E>();
+    let t0 = Instant::now();
+    let mut buf = eval_buffer::<E>(&job, pre, cancel)?;
+    let eval_ms = ms_since(t0);
+    let t1 = Instant::now();
+    npy::write_preamble(&mut buf, &preamble);
+    let values = (buf.len() - pre) as u64;
+    let body = PodBytes(buf).into_bytes();
+    let mut headers = describe(&job, dtype.descr());
+    if format == Format::Npy {
+        headers.push((
+            "content-disposition",
+            format!("attachment; filename=\"{}.npy\"", job.model),
+        ));
+    }
+    Ok(Encoded {
+        body,
+        content_type: format.media_type(),
+        headers,
+        eval_ms,
+        encode_ms: ms_since(t1),
+        values,
+    })
+}
+
+fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure> {
+    let t0 = Instant::now();
+    let buf = eval_buffer::<f64>(&job, 0, cancel)?;
+    let eval_ms = ms_since(t0);
+    let t1 = Instant::now();
+    let bytes = merl::encode(&buf);
+    let mut headers = describe(&job, Dtype::F64.descr());
+    headers.push(("x-merl-scale", merl::SCALE_HEADER.to_string()));
+    headers.push((
+        "content-disposition",
+        format!("attachment; filename=\"{}.binary\"", job.model),
+    ));
+    Ok(Encoded {
+        body: Bytes::from(bytes),
+        content_type: Format::Merl.media_type(),
+        headers,
+        eval_ms,
+        encode_ms: ms_since(t1),
+        values: buf.len() as u64,
+    })
+}
+
+#[derive(Serialize)]
+struct Timing<'a> {
+    eval_ms: f64,
+    #[serde(serialize_with = "encode_elapsed")]
+    encode_ms: &'a EncodeClock,
+}
+
+/// Measures the encoding time at the moment it is written, after `values`.
+struct EncodeClock {
+    start: Instant,
+    measured: Cell<f64>,
+}
+
+fn encode_elapsed<S: serde::Serializer>(c: &&EncodeClock, s: S) -> Result<S::Ok, S::Error> {
+    let v = ms_since(c.start);
+    c.measured.set(v);
+    s.serialize_f64(v)
+}
+
+#[derive(Serialize)]
+struct JsonAnswer<'a, V: Serialize> {
+    model: &'a str,
+    precision: &'a str,
+    components: Vec<&'static str>,
+    cosine_weighted: bool,
+    reciprocal: bool,
+    params: &'a serde_json::Value,
+    directions: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sampling: Option<&'a str>,
+    shape: Vec<usize>,
+    channels: [&'a str; 3],
+    dtype: &'a str,
+    values: V,
+    timing: Timing<'a>,
+}
+
+fn json_answer<E>(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure>
+where
+    E: TableElement,
+    for<'a> JsonValues<'a, E>: Serialize,
+{
+    let t0 = Instant::now();
+    let buf = eval_buffer::<E>(&job, 0, cancel)?;
+    let eval_ms = ms_since(t0);
+    let clock = EncodeClock {
+        start: Instant::now(),
+        measured: Cell::new(0.0),
+    };
+    let params = params_json(&job);
+    let answer = JsonAnswer {
+        model: job.model,
+        precision: job.options.precision.name(),
+        components: component_names(job.components),
+        cosine_weighted: job.options.cosine_weighted,
+        reciprocal: job.brdf.reciprocal(),
+        params: &params,
+        directions: job.kind,
+        sampling: is_merl(&job).then_some("bin_lower_edge"),
+        shape: table_shape(&job),
+        channels: ["r", "g", "b"],
+        dtype: E::DTYPE.name(),
+        values: JsonValues(&buf),
+        timing: Timing {
+            eval_ms,
+            encode_ms: &clock,
+        },
+    };
+    // About 20 bytes per value.
+    let mut out = Vec::with_capacity(512 + 20 * buf.len());
+    serde_json::to_writer(&mut out, &answer).map_err(|e| encode::failed(&e.to_string()))?;
+    Ok(Encoded {
+        body: Bytes::from(out),
+        content_type: Format::Json.media_type(),
+        headers: describe(&job, E::DTYPE.descr()),
+        eval_ms,
+        encode_ms: clock.measured.get(),
+        values: buf.len() as u64,
+    })
+}

@@ -1,0 +1,191 @@
+//! `POST /v1/lut`: lookup tables for renderers. The request, its validation and the numbers
+//! are the core's (`brdf::lut`); here are the work limit and the encoders: JSON (values and
+//! metadata), `.npy`, raw bytes (metadata in headers) and OpenEXR (metadata as attributes).
+
+use super::{admit_table_work, count_table_values};
+use crate::answer::{ms_since, Encoded};
+use crate::encode::{self, exr, npy, JsonValues};
+use crate::extract::{Endpoint, TableRequest};
+use crate::format::Format;
+use crate::pool::{self, Failure, Placement};
+use crate::problem::Problem;
+use crate::progress::Progress;
+use crate::state::SharedState;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::Extension;
+use brdf::lut::{LutError, LutRequest, LutTable};
+use brdf::Dtype;
+use serde::Serialize;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+impl Endpoint for LutRequest {
+    const PATH: &'static str = "/v1/lut";
+    const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw, Format::Exr];
+}
+
+pub async fn lut(
+    State(st): State<SharedState>,
+    progress: Option<Extension<Progress>>,
+    TableRequest { format, body }: TableRequest<LutRequest>,
+) -> Result<Encoded, Problem> {
+    let Extension(progress) = progress.unwrap_or_default();
+    admit_table_work(
+        &st,
+        body.max_work(),
+        "/size",
+        "a table of this size and accuracy",
+    )?;
+    let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
+    progress.total.store(job.rows(), Ordering::Relaxed);
+    let started = Instant::now();
+    let encoded = pool::run(&st, LutRequest::PATH, Placement::Pool, move |cancel| {
+        let t0 = Instant::now();
+        let table = job
+            .run_with_progress(cancel, &progress.done)
+            .map_err(|e| match e {
+                LutError::Cancelled => Failure::Cancelled,
+                LutError::Model(m) => Failure::Problem(Problem::field("/roughness", m)),
+            })?;
+        encode_lut(table, format, ms_since(t0))
+    })
+    .await
+    .map_err(|p| p.timed(ms_since(started)))?;
+    count_table_values(&st, &encoded);
+    Ok(encoded)
+}
+
+#[derive(Serialize)]
+struct Timing {
+    eval_ms: f64,
+    encode_ms: f64,
+}
+
+#[derive(Serialize)]
+struct LutJson<'a> {
+    #[serde(flatten)]
+    meta: &'a LutTable,
+    values: JsonValues<'a, f32>,
+    timing: Timing,
+}
+
+/// The metadata of a table as JSON (everything but the values).
+pub fn lut_metadata(table: &LutTable) -> serde_json::Value {
+    serde_json::to_value(table).unwrap_or_default()
+}
+
+fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encoded, Failure> {
+    let t1 = Instant::now();
+    if !table.values.iter().all(|v| v.is_finite()) {
+        return Err(encode::non_finite(
+            table.model,
+            &lut_metadata(&table)["params"],
+        ));
+    }
+    table
+        .check_dtype()
+        .map_err(|detail| Failure::Problem(Problem::field("/dtype", detail)))?;
+    let values = table.values.len() as u64;
+    let stem = format!("{}_{}", table.model, table.kind.name());
+    let mut headers = lut_headers(&table);
+    let body = match format {
+        Format::Json => {
+            if table.dtype == Dtype::F16 {
+                // JSON carries the values the f16 file would hold.
+                for v in &mut table.values {
+                    *v = half::f16::from_f32(*v).to_f32();
+                }
+            }
+            let answer = LutJson {
+                meta: &table,
+                values: JsonValues(&table.values),
+                timing: Timing {
+                    eval_ms,
+                    encode_ms: ms_since(t1),
+                },
+            };
+            serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
+        }
+        Format::Exr => {
+            let body =
+                exr::encode(&table, &lut_metadata(&table)).map_err(|e| encode::failed(&e))?;
+            headers.push((
+                "content-disposition",
+                format!("attachment; filename=\"{stem}.exr\""),
+            ));
+            body
+        }
+        _ => {
+            let npy = format == Format::Npy;
+            if npy {
+                headers.push((
+                    "content-disposition",
+                    format!("attachment; filename=\"{stem}.npy\""),
+                ));
+            }
+            npy::encode(&table.values, &table.shape, table.dtype, npy)
+        }
+    };
+    Ok(Encoded {
+        body: Bytes::from(body),
+        content_type: format.media_type(),
+        headers,
+        eval_ms,
+        encode_ms: ms_since(t1),
+        values,
+    })
+}
+
+/// The metadata of binary table answers, as headers (the full JSON without per-row values
+/// in `x-lut-metadata`).
+fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
+    let rough = table.axes.iter().find(|a| a.name == "roughness");
+    let mut meta = lut_metadata(table);
+    if let Some(axes) = meta.get_mut("axes").and_then(|a| a.as_array_mut()) {
+        for a in axes {
+            if let Some(o) = a.as_object_mut() {
+                o.remove("values");
+            }
+        }
+    }
+    let text = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    let mut h = vec![
+        ("x-lut-kind", table.kind.name().to_string()),
+        ("x-model", table.model.to_string()),
+        ("x-shape", encode::join(&table.shape)),
+        ("x-dtype", table.dtype.descr().to_string()),
+        ("x-channels", table.channels.join(",")),
+        ("x-texel", text(&meta["axes"][0]["texel"])),
+        (
+            "x-row-order",
+            "row 0 = smallest roughness, first in memory".to_string(),
+        ),
+        ("x-precision", table.precision.to_string()),
+        (
+            "x-rule",
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+        ),
+        ("x-max-error", format!("{:e}", table.max_error)),
+    ];
+    if let Some(r) = rough {
+        h.push(("x-roughness-param", r.param.unwrap_or("").to_string()));
+        let mapping = meta["axes"]
+            .as_array()
+            .and_then(|a| a.iter().find(|x| x["name"] == "roughness"))
+            .map(|axis| text(&axis["mapping"]))
+            .unwrap_or_else(|| "null".to_string());
+        h.push(("x-roughness-mapping", mapping));
+        if let Some(range) = r.param_range {
+            h.push(("x-roughness-range", encode::join(&range)));
+        }
+    }
+    if table.layout.is_some() {
+        h.push(("x-layout", text(&meta["layout"])));
+    }
+    h.push(("x-lut-metadata", meta.to_string()));
+    h
+}
