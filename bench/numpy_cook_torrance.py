@@ -2,12 +2,12 @@
 """Vectorised NumPy cook_torrance on the full MERL layout: the comparison point of the
 end-to-end benchmark (issue 4).
 
-Defaults of cook_torrance.md: Beckmann D, V-cavity G, exact dielectric Fresnel with
+Defaults of docs/models/cook_torrance.md: Beckmann D, V-cavity G, exact dielectric Fresnel with
 eta from f0, kd = 0, ks = 1, roughness = 0.3, f0 = 0.04. The MERL layout and sampling
-follow formats.md section 1: 90 x 90 x 180 bins sampled at the bin's lower edge
+follow docs/formats.md §1: 90 x 90 x 180 bins sampled at the bin's lower edge
 (theta_h = (i/90)^2 pi/2, theta_d = j/90 pi/2, phi_d = k/180 pi, phi_h = 0), invalid when
 wi_z or wo_z < 1e-12 (value 0), then the cosine floor z <- max(z, 1e-6) of
-models/README.md. Output: float64 array (90, 90, 180, 3), channels last, in 1/sr.
+docs/models/README.md §3. Output: float64 array (90, 90, 180, 3), channels last, in 1/sr.
 
 Usage:
   python3 bench/numpy_cook_torrance.py                 # time it (median of 3)

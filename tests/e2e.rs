@@ -336,7 +336,7 @@ fn npy_and_raw_match_the_core_in_every_dtype() {
     assert_eq!(x as f32, (0.5 / std::f64::consts::PI) as f32);
 }
 
-/// The MERL `.binary` answer, read back with a reader written from formats.md §1.
+/// The MERL `.binary` answer, read back with a reader written from docs/formats.md §1.
 #[test]
 fn merl_binary_reads_back() {
     let s = Server::start(&[]);
@@ -380,7 +380,7 @@ fn merl_binary_reads_back() {
         }
     }
     assert_eq!(invalid, 346_570);
-    // Spot-check the worked example of formats.md: ind = i_phi + 180 i_d + 16200 i_h.
+    // Spot-check the worked example of docs/formats.md §1: ind = i_phi + 180 i_d + 16200 i_h.
     let (i, j, k) = (10, 20, 30);
     assert!(value(0, k + 180 * j + 16200 * i) > 0.0);
 

@@ -594,7 +594,7 @@ fn cli_writes_the_endpoints_bytes() {
 
 #[test]
 fn filament_reference_values_through_the_endpoint() {
-    // formats.md §3, "Reference values" (tolerance 2e-4): cook_torrance, ggx, smith, α = p².
+    // docs/formats.md §3, "Reference values" (tolerance 2e-4): cook_torrance, ggx, smith, α = p².
     // `node` texels on a 3 × 3 table put μ at {floor, 0.5, 1} and r at {0, 0.5, 1}; with the
     // perceptual mapping the parameter is r², i.e. α for p = r.
     let s = Server::start(&[]);

@@ -248,7 +248,7 @@ fn parse_response(raw: &[u8]) -> std::io::Result<Resp> {
     })
 }
 
-/// A parsed `.npy` file: descr, shape, data bytes. Written from NEP 1 / formats.md §2.
+/// A parsed `.npy` file: descr, shape, data bytes. Written from NEP 1 / docs/formats.md §2.
 pub struct Npy {
     pub descr: String,
     pub shape: Vec<usize>,

@@ -860,7 +860,7 @@ fn approximation_table(cfg: &Config, worst_notes: &mut Vec<String>) {
 }
 
 /// The SGD fitted G1 against the exact Smith G1 of the same (α, p), per published channel fit,
-/// on θ ∈ [0°, 89.5°] (the range over which `bagher_sgd.md` quotes max |ΔG1| = 6.5e-3).
+/// on θ ∈ [0°, 89.5°] (the range over which `docs/models/bagher_sgd.md` quotes max |ΔG1| = 6.5e-3).
 fn sgd_g1_row(cfg: &Config, worst_notes: &mut Vec<String>) {
     use brdf::microfacet::sgd::Sgd;
     use brdf::microfacet::sgd_fitted_g1::FittedG1;

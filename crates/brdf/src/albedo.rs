@@ -1,5 +1,5 @@
 //! Directional albedo E(wo) = ∫ f(wi, wo) cos θi dωi per channel, with an error estimate
-//! (`/v1/albedo`; `formats.md`, section 4).
+//! (`/v1/albedo`; `docs/formats.md` §4).
 //!
 //! Each requested component is integrated alone, with the rule its [`Lobe`] asks for, and the
 //! results are summed (values and error estimates). Channels whose lobes coincide share one

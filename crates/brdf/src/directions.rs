@@ -1,4 +1,4 @@
-//! Direction sets of `/v1/evaluate` (`api.md`): explicit pairs, angle pairs, grids, the
+//! Direction sets of `/v1/evaluate` (`docs/api.md` §3): explicit pairs, angle pairs, grids, the
 //! Rusinkiewicz layout and the MERL layout. Each one validates itself, knows its shape, and
 //! produces the direction pair of any flat (row-major) index, so tables are generated in
 //! chunks and never held whole as vectors.

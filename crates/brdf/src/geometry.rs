@@ -1,10 +1,10 @@
 //! Direction conversions: spherical angles, Rusinkiewicz half/difference angles and the MERL
-//! index mapping (`formats.md`, section 1).
+//! index mapping (`docs/formats.md` §1).
 
 use glam::DVec3;
 use std::f64::consts::{FRAC_PI_2, PI};
 
-/// The cosine floor of `models/README.md`: z components are raised to this before any
+/// The cosine floor of `docs/models/README.md` §3: z components are raised to this before any
 /// arithmetic, which bounds every 1/cos factor.
 pub const COS_MIN: f64 = 1e-6;
 
@@ -106,7 +106,7 @@ pub mod merl {
     pub const LEN: usize = N_THETA_H * N_THETA_D * N_PHI_D;
     /// Channel scales: a stored value times its scale is the BRDF in 1/sr.
     pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
-    /// Bins whose lower-edge sample has wi_z or wo_z below this are invalid (`formats.md`).
+    /// Bins whose lower-edge sample has wi_z or wo_z below this are invalid (`docs/formats.md` §1).
     pub const INVALID_Z: f64 = 1e-12;
 
     /// θh index: non-linear, computed as int(sqrt(θh/(π/2)·90·90)) in that order.
@@ -245,7 +245,7 @@ mod tests {
 
     #[test]
     fn worked_examples_of_formats_md() {
-        // (θi, φi, θo, φo) in degrees → (i_h, i_d, i_φ), ind: the table of formats.md §1.
+        // (θi, φi, θo, φo) in degrees → (i_h, i_d, i_φ), ind: the table of docs/formats.md §1.
         let cases = [
             ((0.0, 0.0, 0.0, 0.0), (0, 0, 0), 0),
             ((30.0, 0.0, 30.0, 180.0), (0, 30, 90), 5490),
@@ -259,7 +259,7 @@ mod tests {
             assert_eq!(got, idx, "{ti} {pi} {to} {po}");
             assert_eq!(merl::flat(got.0, got.1, got.2), ind);
         }
-        // The fourth row's angles, quoted to 10 digits in formats.md.
+        // The fourth row's angles, quoted to 10 digits in docs/formats.md §1.
         let hd = std_to_half_diff(
             from_angles(deg(60.0), deg(20.0)),
             from_angles(deg(10.0), deg(250.0)),
@@ -282,7 +282,7 @@ mod tests {
 
     #[test]
     fn invalid_bin_count_matches_formats_md() {
-        // formats.md: 346,570 invalid bins and 1,111,430 valid ones.
+        // docs/formats.md §1: 346,570 invalid bins and 1,111,430 valid ones.
         let valid = (0..merl::LEN)
             .filter(|&i| merl::bin_directions(i).is_some())
             .count();

@@ -1,4 +1,4 @@
-//! Lookup tables for renderers (`/v1/lut`; `formats.md`, section 3): the split-sum DFG table
+//! Lookup tables for renderers (`/v1/lut`; `docs/formats.md` §3): the split-sum DFG table
 //! (scale A and bias B, optionally the diffuse albedo E_d), the single-scattering albedo
 //! E(μ, r) and its cosine-weighted average E_avg(r), for the microfacet models.
 //!
@@ -228,7 +228,7 @@ pub fn unit_fresnel_specular(
 }
 
 /// ks·D·G1(wi)·G1(wo)/(4 cos θi cos θo) with Beckmann D and exact Smith G1: `guo_retro`'s
-/// surface reflection (`guo_retro.md`) with F = 1.
+/// surface reflection (`docs/models/guo_retro.md`) with F = 1.
 struct SeparableBeckmann {
     d: Beckmann,
     ks: f64,
@@ -256,7 +256,7 @@ impl Brdf for SeparableBeckmann {
 }
 
 /// A·D·G/(k cos θi cos θo) with the ABC D and the V-cavity G: `low_microfacet`'s specular
-/// term (`low_microfacet.md`) with F = 1.
+/// term (`docs/models/low_microfacet.md`) with F = 1.
 struct AbcVCavity {
     d: Abc,
     a_over_k: [f64; 3],

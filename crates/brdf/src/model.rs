@@ -102,8 +102,8 @@ pub trait Model: Send + Sync {
 /// A prepared BRDF: pure functions of the direction pair, shared across threads.
 ///
 /// Callers do not use this trait directly; they go through [`crate::evaluate`], which applies
-/// the horizon rule and the cosine floor (`models/README.md`) before calling it, so that every
-/// direction a model sees has `z >= COS_MIN` and is unit length up to that floor.
+/// the horizon rule and the cosine floor (`docs/models/README.md` §3) before calling it, so that
+/// every direction a model sees has `z >= COS_MIN` and is unit length up to that floor.
 pub trait Brdf: Send + Sync {
     /// f(wi, wo) per channel (r, g, b) in 1/sr, summed over the requested components.
     fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3];
@@ -126,7 +126,7 @@ pub trait Brdf: Send + Sync {
     }
 
     /// Where `component`'s lobe lies for `channel` (0, 1, 2), so that albedo and LUT
-    /// quadrature place their nodes there (`formats.md`, section 4). Each requested component
+    /// quadrature place their nodes there (`docs/formats.md` §4). Each requested component
     /// is integrated alone with the rule its lobe asks for. The default, a smooth lobe, is
     /// right for diffuse terms; models with sharp lobes override it.
     fn integration_lobe(&self, component: Component, channel: usize) -> Lobe<'_> {

@@ -1,4 +1,4 @@
-//! Deterministic hemispherical quadrature with an error estimate (`formats.md`, section 4).
+//! Deterministic hemispherical quadrature with an error estimate (`docs/formats.md` §4).
 //!
 //! Gauss–Legendre nodes are computed here by Newton's method on the three-term recurrence of
 //! the Legendre polynomials (Golub–Welsch would need an eigen-solver; Newton from the
@@ -647,7 +647,8 @@ where
 }
 
 /// ∫ D(h) cos θh dωh over the upper hemisphere of h through D's inverse CDF: `projected_area()`
-/// for a correct sampler, up to the rule's error. The normalisation test of `models/README.md`.
+/// for a correct sampler, up to the rule's error. The normalisation test of `docs/models/README.md`
+/// §5, test 4.
 pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
     let once = |rule: Rule| -> f64 {
         let mut sum = 0.0;

@@ -21,7 +21,7 @@ fn ggx(r: f64) -> Box<dyn brdf::Brdf> {
 #[test]
 fn tolerance_mode_meets_its_tolerance() {
     let b = ggx(0.5);
-    // `cook_torrance.md`: ggx + smith, r = 0.5, μ = 0.5: 0.6983.
+    // `docs/models/cook_torrance.md`: ggx + smith, r = 0.5, μ = 0.5: 0.6983.
     let wo = glam::DVec3::new(0.75f64.sqrt(), 0.0, 0.5);
     let spec = Components::of(&[Component::Specular]);
     for tol in [1e-3, 1e-5, 1e-7] {
@@ -73,7 +73,7 @@ fn request_path() {
     assert_eq!(t.shape, vec![4, 3]);
     assert_eq!(t.values.len(), 12);
     assert_eq!(t.rule, brdf::Rule::new(96, 48));
-    // `guo_retro.md`: /v1/albedo reaches 1.268 at θo = 0 with kd = 1, α = 0.1.
+    // `docs/models/guo_retro.md`: /v1/albedo reaches 1.268 at θo = 0 with kd = 1, α = 0.1.
     assert!((t.values[0] - 1.268).abs() < 2e-3, "{:?}", t.values);
     // Deterministic.
     let again = request()
@@ -82,7 +82,7 @@ fn request_path() {
         .run(&AtomicBool::new(false))
         .expect("runs");
     assert_eq!(again.values, t.values);
-    // Over wo (energy per light direction) it stays below 1 (`guo_retro.md`: ≤ 0.994).
+    // Over wo (energy per light direction) it stays below 1 (`docs/models/guo_retro.md`: ≤ 0.994).
     let mut r = request();
     r.integrate_over = Over::Outgoing;
     let t = r

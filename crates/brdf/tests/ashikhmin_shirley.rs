@@ -1,5 +1,6 @@
-//! Tests of `ashikhmin_shirley` (`ashikhmin_shirley.md`): reference values, the closed-form
-//! diffuse albedo, the symmetries, extremes, reciprocity with nu ≠ nv, and the fast path.
+//! Tests of `ashikhmin_shirley` (`docs/models/ashikhmin_shirley.md`): reference values, the
+//! closed-form diffuse albedo, the symmetries, extremes, reciprocity with nu ≠ nv, and the fast
+//! path.
 
 mod common;
 
@@ -41,7 +42,7 @@ fn catalogue_matches_spec() {
     assert!(ash(0.5, 0.05, 10.0, 100.0).reciprocal());
 }
 
-// reference: ashikhmin_shirley.md "Reference values", computed there with mpmath (30–40
+// reference: docs/models/ashikhmin_shirley.md "Reference values", computed there with mpmath (30–40
 // digits).
 #[test]
 fn reference_values() {
@@ -160,7 +161,7 @@ fn diffuse_albedo_closed_form() {
         }
         2.0 * PI * sum
     };
-    // reference: ashikhmin_shirley.md, "Identities for tests" (rd = 1, rs = 0).
+    // reference: docs/models/ashikhmin_shirley.md, "Identities for tests" (rd = 1, rs = 0).
     let b = ash(1.0, 0.0, 10.0, 100.0);
     for (theta, expect) in [
         (0.0, 0.96875),

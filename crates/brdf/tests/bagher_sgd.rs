@@ -1,5 +1,5 @@
 //! Tests of `bagher_sgd` and its pieces (SGD distribution, fitted and exact Smith G1, Bagher's
-//! Fresnel, Γ(s, x)). Reference values: ../shared/models/bagher_sgd.md, computed there with
+//! Fresnel, Γ(s, x)). Reference values: docs/models/bagher_sgd.md, computed there with
 //! mpmath (25 to 40 digits; exact Smith G1 by adaptive quadrature of M), unless a test says it
 //! uses a closed form.
 
@@ -149,7 +149,8 @@ fn assert_rel(got: f64, want: f64, tol: f64, what: &str) {
 
 #[test]
 fn upper_gamma_spec_table() {
-    // reference: bagher_sgd.md, "Γ(s, x)" table, mpmath 40 digits; tolerance 2e-13 relative.
+    // reference: docs/models/bagher_sgd.md, "Γ(s, x)" table, mpmath 40 digits; tolerance 2e-13
+    // relative.
     let xs = [1.62017e-5, 0.00758705, 0.1, 0.787023, 1.5, 5.0, 50.0, 500.0];
     let rows: [(f64, [f64; 8]); 8] = [
         (
@@ -330,7 +331,7 @@ fn upper_gamma_continuous_through_zero_and_branches() {
 
 #[test]
 fn k_spec_values() {
-    // reference: bagher_sgd.md, "K (R, G, B) from each fit's α and p" (mpmath).
+    // reference: docs/models/bagher_sgd.md, "K (R, G, B) from each fit's α and p" (mpmath).
     let table: [(&str, [f64; 3]); 6] = [
         ("gray-plastic", [75.6273812486, 68.309776213, 66.5688523176]),
         (
@@ -382,8 +383,8 @@ fn k_matches_published_column() {
 
 #[test]
 fn p_zero_is_beckmann() {
-    // reference: bagher_sgd.md "Identities": α = 0.05 gives D = 5.310547205075306 at θh = 0.1
-    // and 0.247792481260511 at θh = 0.4; and the closed-form Beckmann with m = √α.
+    // reference: docs/models/bagher_sgd.md "Identities": α = 0.05 gives D = 5.310547205075306
+    // at θh = 0.1 and 0.247792481260511 at θh = 0.4; and the closed-form Beckmann with m = √α.
     let sgd = Sgd::new(0.05, 0.0);
     assert_rel(
         sgd.d(0.1f64.tan().powi(2)),
@@ -413,7 +414,7 @@ fn p_zero_is_beckmann() {
 
 #[test]
 fn cdf_and_sampling_teflon() {
-    // reference: bagher_sgd.md "Sampling" (teflon R).
+    // reference: docs/models/bagher_sgd.md "Sampling" (teflon R).
     let t = &material("teflon")[0];
     let sgd = Sgd::new(t.alpha, t.p);
     let tan2 = |th: f64| th.tan().powi(2);
@@ -508,7 +509,7 @@ type DefaultsRow = (usize, [f64; 3], [f64; 3], [f64; 3], [f64; 3], [f64; 3]);
 
 #[test]
 fn defaults_fitted_pieces_and_values() {
-    // reference: bagher_sgd.md, "Defaults (gold-metallic-paint), shadowing = fitted".
+    // reference: docs/models/bagher_sgd.md, "Defaults (gold-metallic-paint), shadowing = fitted".
     let d_cfg1 = [8.2344635471, 8.39695177611, 8.79961744856];
     let table: [DefaultsRow; 6] = [
         (
@@ -596,7 +597,7 @@ fn defaults_fitted_pieces_and_values() {
 
 #[test]
 fn defaults_smith_values() {
-    // reference: bagher_sgd.md, "Defaults with shadowing = smith".
+    // reference: docs/models/bagher_sgd.md, "Defaults with shadowing = smith".
     let table: [(usize, [f64; 3]); 5] = [
         (1, [0.524077164346, 0.375750198237, 0.126011992576]),
         (2, [0.409018679764, 0.289779019357, 0.0963487126898]),
@@ -621,7 +622,7 @@ fn defaults_smith_values() {
 
 #[test]
 fn gray_plastic_values() {
-    // reference: bagher_sgd.md, "gray-plastic, fitted".
+    // reference: docs/models/bagher_sgd.md, "gray-plastic, fitted".
     let brdf = prepare(&material_params("gray-plastic"), "fitted");
     let table: [(usize, [f64; 3]); 4] = [
         (1, [1.92885710811, 1.6965685596, 1.54545745067]),
@@ -649,7 +650,7 @@ fn gray_plastic_values() {
 
 #[test]
 fn exact_smith_against_fitted_table() {
-    // reference: bagher_sgd.md, "Exact Smith G1 against the fitted form" (R channel).
+    // reference: docs/models/bagher_sgd.md, "Exact Smith G1 against the fitted form" (R channel).
     let table: [(&str, [(f64, f64); 4]); 4] = [
         (
             "gold-metallic-paint",
@@ -714,7 +715,7 @@ fn exact_smith_against_fitted_table() {
 
 #[test]
 fn extreme_channels() {
-    // reference: bagher_sgd.md, "Extreme channels (fitted, computed K)".
+    // reference: docs/models/bagher_sgd.md, "Extreme channels (fitted, computed K)".
     let cases: [(&str, usize, [f64; 3]); 4] = [
         (
             "blue-rubber",
@@ -761,8 +762,8 @@ fn extreme_channels() {
 
 #[test]
 fn fitted_against_exact_over_all_fits() {
-    // reference: bagher_sgd.md "Approximations": max |ΔG1| over the 300 channels per angle.
-    // Loose tolerance: 20 % above the stated maxima.
+    // reference: docs/models/bagher_sgd.md "Approximations": max |ΔG1| over the 300 channels per
+    // angle. Loose tolerance: 20 % above the stated maxima.
     let spec = [
         (30.0, 6.3e-5),
         (45.0, 3.9e-4),
@@ -1229,8 +1230,8 @@ fn smith_cache_matches_uncached() {
 
 #[test]
 fn d_is_normalised_for_all_fits() {
-    // reference: bagher_sgd.md "Identities": ∫ D cos θh dω = π ∫₀^∞ D(u)/(1 + u)² du = 1 to
-    // 1e-6 with the computed K (u = tan²θh). Graded 24-point Gauss–Legendre in w = u/α, where
+    // reference: docs/models/bagher_sgd.md "Identities": ∫ D cos θh dω = π ∫₀^∞ D(u)/(1 + u)² du =
+    // 1 to 1e-6 with the computed K (u = tan²θh). Graded 24-point Gauss–Legendre in w = u/α, where
     // t = α + w; the pieces double from α/64 so the t^(−p) corner at small α is resolved.
     // The library's 24-point rule, checked first on ∫₀¹ x^k (exact up to k = 47).
     let gl = |a: f64, b: f64, f: &dyn Fn(f64) -> f64| {

@@ -1,5 +1,5 @@
-//! Tests of `blinn_phong` (`blinn_phong.md`): reference values, closed forms, normal-incidence
-//! albedo identities (1-D integrals), extremes, reciprocity and the fast path.
+//! Tests of `blinn_phong` (`docs/models/blinn_phong.md`): reference values, closed forms,
+//! normal-incidence albedo identities (1-D integrals), extremes, reciprocity and the fast path.
 
 mod common;
 
@@ -55,7 +55,8 @@ fn catalogue_matches_spec() {
     }
 }
 
-// reference: blinn_phong.md "Reference values", computed there with mpmath (30–40 digits).
+// reference: docs/models/blinn_phong.md "Reference values", computed there with mpmath (30–40
+// digits).
 #[test]
 fn reference_values() {
     let (a_i, a_o) = config_a();
@@ -273,8 +274,8 @@ fn normal_incidence_albedo(b: &dyn Brdf, n: f64) -> f64 {
     sum * h / 3.0
 }
 
-// reference: blinn_phong.md, "Normal-incidence albedo" table (double-precision quadrature
-// there, tolerance 1e-4 absolute) and its identities (normalized: 1; original: 1/C(n)).
+// reference: docs/models/blinn_phong.md, "Normal-incidence albedo" table (double-precision
+// quadrature there, tolerance 1e-4 absolute) and its identities (normalized: 1; original: 1/C(n)).
 #[test]
 fn normal_incidence_albedo_identities() {
     let table = [

@@ -1,8 +1,8 @@
 //! Tests of `cook_torrance` and of the microfacet pieces it is assembled from.
 //!
-//! Reference values: `cook_torrance.md` (shared/models), computed there with mpmath at 30–40
-//! digits and agreeing with a double-precision evaluation, unless a test says it checks a
-//! closed form.
+//! Reference values: `docs/models/cook_torrance.md` (from the shared spec), computed there with
+//! mpmath at 30–40 digits and agreeing with a double-precision evaluation, unless a test says it
+//! checks a closed form.
 
 use brdf::evaluate::above_horizon;
 use brdf::geometry::from_angles;
@@ -104,7 +104,7 @@ fn config_b() -> (DVec3, DVec3) {
 const TOL: f64 = 1e-10;
 
 // ---------------------------------------------------------------------------------------------
-// Pieces at configs A and B (reference: cook_torrance.md, mpmath).
+// Pieces at configs A and B (reference: docs/models/cook_torrance.md, mpmath).
 
 #[test]
 fn half_vector_at_configs() {
@@ -262,7 +262,8 @@ fn fresnel_cook_form_matches_s_p_form() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Specular values for every combination in the spec (reference: cook_torrance.md, mpmath).
+// Specular values for every combination in the spec (reference: docs/models/cook_torrance.md,
+// mpmath).
 
 #[test]
 fn specular_reference_values() {
@@ -328,7 +329,7 @@ fn specular_reference_values() {
 }
 
 /// Separable against height-correlated Smith at config B, beckmann
-/// (reference: cook_torrance.md "Approximations", mpmath).
+/// (reference: docs/models/cook_torrance.md "Approximations", mpmath).
 #[test]
 fn separable_smith_at_config_b() {
     let (wi, wo) = config_b();
@@ -355,7 +356,7 @@ fn separable_smith_at_config_b() {
 }
 
 /// Roughness at its minimum: h tilted by δ, wo the mirror of wi about h
-/// (reference: cook_torrance.md, mpmath).
+/// (reference: docs/models/cook_torrance.md, mpmath).
 #[test]
 fn roughness_minimum_table() {
     let wi = from_angles(deg(30.0), 0.0);
@@ -423,7 +424,8 @@ fn f0_zero_gives_exactly_zero() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Fresnel: Schlick against exact (reference: cook_torrance.md "Approximations", mpmath).
+// Fresnel: Schlick against exact (reference: docs/models/cook_torrance.md "Approximations",
+// mpmath).
 
 /// Gauss–Legendre nodes and weights on [0, 1] (Newton on P_n; closed-form construction).
 fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
@@ -515,7 +517,7 @@ fn schlick_against_exact_table() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Walter's rational Smith G1 (reference: cook_torrance.md "Approximations", mpmath).
+// Walter's rational Smith G1 (reference: docs/models/cook_torrance.md "Approximations", mpmath).
 
 #[test]
 fn walter_rational_g1() {

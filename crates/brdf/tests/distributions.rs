@@ -1,6 +1,6 @@
 //! Normalisation of the microfacet distributions (∫ D cos θh dωh = 1), their samplers, Lambert's
-//! albedo, and the single-scattering albedo tables of `cook_torrance.md` (reference: that spec,
-//! computed there by double-precision quadrature cross-checked with a coarser rule).
+//! albedo, and the single-scattering albedo tables of `docs/models/cook_torrance.md` (reference:
+//! that spec, computed there by double-precision quadrature cross-checked with a coarser rule).
 
 use brdf::albedo::{albedo_with_rule, Over};
 use brdf::microfacet::beckmann::Beckmann;
@@ -121,7 +121,7 @@ impl<D: Distribution + SmithLambda> Brdf for Pieces<D> {
     }
 }
 
-/// `cook_torrance.md`, "Albedo tables": rows r, columns μ = 1, 0.75, 0.5, 0.25, 0.1.
+/// `docs/models/cook_torrance.md`, "Albedo tables": rows r, columns μ = 1, 0.75, 0.5, 0.25, 0.1.
 const MU: [f64; 5] = [1.0, 0.75, 0.5, 0.25, 0.1];
 const R: [f64; 5] = [0.10, 0.25, 0.50, 0.75, 1.00];
 const BECKMANN_V_CAVITY: [[f64; 5]; 5] = [
@@ -195,7 +195,7 @@ fn cook_torrance_albedo_tables_from_pieces() {
     });
 }
 
-/// E_avg = 2∫₀¹ E(μ) μ dμ with `smith` (`cook_torrance.md`).
+/// E_avg = 2∫₀¹ E(μ) μ dμ with `smith` (`docs/models/cook_torrance.md`).
 #[test]
 fn cook_torrance_e_avg_from_pieces() {
     let beckmann = [0.9953, 0.9712, 0.8934, 0.7845, 0.6637];
@@ -230,7 +230,8 @@ fn cook_torrance_e_avg_from_pieces() {
 }
 
 /// ∫ D cos θh dω = 1 for the SGD of every published channel fit, with the computed K
-/// (`bagher_sgd.md`, "Identities for tests"), on the sampler-independent graded θh grid.
+/// (`docs/models/bagher_sgd.md`, "Identities for tests"), on the sampler-independent graded θh
+/// grid.
 #[test]
 fn sgd_of_every_published_fit_integrates_to_one() {
     use brdf::microfacet::sgd::Sgd;
@@ -267,7 +268,8 @@ fn sgd_of_every_published_fit_integrates_to_one() {
 }
 
 /// The ABC distribution is not normalised; its projected area has the closed form of
-/// `low_microfacet.md` (values from there, agreeing with adaptive quadrature to 12 digits).
+/// `docs/models/low_microfacet.md` (values from there, agreeing with adaptive quadrature to 12
+/// digits).
 #[test]
 fn abc_projected_area_matches_its_closed_form() {
     use brdf::microfacet::abc::Abc;

@@ -1,9 +1,10 @@
-//! Albedo bounds (`models/README.md`, test 5): E ≤ 1 + (quadrature error) for every model and
-//! parameter range the README's table says conserves energy, and the measured maxima of those
+//! Albedo bounds (`docs/models/README.md` §5, test 5): E ≤ 1 + (quadrature error) for every model
+//! and parameter range the README's table says conserves energy, and the measured maxima of those
 //! that do not (printed, and asserted against the figures the model specs give).
 //!
-//! Reference figures: the model specs (`ward.md`, `blinn_phong.md`, `phong.md`,
-//! `ashikhmin_shirley.md`, `guo_retro.md`), computed there by double-precision quadrature.
+//! Reference figures: the model specs (`docs/models/ward.md`, `docs/models/blinn_phong.md`,
+//! `docs/models/phong.md`, `docs/models/ashikhmin_shirley.md`, `docs/models/guo_retro.md`),
+//! computed there by double-precision quadrature.
 
 use brdf::albedo::{albedo_with_rule, Over};
 use brdf::geometry::from_angles;
@@ -208,8 +209,8 @@ fn energy_conserving_models_have_albedo_at_most_one() {
         }
     }
     // guo_retro conserves energy per light direction (integrate over wo) with the `derived`
-    // lobe width up to α = 0.3 (`guo_retro.md` measured α ∈ {0.05, 0.1, 0.3}); `as_ported` and
-    // α = 1 exceed 1 (measured below).
+    // lobe width up to α = 0.3 (`docs/models/guo_retro.md` measured α ∈ {0.05, 0.1, 0.3});
+    // `as_ported` and α = 1 exceed 1 (measured below).
     for alpha in [1e-3, 0.05, 0.1, 0.3] {
         let p = [
             ("kd", n(1.0)),
@@ -250,7 +251,7 @@ fn non_conserving_models_measured() {
             ));
             worst
         };
-    // ward dur: specular albedo up to 1.3334 at 85° for α = 0.5 (`ward.md`).
+    // ward dur: specular albedo up to 1.3334 at 85° for α = 0.5 (`docs/models/ward.md`).
     let dur = measured(
         "dur α=0.5 ks=1",
         "ward",
@@ -264,7 +265,8 @@ fn non_conserving_models_measured() {
         Over::Incident,
     );
     assert!(dur > 1.3, "ward dur: {dur}");
-    // blinn_phong approximate: 1.0752·ks at n ≈ 8.76, normal incidence (`blinn_phong.md`).
+    // blinn_phong approximate: 1.0752·ks at n ≈ 8.76, normal incidence
+    // (`docs/models/blinn_phong.md`).
     let approx = measured(
         "approximate n=8.76 ks=1",
         "blinn_phong",
@@ -363,7 +365,7 @@ fn non_conserving_models_measured() {
 /// Albedo tables of the specs, as quadrature checks (tolerance as printed there).
 #[test]
 fn spec_albedo_tables() {
-    // `ward.md`: specular albedo E(θi), ks = 1, isotropic α (tolerance 2e-4).
+    // `docs/models/ward.md`: specular albedo E(θi), ks = 1, isotropic α (tolerance 2e-4).
     let ward: &[(f64, &str, [f64; 4])] = &[
         (0.05, "original", [0.9926, 0.7023, 0.3411, 0.0944]),
         (0.05, "dur", [0.9950, 0.9950, 0.9950, 0.9619]),
@@ -401,7 +403,7 @@ fn spec_albedo_tables() {
         }
     }
     println!("ward table: worst deviation {worst:.2e}");
-    // `phong.md`: specular albedo, ks = 1, normalized (tolerance 1e-4), over wo.
+    // `docs/models/phong.md`: specular albedo, ks = 1, normalized (tolerance 1e-4), over wo.
     let phong: &[(f64, [f64; 4])] = &[
         (1.0, [1.0000, 0.8808, 0.6090, 0.4099]),
         (10.0, [1.0000, 0.8660, 0.5047, 0.2281]),
@@ -421,7 +423,7 @@ fn spec_albedo_tables() {
             );
         }
     }
-    // `blinn_phong.md`: normalized, ks = 1, against θo (tolerance 1e-4).
+    // `docs/models/blinn_phong.md`: normalized, ks = 1, against θo (tolerance 1e-4).
     let blinn: &[(f64, [f64; 6])] = &[
         (1.0, [1.0000, 0.9799, 0.9196, 0.8190, 0.6758, 0.5955]),
         (10.0, [1.0000, 0.9087, 0.6761, 0.4003, 0.1763, 0.1062]),
@@ -441,7 +443,8 @@ fn spec_albedo_tables() {
             );
         }
     }
-    // `blinn_phong.md`: normalized has albedo exactly ks at normal incidence for every n.
+    // `docs/models/blinn_phong.md`: normalized has albedo exactly ks at normal incidence for every
+    // n.
     for exp in [0.0, 0.5, 1.0, 10.0, 1e3, 1e6] {
         let b = prepare(
             "blinn_phong",
@@ -454,7 +457,7 @@ fn spec_albedo_tables() {
             v[0]
         );
     }
-    // `ashikhmin_shirley.md`: the diffuse albedo in closed form, rd = 1, rs = 0.
+    // `docs/models/ashikhmin_shirley.md`: the diffuse albedo in closed form, rd = 1, rs = 0.
     let b = prepare("ashikhmin_shirley", &[("rd", n(1.0)), ("rs", n(0.0))]);
     let diffuse = brdf::Components::of(&[brdf::Component::Diffuse]);
     for (t, expect) in [

@@ -1,4 +1,4 @@
-//! Tests for `guo_retro` (reference: ../shared/models/guo_retro.md; its point values were
+//! Tests for `guo_retro` (reference: docs/models/guo_retro.md; its point values were
 //! computed there with mpmath at 30 digits from the spec's formulas, E from the normative
 //! table). Closed forms and the geometric recomputation of the E table below are written from
 //! the spec's definitions, independently of the code under test.
@@ -63,7 +63,7 @@ fn check(got: f64, want: &str, what: &str) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Reference values (guo_retro.md, "Reference values").
+// Reference values (docs/models/guo_retro.md, "Reference values").
 
 type Row = (
     (f64, f64),
@@ -329,7 +329,7 @@ fn catalogue_matches_spec() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Fresnel averages (guo_retro.md, "Identities for tests" and "Diffuse").
+// Fresnel averages (docs/models/guo_retro.md, "Identities for tests" and "Diffuse").
 
 #[test]
 fn mean_fresnel_and_internal_diffuse_reflectance() {
@@ -372,7 +372,7 @@ fn transmittance_is_one_minus_reflectance() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The corner-cube table (guo_retro.md, "E(θt)").
+// The corner-cube table (docs/models/guo_retro.md, "E(θt)").
 
 /// E at 1° steps from the spec, to 8 decimals.
 const ERA_DEGREES: [f64; 56] = [
@@ -496,7 +496,8 @@ fn era_table_recomputed_by_clipping() {
 
 #[test]
 fn era_interpolation_error_is_small() {
-    // guo_retro.md: linear interpolation deviates from the exact mean by at most 3.6e-5.
+    // docs/models/guo_retro.md: linear interpolation deviates from the exact mean by at most
+    // 3.6e-5.
     let mut worst = (0.0f64, 0.0);
     for k in 0..550 {
         let d = (k as f64 + 0.5) * 0.1;
@@ -770,7 +771,7 @@ fn extremes() {
 }
 
 /// Towards the horizon: no jump between 89.9999° and the cosine floor larger than the model's
-/// own variation just before, and f·cos θi → 0 as θi → 90° (models/README.md, item 4).
+/// own variation just before, and f·cos θi → 0 as θi → 90° (docs/models/README.md §3, rule 4).
 #[test]
 fn continuity_at_the_horizon() {
     let angles = [89.999f64, 89.9999, 89.99999];

@@ -1,4 +1,5 @@
-//! Tests of `low_microfacet` and its ABC distribution piece (spec: `models/low_microfacet.md`).
+//! Tests of `low_microfacet` and its ABC distribution piece (spec:
+//! `docs/models/low_microfacet.md`).
 
 mod common;
 
@@ -35,7 +36,7 @@ type Row = ((f64, f64), (f64, f64), [f64; 3]);
 /// A row with one value per option.
 type Row2 = ((f64, f64), (f64, f64), [f64; 3], [f64; 3]);
 
-// reference: models/low_microfacet.md, computed there with mpmath (30 to 40 digits);
+// reference: docs/models/low_microfacet.md, computed there with mpmath (30 to 40 digits);
 // (wi, wo, normalization = pi, normalization = one).
 const GRAY: [Row2; 8] = [
     (
@@ -96,7 +97,7 @@ const ALUM_BRONZE: Fit = Fit {
     eta: 2.23652,
 };
 
-// reference: models/low_microfacet.md (mpmath), normalization = pi.
+// reference: docs/models/low_microfacet.md (mpmath), normalization = pi.
 const ALUM_BRONZE_ROWS: [Row; 5] = [
     (
         (0.0, 0.0),
@@ -133,7 +134,7 @@ const GOLD_PAINT2: Fit = Fit {
     eta: 8.59991,
 };
 
-// reference: models/low_microfacet.md (mpmath), normalization = pi (a B > 1e6 case).
+// reference: docs/models/low_microfacet.md (mpmath), normalization = pi (a B > 1e6 case).
 const GOLD_PAINT2_ROWS: [Row; 5] = [
     (
         (0.0, 0.0),
@@ -199,7 +200,7 @@ fn other_fits_reference_values() {
 
 #[test]
 fn projected_area_closed_form_reference_values() {
-    // reference: models/low_microfacet.md (closed form, agrees there with adaptive quadrature
+    // reference: docs/models/low_microfacet.md (closed form, agrees there with adaptive quadrature
     // to 12 digits).
     for (b, c, want) in [
         (10.0, 1.0, 1.02898770736),
@@ -417,7 +418,7 @@ fn published_fits_finite_on_dense_grid_and_spot_checks() {
 
 #[test]
 fn smooth_and_microfacet_fits_agree_off_peak() {
-    // models/low_microfacet.md: gray-plastic at (30°, 0°)/(40°, 180°): smooth 0.0497,
+    // docs/models/low_microfacet.md: gray-plastic at (30°, 0°)/(40°, 180°): smooth 0.0497,
     // microfacet 0.0528 with k = π and 0.0979 with k = 1.
     let smooth = prepare(models::find("low_smooth").expect("registered"), []).expect("defaults");
     let (wi, wo) = (deg(30.0, 0.0), deg(40.0, 180.0));

@@ -1,4 +1,4 @@
-//! Tests of `low_smooth` (spec: `models/low_smooth.md`).
+//! Tests of `low_smooth` (spec: `docs/models/low_smooth.md`).
 
 mod common;
 
@@ -33,7 +33,7 @@ type Row = ((f64, f64), (f64, f64), [f64; 3]);
 /// A row with one value per option.
 type Row2 = ((f64, f64), (f64, f64), [f64; 3], [f64; 3]);
 
-// reference: models/low_smooth.md, computed there with mpmath (30 to 40 digits).
+// reference: docs/models/low_smooth.md, computed there with mpmath (30 to 40 digits).
 const GRAY_BOTH: [Row; 5] = [
     (
         (0.0, 0.0),
@@ -62,7 +62,7 @@ const GRAY_BOTH: [Row; 5] = [
     ),
 ];
 
-// reference: models/low_smooth.md (mpmath); (wi, wo, projected, half).
+// reference: docs/models/low_smooth.md (mpmath); (wi, wo, projected, half).
 const GRAY_DIFFER: [Row2; 3] = [
     (
         (30.0, 0.0),
@@ -92,7 +92,7 @@ const ALUM_BRONZE: Fit = Fit {
     eta: 1.56082,
 };
 
-// reference: models/low_smooth.md (mpmath), projected.
+// reference: docs/models/low_smooth.md (mpmath), projected.
 const ALUM_BRONZE_ROWS: [Row; 5] = [
     (
         (0.0, 0.0),
@@ -129,7 +129,7 @@ const GOLD_PAINT2: Fit = Fit {
     eta: 2.37616,
 };
 
-// reference: models/low_smooth.md (mpmath), projected.
+// reference: docs/models/low_smooth.md (mpmath), projected.
 const GOLD_PAINT2_ROWS: [Row; 5] = [
     (
         (0.0, 0.0),
@@ -205,7 +205,7 @@ fn other_fits_reference_values() {
 
 #[test]
 fn fresnel_reference_values() {
-    // reference: models/low_smooth.md (mpmath), printed to 10 digits.
+    // reference: docs/models/low_smooth.md (mpmath), printed to 10 digits.
     for (eta, c, want) in [
         (1.24294, 1.0, 0.01173174844),
         (1.5, 1.0, 0.04),
@@ -373,7 +373,7 @@ fn options_agree_when_theta_i_equals_theta_o() {
 
 #[test]
 fn gray_plastic_specular_albedo_at_normal_incidence() {
-    // models/low_smooth.md: the true specular albedo of gray-plastic at 0° is 2.64e-5·A.
+    // docs/models/low_smooth.md: the true specular albedo of gray-plastic at 0° is 2.64e-5·A.
     // With wo = n, ‖Dp‖ = sin θi, so E/A = 2π ∫₀¹ S(s)·F(c)·s ds (s = sin θi). Substitute
     // v = ln(1 + B s²) (the lobe's own variable) and use composite Gauss–Legendre.
     let b: f64 = 17117.907944;
@@ -653,7 +653,7 @@ fn fast_path_matches_reference() {
 
 #[test]
 fn albedo_approximation_closed_form() {
-    // models/low_smooth.md: for gray-plastic the formula gives 2.63e-5·A.
+    // docs/models/low_smooth.md: for gray-plastic the formula gives 2.63e-5·A.
     let (b, c, eta) = (17117.907944, 0.954992, 1.24294);
     let v = specular_albedo_approximation(1.0, b, c, eta);
     assert!((v - 2.63e-5).abs() < 0.005e-5, "{v:e}");

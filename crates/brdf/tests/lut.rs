@@ -1,4 +1,4 @@
-//! Lookup tables (`formats.md`, section 3): the DFG reference table, Kulla–Conty energy
+//! Lookup tables (`docs/formats.md` §3): the DFG reference table, Kulla–Conty energy
 //! compensation, the weak white furnace (Heitz 2014), honest error estimates, and the request
 //! path end to end.
 
@@ -35,7 +35,7 @@ impl<D: Distribution + SmithLambda> Brdf for SmithF1<D> {
     }
 }
 
-/// `formats.md` §3 reference values (Filament convention: ggx, smith, α = p²), tolerance 2e-4:
+/// `docs/formats.md` §3 reference values (Filament convention: ggx, smith, α = p²), tolerance 2e-4:
 /// (p, μ, B, A + B, A).
 const REFERENCE: [(f64, f64, f64, f64, f64); 12] = [
     (0.25, 0.1, 0.3916, 0.8968, 0.5051),
@@ -419,7 +419,7 @@ fn every_lut_model_and_kind_runs() {
     }
 }
 
-/// Smith Λ of the SGD from its exact G1 (`bagher_sgd.md`): Λ = M(μ)/μ, μ = cot θ.
+/// Smith Λ of the SGD from its exact G1 (`docs/models/bagher_sgd.md`): Λ = M(μ)/μ, μ = cot θ.
 struct SgdLambda(brdf::microfacet::sgd_smith::SgdSmith);
 
 impl SmithLambda for SgdLambda {

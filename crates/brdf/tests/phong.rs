@@ -1,5 +1,5 @@
-//! Tests of `phong` (`phong.md`): reference values, identities, extremes, reciprocity of
-//! `normalized`, and the fast path against the reference.
+//! Tests of `phong` (`docs/models/phong.md`): reference values, identities, extremes, reciprocity
+//! of `normalized`, and the fast path against the reference.
 
 mod common;
 
@@ -49,7 +49,7 @@ fn catalogue_matches_spec() {
     assert!(!phong(0.5, 0.5, 32.0, "original").reciprocal());
 }
 
-// reference: phong.md "Reference values", computed there with mpmath (30–40 digits).
+// reference: docs/models/phong.md "Reference values", computed there with mpmath (30–40 digits).
 #[test]
 fn reference_values() {
     let (a_i, a_o) = config_a();

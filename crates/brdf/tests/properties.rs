@@ -1,4 +1,4 @@
-//! Properties every model must have (`models/README.md`, "Properties every model is tested
+//! Properties every model must have (`docs/models/README.md` §5, "Properties every model is tested
 //! for"), checked generically over `brdf::models::MODELS`, so every model is covered as soon as
 //! it is registered: random parameters across each catalogue's documented range (log-uniform for
 //! ranges spanning decades), each parameter at its exact min and max, every enum value; random

@@ -1,5 +1,5 @@
 //! Every published fit in `data/` evaluated on a dense grid: finite and ≥ 0 everywhere
-//! (`models/README.md`, test 7). The 300 SGD channel fits of Bagher et al. 2012 (as
+//! (`docs/models/README.md` §5, test 7). The 300 SGD channel fits of Bagher et al. 2012 (as
 //! `bagher_sgd`, `shadowing = fitted`, one material = its R, G, B rows) and the 200 Löw et al.
 //! 2012 fits (`low_smooth`, `low_microfacet`).
 

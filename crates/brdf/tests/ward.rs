@@ -1,5 +1,5 @@
-//! Tests of `ward` (`ward.md`): reference values, the identities listed there, extremes,
-//! reciprocity with αx ≠ αy, and the fast path.
+//! Tests of `ward` (`docs/models/ward.md`): reference values, the identities listed there,
+//! extremes, reciprocity with αx ≠ αy, and the fast path.
 
 mod common;
 
@@ -46,7 +46,7 @@ fn catalogue_matches_spec() {
     );
 }
 
-// reference: ward.md "Reference values", computed there with mpmath (30–40 digits).
+// reference: docs/models/ward.md "Reference values", computed there with mpmath (30–40 digits).
 #[test]
 fn reference_values() {
     let tol = 1e-10;

@@ -1,10 +1,10 @@
 //! The ABC distribution of Löw et al. 2012 ("BRDF models for accurate and efficient rendering
-//! of glossy surfaces", ACM TOG 31(1), eq. 15; `low_microfacet.md`):
+//! of glossy surfaces", ACM TOG 31(1), eq. 15; `docs/models/low_microfacet.md`):
 //! D = (1 + B(1 − cos θh))^(−C), Church's ABC spectral density with f² = 1 − cos θh.
 //!
 //! D is **not** normalised (A of the model absorbs the scale), so `projected_area` returns the
-//! closed form ∫ D cos θh dωh = (2π/B²)[(1 + B)I₀ − I₁] of `low_microfacet.md`, written in
-//! exprel form so that C = 1 and C = 2 are not special.
+//! closed form ∫ D cos θh dωh = (2π/B²)[(1 + B)I₀ − I₁] of `docs/models/low_microfacet.md`, written
+//! in exprel form so that C = 1 and C = 2 are not special.
 //!
 //! Notation used below: x = 1 − cos θh ∈ [0, 1] (dω = dx dφ), w = Bx, and
 //! g1(w) = ∫₀ʷ (1 + t)^(−C) dt, g2(w) = ∫₀ʷ (w − t)(1 + t)^(−C) dt, so that
@@ -162,7 +162,7 @@ impl Distribution for Abc {
         self.d_of_one_minus_cos(tan2_theta_h / (s * (1.0 + s)))
     }
 
-    /// ∫ D cos θh dωh = 2π g2(B)/B² (the closed form of `low_microfacet.md`).
+    /// ∫ D cos θh dωh = 2π g2(B)/B² (the closed form of `docs/models/low_microfacet.md`).
     fn projected_area(&self) -> f64 {
         2.0 * PI * self.g2_b / (self.b * self.b)
     }

@@ -1,5 +1,5 @@
 //! Beckmann distribution and its Smith Λ (Walter et al. 2007, eqs. 25 and 27;
-//! `cook_torrance.md`). `roughness` is the RMS slope m.
+//! `docs/models/cook_torrance.md`). `roughness` is the RMS slope m.
 
 use super::{Distribution, SmithLambda};
 use std::f64::consts::PI;

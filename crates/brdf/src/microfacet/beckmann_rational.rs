@@ -1,5 +1,5 @@
 //! Walter's rational fit of the Beckmann Smith G1 (Walter, Marschner, Li, Torrance, EGSR 2007,
-//! eq. 27; `cook_torrance.md`, "Approximations"):
+//! eq. 27; `docs/models/cook_torrance.md`, "Approximations"):
 //! G1 ≈ (3.535a + 2.181a²)/(1 + 2.276a + 2.577a²) for a < 1.6, else 1, with a = 1/(r tan θ);
 //! equivalently Λ ≈ (1 − 1.259a + 0.396a²)/(3.535a + 2.181a²) for a < 1.6, else 0.
 //!

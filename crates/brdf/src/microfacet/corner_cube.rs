@@ -1,6 +1,6 @@
 //! Effective retroreflective area E(θt) of a metallised corner cube, averaged over the cube's
 //! orientation (Guo, Guo & Pan 2018, the ERA of eqs. 12–14; the geometric-optics analysis of
-//! Kim et al., Optical Engineering 46; `guo_retro.md`, "E(θt)").
+//! Kim et al., Optical Engineering 46; `docs/models/guo_retro.md`, "E(θt)").
 //!
 //! The normative definition is the table `data/guo2018_corner_cube_era.csv`: E_k at
 //! θt = k·0.1°, k = 0 … 550, linearly interpolated in θt (degrees) and 0 from 55° on. It is

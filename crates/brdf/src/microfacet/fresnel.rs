@@ -1,6 +1,6 @@
 //! Fresnel terms: the exact unpolarised dielectric form in Cook & Torrance's notation
-//! (Cook–Torrance 1982, eq. in section 4.2; `cook_torrance.md`) and Schlick's approximation
-//! (Schlick 1994).
+//! (Cook–Torrance 1982, eq. in section 4.2; `docs/models/cook_torrance.md`) and Schlick's
+//! approximation (Schlick 1994).
 
 /// Exact dielectric Fresnel with the per-request constant η² − 1 computed once.
 #[derive(Clone, Copy, Debug)]

@@ -1,6 +1,6 @@
 //! Bagher et al.'s two-parameter fitted Fresnel term (Bagher, Soler, Holzschuch 2012;
-//! `bagher_sgd.md`, "Formula"): F(c) = max(0, f0 − f1·c + (1 − f0)(1 − c)⁵) with c = cos θd.
-//! It is a fitted shape, not bounded by 1; the clamp removes the negative dip near c = 1
+//! `docs/models/bagher_sgd.md`, "Formula"): F(c) = max(0, f0 − f1·c + (1 − f0)(1 − c)⁵) with c =
+//! cos θd. It is a fitted shape, not bounded by 1; the clamp removes the negative dip near c = 1
 //! that some published fits have.
 
 #[derive(Clone, Copy, Debug)]

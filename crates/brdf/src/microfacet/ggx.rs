@@ -1,5 +1,5 @@
 //! GGX (Trowbridge–Reitz) distribution and its Smith Λ (Walter et al. 2007, eqs. 33 and 34;
-//! `cook_torrance.md`). `roughness` is α.
+//! `docs/models/cook_torrance.md`). `roughness` is α.
 
 use super::{Distribution, SmithLambda};
 use std::f64::consts::PI;

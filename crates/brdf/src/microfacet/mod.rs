@@ -21,7 +21,7 @@ pub mod shadowing;
 use glam::DVec3;
 
 /// The half-vector quantities of one direction pair, formed stably once per pair
-/// (`cook_torrance.md`, "Stable evaluation").
+/// (`docs/models/cook_torrance.md`, "Stable evaluation").
 #[derive(Clone, Copy, Debug)]
 pub struct HalfVector {
     /// Unit half vector.
@@ -65,7 +65,7 @@ pub trait Distribution: Send + Sync {
     }
 
     /// The inverse CDF of the density D cos θh / projected_area over θh: u ∈ [0, 1) ↦ tan²θh.
-    /// Quadrature integrates in u (`formats.md`, section 4).
+    /// Quadrature integrates in u (`docs/formats.md` §4).
     fn sample_tan2(&self, u: f64) -> f64;
 
     /// The CDF of D cos θh / projected_area at tan²θh (the inverse of `sample_tan2`), where a

@@ -1,7 +1,7 @@
 //! A smooth air–dielectric interface of relative index η > 1: Snell refraction into the
 //! medium, the exact unpolarised transmittance T = 1 − F, and the hemispherical averages of F
 //! used for light trapped under the interface (Guo, Guo & Pan 2018, eqs. 15 and 16;
-//! `guo_retro.md`, "Diffuse").
+//! `docs/models/guo_retro.md`, "Diffuse").
 
 use super::fresnel::Dielectric;
 use crate::quadrature::GaussLegendre;

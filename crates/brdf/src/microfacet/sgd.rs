@@ -1,6 +1,6 @@
 //! The Shifted Gamma Distribution of microfacet normals (M. M. Bagher, C. Soler, N. Holzschuch,
 //! "Accurate fitting of measured reflectances using a Shifted Gamma micro-facet distribution",
-//! CGF 31(4), 2012; `bagher_sgd.md`, "Formula"):
+//! CGF 31(4), 2012; `docs/models/bagher_sgd.md`, "Formula"):
 //!
 //! ```text
 //! D = K e^(−t) / (π t^p cos⁴θh),  t = α + tan²θh/α,  K = 1/(α Γ(1 − p, α)),
@@ -12,7 +12,8 @@ use super::{gauss_legendre, Distribution};
 use crate::special::gamma::{ln_upper_gamma, upper_gamma, x_pow_s_exp_minus_x};
 use std::f64::consts::PI;
 
-/// Above this t, e^(−t) beats every polynomial factor of D (`bagher_sgd.md`, "D in logs").
+/// Above this t, e^(−t) beats every polynomial factor of D (`docs/models/bagher_sgd.md`, "D in
+/// logs").
 pub const T_MAX: f64 = 800.0;
 
 #[derive(Clone, Copy, Debug)]

@@ -1,4 +1,4 @@
-//! The fitted SGD shadowing term of Bagher, Soler, Holzschuch 2012 (`bagher_sgd.md`,
+//! The fitted SGD shadowing term of Bagher, Soler, Holzschuch 2012 (`docs/models/bagher_sgd.md`,
 //! "shadowing = fitted"): G1(θ) = 1 for θ ≤ θ0, else clamp(1 − λ·expm1(c (θ − θ0)^k), 0, 1),
 //! with θ the polar angle of wi or wo. The exponent is formed in logs so that neither c nor
 //! (θ − θ0)^k is ever formed alone (c reaches 1.6e109 in the fits).

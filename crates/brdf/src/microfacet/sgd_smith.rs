@@ -1,5 +1,5 @@
 //! The exact Smith masking term of the Shifted Gamma Distribution (Smith 1967; Heitz 2014,
-//! eq. 72; `bagher_sgd.md`, "Exact Smith G1"): G1 = μ/(μ + M(μ)), μ = cot θ, with
+//! eq. 72; `docs/models/bagher_sgd.md`, "Exact Smith G1"): G1 = μ/(μ + M(μ)), μ = cot θ, with
 //!
 //! ```text
 //! M(μ) = ∫_{μ²}^∞ P22(u) [√(u − μ²) − μ acos(μ/√u)] du = μ·Λ,

@@ -1,4 +1,4 @@
-//! Ashikhmin–Shirley anisotropic Phong BRDF (`ashikhmin_shirley.md`): M. Ashikhmin,
+//! Ashikhmin–Shirley anisotropic Phong BRDF (`docs/models/ashikhmin_shirley.md`): M. Ashikhmin,
 //! P. Shirley, "An Anisotropic Phong BRDF Model", Journal of Graphics Tools 5(2), 2000,
 //! eqs. 4 (specular) and 5 (coupled diffuse).
 //!

@@ -1,6 +1,6 @@
 //! Cook–Torrance with the Shifted Gamma Distribution (M. M. Bagher, C. Soler, N. Holzschuch,
 //! "Accurate fitting of measured reflectances using a Shifted Gamma micro-facet distribution",
-//! CGF 31(4), 2012; `bagher_sgd.md`):
+//! CGF 31(4), 2012; `docs/models/bagher_sgd.md`):
 //!
 //! ```text
 //! f = ρd/π + ρs F(cos θd) D(θh) G1(θi) G1(θo) / (π cos θi cos θo)
@@ -347,7 +347,7 @@ impl Brdf for Prepared {
 // only where it forms a difference: F, the D exponent, θ − θ0); (3) the rows. The variant is a
 // type parameter and the fitted G1's branch a const generic, chosen outside the loops.
 
-/// Below this exponent the f32 D is 0 (`models/README.md`, rule 3).
+/// Below this exponent the f32 D is 0 (`docs/models/README.md` §3, rule 3).
 const EXP_MIN_F32: f32 = -104.0;
 /// D = 0 once t > 800 (the reference's cut).
 const T_MAX_F32: f32 = 800.0;

@@ -1,4 +1,4 @@
-//! Blinn–Phong half-vector lobe (`blinn_phong.md`).
+//! Blinn–Phong half-vector lobe (`docs/models/blinn_phong.md`).
 //!
 //! f_s = ks·C(n)·(cos θh)ⁿ with
 //! - `original`: C = 1 (J. F. Blinn, "Models of Light Reflection for Computer Synthesized

@@ -1,4 +1,4 @@
-//! Cook–Torrance microfacet reflection (`cook_torrance.md`):
+//! Cook–Torrance microfacet reflection (`docs/models/cook_torrance.md`):
 //! f = kd/π + ks · F(cos θd) · D(h) · G(wi, wo) / (4 cos θi cos θo).
 //!
 //! - R. L. Cook, K. E. Torrance, "A Reflectance Model for Computer Graphics", ACM TOG 1(1),
@@ -247,7 +247,7 @@ impl Brdf for Prepared {
 // f32 over structure-of-arrays buffers, one monomorphised loop per enum combination, so the
 // inner loop has no branches on the variant and vectorises; (3) interleave into the output.
 
-/// Below this exponent the f32 lobe is 0 (`models/README.md`, rule 3).
+/// Below this exponent the f32 lobe is 0 (`docs/models/README.md` §3, rule 3).
 const EXP_MIN_F32: f32 = -104.0;
 /// The Beckmann exponent is stored biased by this (formed in f64, so the bias adds no
 /// rounding), and e^(−bias) travels in `ks`: the biased exponent lies in [−84, 37.3] for every

@@ -1,4 +1,4 @@
-//! Scaffolding shared by the models' f32 fast paths (`models/README.md`, "f32 and sharp
+//! Scaffolding shared by the models' f32 fast paths (`docs/models/README.md` §4, "f32 and sharp
 //! lobes"): components turned into per-call constants, the loops over blocks of [`BLOCK`]
 //! pairs (a model fills its structure-of-arrays buffers per block), the rows
 //! diffuse + amplitude·value written into `out`, and the AVX2 detection.

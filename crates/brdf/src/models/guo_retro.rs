@@ -2,7 +2,7 @@
 //! and a trapped diffuse substrate (J. Guo, Y.-w. Guo, J.-g. Pan, "A retroreflective BRDF model
 //! based on prismatic sheeting and microfacet theory", Graphical Models 2018; eqs. 2, 3 and 5
 //! for the surface term, 12–14 for retroreflection, 15, 16 and 18 for the diffuse term;
-//! `guo_retro.md`).
+//! `docs/models/guo_retro.md`).
 //!
 //! f = f_sr + f_rr + f_d, per channel, with Beckmann D, separable exact Smith G1 and the exact
 //! dielectric Fresnel at index η:
@@ -768,7 +768,8 @@ impl FastBrdf for Prepared {
 }
 
 /// α_o, the width of the retro lobe, for light from `wi` (above the horizon): exposed so that
-/// tests can check it against `guo_retro.md`. `as_ported` selects the shigon255 Jacobian.
+/// tests can check it against `docs/models/guo_retro.md`. `as_ported` selects the shigon255
+/// Jacobian.
 pub fn retro_alpha_o(alpha: f64, eta: f64, as_ported: bool, wi: DVec3) -> f64 {
     let interface = Interface::new(eta);
     let sin2_i = wi.x * wi.x + wi.y * wi.y;

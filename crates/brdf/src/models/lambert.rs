@@ -1,4 +1,5 @@
-//! Lambertian diffuse reflection: f = ρ/π (J. H. Lambert, *Photometria*, 1760; `lambert.md`).
+//! Lambertian diffuse reflection: f = ρ/π (J. H. Lambert, *Photometria*, 1760;
+//! `docs/models/lambert.md`).
 
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};

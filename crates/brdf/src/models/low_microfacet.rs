@@ -1,6 +1,6 @@
 //! Löw et al. microfacet BRDF: J. Löw, J. Kronander, A. Ynnerman, J. Unger, "BRDF models for
 //! accurate and efficient rendering of glossy surfaces", ACM TOG 31(1), 2012, eq. 15 as
-//! implemented by bsdfbenchmark/bbm `lowmicrofacet.h` (`low_microfacet.md`).
+//! implemented by bsdfbenchmark/bbm `lowmicrofacet.h` (`docs/models/low_microfacet.md`).
 //!
 //! f = ρd/π + A·D(h)·G·F(η, cos θd)/(k cos θi cos θo), assembled from the pieces
 //! [`crate::microfacet::abc::Abc`] (D, unnormalised), [`crate::microfacet::shadowing::v_cavity`]

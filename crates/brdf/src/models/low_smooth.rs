@@ -1,6 +1,6 @@
 //! Löw et al. smooth-surface BRDF: J. Löw, J. Kronander, A. Ynnerman, J. Unger, "BRDF models
 //! for accurate and efficient rendering of glossy surfaces", ACM TOG 31(1), 2012, eqs. 10, 12
-//! and 14 as implemented by bsdfbenchmark/bbm `lowsmooth.h` (`low_smooth.md`).
+//! and 14 as implemented by bsdfbenchmark/bbm `lowsmooth.h` (`docs/models/low_smooth.md`).
 //!
 //! f = ρd/π + A·S(‖Dp‖)·F(η, c), with the ABC spectral density S(f) = (1 + B f²)^(−C),
 //! Dp = tangent-plane part of wi + wo, and F the exact unpolarised dielectric Fresnel
@@ -190,7 +190,7 @@ impl Prepared {
     }
 }
 
-/// bbm's specular albedo approximation (`lowsmooth::reflectance`; `low_smooth.md`,
+/// bbm's specular albedo approximation (`lowsmooth::reflectance`; `docs/models/low_smooth.md`,
 /// "Approximations"): ρ_spec ≈ 2πA R₀ (1 − (1 + B)^(1−C))/(2B(C − 1)) with
 /// R₀ = ((η − 1)/(η + 1))², written as 2πA R₀ L·exprel((1 − C)L)/(2B), L = log1p(B), so that
 /// it is continuous through C = 1. It ignores wo; an approximation, not a reference.
@@ -201,8 +201,8 @@ pub fn specular_albedo_approximation(a: f64, b: f64, c: f64, eta: f64) -> f64 {
         / (2.0 * b)
 }
 
-/// The disk integral behind bbm's sampler (`low_smooth.md`, eqs. 17–22 of the paper as cited
-/// by bbm): ∫_{unit disk} dA/(1 + B|x + x_o|²) = πL/B with |x_o| = r_o,
+/// The disk integral behind bbm's sampler (`docs/models/low_smooth.md`, eqs. 17–22 of the paper as
+/// cited by bbm): ∫_{unit disk} dA/(1 + B|x + x_o|²) = πL/B with |x_o| = r_o,
 /// L = ln[(1 + B(1 − r_o²) + √t)/2], t = 1 + 2B(1 + r_o²) + B²(1 − r_o²)². L is formed with
 /// log1p and √t − 1 = (t − 1)/(√t + 1) so that small B keeps its digits.
 pub fn disk_integral(b: f64, r_o: f64) -> f64 {

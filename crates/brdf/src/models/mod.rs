@@ -60,7 +60,7 @@ pub(crate) fn diffuse_plus_lobe(
 }
 
 /// kd/π per channel: the one diffuse term every model shares, so diffuse parts agree across
-/// models bit for bit (`lambert.md`).
+/// models bit for bit (`docs/models/lambert.md`).
 #[inline]
 pub fn lambertian(kd: [f64; 3]) -> [f64; 3] {
     kd.map(|k| k * std::f64::consts::FRAC_1_PI)

@@ -1,4 +1,4 @@
-//! Phong lobe about the mirror direction (`phong.md`).
+//! Phong lobe about the mirror direction (`docs/models/phong.md`).
 //!
 //! - `original`: B. T. Phong, "Illumination for Computer Generated Pictures", CACM 18(6), 1975:
 //!   the shading term ks·(R·V)ⁿ written as a BRDF, f_s = ks·cⁿ / cos θi (not reciprocal).

@@ -1,4 +1,4 @@
-//! Anisotropic Ward BRDF and two corrected normalisations (`ward.md`).
+//! Anisotropic Ward BRDF and two corrected normalisations (`docs/models/ward.md`).
 //!
 //! With H = wi + wo (unnormalised) and e = ((Hx/αx)² + (Hy/αy)²)/Hz² (B. Walter, "Notes on
 //! the Ward BRDF", Cornell PCG-05-06, 2005):
@@ -164,7 +164,7 @@ impl Prepared {
                 hz2[k] = h_z2 as f32;
             }
             for k in 0..BLOCK {
-                // Below e = 104 the lobe is 0 (`models/README.md`, rule 3).
+                // Below e = 104 the lobe is 0 (`docs/models/README.md` §3, rule 3).
                 let x = expo[k];
                 let g = if x >= F32_LOBE_BIAS - 104.0 {
                     f32_math::exp(x)

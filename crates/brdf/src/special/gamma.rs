@@ -1,5 +1,5 @@
 //! The upper incomplete gamma function Γ(s, x) = ∫ₓ^∞ u^(s−1) e^(−u) du for s ∈ [−0.999, 1] and
-//! x > 0, as `bagher_sgd.md` ("The upper incomplete gamma Γ(s, x)") prescribes:
+//! x > 0, as `docs/models/bagher_sgd.md` ("The upper incomplete gamma Γ(s, x)") prescribes:
 //!
 //! - (a) x ≤ 1.5, s ≥ −0.5: Temme's small-x form Γ = A(s) − B(s, x) − x^s Σ (−x)ⁿ/(n!(n + s)),
 //!   with A = (Γ(1 + s) − 1)/s from the ζ-series of ln Γ(1 + s), uniform through s = 0

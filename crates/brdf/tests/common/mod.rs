@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests (`mod common;`): construction, component
-//! selection, directions, the extreme direction pairs of `models/README.md`, the
+//! selection, directions, the extreme direction pairs of `docs/models/README.md` §5, the
 //! fast-versus-reference sweep and an independent Gauss–Legendre rule for reference integrals.
 #![allow(dead_code)]
 
@@ -94,8 +94,8 @@ pub fn horizon(phi: f64) -> DVec3 {
 /// 90° − 1e-9 rad: cos θ = 1e-9, below the cosine floor, so the driver raises it to 1e-6.
 pub const AT_FLOOR_DEG: f64 = 90.0 - 1e-9 * 180.0 / std::f64::consts::PI;
 
-/// The extreme direction pairs of `models/README.md`, "Properties every model is tested for",
-/// as (label, wi, wo, expected to be exactly 0).
+/// The extreme direction pairs of `docs/models/README.md` §5, "Properties every model is tested
+/// for", as (label, wi, wo, expected to be exactly 0).
 pub fn extreme_pairs() -> Vec<(String, DVec3, DVec3, bool)> {
     let mut v = Vec::new();
     for phi in [0.0, 37.0, 90.0, 180.0] {
