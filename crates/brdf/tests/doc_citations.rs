@@ -40,7 +40,7 @@ const EXTENSIONS: &[&str] = &["rs", "py", "sh", "toml", "json", "md", "yml", "ya
 /// Paths (relative to the root, '/'-separated) whose bare spec citations are not yet repointed:
 /// `src/` is being restructured and gets `scripts/repoint_spec_citations.sed` afterwards. Remove
 /// an entry once the script has run on it. Citations of `docs/` in them are still checked.
-const NOT_YET_REPOINTED: &[&str] = &["src/", "README.md", "openapi/openapi.json"];
+const NOT_YET_REPOINTED: &[&str] = &[];
 
 /// The shared specs' file names, which must only be cited through `docs/`.
 const SPEC_NAMES: &[&str] = &[
