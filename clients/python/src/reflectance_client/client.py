@@ -422,6 +422,38 @@ class Client:
         meta["dtype"] = values.dtype.name
         return Lut(values, meta, self._timing(response, json_meta), fmt, response.headers)
 
+    def merl_file(
+        self,
+        model: str,
+        params: Optional[Params] = None,
+        *,
+        components: Optional[Sequence[str]] = None,
+        precision: Optional[str] = None,
+        path: Union[str, "os.PathLike[str]", None] = None,
+    ) -> bytes:
+        """A model's table as a MERL ``.binary`` file (34,992,012 bytes; ``formats.md`` §1).
+
+        Returns the file's bytes, and also writes them to ``path`` when given.
+        """
+        body = _drop_none(
+            {
+                "model": model,
+                "params": dict(params) if params is not None else None,
+                "directions": dirs.merl(),
+                "components": list(components) if components is not None else None,
+                "precision": precision,
+            }
+        )
+        response = self._send("POST", "/v1/evaluate", body=body, accept=MERL_BINARY)
+        if _essence(response.headers.get("content-type")) != MERL_BINARY:
+            raise ReflectanceError.unexpected(
+                response, f"expected a MERL file, got {response.headers.get('content-type')!r}"
+            )
+        if path is not None:
+            with open(path, "wb") as f:
+                f.write(response.content)
+        return response.content
+
     # -- fitting -------------------------------------------------------------------------------
 
     def fit(

@@ -1,0 +1,73 @@
+"""Live tests of Client.fit against POST /v1/fit — NOT collected yet (the route does not exist).
+
+Enable them once the server routes /v1/fit (its /openapi.json lists the path) by renaming this
+file to test_fit_live.py (pytest then collects it with the others). Until then, running it by
+name (`pytest clients/python/tests/fit_live_pending.py`) fails with the server's 404 problem.
+
+The data are made from known parameters (closed forms, the NumPy cook_torrance reference of
+this directory, or the server's own MERL file of a model), so each fit must give them back.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cook_torrance_reference import cook_torrance, direction
+from reflectance_client import Client, ReflectanceError, isotropic_grid
+
+ALBEDO = [0.2, 0.4, 0.6]
+
+
+def test_lambert_inline_gives_its_albedo_back(client: Client) -> None:
+    rng = np.random.default_rng(0)
+    theta_i, theta_o = rng.uniform(0, 1.4, 6), rng.uniform(0, 1.4, 6)
+    wi, wo = direction(theta_i, np.zeros(6)), direction(theta_o, rng.uniform(0, 6.28, 6))
+    values = np.broadcast_to(np.array(ALBEDO) / math.pi, (6, 3))  # closed form
+    result = client.fit(["lambert"], values=values, wi=wi, wo=wo, transfer="json", samples="all")
+    best = result.best()
+    assert best["model"] == "lambert" and result.data["valid"] == 6
+    np.testing.assert_allclose(best["params"]["albedo"], ALBEDO, rtol=1e-4)
+    assert best["errors"]["e2"] < 1e-6 and set(best["errors"]) == {"e2", "e1", "rel_rms"}
+
+
+def test_cook_torrance_from_an_npy_table(client: Client) -> None:
+    theta = np.linspace(0.05, 1.4, 12)
+    phi_d = np.linspace(0.0, math.pi, 8)
+    ti, to, pd = np.meshgrid(theta, theta, phi_d, indexing="ij")
+    truth = {"kd": 0.05, "ks": 1.0, "roughness": 0.2, "f0": 0.04,
+             "distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
+    values = cook_torrance(direction(ti.ravel(), 0 * ti.ravel()), direction(to.ravel(), pd.ravel()),
+                           **truth).reshape(12, 12, 8, 3)
+    fixed = {"distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
+    result = client.fit([{"model": "cook_torrance", "fixed": fixed}], values=values,
+                        directions=isotropic_grid(theta, theta, phi_d), samples="all",
+                        transfer="npy")
+    best = result.best()
+    assert best["model"] == "cook_torrance" and result.data["measurements"] == 12 * 12 * 8
+    assert best["params"]["roughness"] == pytest.approx(0.2, rel=1e-2)
+    assert best["errors"]["e2"] < 1e-3
+
+
+def test_ward_from_a_merl_file(client: Client) -> None:
+    truth = {"kd": [0.1, 0.2, 0.3], "ks": 0.2, "alpha_x": 0.2, "alpha_y": 0.2}
+    merl = client.merl_file("ward", truth)
+    assert len(merl) == 34_992_012
+    result = client.fit(["ward", "lambert"], merl=merl, samples=20000, seed=0, tolerance=0.05)
+    assert [f["model"] for f in result.fits][0] == "ward"
+    e2 = [f["errors"]["e2"] for f in result.fits]
+    assert e2 == sorted(e2)  # best first
+    ward = result.best()["params"]
+    assert ward["alpha_x"] == pytest.approx(0.2, rel=2e-2)
+    np.testing.assert_allclose(ward["kd"], truth["kd"], rtol=2e-2)
+    assert set(result.pareto) <= {"ward", "lambert"}
+    assert result.recommendation is not None and result.recommendation["model"] == "ward"
+
+
+def test_a_bad_fit_request_names_its_field(client: Client) -> None:
+    wi = [[0.0, 0.0, 1.0]]
+    with pytest.raises(ReflectanceError) as caught:
+        client.fit(["no_such_model"], values=[[0.1, 0.1, 0.1]], wi=wi, wo=wi)
+    assert caught.value.status == 422 and caught.value.pointers == ["/models/0"]
