@@ -1,7 +1,8 @@
 """An independent NumPy implementation of ``cook_torrance`` for the tests.
 
 Written from the formulas of the model's spec (``shared/models/cook_torrance.md``, "Formula"
-and "Stable evaluation"), not from the server's code, and itself checked against the spec's
+and "Stable evaluation") and the horizon rules of ``shared/models/README.md``, not from the
+server's code, and itself checked against the spec's
 published reference values (mpmath, 30-40 digits) in ``test_cook_torrance.py``.
 """
 
@@ -12,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+COS_MIN = 1e-6
 _erfc = np.vectorize(math.erfc, otypes=[float])
 
 
@@ -64,11 +66,15 @@ def cook_torrance(wi: np.ndarray, wo: np.ndarray, kd: Any = 0.0, ks: Any = 1.0,
     out = np.zeros((len(wi), 3))
     if not above.any():
         return out
-    wi, wo = wi[above], wo[above]
+    wi, wo = wi[above].copy(), wo[above].copy()
+    # The cosine floor (shared/models/README.md, "The horizon and grazing angles"): z raised to
+    # at least 1e-6, x and y unchanged, nothing renormalised.
+    wi[:, 2] = np.maximum(wi[:, 2], COS_MIN)
+    wo[:, 2] = np.maximum(wo[:, 2], COS_MIN)
     r = float(roughness)
     h_sum = wi + wo
     h = h_sum / np.linalg.norm(h_sum, axis=1, keepdims=True)
-    c = np.linalg.norm(h_sum, axis=1) / 2.0  # wi·h = wo·h = |wi + wo|/2 for unit vectors
+    c = 0.5 * (np.sum(wi * h, axis=1) + np.sum(wo * h, axis=1))  # symmetric in wi and wo
     t = (h[:, 0] ** 2 + h[:, 1] ** 2) / h[:, 2] ** 2
     if distribution == "ggx":
         d = r * r * (1 + t) ** 2 / (math.pi * (r * r + t) ** 2)

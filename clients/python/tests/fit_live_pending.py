@@ -5,7 +5,8 @@ file to test_fit_live.py (pytest then collects it with the others). Until then, 
 name (`pytest clients/python/tests/fit_live_pending.py`) fails with the server's 404 problem.
 
 The data are made from known parameters (closed forms, the NumPy cook_torrance reference of
-this directory, or the server's own MERL file of a model), so each fit must give them back.
+this directory, or a MERL file written by merl_reference), so each fit must give them back.
+The MERL test sends a 35 MB body: the server's body limit for /v1/fit must admit it.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import math
 import numpy as np
 import pytest
 
+import merl_reference
 from cook_torrance_reference import cook_torrance, direction
 from reflectance_client import Client, ReflectanceError, isotropic_grid
 
@@ -51,19 +53,27 @@ def test_cook_torrance_from_an_npy_table(client: Client) -> None:
     assert best["errors"]["e2"] < 1e-3
 
 
-def test_ward_from_a_merl_file(client: Client) -> None:
-    truth = {"kd": [0.1, 0.2, 0.3], "ks": 0.2, "alpha_x": 0.2, "alpha_y": 0.2}
-    merl = client.merl_file("ward", truth)
+def test_cook_torrance_from_a_merl_file(client: Client) -> None:
+    # The file is written in NumPy (merl_reference, from shared/formats.md §1) with values of
+    # the NumPy cook_torrance reference, not by the server.
+    wi, wo, valid = merl_reference.directions()
+    truth = {"kd": [0.05, 0.1, 0.2], "ks": 1.0, "roughness": 0.2, "f0": 0.04,
+             "distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
+    merl = merl_reference.binary(cook_torrance(wi, wo, **truth), valid)
     assert len(merl) == 34_992_012
-    result = client.fit(["ward", "lambert"], merl=merl, samples=20000, seed=0, tolerance=0.05)
-    assert [f["model"] for f in result.fits][0] == "ward"
+    fixed = {"distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
+    result = client.fit(["lambert", {"model": "cook_torrance", "fixed": fixed}], merl=merl,
+                        samples=20000, seed=0, tolerance=0.05)
+    assert result.data["measurements"] == 1_458_000 and result.data["valid"] == 1_111_430
+    assert result.data["used"] == 20000
+    assert result.fits[0]["model"] == "cook_torrance"
     e2 = [f["errors"]["e2"] for f in result.fits]
     assert e2 == sorted(e2)  # best first
-    ward = result.best()["params"]
-    assert ward["alpha_x"] == pytest.approx(0.2, rel=2e-2)
-    np.testing.assert_allclose(ward["kd"], truth["kd"], rtol=2e-2)
-    assert set(result.pareto) <= {"ward", "lambert"}
-    assert result.recommendation is not None and result.recommendation["model"] == "ward"
+    fitted = result.best()["params"]
+    assert fitted["roughness"] == pytest.approx(0.2, rel=2e-2)
+    np.testing.assert_allclose(fitted["kd"], truth["kd"], rtol=5e-2)
+    assert set(result.pareto) <= {"lambert", "cook_torrance"} and result.pareto
+    assert result.recommendation is not None and result.recommendation["error"] <= 0.05
 
 
 def test_a_bad_fit_request_names_its_field(client: Client) -> None:

@@ -9,8 +9,9 @@ import zlib
 import numpy as np
 import pytest
 
+import merl_reference
 from cook_torrance_reference import cook_torrance, direction
-from reflectance_client import Client, angle_pairs
+from reflectance_client import Client, angle_pairs, rusinkiewicz
 
 DEG = math.pi / 180
 # The spec's configurations A and B (shared/models/cook_torrance.md, "Reference values").
@@ -103,3 +104,25 @@ def test_small_roughness_peak_from_numpy_arrays(client: Client) -> None:
                             wi=np.repeat(wi[None], 3, axis=0), wo=wo, dtype="float64")
     np.testing.assert_allclose(table.values[:, 0], [440568.7449472, 162052.4344325, 54.34659537146],
                                rtol=1e-9)
+
+
+def test_rusinkiewicz_grid_at_the_merl_bin_edges(client: Client) -> None:
+    # θh = (i/90)²·π/2 and θd = j/90·π/2 for every MERL bin, three φd bins: the directions
+    # come from the inverse mapping of shared/formats.md §1, made in NumPy (merl_reference).
+    wi, wo, valid = merl_reference.directions()
+    k = np.array([0, 45, 130])
+    theta_h = (np.arange(90) / 90.0) ** 2 * (math.pi / 2)
+    theta_d = np.arange(90) / 90.0 * (math.pi / 2)
+    params = {"kd": 0.02, "roughness": 0.1, "distribution": "ggx", "geometry": "smith"}
+    table = client.evaluate("cook_torrance", params, dtype="float64",
+                            directions=rusinkiewicz(theta_h, theta_d, k / 180.0 * math.pi))
+    assert table.shape == (90, 90, 3, 3)
+    pick = (np.arange(90)[:, None, None] * 16200 + np.arange(90)[None, :, None] * 180
+            + k[None, None, :]).ravel()
+    want = cook_torrance(wi[pick], wo[pick], **params).reshape(90, 90, 3, 3)
+    got = table.values
+    # The grid has no validity threshold: the two bins whose direction lies on the horizon
+    # analytically (z ≈ 1e-16 in double) may come out either way; every other bin must agree.
+    on_horizon = ~valid[pick].reshape(90, 90, 3) & (np.minimum(wi[pick, 2], wo[pick, 2]) > 0).reshape(90, 90, 3)
+    np.testing.assert_allclose(got[~on_horizon], want[~on_horizon], rtol=1e-10, atol=1e-300)
+    assert (got[~valid[pick].reshape(90, 90, 3) & ~on_horizon] == 0).all()

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from reflectance_client import Client, axis, grid, isotropic_grid, merl, rusinkiewicz
+from reflectance_client import Client, axis, grid, isotropic_grid, rusinkiewicz
 
 ALBEDO = np.array([0.2, 0.4, 0.6])
 
@@ -72,19 +72,6 @@ def test_rusinkiewicz_grid_shape_and_horizon(client: Client) -> None:
     assert 0 < above.sum() < above.size
     want = np.where(above[..., None], ALBEDO / math.pi, 0.0)
     np.testing.assert_allclose(table.values, want, rtol=1e-7, atol=0)
-
-
-def test_merl_layout(client: Client) -> None:
-    table = client.evaluate("lambert", {"albedo": ALBEDO.tolist()}, directions=merl())
-    assert table.shape == (90, 90, 180, 3) and table.values.dtype == np.float32
-    assert table.metadata["sampling"] == "bin_lower_edge"
-    flat = table.values.reshape(-1, 3)
-    valid = flat[:, 0] > 0
-    # Valid bins hold albedo/π exactly (rounded to f32); invalid ones (below the horizon) 0.
-    np.testing.assert_allclose(flat[valid], np.broadcast_to(ALBEDO / math.pi, flat[valid].shape),
-                               rtol=1e-7)
-    assert (flat[~valid] == 0).all() and 0 < (~valid).sum() < len(flat)
-    assert client.evaluate("lambert", directions="merl").shape == (90, 90, 180, 3)
 
 
 def test_json_and_npy_transfers_give_the_same_array(client: Client) -> None:

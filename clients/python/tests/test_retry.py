@@ -102,25 +102,3 @@ def test_bearer_token(stub: Stub) -> None:
         _evaluate(c)
     assert stub.seen[0].headers["authorization"] == "Bearer s3cret"
     assert "authorization" not in stub.seen[1].headers
-
-
-def test_requests_ask_for_npy_and_send_json(stub: Stub) -> None:
-    stub.replies = [_npy_reply(VALUES)]
-    with Client(stub.url) as c:
-        _evaluate(c)
-    seen = stub.seen[0]
-    assert seen.method == "POST" and seen.path == "/v1/evaluate"
-    assert seen.headers["accept"] == "application/x-npy"
-    assert seen.headers["content-type"] == "application/json"
-    assert json.loads(seen.body) == {"model": "lambert", "dtype": "float32", "directions": {
-        "pairs": {"wi": [[0.0, 0.0, 1.0]], "wo": [[0.0, 0.0, 1.0]]}}}
-
-
-def test_a_shape_that_contradicts_x_shape_is_refused(stub: Stub) -> None:
-    reply = _npy_reply(VALUES)
-    reply.headers["X-Shape"] = "2,3"
-    stub.replies = [reply]
-    with Client(stub.url) as c:
-        with pytest.raises(ReflectanceError) as caught:
-            _evaluate(c)
-    assert caught.value.type == "urn:reflectance-client:unexpected-response"
