@@ -67,8 +67,13 @@ class Stub:
                 length = int(self.headers.get("Content-Length", "0"))
                 body = self.rfile.read(length) if length else b""
                 stub.seen.append(
-                    Seen(time.monotonic(), self.command, self.path,
-                         {k.lower(): v for k, v in self.headers.items()}, body)
+                    Seen(
+                        time.monotonic(),
+                        self.command,
+                        self.path,
+                        {k.lower(): v for k, v in self.headers.items()},
+                        body,
+                    )
                 )
                 index = min(len(stub.seen), len(stub.replies)) - 1
                 reply = stub.replies[index]
@@ -104,13 +109,18 @@ def stub() -> Iterator[Stub]:
         s.close()
 
 
-def problem_reply(status: int, slug: str, title: str, detail: str,
-                  retry_after: Optional[str] = None) -> Reply:
+def problem_reply(
+    status: int, slug: str, title: str, detail: str, retry_after: Optional[str] = None
+) -> Reply:
     import json
 
     headers = {"Content-Type": "application/problem+json"}
     if retry_after is not None:
         headers["Retry-After"] = retry_after
-    body = {"type": f"urn:reflectance:problem:{slug}", "title": title, "status": status,
-            "detail": detail}
+    body = {
+        "type": f"urn:reflectance:problem:{slug}",
+        "title": title,
+        "status": status,
+        "detail": detail,
+    }
     return Reply(status, json.dumps(body).encode(), headers)

@@ -54,10 +54,18 @@ def _fresnel(c: np.ndarray, f0: float, kind: str) -> np.ndarray:
     return 0.5 * ratio**2 * (1 + ((c * (g + c) - 1) / (c * (g - c) + 1)) ** 2)
 
 
-def cook_torrance(wi: np.ndarray, wo: np.ndarray, kd: Any = 0.0, ks: Any = 1.0,
-                  roughness: float = 0.3, f0: Any = 0.04, distribution: str = "beckmann",
-                  geometry: str = "v_cavity", fresnel: str = "dielectric",
-                  components: tuple[str, ...] = ("diffuse", "specular")) -> np.ndarray:
+def cook_torrance(
+    wi: np.ndarray,
+    wo: np.ndarray,
+    kd: Any = 0.0,
+    ks: Any = 1.0,
+    roughness: float = 0.3,
+    f0: Any = 0.04,
+    distribution: str = "beckmann",
+    geometry: str = "v_cavity",
+    fresnel: str = "dielectric",
+    components: tuple[str, ...] = ("diffuse", "specular"),
+) -> np.ndarray:
     """f(wi, wo) of shape [n, 3] for wi, wo of shape [n, 3] (0 at or below the horizon)."""
     wi, wo = np.atleast_2d(wi).astype(float), np.atleast_2d(wo).astype(float)
     wi = wi / np.linalg.norm(wi, axis=1, keepdims=True)
@@ -79,7 +87,9 @@ def cook_torrance(wi: np.ndarray, wo: np.ndarray, kd: Any = 0.0, ks: Any = 1.0,
     if distribution == "ggx":
         d = r * r * (1 + t) ** 2 / (math.pi * (r * r + t) ** 2)
     else:
-        d = np.where(t / (r * r) > 745, 0.0, np.exp(-t / (r * r)) * (1 + t) ** 2 / (math.pi * r * r))
+        d = np.where(
+            t / (r * r) > 745, 0.0, np.exp(-t / (r * r)) * (1 + t) ** 2 / (math.pi * r * r)
+        )
     if geometry == "v_cavity":
         g = np.minimum(1.0, 2 * h[:, 2] * np.minimum(wi[:, 2], wo[:, 2]) / c)
     elif geometry == "smith":

@@ -39,14 +39,26 @@ def test_cook_torrance_from_an_npy_table(client: Client) -> None:
     theta = np.linspace(0.05, 1.4, 12)
     phi_d = np.linspace(0.0, math.pi, 8)
     ti, to, pd = np.meshgrid(theta, theta, phi_d, indexing="ij")
-    truth = {"kd": 0.05, "ks": 1.0, "roughness": 0.2, "f0": 0.04,
-             "distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
-    values = cook_torrance(direction(ti.ravel(), 0 * ti.ravel()), direction(to.ravel(), pd.ravel()),
-                           **truth).reshape(12, 12, 8, 3)
+    truth = {
+        "kd": 0.05,
+        "ks": 1.0,
+        "roughness": 0.2,
+        "f0": 0.04,
+        "distribution": "ggx",
+        "geometry": "smith",
+        "fresnel": "dielectric",
+    }
+    values = cook_torrance(
+        direction(ti.ravel(), 0 * ti.ravel()), direction(to.ravel(), pd.ravel()), **truth
+    ).reshape(12, 12, 8, 3)
     fixed = {"distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
-    result = client.fit([{"model": "cook_torrance", "fixed": fixed}], values=values,
-                        directions=isotropic_grid(theta, theta, phi_d), samples="all",
-                        transfer="npy")
+    result = client.fit(
+        [{"model": "cook_torrance", "fixed": fixed}],
+        values=values,
+        directions=isotropic_grid(theta, theta, phi_d),
+        samples="all",
+        transfer="npy",
+    )
     best = result.best()
     assert best["model"] == "cook_torrance" and result.data["measurements"] == 12 * 12 * 8
     assert best["params"]["roughness"] == pytest.approx(0.2, rel=1e-2)
@@ -57,13 +69,25 @@ def test_cook_torrance_from_a_merl_file(client: Client) -> None:
     # The file is written in NumPy (merl_reference, from shared/formats.md §1) with values of
     # the NumPy cook_torrance reference, not by the server.
     wi, wo, valid = merl_reference.directions()
-    truth = {"kd": [0.05, 0.1, 0.2], "ks": 1.0, "roughness": 0.2, "f0": 0.04,
-             "distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
+    truth = {
+        "kd": [0.05, 0.1, 0.2],
+        "ks": 1.0,
+        "roughness": 0.2,
+        "f0": 0.04,
+        "distribution": "ggx",
+        "geometry": "smith",
+        "fresnel": "dielectric",
+    }
     merl = merl_reference.binary(cook_torrance(wi, wo, **truth), valid)
     assert len(merl) == 34_992_012
     fixed = {"distribution": "ggx", "geometry": "smith", "fresnel": "dielectric"}
-    result = client.fit(["lambert", {"model": "cook_torrance", "fixed": fixed}], merl=merl,
-                        samples=20000, seed=0, tolerance=0.05)
+    result = client.fit(
+        ["lambert", {"model": "cook_torrance", "fixed": fixed}],
+        merl=merl,
+        samples=20000,
+        seed=0,
+        tolerance=0.05,
+    )
     assert result.data["measurements"] == 1_458_000 and result.data["valid"] == 1_111_430
     assert result.data["used"] == 20000
     assert result.fits[0]["model"] == "cook_torrance"

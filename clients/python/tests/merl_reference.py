@@ -29,7 +29,9 @@ def directions() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     theta_h = (i.ravel() / 90.0) ** 2 * (math.pi / 2)
     theta_d = j.ravel() / 90.0 * (math.pi / 2)
     phi_d = k.ravel() / 180.0 * math.pi
-    d = np.stack([np.sin(theta_d) * np.cos(phi_d), np.sin(theta_d) * np.sin(phi_d), np.cos(theta_d)], -1)
+    d = np.stack(
+        [np.sin(theta_d) * np.cos(phi_d), np.sin(theta_d) * np.sin(phi_d), np.cos(theta_d)], -1
+    )
     wi = _rot_y(d, theta_h)
     h = np.stack([np.sin(theta_h), np.zeros_like(theta_h), np.cos(theta_h)], -1)
     wo = 2 * np.sum(wi * h, axis=-1, keepdims=True) * h - wi

@@ -34,12 +34,21 @@ PUBLISHED_SEPARABLE_B = 0.225707726893
 
 
 @pytest.mark.parametrize("variant", sorted(PUBLISHED))
-def test_reference_implementation_matches_the_published_values(variant: tuple[str, str, str]) -> None:
+def test_reference_implementation_matches_the_published_values(
+    variant: tuple[str, str, str],
+) -> None:
     # Checks the test's own NumPy reference before it is used to judge the server.
     distribution, geometry, fresnel = variant
     for (wi, wo, r), want in zip((CONFIG_A, CONFIG_B), PUBLISHED[variant]):
-        got = cook_torrance(wi, wo, roughness=r, distribution=distribution, geometry=geometry,
-                            fresnel=fresnel, components=("specular",))
+        got = cook_torrance(
+            wi,
+            wo,
+            roughness=r,
+            distribution=distribution,
+            geometry=geometry,
+            fresnel=fresnel,
+            components=("specular",),
+        )
         np.testing.assert_allclose(got, want, rtol=1e-10)
     wi, wo, r = CONFIG_B
     got = cook_torrance(wi, wo, roughness=r, geometry="smith_separable", components=("specular",))
@@ -61,20 +70,38 @@ def _random_angles(n: int, seed: int) -> tuple[np.ndarray, ...]:
     return theta_i, phi_i, theta_o, phi_o
 
 
-@pytest.mark.parametrize("variant", list(itertools.product(
-    ["beckmann", "ggx"], ["v_cavity", "smith", "smith_separable"], ["dielectric", "schlick"])))
-def test_reference_precision_agrees_with_numpy(client: Client, variant: tuple[str, str, str]) -> None:
+@pytest.mark.parametrize(
+    "variant",
+    list(
+        itertools.product(
+            ["beckmann", "ggx"], ["v_cavity", "smith", "smith_separable"], ["dielectric", "schlick"]
+        )
+    ),
+)
+def test_reference_precision_agrees_with_numpy(
+    client: Client, variant: tuple[str, str, str]
+) -> None:
     distribution, geometry, fresnel = variant
-    params = {"kd": [0.05, 0.1, 0.2], "ks": [1.0, 0.5, 2.0], "roughness": 0.27,
-              "f0": [0.04, 0.5, 0.9], "distribution": distribution, "geometry": geometry,
-              "fresnel": fresnel}
+    params = {
+        "kd": [0.05, 0.1, 0.2],
+        "ks": [1.0, 0.5, 2.0],
+        "roughness": 0.27,
+        "f0": [0.04, 0.5, 0.9],
+        "distribution": distribution,
+        "geometry": geometry,
+        "fresnel": fresnel,
+    }
     angles = _random_angles(400, seed=zlib.crc32(repr(variant).encode()))
-    table = client.evaluate("cook_torrance", params, directions=angle_pairs(*angles),
-                            dtype="float64")
+    table = client.evaluate(
+        "cook_torrance", params, directions=angle_pairs(*angles), dtype="float64"
+    )
     assert table.shape == (400, 3) and table.values.dtype == np.float64
     assert table.metadata["precision"] == "reference"
-    want = cook_torrance(direction(angles[0], angles[1]), direction(angles[2], angles[3]),
-                         **{k: v for k, v in params.items()})
+    want = cook_torrance(
+        direction(angles[0], angles[1]),
+        direction(angles[2], angles[3]),
+        **{k: v for k, v in params.items()},
+    )
     np.testing.assert_allclose(table.values, want, rtol=1e-10, atol=1e-300)
 
 
@@ -83,8 +110,9 @@ def test_fast_precision_is_within_the_contract(client: Client) -> None:
     wi_angles = _random_angles(1000, seed=7)
     wi = direction(wi_angles[0], wi_angles[1])
     wo = direction(wi_angles[2], wi_angles[3])
-    table = client.evaluate("cook_torrance", params, wi=wi, wo=wo, precision="fast",
-                            dtype="float64")
+    table = client.evaluate(
+        "cook_torrance", params, wi=wi, wo=wo, precision="fast", dtype="float64"
+    )
     assert table.metadata["precision"] == "fast"
     want = cook_torrance(wi, wo, **params)
     # The contract: relative error of `fast` within 1e-4 of the reference.
@@ -100,10 +128,16 @@ def test_small_roughness_peak_from_numpy_arrays(client: Client) -> None:
         h = np.array([math.sin(delta), 0.0, math.cos(delta)])
         rows.append(2 * np.dot(wi, h) * h - wi)
     wo = np.array(rows)
-    table = client.evaluate("cook_torrance", {"roughness": 1e-4},
-                            wi=np.repeat(wi[None], 3, axis=0), wo=wo, dtype="float64")
-    np.testing.assert_allclose(table.values[:, 0], [440568.7449472, 162052.4344325, 54.34659537146],
-                               rtol=1e-9)
+    table = client.evaluate(
+        "cook_torrance",
+        {"roughness": 1e-4},
+        wi=np.repeat(wi[None], 3, axis=0),
+        wo=wo,
+        dtype="float64",
+    )
+    np.testing.assert_allclose(
+        table.values[:, 0], [440568.7449472, 162052.4344325, 54.34659537146], rtol=1e-9
+    )
 
 
 def test_rusinkiewicz_grid_at_the_merl_bin_edges(client: Client) -> None:
@@ -114,15 +148,22 @@ def test_rusinkiewicz_grid_at_the_merl_bin_edges(client: Client) -> None:
     theta_h = (np.arange(90) / 90.0) ** 2 * (math.pi / 2)
     theta_d = np.arange(90) / 90.0 * (math.pi / 2)
     params = {"kd": 0.02, "roughness": 0.1, "distribution": "ggx", "geometry": "smith"}
-    table = client.evaluate("cook_torrance", params, dtype="float64",
-                            directions=rusinkiewicz(theta_h, theta_d, k / 180.0 * math.pi))
+    table = client.evaluate(
+        "cook_torrance",
+        params,
+        dtype="float64",
+        directions=rusinkiewicz(theta_h, theta_d, k / 180.0 * math.pi),
+    )
     assert table.shape == (90, 90, 3, 3)
-    pick = (np.arange(90)[:, None, None] * 16200 + np.arange(90)[None, :, None] * 180
-            + k[None, None, :]).ravel()
+    pick = (
+        np.arange(90)[:, None, None] * 16200 + np.arange(90)[None, :, None] * 180 + k[None, None, :]
+    ).ravel()
     want = cook_torrance(wi[pick], wo[pick], **params).reshape(90, 90, 3, 3)
     got = table.values
     # The grid has no validity threshold: the two bins whose direction lies on the horizon
     # analytically (z ≈ 1e-16 in double) may come out either way; every other bin must agree.
-    on_horizon = ~valid[pick].reshape(90, 90, 3) & (np.minimum(wi[pick, 2], wo[pick, 2]) > 0).reshape(90, 90, 3)
+    on_horizon = ~valid[pick].reshape(90, 90, 3) & (
+        np.minimum(wi[pick, 2], wo[pick, 2]) > 0
+    ).reshape(90, 90, 3)
     np.testing.assert_allclose(got[~on_horizon], want[~on_horizon], rtol=1e-10, atol=1e-300)
     assert (got[~valid[pick].reshape(90, 90, 3) & ~on_horizon] == 0).all()

@@ -38,14 +38,20 @@ def test_unknown_model(client: Client) -> None:
 def test_too_much_work(client: Client) -> None:
     # 2,001,000 pairs: over the default limit (2,000,000) and the test command's (100,000).
     with pytest.raises(ReflectanceError) as caught:
-        client.evaluate("lambert", directions=grid(axis(0, 1, 1000), [0.0], axis(0, 1, 2001), [0.0]))
+        client.evaluate(
+            "lambert", directions=grid(axis(0, 1, 1000), [0.0], axis(0, 1, 2001), [0.0])
+        )
     assert caught.value.status == 422 and caught.value.slug == "work-limit"
 
 
 def test_bad_lut_and_albedo_requests(client: Client) -> None:
     with pytest.raises(ReflectanceError) as caught:
         client.lut("dfg", "cook_torrance", size=[0, 4])
-    assert caught.value.status == 422 and caught.value.pointers and caught.value.pointers[0].startswith("/size")
+    assert (
+        caught.value.status == 422
+        and caught.value.pointers
+        and caught.value.pointers[0].startswith("/size")
+    )
     with pytest.raises(ReflectanceError) as caught:
         client.albedo("lambert", {"albedo": 2.0}, theta_o=[0.5])
     assert caught.value.pointers == ["/params/albedo"]

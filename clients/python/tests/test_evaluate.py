@@ -32,13 +32,19 @@ def test_lambert_pairs_from_numpy_arrays_equal_albedo_over_pi(client: Client) ->
 
 def test_cosine_weighted_multiplies_by_cos_theta_i(client: Client) -> None:
     theta_i = np.linspace(0.0, 1.5, 7)
-    table = client.evaluate("lambert", {"albedo": 0.7}, cosine_weighted=True, dtype="float64",
-                            directions=isotropic_grid(theta_i, [0.3], [0.0, 2.0]))
+    table = client.evaluate(
+        "lambert",
+        {"albedo": 0.7},
+        cosine_weighted=True,
+        dtype="float64",
+        directions=isotropic_grid(theta_i, [0.3], [0.0, 2.0]),
+    )
     assert table.shape == (7, 1, 2, 3)
     assert table.metadata["cosine_weighted"] is True
     want = 0.7 / math.pi * np.cos(theta_i)
-    np.testing.assert_allclose(table.values, np.broadcast_to(want[:, None, None, None], (7, 1, 2, 3)),
-                               rtol=1e-14)
+    np.testing.assert_allclose(
+        table.values, np.broadcast_to(want[:, None, None, None], (7, 1, 2, 3)), rtol=1e-14
+    )
 
 
 @pytest.mark.parametrize(
@@ -48,7 +54,9 @@ def test_cosine_weighted_multiplies_by_cos_theta_i(client: Client) -> None:
         (isotropic_grid(axis(0, 1.5, 5), axis(0, 1.5, 6), axis(0, math.pi, 7)), (5, 6, 7, 3)),
     ],
 )
-def test_named_grids_have_the_documented_shape(client: Client, directions: dict, shape: tuple) -> None:
+def test_named_grids_have_the_documented_shape(
+    client: Client, directions: dict, shape: tuple
+) -> None:
     table = client.evaluate("lambert", {"albedo": ALBEDO.tolist()}, directions=directions)
     assert table.shape == shape
     assert table.metadata["shape"] == list(shape)
@@ -59,8 +67,11 @@ def test_named_grids_have_the_documented_shape(client: Client, directions: dict,
 
 def test_rusinkiewicz_grid_shape_and_horizon(client: Client) -> None:
     theta_h, theta_d, phi_d = np.linspace(0, 1.5, 4), np.linspace(0, 1.5, 3), np.array([0.0, 1.0])
-    table = client.evaluate("lambert", {"albedo": ALBEDO.tolist()},
-                            directions=rusinkiewicz(axis(0, 1.5, 4), axis(0, 1.5, 3), phi_d))
+    table = client.evaluate(
+        "lambert",
+        {"albedo": ALBEDO.tolist()},
+        directions=rusinkiewicz(axis(0, 1.5, 4), axis(0, 1.5, 3), phi_d),
+    )
     assert table.shape == (4, 3, 2, 3)
     # With φh = 0 the two directions are the difference vector (θd, ±φd) tilted by θh about y;
     # their heights are cos θh cos θd ∓ sin θh sin θd cos φd (which sign is which does not
@@ -103,13 +114,14 @@ def test_server_timing_is_parsed(client: Client) -> None:
         assert set(t.timing) >= {"eval", "encode"}
         assert t.timing.eval_ms is not None and t.timing.eval_ms >= 0
         assert t.timing.encode_ms is not None and t.timing.encode_ms >= 0
-        assert f"eval;dur=" in t.headers["server-timing"]
+        assert "eval;dur=" in t.headers["server-timing"]
 
 
 def test_components_select_terms(client: Client) -> None:
     wi, wo = [[0.0, 0.0, 1.0]], [[0.6, 0.0, 0.8]]
-    diffuse = client.evaluate("cook_torrance", {"kd": 0.3}, wi=wi, wo=wo,
-                              components=["diffuse"], dtype="float64")
+    diffuse = client.evaluate(
+        "cook_torrance", {"kd": 0.3}, wi=wi, wo=wo, components=["diffuse"], dtype="float64"
+    )
     assert diffuse.metadata["components"] == ["diffuse"]
     np.testing.assert_allclose(diffuse.values, 0.3 / math.pi, rtol=1e-15)
 

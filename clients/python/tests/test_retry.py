@@ -16,12 +16,16 @@ from reflectance_client import Client, ReflectanceError
 def _npy_reply(values: np.ndarray) -> Reply:
     buffer = io.BytesIO()
     np.save(buffer, values)
-    return Reply(200, buffer.getvalue(), {
-        "Content-Type": "application/x-npy",
-        "Server-Timing": "eval;dur=1.5, encode;dur=0.25",
-        "X-Shape": ",".join(map(str, values.shape)),
-        "X-Model": "lambert",
-    })
+    return Reply(
+        200,
+        buffer.getvalue(),
+        {
+            "Content-Type": "application/x-npy",
+            "Server-Timing": "eval;dur=1.5, encode;dur=0.25",
+            "X-Shape": ",".join(map(str, values.shape)),
+            "X-Model": "lambert",
+        },
+    )
 
 
 VALUES = np.array([[0.1, 0.2, 0.3]], dtype=np.float32)
@@ -32,8 +36,10 @@ def _evaluate(c: Client):  # type: ignore[no-untyped-def]
 
 
 def test_503_is_retried_after_retry_after(stub: Stub) -> None:
-    stub.replies = [problem_reply(503, "overloaded", "Overloaded", "busy", retry_after="1"),
-                    _npy_reply(VALUES)]
+    stub.replies = [
+        problem_reply(503, "overloaded", "Overloaded", "busy", retry_after="1"),
+        _npy_reply(VALUES),
+    ]
     with Client(stub.url, backoff=0.01) as c:
         table = _evaluate(c)
     np.testing.assert_array_equal(table.values, VALUES)
@@ -69,18 +75,31 @@ def test_a_wait_beyond_the_limit_is_not_taken(stub: Stub) -> None:
 
 
 def test_other_errors_are_not_retried(stub: Stub) -> None:
-    body = {"type": "urn:reflectance:problem:validation", "title": "Invalid request",
-            "status": 422, "detail": "1 field is invalid",
-            "errors": [{"pointer": "/params/albedo", "detail": "2 is outside [0, 1]"}]}
-    stub.replies = [Reply(422, json.dumps(body).encode(),
-                          {"Content-Type": "application/problem+json", "X-Request-Id": "abc"})]
+    body = {
+        "type": "urn:reflectance:problem:validation",
+        "title": "Invalid request",
+        "status": 422,
+        "detail": "1 field is invalid",
+        "errors": [{"pointer": "/params/albedo", "detail": "2 is outside [0, 1]"}],
+    }
+    stub.replies = [
+        Reply(
+            422,
+            json.dumps(body).encode(),
+            {"Content-Type": "application/problem+json", "X-Request-Id": "abc"},
+        )
+    ]
     with Client(stub.url) as c:
         with pytest.raises(ReflectanceError) as caught:
             _evaluate(c)
     e = caught.value
     assert len(stub.seen) == 1
     assert (e.type, e.title, e.status, e.detail) == (
-        "urn:reflectance:problem:validation", "Invalid request", 422, "1 field is invalid")
+        "urn:reflectance:problem:validation",
+        "Invalid request",
+        422,
+        "1 field is invalid",
+    )
     assert e.pointers == ["/params/albedo"] and e.errors[0].detail == "2 is outside [0, 1]"
     assert e.request_id == "abc"
 

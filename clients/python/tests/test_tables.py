@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -29,8 +28,9 @@ GGX = {"distribution": "ggx", "geometry": "smith"}
 
 def test_lambert_albedo_is_its_parameter(client: Client) -> None:
     # Closed form: ∫ (ρ/π) cos θi dωi = ρ for every view direction.
-    result = client.albedo("lambert", {"albedo": [0.2, 0.4, 0.6]}, theta_o=axis(0, 1.5, 6),
-                           errors=True)
+    result = client.albedo(
+        "lambert", {"albedo": [0.2, 0.4, 0.6]}, theta_o=axis(0, 1.5, 6), errors=True
+    )
     assert result.shape == (6, 3) and result.transfer == "json"
     np.testing.assert_allclose(result.values, np.broadcast_to([0.2, 0.4, 0.6], (6, 3)), rtol=1e-7)
     assert result.errors is not None and result.errors.shape == (6, 3)
@@ -49,8 +49,12 @@ def test_albedo_by_default_travels_as_npy(client: Client) -> None:
 
 @pytest.mark.parametrize("r", sorted(GGX_SMITH))
 def test_cook_torrance_albedo_matches_the_published_table(client: Client, r: float) -> None:
-    result = client.albedo("cook_torrance", {"roughness": r, "f0": 1.0, "kd": 0.0, **GGX},
-                           components=["specular"], theta_o=np.arccos(MU))
+    result = client.albedo(
+        "cook_torrance",
+        {"roughness": r, "f0": 1.0, "kd": 0.0, **GGX},
+        components=["specular"],
+        theta_o=np.arccos(MU),
+    )
     np.testing.assert_allclose(result.values[:, 0], GGX_SMITH[r], atol=TABLE_TOLERANCE)
 
 
@@ -89,6 +93,7 @@ def test_lut_json_and_npy_agree_and_json_has_row_values(client: Client) -> None:
     assert a.values.dtype == b.values.dtype == np.float16
     np.testing.assert_array_equal(a.values, b.values)
     # Perceptual mapping at texel centres: p = ((j + ½)/H)², listed per row in JSON only.
-    np.testing.assert_allclose(b.metadata["axes"][1]["values"], ((np.arange(4) + 0.5) / 4) ** 2,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        b.metadata["axes"][1]["values"], ((np.arange(4) + 0.5) / 4) ** 2, rtol=1e-12
+    )
     assert a.metadata["axes"][1]["mapping"] == "perceptual"

@@ -166,11 +166,18 @@ class Client:
         """The values of a table answer and, for JSON, the rest of its body."""
         kind = _essence(response.headers.get("content-type"))
         if kind == NPY:
-            values = np.load(io.BytesIO(response.content), allow_pickle=False)
+            try:
+                values = np.load(io.BytesIO(response.content), allow_pickle=False)
+            except ValueError as e:
+                raise ReflectanceError.unexpected(response, f"unreadable .npy answer: {e}") from e
             declared = response.headers.get("x-shape")
             if declared is not None and ",".join(map(str, values.shape)) != declared:
                 raise ReflectanceError.unexpected(
                     response, f".npy shape {values.shape} but X-Shape {declared}"
+                )
+            if values.dtype.name != dtype:
+                raise ReflectanceError.unexpected(
+                    response, f".npy of {values.dtype.name}, {dtype} was asked for"
                 )
             return values, None
         if kind == JSON:
@@ -260,7 +267,9 @@ class Client:
         )
         body.update(extra or {})
         fmt = choose(transfer, dirs.count(d) * 3, dtype_out)
-        response = self._send("POST", "/v1/evaluate", body=body, accept=NPY if fmt == "npy" else JSON)
+        response = self._send(
+            "POST", "/v1/evaluate", body=body, accept=NPY if fmt == "npy" else JSON
+        )
         values, json_meta = self._table_values(response, dtype_out)
         if json_meta is not None:
             meta = {k: v for k, v in json_meta.items() if k != "timing"}
@@ -334,7 +343,9 @@ class Client:
             }
         )
         body.update(extra or {})
-        n_values = dirs.axis_length(theta_axis) * (dirs.axis_length(phi_axis) if phi_axis else 1) * 3
+        n_values = (
+            dirs.axis_length(theta_axis) * (dirs.axis_length(phi_axis) if phi_axis else 1) * 3
+        )
         fmt = "json" if errors else choose(transfer, n_values, dtype_out)
         response = self._send("POST", "/v1/albedo", body=body, accept=NPY if fmt == "npy" else JSON)
         values, json_meta = self._table_values(response, dtype_out)
@@ -342,7 +353,9 @@ class Client:
         if json_meta is not None:
             meta = {k: v for k, v in json_meta.items() if k not in ("timing", "errors")}
             if errors:
-                error_values = np.asarray(json_meta["errors"], dtype=np.float64).reshape(values.shape)
+                error_values = np.asarray(json_meta["errors"], dtype=np.float64).reshape(
+                    values.shape
+                )
         else:
             meta = json.loads(response.headers.get("x-albedo-metadata", "{}"))
         meta["shape"] = list(values.shape)
@@ -392,7 +405,9 @@ class Client:
         Returns:
             A :class:`Lut` of shape [H, W, C] (row 0 = smallest roughness) or [N].
         """
-        size_list = [int(size)] if isinstance(size, int) else (list(size) if size is not None else None)
+        size_list = (
+            [int(size)] if isinstance(size, int) else (list(size) if size is not None else None)
+        )
         dtype_out = dtype_name(dtype) or BINARY_DEFAULT_DTYPE
         body = _drop_none(
             {
@@ -571,7 +586,9 @@ def _lut_values(kind: str, size: Optional[list[int]], diffuse: bool) -> int:
 
 def _npy_bytes(array: npt.NDArray[Any]) -> bytes:
     buffer = io.BytesIO()
-    np.save(buffer, np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<")), allow_pickle=False)
+    np.save(
+        buffer, np.ascontiguousarray(array, dtype=array.dtype.newbyteorder("<")), allow_pickle=False
+    )
     return buffer.getvalue()
 
 

@@ -146,15 +146,19 @@ def resolve(
     if isinstance(directions, str):
         if directions == "merl":
             return merl()
-        raise ValueError(f"{directions!r} is not a direction set without axes; use grid(...) and friends")
+        raise ValueError(
+            f"{directions!r} is not a direction set without axes; use grid(...) and friends"
+        )
     if len(directions) != 1 or next(iter(directions)) not in KINDS:
-        raise ValueError(f"directions holds exactly one of {sorted(KINDS)}, got {sorted(directions)}")
+        raise ValueError(
+            f"directions holds exactly one of {sorted(KINDS)}, got {sorted(directions)}"
+        )
     return dict(directions)
 
 
 def shape(directions: Mapping[str, Any]) -> tuple[int, ...]:
     """The shape of a direction set (the answer's shape without its channel axis)."""
-    (kind, body), = directions.items()
+    ((kind, body),) = directions.items()
     if kind == "merl":
         return MERL_SHAPE
     if kind == "pairs":

@@ -33,7 +33,9 @@ class ServerTiming(Mapping[str, float]):
     any ``desc`` parameters.
     """
 
-    def __init__(self, durations: Mapping[str, float], descriptions: Optional[Mapping[str, str]] = None):
+    def __init__(
+        self, durations: Mapping[str, float], descriptions: Optional[Mapping[str, str]] = None
+    ):
         self._durations = dict(durations)
         self.descriptions = dict(descriptions or {})
 

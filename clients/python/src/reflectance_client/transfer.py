@@ -18,9 +18,15 @@ import numpy as np
 
 #: The dtypes the server writes, by every spelling it accepts, to NumPy's names.
 DTYPE_NAMES = {
-    "float32": "float32", "<f4": "float32", "f32": "float32",
-    "float64": "float64", "<f8": "float64", "f64": "float64",
-    "float16": "float16", "<f2": "float16", "f16": "float16",
+    "float32": "float32",
+    "<f4": "float32",
+    "f32": "float32",
+    "float64": "float64",
+    "<f8": "float64",
+    "f64": "float64",
+    "float16": "float16",
+    "<f2": "float16",
+    "f16": "float16",
 }
 
 # Bytes of an answer beyond the headers both formats share and beyond its values (measured on
