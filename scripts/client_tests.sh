@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 url="${1:?usage: scripts/client_tests.sh URL}"
-venv=target/venv
+venv="${CARGO_TARGET_DIR:-target}/venv"
 step() { printf '\n==> %s\n' "$*"; }
 
 if [ ! -x "$venv/bin/python" ]; then

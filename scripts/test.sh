@@ -4,9 +4,17 @@
 # Dockerfile is linted with hadolint. Any failure fails the run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export PATH="$HOME/.local/bin:$PATH"
 start=$(date +%s)
 step() { printf '\n==> %s (%ss)\n' "$*" "$(($(date +%s) - start))"; }
+
+# The Python tools (requirements-dev.txt: Schemathesis, hadolint, requests, NumPy) live in a
+# virtual environment of their own under target/, made on first use, so that this command is
+# all the set-up a fresh machine needs.
+venv="${CARGO_TARGET_DIR:-target}/venv"
+step "Python tools into $venv"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements-dev.txt
+export PATH="$(cd "$venv/bin" && pwd):$PATH"
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -61,6 +69,9 @@ python3 examples/client.py --url "$url"
 
 step "examples/lut_client.py"
 python3 examples/lut_client.py --url "$url"
+
+step "the Python client's tests and the Node.js example"
+scripts/client_tests.sh "$url"
 
 step "schemathesis (all checks, fixed seed)"
 schemathesis --config-file schemathesis.toml run "$url/openapi.json" \
