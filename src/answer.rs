@@ -5,6 +5,7 @@ use axum::body::{Body, Bytes};
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use std::time::Instant;
+use tokio::sync::OwnedSemaphorePermit;
 
 pub const SERVER_TIMING: HeaderName = HeaderName::from_static("server-timing");
 
@@ -18,6 +19,34 @@ pub struct Encoded {
     /// Values in the table, for the metrics.
     pub values: u64,
 }
+
+/// An answer's share of the memory budget, held until its body has been sent (or dropped).
+pub struct Held {
+    body: Bytes,
+    _memory: OwnedSemaphorePermit,
+}
+
+impl AsRef<[u8]> for Held {
+    fn as_ref(&self) -> &[u8] {
+        &self.body
+    }
+}
+
+impl Encoded {
+    /// Ties the body to `memory`, which is released when the body is gone.
+    pub fn holding(mut self, memory: OwnedSemaphorePermit) -> Encoded {
+        self.body = Bytes::from_owner(Held {
+            body: self.body,
+            _memory: memory,
+        });
+        self
+    }
+}
+
+/// Bytes of answer text per JSON number, at most (`-1.2345678901234567e-308,`).
+pub const JSON_BYTES_PER_NUMBER: u64 = 25;
+/// Room for an answer's metadata.
+pub const METADATA_BYTES: u64 = 64 * 1024;
 
 impl IntoResponse for Encoded {
     fn into_response(self) -> Response {

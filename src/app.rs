@@ -94,6 +94,10 @@ fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
             panic_to_problem,
         ))
         .layer(middleware::map_response(problem_for_bare_errors))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            crate::auth::require_token,
+        ))
         .layer(middleware::from_fn_with_state(state.clone(), observe))
         .with_state(state)
 }
@@ -144,6 +148,15 @@ async fn problem_for_bare_errors(resp: Response) -> Response {
     Response::from_parts(parts, Body::from(body))
 }
 
+/// A client's request id is kept only when it cannot forge log fields: 1 to 128 characters
+/// of letters, digits and `-_.:`; otherwise the server makes its own.
+fn is_clean_request_id(id: &str) -> bool {
+    (1..=128).contains(&id.len())
+        && id
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"-_.:".contains(&b))
+}
+
 /// Request id, one log line and the metrics of every request.
 async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) -> Response {
     let start = Instant::now();
@@ -151,7 +164,7 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
         .headers()
         .get("x-request-id")
         .and_then(|v| v.to_str().ok())
-        .filter(|v| !v.is_empty() && v.len() <= 128)
+        .filter(|v| is_clean_request_id(v))
         .map(str::to_string)
         .unwrap_or_else(|| st.next_request_id());
     // Only matched route templates become labels, so unknown paths cannot grow the registry.

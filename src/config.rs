@@ -13,6 +13,21 @@ pub const DEFAULT_DEADLINE_MS: u64 = 30_000;
 /// Default work limit of `/v1/albedo` and `/v1/lut`, in integrand evaluations (the core's
 /// upper bound): a 1024 × 1024 DFG table with the diffuse channel at the default rule.
 pub const DEFAULT_MAX_TABLE_WORK: u64 = 6_000_000_000;
+/// Default cap on open connections (below the common 20,000 file-descriptor limit, with room
+/// for the process's own files).
+pub const DEFAULT_MAX_CONNECTIONS: usize = 4096;
+/// Default time a client has to send its whole request head, its next body bytes, or to take
+/// the next bytes of an answer (nginx closes such connections after 60 s).
+pub const DEFAULT_IO_TIMEOUT_MS: u64 = 30_000;
+/// Default cap on a request head (nginx: 4 × 8 KB).
+pub const DEFAULT_MAX_HEADER_BYTES: usize = 32 * 1024;
+/// Default time in-flight work gets after SIGTERM before it is cancelled: below the
+/// deployment's 45 s grace period, with room for the drain delay.
+pub const DEFAULT_SHUTDOWN_GRACE_MS: u64 = 30_000;
+/// Default memory the answers in flight may hold at once (their tables and encoded bodies,
+/// until sent): 640 MiB, which with the process's own ~50 MB stays inside the deployment's
+/// 1 GiB limit.
+pub const DEFAULT_MEMORY_BUDGET_BYTES: u64 = 640 * 1024 * 1024;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -66,6 +81,57 @@ pub struct Config {
     )]
     pub drain_delay_ms: u64,
 
+    /// Open connections allowed at once. Beyond it a new connection displaces the oldest
+    /// connection that has no request in flight (a slow or idle client); when every one is
+    /// busy, the new one gets 503 and is closed.
+    #[arg(long, env = "REFLECTANCE_MAX_CONNECTIONS", default_value_t = DEFAULT_MAX_CONNECTIONS, global = true)]
+    pub max_connections: usize,
+
+    /// Milliseconds a client has to send a whole request head (request line and headers);
+    /// the connection is closed past it.
+    #[arg(long, env = "REFLECTANCE_HEADER_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    pub header_timeout_ms: u64,
+
+    /// Milliseconds a request body may stall between two reads (408 past it).
+    #[arg(long, env = "REFLECTANCE_BODY_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    pub body_timeout_ms: u64,
+
+    /// Milliseconds an answer may wait for the client to take its next bytes; the
+    /// connection is closed past it (a client that never reads holds nothing for long).
+    #[arg(long, env = "REFLECTANCE_WRITE_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    pub write_timeout_ms: u64,
+
+    /// Largest request head in bytes (431 beyond).
+    #[arg(long, env = "REFLECTANCE_MAX_HEADER_BYTES", default_value_t = DEFAULT_MAX_HEADER_BYTES, global = true)]
+    pub max_header_bytes: usize,
+
+    /// Bytes the answers in flight may hold at once (tables and encoded bodies until sent).
+    /// A request whose answer alone would exceed it gets 422; one that does not fit now, 503.
+    #[arg(long, env = "REFLECTANCE_MEMORY_BUDGET_BYTES", default_value_t = DEFAULT_MEMORY_BUDGET_BYTES, global = true)]
+    pub memory_budget_bytes: u64,
+
+    /// Milliseconds that in-flight requests get after SIGTERM (after the drain delay) before
+    /// their work is cancelled and the process exits.
+    #[arg(long, env = "REFLECTANCE_SHUTDOWN_GRACE_MS", default_value_t = DEFAULT_SHUTDOWN_GRACE_MS, global = true)]
+    pub shutdown_grace_ms: u64,
+
+    /// A file of bearer tokens, one per line (blank lines and `#` comments skipped). With
+    /// tokens (from here or REFLECTANCE_AUTH_TOKENS), every route but /healthz, /readyz,
+    /// /metrics and /version needs `Authorization: Bearer <token>` (401 otherwise).
+    #[arg(long, env = "REFLECTANCE_AUTH_TOKENS_FILE", global = true)]
+    pub auth_tokens_file: Option<PathBuf>,
+
+    /// Bearer tokens, comma-separated (prefer the environment or the file: flags show in
+    /// process lists).
+    #[arg(
+        long = "auth-token",
+        env = "REFLECTANCE_AUTH_TOKENS",
+        value_delimiter = ',',
+        global = true,
+        hide_env_values = true
+    )]
+    pub auth_tokens: Vec<String>,
+
     /// Log format.
     #[arg(long, env = "REFLECTANCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text, global = true)]
     pub log_format: LogFormat,
@@ -77,6 +143,25 @@ pub struct Config {
 }
 
 impl Config {
+    /// Adds the tokens of `--auth-tokens-file` to `auth_tokens`.
+    pub fn load_auth_tokens(&mut self) -> Result<(), String> {
+        let Some(path) = &self.auth_tokens_file else {
+            return Ok(());
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read the token file {}: {e}", path.display()))?;
+        self.auth_tokens.extend(
+            text.lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with('#'))
+                .map(str::to_string),
+        );
+        if self.auth_tokens.iter().all(|t| t.trim().is_empty()) {
+            return Err(format!("the token file {} holds no token", path.display()));
+        }
+        Ok(())
+    }
+
     pub fn concurrency(&self) -> usize {
         self.max_concurrent
             .unwrap_or_else(|| {
@@ -98,6 +183,15 @@ impl Default for Config {
             deadline_ms: DEFAULT_DEADLINE_MS,
             max_concurrent: None,
             drain_delay_ms: 0,
+            max_connections: DEFAULT_MAX_CONNECTIONS,
+            header_timeout_ms: DEFAULT_IO_TIMEOUT_MS,
+            body_timeout_ms: DEFAULT_IO_TIMEOUT_MS,
+            write_timeout_ms: DEFAULT_IO_TIMEOUT_MS,
+            max_header_bytes: DEFAULT_MAX_HEADER_BYTES,
+            memory_budget_bytes: DEFAULT_MEMORY_BUDGET_BYTES,
+            shutdown_grace_ms: DEFAULT_SHUTDOWN_GRACE_MS,
+            auth_tokens_file: None,
+            auth_tokens: Vec::new(),
             log_format: LogFormat::Text,
             addr_file: None,
         }

@@ -1,16 +1,18 @@
-//! The one way a table request comes in: [`TableRequest`] reads the body under the body
-//! limit, checks the content type, picks the answer format among those the endpoint offers
-//! (`?format=`, then `Accept`) and parses the JSON into the endpoint's typed request. Syntax
+//! The one way a table request comes in: [`TableRequest`] refuses a declared length over
+//! the body limit, checks the content type, picks the answer format among those the endpoint offers
+//! (`?format=`, then `Accept`), reads the body under the limit and the stall timeout, and parses the JSON into the endpoint's typed request. Syntax
 //! errors are 400, shape errors 422 with a JSON Pointer at the field.
 
 use crate::format::{self, Format};
 use crate::problem::Problem;
 use crate::state::SharedState;
-use axum::body::Bytes;
+use axum::body::Body;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap};
 use brdf::request::escape_token;
+use http_body_util::BodyExt;
 use serde::de::DeserializeOwned;
+use std::time::Duration;
 
 /// A request body type and the endpoint that takes it.
 pub trait Endpoint: DeserializeOwned {
@@ -36,25 +38,67 @@ impl<T: Endpoint> FromRequest<SharedState> for TableRequest<T> {
 }
 
 async fn extract<T: Endpoint>(req: Request, st: &SharedState) -> Result<TableRequest<T>, Problem> {
-    let content_type = check_content_type(req.headers());
-    let format = format::choose(T::PATH, T::FORMATS, req.uri().query(), req.headers());
-    let body = Bytes::from_request(req, st).await.map_err(|rej| {
-        if rej.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            Problem::new(
-                "payload-too-large",
-                format!(
-                    "the request body is larger than the limit of {} bytes (--max-body-bytes / REFLECTANCE_MAX_BODY_BYTES)",
-                    st.config.max_body_bytes
-                ),
-            )
-        } else {
-            Problem::new("bad-request", rej.body_text())
-        }
-    })?;
-    content_type?;
-    let format = format?;
+    // Everything the head tells is checked before the body is read, so a body that will be
+    // refused is never waited for (and `Expect: 100-continue` gets no 100 Continue).
+    let limit = st.config.max_body_bytes;
+    if content_length(req.headers()).is_some_and(|n| n > limit as u64) {
+        return Err(too_large(limit));
+    }
+    check_content_type(req.headers())?;
+    let format = format::choose(T::PATH, T::FORMATS, req.uri().query(), req.headers())?;
+    let stall = Duration::from_millis(st.config.body_timeout_ms.max(1));
+    let body = read_body(req.into_body(), limit, stall).await?;
     let body = parse_json_body(&body)?;
     Ok(TableRequest { format, body })
+}
+
+fn content_length(headers: &HeaderMap) -> Option<u64> {
+    headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse().ok())
+}
+
+fn too_large(limit: usize) -> Problem {
+    Problem::new(
+        "payload-too-large",
+        format!(
+            "the request body is larger than the limit of {limit} bytes (--max-body-bytes / REFLECTANCE_MAX_BODY_BYTES)"
+        ),
+    )
+}
+
+/// The whole body, at most `limit` bytes (413 beyond), each read within `stall` (408 past
+/// it: a client that stops sending loses its request, not the server its memory).
+async fn read_body(mut body: Body, limit: usize, stall: Duration) -> Result<Vec<u8>, Problem> {
+    let mut out = Vec::new();
+    loop {
+        let frame = match tokio::time::timeout(stall, body.frame()).await {
+            Err(_) => {
+                return Err(Problem::new(
+                    "request-timeout",
+                    format!(
+                        "the request body stalled for {} ms (--body-timeout-ms / REFLECTANCE_BODY_TIMEOUT_MS)",
+                        stall.as_millis()
+                    ),
+                ))
+            }
+            Ok(None) => return Ok(out),
+            Ok(Some(Err(e))) => {
+                return Err(Problem::new(
+                    "bad-request",
+                    format!("the request body could not be read: {e}"),
+                ))
+            }
+            Ok(Some(Ok(frame))) => frame,
+        };
+        if let Ok(data) = frame.into_data() {
+            if out.len() + data.len() > limit {
+                return Err(too_large(limit));
+            }
+            out.extend_from_slice(&data);
+        }
+    }
 }
 
 fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {

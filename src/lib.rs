@@ -4,11 +4,14 @@
 
 pub mod answer;
 pub mod app;
+pub mod auth;
 pub mod cli;
 pub mod config;
+pub mod connections;
 pub mod encode;
 pub mod extract;
 pub mod format;
+pub mod listener;
 pub mod metrics;
 pub mod openapi;
 pub mod pool;

@@ -32,6 +32,8 @@ pub struct Metrics {
     pub shed: AtomicU64,
     /// Requests that ran past their deadline.
     pub deadline_exceeded: AtomicU64,
+    /// Jobs whose work was cancelled (deadline, client gone, shutdown).
+    pub cancelled: AtomicU64,
     /// Evaluations running now.
     pub in_flight: AtomicI64,
 }
@@ -119,6 +121,11 @@ impl Metrics {
                 "reflectance_deadline_exceeded_total",
                 "Requests that ran past their deadline (503).",
                 self.deadline_exceeded.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_jobs_cancelled_total",
+                "Jobs whose work was stopped before it finished (deadline, client gone, shutdown).",
+                self.cancelled.load(Ordering::Relaxed),
             ),
         ];
         for (name, help, v) in counters {

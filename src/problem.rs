@@ -30,14 +30,19 @@ pub struct Problem {
     pub eval_ms: Option<f64>,
 }
 
+/// The most field errors one problem lists.
+pub const MAX_ERRORS: usize = 100;
+
 /// The problem types this service uses: `(slug, status, title)`. The `type` member is
 /// `urn:reflectance:problem:<slug>`; `openapi/openapi.json` lists the same slugs.
 pub const KINDS: &[(&str, u16, &str)] = &[
     ("malformed-json", 400, "Malformed JSON"),
     ("bad-request", 400, "Bad request"),
+    ("unauthorized", 401, "Unauthorized"),
     ("not-found", 404, "Not found"),
     ("method-not-allowed", 405, "Method not allowed"),
     ("not-acceptable", 406, "Not acceptable"),
+    ("request-timeout", 408, "Request timeout"),
     ("payload-too-large", 413, "Payload too large"),
     ("unsupported-media-type", 415, "Unsupported media type"),
     ("validation", 422, "Invalid request"),
@@ -67,12 +72,18 @@ impl Problem {
         }
     }
 
-    /// A 422 listing the offending fields.
-    pub fn validation(errors: Vec<FieldError>) -> Problem {
+    /// A 422 listing the offending fields (at most [`MAX_ERRORS`] of them, so that no
+    /// request can make its own answer large).
+    pub fn validation(mut errors: Vec<FieldError>) -> Problem {
         let detail = match errors.as_slice() {
             [one] => format!("{}: {}", one.pointer, one.detail),
+            many if many.len() > MAX_ERRORS => format!(
+                "{} fields are invalid; the first {MAX_ERRORS} are listed in `errors`",
+                many.len()
+            ),
             many => format!("{} fields are invalid; see `errors`", many.len()),
         };
+        errors.truncate(MAX_ERRORS);
         Problem {
             errors,
             ..Problem::new("validation", detail)
@@ -112,9 +123,11 @@ impl Problem {
         let code = status.as_u16();
         let slug = match code {
             400 => "bad-request",
+            401 => "unauthorized",
             404 => "not-found",
             405 => "method-not-allowed",
             406 => "not-acceptable",
+            408 => "request-timeout",
             413 => "payload-too-large",
             415 => "unsupported-media-type",
             422 => "validation",

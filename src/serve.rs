@@ -2,6 +2,7 @@
 
 use crate::app::router;
 use crate::config::{Config, LogFormat};
+use crate::listener::Ended;
 use crate::state::AppState;
 use std::io::{IsTerminal, Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -48,10 +49,18 @@ pub fn run(config: Config) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    rt.block_on(serve(config))
+    let code = rt.block_on(serve(config));
+    // Whatever is still running (only after the grace period ran out) is dropped: its
+    // handlers' cancel flags stop the core's work, and the process does not wait for it.
+    rt.shutdown_timeout(Duration::from_millis(200));
+    code
 }
 
-async fn serve(config: Config) -> ExitCode {
+async fn serve(mut config: Config) -> ExitCode {
+    if let Err(e) = config.load_auth_tokens() {
+        tracing::error!(error = %e, "cannot start");
+        return ExitCode::FAILURE;
+    }
     let listener = match tokio::net::TcpListener::bind(config.addr).await {
         Ok(l) => l,
         Err(e) => {
@@ -67,6 +76,9 @@ async fn serve(config: Config) -> ExitCode {
         max_evaluations = config.max_evaluations,
         deadline_ms = config.deadline_ms,
         max_concurrent = config.concurrency(),
+        max_connections = config.max_connections,
+        memory_budget_bytes = config.memory_budget_bytes,
+        auth = !config.auth_tokens.is_empty(),
         models = brdf::models::MODELS.len(),
         "listening on http://{bound}"
     );
@@ -93,19 +105,16 @@ async fn serve(config: Config) -> ExitCode {
         );
         tokio::time::sleep(drain_delay).await;
     };
-    let result = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await;
-    match result {
-        Ok(()) => {
-            tracing::info!("drained; exiting");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            tracing::error!(error = %e, "server error");
-            ExitCode::FAILURE
-        }
+    let grace = Duration::from_millis(config.shutdown_grace_ms);
+    match crate::listener::serve(listener, app, state, shutdown, grace).await {
+        Ended::Drained => tracing::info!("drained; exiting"),
+        Ended::GraceElapsed { open } => tracing::warn!(
+            open_connections = open,
+            grace_ms = config.shutdown_grace_ms,
+            "grace period over: work in flight cancelled; exiting"
+        ),
     }
+    ExitCode::SUCCESS
 }
 
 async fn shutdown_signal() {

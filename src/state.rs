@@ -2,19 +2,27 @@
 //! draining flag.
 
 use crate::config::Config;
+use crate::connections::Connections;
 use crate::metrics::Metrics;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::Semaphore;
 
+/// The memory budget is counted in units of this many bytes (a semaphore's permits).
+pub const MEMORY_UNIT: u64 = 1024;
+
 pub struct AppState {
     pub config: Config,
     pub metrics: Metrics,
     /// One permit per evaluation allowed to run at once.
     pub slots: Arc<Semaphore>,
+    /// The memory budget of answers in flight, in [`MEMORY_UNIT`]s.
+    pub memory: Arc<Semaphore>,
     /// Set on SIGTERM/Ctrl-C: `/readyz` answers 503 from then on.
     pub draining: AtomicBool,
+    /// The open connections (the listener admits them).
+    pub connections: Arc<Connections>,
     next_id: AtomicU64,
 }
 
@@ -23,12 +31,15 @@ pub type SharedState = Arc<AppState>;
 impl AppState {
     pub fn new(config: Config) -> SharedState {
         let slots = Arc::new(Semaphore::new(config.concurrency()));
+        let units = (config.memory_budget_bytes / MEMORY_UNIT).min(Semaphore::MAX_PERMITS as u64);
         Arc::new(AppState {
-            config,
+            memory: Arc::new(Semaphore::new(units as usize)),
             metrics: Metrics::default(),
             slots,
             draining: AtomicBool::new(false),
+            connections: Connections::new(config.max_connections),
             next_id: AtomicU64::new(1),
+            config,
         })
     }
 

@@ -3,11 +3,11 @@
 //! encoders: JSON (values, errors and metadata), `.npy` and raw bytes (metadata in headers).
 
 use super::{admit_table_work, count_table_values};
-use crate::answer::{ms_since, Encoded};
+use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, npy};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
-use crate::pool::{self, Failure, Placement};
+use crate::pool::{self, Failure, Lane, Placement};
 use crate::problem::Problem;
 use crate::progress::Progress;
 use crate::state::SharedState;
@@ -37,24 +37,50 @@ pub async fn albedo(
         "/accuracy",
         "these points at this accuracy",
     )?;
+    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/theta_o")
+        .map_err(|p| p.timed(0.0))?;
     let dtype = body.dtype;
     let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
     progress.total.store(job.points(), Ordering::Relaxed);
     let started = Instant::now();
-    let encoded = pool::run(&st, AlbedoRequest::PATH, Placement::Pool, move |cancel| {
-        let t0 = Instant::now();
-        let table = job
-            .run_with_progress(cancel, &progress.done)
-            .map_err(|e| match e {
-                brdf::EvalError::Cancelled => Failure::Cancelled,
-                other => encode::failed(&other.to_string()),
-            })?;
-        encode_albedo(table, dtype, format, ms_since(t0))
-    })
+    let encoded = pool::run(
+        &st,
+        AlbedoRequest::PATH,
+        Placement::Pool(Lane::Batch),
+        move |cancel| {
+            let t0 = Instant::now();
+            let table = job
+                .run_with_progress(cancel, &progress.done)
+                .map_err(|e| match e {
+                    brdf::EvalError::Cancelled => Failure::Cancelled,
+                    other => encode::failed(&other.to_string()),
+                })?;
+            encode_albedo(table, dtype, format, ms_since(t0))
+        },
+    )
     .await
     .map_err(|p| p.timed(ms_since(started)))?;
     count_table_values(&st, &encoded);
-    Ok(encoded)
+    Ok(encoded.holding(memory))
+}
+
+/// The most bytes the answer holds: values, errors and the axes, and their text for JSON.
+fn answer_bytes(req: &AlbedoRequest, format: Format) -> u64 {
+    let points = req
+        .theta_o
+        .len()
+        .max(1)
+        .saturating_mul(req.phi_o.as_ref().map_or(1, |a| a.len().max(1)));
+    let values = points.saturating_mul(3);
+    let encoded = match format {
+        Format::Json => (2 * values + points).saturating_mul(JSON_BYTES_PER_NUMBER),
+        _ => values.saturating_mul(4),
+    };
+    values
+        .saturating_mul(16)
+        .saturating_add(points.saturating_mul(16))
+        .saturating_add(encoded)
+        .saturating_add(METADATA_BYTES)
 }
 
 #[derive(Serialize)]

@@ -7,11 +7,11 @@
 //! field), take an evaluation slot or shed (503), then evaluate and encode under the
 //! deadline (503 past it, with the core's work cancelled).
 
-use crate::answer::{ms_since, Encoded};
+use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, all_finite, merl, npy, JsonValues, PodBytes, TableElement};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
-use crate::pool::{self, Failure, Placement};
+use crate::pool::{self, Failure, Lane, Placement};
 use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use axum::body::Bytes;
@@ -35,11 +35,13 @@ pub async fn evaluate(
     State(st): State<SharedState>,
     TableRequest { format, body }: TableRequest<EvaluateRequest>,
 ) -> Result<Encoded, Problem> {
+    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")
+        .map_err(|p| p.timed(0.0))?;
     let job = admit(&st, format, body).map_err(|p| p.timed(0.0))?;
     let placement = if job.directions.len() <= INLINE_PAIRS {
         Placement::Inline
     } else {
-        Placement::Pool
+        Placement::Pool(Lane::Interactive)
     };
     let started = Instant::now();
     let encoded = pool::run(&st, "evaluation", placement, move |cancel| {
@@ -50,7 +52,25 @@ pub async fn evaluate(
     st.metrics
         .evaluations
         .fetch_add(encoded.values, Ordering::Relaxed);
-    Ok(encoded)
+    Ok(encoded.holding(memory))
+}
+
+/// The most bytes the answer holds: the evaluated table and, for JSON, its text.
+fn answer_bytes(req: &EvaluateRequest, format: Format) -> u64 {
+    let values = req.pairs().saturating_mul(3);
+    let element = req
+        .dtype
+        .as_deref()
+        .and_then(Dtype::parse)
+        .map_or(8, |d| d.size() as u64);
+    let per_value = match format {
+        Format::Json => element + JSON_BYTES_PER_NUMBER,
+        Format::Merl => 16,
+        _ => element,
+    };
+    values
+        .saturating_mul(per_value)
+        .saturating_add(METADATA_BYTES)
 }
 
 /// The work limit first (nothing is validated or allocated for a refused request), then the

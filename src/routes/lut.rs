@@ -3,11 +3,11 @@
 //! metadata), `.npy`, raw bytes (metadata in headers) and OpenEXR (metadata as attributes).
 
 use super::{admit_table_work, count_table_values};
-use crate::answer::{ms_since, Encoded};
+use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, exr, npy, JsonValues};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
-use crate::pool::{self, Failure, Placement};
+use crate::pool::{self, Failure, Lane, Placement};
 use crate::problem::Problem;
 use crate::progress::Progress;
 use crate::state::SharedState;
@@ -37,23 +37,47 @@ pub async fn lut(
         "/size",
         "a table of this size and accuracy",
     )?;
+    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/size")
+        .map_err(|p| p.timed(0.0))?;
     let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
     progress.total.store(job.rows(), Ordering::Relaxed);
     let started = Instant::now();
-    let encoded = pool::run(&st, LutRequest::PATH, Placement::Pool, move |cancel| {
-        let t0 = Instant::now();
-        let table = job
-            .run_with_progress(cancel, &progress.done)
-            .map_err(|e| match e {
-                LutError::Cancelled => Failure::Cancelled,
-                LutError::Model(m) => Failure::Problem(Problem::field("/roughness", m)),
-            })?;
-        encode_lut(table, format, ms_since(t0))
-    })
+    let encoded = pool::run(
+        &st,
+        LutRequest::PATH,
+        Placement::Pool(Lane::Batch),
+        move |cancel| {
+            let t0 = Instant::now();
+            let table = job
+                .run_with_progress(cancel, &progress.done)
+                .map_err(|e| match e {
+                    LutError::Cancelled => Failure::Cancelled,
+                    LutError::Model(m) => Failure::Problem(Problem::field("/roughness", m)),
+                })?;
+            encode_lut(table, format, ms_since(t0))
+        },
+    )
     .await
     .map_err(|p| p.timed(ms_since(started)))?;
     count_table_values(&st, &encoded);
-    Ok(encoded)
+    Ok(encoded.holding(memory))
+}
+
+/// The most bytes the answer holds: the f32 table, its copy in the file's form, the text of
+/// JSON, the per-row metadata.
+fn answer_bytes(req: &LutRequest, format: Format) -> u64 {
+    let side = |n: u64| n.min(brdf::lut::MAX_SIZE);
+    let (w, h) = match req.size.as_deref() {
+        Some([n]) => (side(*n), side(*n)),
+        Some([w, h]) => (side(*w), side(*h)),
+        _ => (128, 128),
+    };
+    let values = w * h * 3;
+    let per_value = match format {
+        Format::Json => 4 + JSON_BYTES_PER_NUMBER,
+        _ => 12,
+    };
+    values * per_value + h * 256 + METADATA_BYTES
 }
 
 #[derive(Serialize)]

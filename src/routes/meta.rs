@@ -43,12 +43,47 @@ pub async fn readyz(State(st): State<SharedState>) -> Response {
 }
 
 pub async fn metrics(State(st): State<SharedState>) -> Response {
+    let mut text = st.metrics.render();
+    let conns = &st.connections;
+    let budget_units = st.config.memory_budget_bytes / crate::state::MEMORY_UNIT;
+    let held = budget_units.saturating_sub(st.memory.available_permits() as u64)
+        * crate::state::MEMORY_UNIT;
+    for (name, kind, help, value) in [
+        (
+            "reflectance_connections_open",
+            "gauge",
+            "Connections open now.",
+            conns.len() as u64,
+        ),
+        (
+            "reflectance_connections_displaced_total",
+            "counter",
+            "Idle or slow connections closed to make room at the connection cap.",
+            conns.displaced.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_connections_refused_total",
+            "counter",
+            "Connections refused (503) because every open one was busy.",
+            conns.refused.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_answer_memory_bytes",
+            "gauge",
+            "Bytes of the memory budget held by answers in flight.",
+            held,
+        ),
+    ] {
+        text.push_str(&format!(
+            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {value}\n"
+        ));
+    }
     (
         [(
             header::CONTENT_TYPE,
             "text/plain; version=0.0.4; charset=utf-8",
         )],
-        st.metrics.render(),
+        text,
     )
         .into_response()
 }

@@ -9,6 +9,9 @@ use crate::params::{ParamInput, Params};
 use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 
+/// The most mistakes of one list that a request's answer names.
+pub const MAX_LISTED_ERRORS: usize = 20;
+
 /// Escapes one JSON Pointer reference token (RFC 6901: `~` → `~0`, `/` → `~1`).
 pub fn escape_token(token: &str) -> String {
     token.replace('~', "~0").replace('/', "~1")
@@ -65,10 +68,23 @@ pub fn resolve_components(
         return info.all_components();
     }
     let mut set = Components::NONE;
+    let mut listed = 0;
     for (i, name) in list.iter().enumerate() {
+        if listed == MAX_LISTED_ERRORS {
+            // A hostile list of a million names gets a bounded answer (and bounded work).
+            errors.push(FieldError::new(
+                "/components",
+                format!(
+                    "{} names in all; only the first mistakes are listed",
+                    list.len()
+                ),
+            ));
+            break;
+        }
         match Component::from_name(name).filter(|c| info.components.contains(c)) {
             Some(c) => set = set.with(c),
             None => {
+                listed += 1;
                 let names: Vec<&str> = info.components.iter().map(|c| c.name()).collect();
                 errors.push(FieldError::new(
                     format!("/components/{i}"),
