@@ -1,0 +1,74 @@
+//! Shared pieces of every picture: panel grids, caption lines, fonts and colours.
+
+use crate::render::draw_error;
+use crate::text::FONT_FAMILY;
+use crate::PlotError;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// Ten distinct line colours (the Tableau 10 palette); layer or angle k uses `PALETTE[k % 10]`.
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// Grid lines and rings.
+pub const GRID: RGBColor = RGBColor(200, 200, 200);
+/// The frame of a polar plot (its outer ring and baseline).
+pub const FRAME: RGBColor = RGBColor(90, 90, 90);
+
+pub const TITLE_SIZE: f64 = 20.0;
+pub const SUBTITLE_SIZE: f64 = 15.0;
+pub const LABEL_SIZE: f64 = 15.0;
+pub const TICK_SIZE: f64 = 13.0;
+
+pub fn font(size: f64) -> TextStyle<'static> {
+    (FONT_FAMILY, size).into_font().color(&BLACK)
+}
+
+/// Columns and rows for `n` panels: at most five columns.
+pub fn grid(n: usize) -> (usize, usize) {
+    let n = n.max(1);
+    let cols = match n {
+        1..=3 => n,
+        4 => 2,
+        5..=6 => 3,
+        _ => 5,
+    };
+    (cols, n.div_ceil(cols))
+}
+
+/// A caption line: text and font size.
+pub type Line = (String, f64);
+
+/// Draws `lines` centred at the top of `area` and returns the area below them.
+pub fn captioned<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lines: &[Line],
+) -> Result<DrawingArea<DB, Shift>, PlotError> {
+    let (w, _) = area.dim_in_pixel();
+    let mut y = 6i32;
+    for (text, size) in lines {
+        let style = font(*size).pos(Pos::new(HPos::Center, VPos::Top));
+        area.draw_text(text, &style, (w as i32 / 2, y))
+            .map_err(draw_error)?;
+        y += (*size * 1.05).ceil() as i32 + 2;
+    }
+    let (_, below) = area.split_vertically(y + 4);
+    Ok(below)
+}
+
+/// About how many characters of `size` fit in `width` pixels (DejaVu Sans averages a little
+/// over half an em per character).
+pub fn chars_in(width: u32, size: f64) -> usize {
+    ((width as f64) / (size * 0.5)).max(10.0) as usize
+}
