@@ -53,7 +53,11 @@ pub fn sample_angle(k: usize) -> f64 {
 }
 
 /// Samples every curve; `cancel` is polled between curves.
-pub fn sample(job: &PlotJob, theta_i: &[f64], cancel: &AtomicBool) -> Result<Vec<Curve>, PlotError> {
+pub fn sample(
+    job: &PlotJob,
+    theta_i: &[f64],
+    cancel: &AtomicBool,
+) -> Result<Vec<Curve>, PlotError> {
     let mut curves = Vec::new();
     for (l, layer) in job.layers.iter().enumerate() {
         for (t, &ti) in theta_i.iter().enumerate() {
@@ -90,7 +94,11 @@ impl ValueAxis {
     /// From the request's range or the data: linear [0, a nice ceiling of the largest value];
     /// log from the decade above the largest value down four decades.
     pub fn new(scale: Scale, range: Option<[f64; 2]>, max: f64) -> ValueAxis {
-        let max = if max.is_finite() && max > 0.0 { max } else { 1.0 };
+        let max = if max.is_finite() && max > 0.0 {
+            max
+        } else {
+            1.0
+        };
         let (lo, hi) = match (range, scale) {
             (Some([lo, hi]), _) => (lo, hi),
             (None, Scale::Linear) => (0.0, nice_ceil(max)),
@@ -177,7 +185,10 @@ impl LobePicture<'_> {
             head.push_str(&format!(" ({c})"));
         }
         let mut lines = vec![(head, layout::TITLE_SIZE)];
-        for l in text::wrap(&layer.params_text, layout::chars_in(width, layout::SUBTITLE_SIZE)) {
+        for l in text::wrap(
+            &layer.params_text,
+            layout::chars_in(width, layout::SUBTITLE_SIZE),
+        ) {
             lines.push((l, layout::SUBTITLE_SIZE));
         }
         lines
@@ -249,20 +260,29 @@ impl LobePicture<'_> {
         for &t in ticks.iter().filter(|t| **t < axis.hi * (1.0 - 1e-9)) {
             let rad = axis.map(t);
             if rad > 0.0 {
-                chart.draw_series(LineSeries::new(arc(rad), grid)).map_err(draw_error)?;
+                chart
+                    .draw_series(LineSeries::new(arc(rad), grid))
+                    .map_err(draw_error)?;
             }
         }
         for deg in (-90i32..=90).step_by(30) {
             let a = (deg as f64).to_radians();
             chart
-                .draw_series(LineSeries::new([(0.0, 0.0), (r * a.sin(), r * a.cos())], grid))
+                .draw_series(LineSeries::new(
+                    [(0.0, 0.0), (r * a.sin(), r * a.cos())],
+                    grid,
+                ))
                 .map_err(draw_error)?;
             let anchor = match deg {
                 d if d < 0 => HPos::Right,
                 0 => HPos::Center,
                 _ => HPos::Left,
             };
-            let v = if deg.abs() == 90 { VPos::Center } else { VPos::Bottom };
+            let v = if deg.abs() == 90 {
+                VPos::Center
+            } else {
+                VPos::Bottom
+            };
             let label = if deg < 0 {
                 format!("−{}°", -deg)
             } else {
@@ -278,7 +298,9 @@ impl LobePicture<'_> {
         }
         // The frame: the outer ring at the axis maximum and the baseline (the surface).
         let frame = ShapeStyle::from(&FRAME).stroke_width(1);
-        chart.draw_series(LineSeries::new(arc(r), frame)).map_err(draw_error)?;
+        chart
+            .draw_series(LineSeries::new(arc(r), frame))
+            .map_err(draw_error)?;
         chart
             .draw_series(LineSeries::new([(-r, 0.0), (r, 0.0)], frame))
             .map_err(draw_error)?;
@@ -345,9 +367,8 @@ impl LobePicture<'_> {
                 .draw_series(DashedLineSeries::new(pts, on, off, style))
                 .map_err(draw_error)?
         };
-        anno.label(self.legend_of(c)).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 22, y)], legend_style)
-        });
+        anno.label(self.legend_of(c))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], legend_style));
         Ok(())
     }
 
@@ -483,7 +504,10 @@ impl Picture for LobePicture<'_> {
                 "Lobes in the plane of incidence".to_string(),
                 layout::TITLE_SIZE,
             )];
-            for l in text::wrap(&names.join(", "), layout::chars_in(w, layout::SUBTITLE_SIZE)) {
+            for l in text::wrap(
+                &names.join(", "),
+                layout::chars_in(w, layout::SUBTITLE_SIZE),
+            ) {
                 lines.push((l, layout::SUBTITLE_SIZE));
             }
             lines.push((

@@ -100,7 +100,10 @@ impl LutPicture<'_> {
             .configure_mesh()
             .light_line_style(WHITE)
             .bold_line_style(GRID)
-            .x_desc(format!("roughness coordinate r ({})", mapping_text(self.job)))
+            .x_desc(format!(
+                "roughness coordinate r ({})",
+                mapping_text(self.job)
+            ))
             .y_desc("E_avg = 2 ∫ E(μ) μ dμ (unitless)")
             .x_label_formatter(&|v| number(*v, 3))
             .y_label_formatter(&|v| number(*v, 3))
@@ -140,7 +143,11 @@ impl Picture for LutPicture<'_> {
         let (panels, bar) = body.split_horizontally(bw as i32 - 110);
         let (width, height) = (self.job.width, self.job.height);
         let channels = self.table.channels.len();
-        let max = self.table.values.iter().fold(0.0f64, |m, v| m.max(*v as f64));
+        let max = self
+            .table
+            .values
+            .iter()
+            .fold(0.0f64, |m, v| m.max(*v as f64));
         let axis = ValueAxis::new(self.scale, self.range, max);
         let x = coordinates(self.job.texel, width);
         let y = coordinates(self.job.texel, height);

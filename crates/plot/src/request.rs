@@ -162,9 +162,10 @@ pub const MAX_CELLS_PER_AXIS: u64 = 2048;
 /// Samples of θo per lobe curve (0.5° apart, see [`crate::lobe::sample_angle`]).
 pub const LOBE_SAMPLES: usize = 360;
 
-/// Where a layer's values come from. `Model` is the only source today; a `Measured` variant
-/// (a MERL table looked up per direction pair) is the extension point for fit-vs-measurement
-/// overlays: everything downstream only calls [`Layer::value`].
+/// Where a layer's values come from. `Model` is the only source today. A `Measured` variant
+/// (a MERL table looked up per direction pair, for fit-against-measurement overlays) is the
+/// extension point: the views only call [`Layer::value`] (lobes) and [`Layer::table`]
+/// (slices), so adding it means one arm in each of those and one in validation.
 pub enum LayerSource {
     Model(Resolved),
 }
@@ -185,6 +186,27 @@ impl Layer {
     pub fn value(&self, wi: glam::DVec3, wo: glam::DVec3) -> [f64; 3] {
         match &self.source {
             LayerSource::Model(r) => brdf::eval_pair(r.brdf.as_ref(), wi, wo, r.components),
+        }
+    }
+
+    /// A whole direction set, channels last (the batch driver: horizon, floor, threads);
+    /// `cancel` is polled between chunks.
+    pub fn table(
+        &self,
+        directions: &brdf::Directions,
+        cancel: &std::sync::atomic::AtomicBool,
+    ) -> Result<Vec<f64>, brdf::EvalError> {
+        match &self.source {
+            LayerSource::Model(r) => {
+                let options = brdf::EvalOptions {
+                    components: r.components,
+                    cosine_weighted: false,
+                    precision: brdf::Precision::Reference,
+                };
+                let mut out = vec![0.0f64; 3 * directions.len()];
+                brdf::evaluate_into(r.brdf.as_ref(), directions, &options, &mut out, cancel)?;
+                Ok(out)
+            }
         }
     }
 
@@ -409,7 +431,12 @@ impl PlotRequest {
         }
         let view = match self.view {
             View::Lobe => {
-                only("directions", self.directions.is_some(), "`slice`", &mut errors);
+                only(
+                    "directions",
+                    self.directions.is_some(),
+                    "`slice`",
+                    &mut errors,
+                );
                 only("lut", self.lut.is_some(), "`lut`", &mut errors);
                 let theta_i = self.theta_i_or_default();
                 if theta_i.is_empty() {
@@ -453,8 +480,18 @@ impl PlotRequest {
             }
             View::Lut => {
                 only("theta_i", self.theta_i.is_some(), "`lobe`", &mut errors);
-                only("directions", self.directions.is_some(), "`slice`", &mut errors);
-                only("axes", self.axes.is_some(), "`lobe` and `slice`", &mut errors);
+                only(
+                    "directions",
+                    self.directions.is_some(),
+                    "`slice`",
+                    &mut errors,
+                );
+                only(
+                    "axes",
+                    self.axes.is_some(),
+                    "`lobe` and `slice`",
+                    &mut errors,
+                );
                 for (field, present) in [
                     ("model", self.model.is_some()),
                     ("layers", self.layers.is_some()),

@@ -9,7 +9,6 @@ use crate::request::{PlotJob, SliceJob};
 use crate::text::{self, degrees};
 use crate::PlotError;
 use brdf::directions::{Axis, DirectionsInput, IsotropicGridInput, RusinkiewiczInput};
-use brdf::{EvalOptions, Precision};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::sync::atomic::AtomicBool;
@@ -66,26 +65,23 @@ pub fn sample(
     let dirs = plane(slice)?;
     let shape = dirs.shape();
     if shape.len() != 3 {
-        return Err(PlotError::Draw("slice plane is not a 3-axis grid".to_string()));
+        return Err(PlotError::Draw(
+            "slice plane is not a 3-axis grid".to_string(),
+        ));
     }
     let strides = [shape[1] * shape[2], shape[2], 1];
     let (nx, ny) = (shape[slice.x], shape[slice.y]);
     let mut out = Vec::new();
     for layer in &job.layers {
-        let crate::request::LayerSource::Model(r) = &layer.source;
-        let options = EvalOptions {
-            components: r.components,
-            cosine_weighted: false,
-            precision: Precision::Reference,
-        };
-        let mut table = vec![0.0f64; 3 * dirs.len()];
-        brdf::evaluate_into(r.brdf.as_ref(), &dirs, &options, &mut table, cancel)
-            .map_err(PlotError::Eval)?;
+        let table = layer.table(&dirs, cancel).map_err(PlotError::Eval)?;
         let mut values = Vec::with_capacity(nx * ny);
         for iy in 0..ny {
             for ix in 0..nx {
                 let i = ix * strides[slice.x] + iy * strides[slice.y];
-                values.push(job.channel.of([table[3 * i], table[3 * i + 1], table[3 * i + 2]]));
+                values.push(
+                    job.channel
+                        .of([table[3 * i], table[3 * i + 1], table[3 * i + 2]]),
+                );
             }
         }
         out.push(HeatData {
@@ -128,7 +124,10 @@ impl Picture for SlicePicture<'_> {
                 format!("{}{comps}: {} slice at {fixed}", layer.name, s.kind),
                 layout::TITLE_SIZE,
             ));
-            for l in text::wrap(&layer.params_text, layout::chars_in(w, layout::SUBTITLE_SIZE)) {
+            for l in text::wrap(
+                &layer.params_text,
+                layout::chars_in(w, layout::SUBTITLE_SIZE),
+            ) {
                 lines.push((l, layout::SUBTITLE_SIZE));
             }
         } else {

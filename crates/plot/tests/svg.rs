@@ -193,11 +193,16 @@ fn theta_o(k: usize, n: usize) -> f64 {
 
 #[test]
 fn lambert_lobe_on_a_linear_polar_plot_is_a_circle_of_radius_albedo_over_pi() {
-    let s = svg(r#"{"model": "lambert", "params": {"albedo": 0.5}, "theta_i": [0.7853981633974483],
-                    "range": [0, 0.2], "size": [900, 700]}"#);
+    let s = svg(
+        r#"{"model": "lambert", "params": {"albedo": 0.5}, "theta_i": [0.7853981633974483],
+                    "range": [0, 0.2], "size": [900, 700]}"#,
+    );
     let doc = roxmltree::Document::parse(&s).expect("XML");
     let ((cx, cy), frame_px) = frame(&doc);
-    assert!(frame_px > 200.0, "a frame large enough to measure: {frame_px}");
+    assert!(
+        frame_px > 200.0,
+        "a frame large enough to measure: {frame_px}"
+    );
     // Closed form: f = albedo/π for every pair above the horizon; the frame is range[1].
     let expected = frame_px * (0.5 / PI) / 0.2;
     let pts = curve(&doc);

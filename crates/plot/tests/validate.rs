@@ -39,7 +39,14 @@ fn every_error_is_reported_at_once() {
     );
     assert_eq!(
         p,
-        ["/size/0", "/range", "/theta_i/1", "/theta_i/2", "/axes", "/model"]
+        [
+            "/size/0",
+            "/range",
+            "/theta_i/1",
+            "/theta_i/2",
+            "/axes",
+            "/model"
+        ]
     );
 }
 
@@ -82,8 +89,9 @@ fn unknown_fields_are_refused_by_the_parser() {
 fn work_grows_with_what_is_drawn() {
     let req = |json: &str| serde_json::from_str::<plot::PlotRequest>(json).expect("parses");
     let one = req(r#"{"model": "ward", "theta_i": [0.1]}"#).max_work();
-    let six = req(r#"{"layers": [{"model": "ward"}, {"model": "lambert"}], "theta_i": [0.1, 0.2, 0.3]}"#)
-        .max_work();
+    let six =
+        req(r#"{"layers": [{"model": "ward"}, {"model": "lambert"}], "theta_i": [0.1, 0.2, 0.3]}"#)
+            .max_work();
     assert_eq!(one, plot::request::LOBE_SAMPLES as u64);
     assert_eq!(six, 6 * one);
     let slice = req(
@@ -97,8 +105,7 @@ fn work_grows_with_what_is_drawn() {
 
 #[test]
 fn a_raised_cancel_flag_stops_the_work() {
-    let request: plot::PlotRequest =
-        serde_json::from_str(r#"{"model": "ward"}"#).expect("parses");
+    let request: plot::PlotRequest = serde_json::from_str(r#"{"model": "ward"}"#).expect("parses");
     let job = request.validate().map_err(|e| e.len()).expect("valid");
     let cancel = AtomicBool::new(true);
     assert_eq!(
