@@ -66,6 +66,21 @@ pub fn colour(axis: &ValueAxis, v: f64) -> RGBColor {
     ViridisRGB.get_color(t as f32)
 }
 
+/// The pixel size of a plotting area; an empty one means the picture is too small for its
+/// axes (validation keeps panels large enough, so this is a defect, reported as such).
+fn pixel_size(
+    px: &std::ops::Range<i32>,
+    py: &std::ops::Range<i32>,
+) -> Result<(u32, u32), PlotError> {
+    let (w, h) = (px.end - px.start, py.end - py.start);
+    if w <= 0 || h <= 0 {
+        return Err(PlotError::Draw(format!(
+            "no room for a heat map ({w} × {h} px)"
+        )));
+    }
+    Ok((w as u32, h as u32))
+}
+
 /// Axis text of a heat map.
 pub struct HeatAxes<'a> {
     pub x_desc: &'a str,
@@ -90,7 +105,7 @@ pub fn heat_panel<DB: DrawingBackend>(
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(draw_error)?;
     let (px, py) = chart.plotting_area().get_pixel_range();
-    let (w, h) = ((px.end - px.start) as u32, (py.end - py.start) as u32);
+    let (w, h) = pixel_size(&px, &py)?;
     let mut rgb = vec![0u8; 3 * w as usize * h as usize];
     let nx = data.x.len();
     let columns: Vec<usize> = (0..w)
@@ -138,7 +153,7 @@ pub fn colour_bar<DB: DrawingBackend>(
         .build_cartesian_2d(0.0f64..1.0f64, lo..hi)
         .map_err(draw_error)?;
     let (px, py) = chart.plotting_area().get_pixel_range();
-    let (w, h) = ((px.end - px.start) as u32, (py.end - py.start) as u32);
+    let (w, h) = pixel_size(&px, &py)?;
     let mut rgb = Vec::with_capacity(3 * w as usize * h as usize);
     for r in 0..h {
         let t = hi - (r as f64 + 0.5) / h as f64 * (hi - lo);

@@ -50,18 +50,36 @@ pub fn grid(n: usize) -> (usize, usize) {
 /// A caption line: text and font size.
 pub type Line = (String, f64);
 
-/// Draws `lines` centred at the top of `area` and returns the area below them.
+/// Draws `lines` centred at the top of `area` and returns the area below them. Captions take
+/// at most 40 % of the area's height: lines that do not fit are left out and the last line
+/// drawn ends in "…", so a small picture keeps room for its plot.
 pub fn captioned<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     lines: &[Line],
 ) -> Result<DrawingArea<DB, Shift>, PlotError> {
-    let (w, _) = area.dim_in_pixel();
+    let (w, h) = area.dim_in_pixel();
+    let step = |size: f64| (size * 1.05).ceil() as i32 + 2;
+    let budget = (h as f64 * 0.4) as i32;
+    let mut fit = 0;
+    let mut used = 6;
+    for (_, size) in lines {
+        if used + step(*size) > budget && fit > 0 {
+            break;
+        }
+        used += step(*size);
+        fit += 1;
+    }
     let mut y = 6i32;
-    for (text, size) in lines {
+    for (k, (text, size)) in lines.iter().take(fit).enumerate() {
         let style = font(*size).pos(Pos::new(HPos::Center, VPos::Top));
-        area.draw_text(text, &style, (w as i32 / 2, y))
+        let shown = if k + 1 == fit && fit < lines.len() {
+            format!("{text} …")
+        } else {
+            text.clone()
+        };
+        area.draw_text(&shown, &style, (w as i32 / 2, y))
             .map_err(draw_error)?;
-        y += (*size * 1.05).ceil() as i32 + 2;
+        y += step(*size);
     }
     let (_, below) = area.split_vertically(y + 4);
     Ok(below)

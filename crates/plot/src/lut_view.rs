@@ -140,7 +140,7 @@ impl Picture for LutPicture<'_> {
             return self.average(&body);
         }
         let (bw, _) = body.dim_in_pixel();
-        let (panels, bar) = body.split_horizontally(bw as i32 - 110);
+        let (panels, bar) = body.split_horizontally(bw as i32 - crate::request::COLOUR_BAR as i32);
         let (width, height) = (self.job.width, self.job.height);
         let channels = self.table.channels.len();
         let max = self

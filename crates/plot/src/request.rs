@@ -153,7 +153,7 @@ pub struct PlotRequest {
 }
 
 /// The smallest and largest picture side in pixels.
-pub const MIN_SIDE: u64 = 200;
+pub const MIN_SIDE: u64 = 240;
 pub const MAX_SIDE: u64 = 4096;
 /// At most this many layers, incident angles and heat-map cells per axis.
 pub const MAX_LAYERS: usize = 16;
@@ -532,6 +532,20 @@ impl PlotRequest {
             return Err(errors);
         };
         let size = if size.0 > 0 {
+            let (cols, rows) = crate::layout::grid(panel_count(&view, layers.len()));
+            let bar = if has_colour_bar(&view) { COLOUR_BAR } else { 0 };
+            let need = (MIN_PANEL[0] * cols as u64 + bar, MIN_PANEL[1] * rows as u64);
+            if size.0 < need.0 || size.1 < need.1 {
+                return Err(vec![FieldError::new(
+                    "/size",
+                    format!(
+                        "{cols} × {rows} panels{} need at least {} × {} pixels",
+                        if bar > 0 { " and a colour bar" } else { "" },
+                        need.0,
+                        need.1
+                    ),
+                )]);
+            }
             (size.0 as u32, size.1 as u32)
         } else {
             default_size(&view, layers.len())
@@ -677,11 +691,36 @@ fn drawn_cells(axes: &[&Axis; 3]) -> u64 {
     n[1].saturating_mul(n[2])
 }
 
+/// The smallest panel, in pixels, that leaves room for its axes and captions.
+pub const MIN_PANEL: [u64; 2] = [240, 240];
+/// The width of a heat map's colour bar, in pixels.
+pub const COLOUR_BAR: u64 = 110;
+
+fn has_colour_bar(view: &ViewJob) -> bool {
+    match view {
+        ViewJob::Lobe { .. } => false,
+        ViewJob::Slice(_) => true,
+        ViewJob::Lut(job) => job.kind != LutKind::AlbedoAverage,
+    }
+}
+
+/// How many panels the picture is split into.
+fn panel_count(view: &ViewJob, layers: usize) -> usize {
+    match view {
+        ViewJob::Lobe { panels: true, .. } | ViewJob::Slice(_) => layers,
+        ViewJob::Lobe { .. } => 1,
+        ViewJob::Lut(job) => match job.kind {
+            LutKind::AlbedoAverage => 1,
+            _ => job.channel_names().len(),
+        },
+    }
+}
+
 fn default_size(view: &ViewJob, layers: usize) -> (u32, u32) {
     match view {
         ViewJob::Lobe { panels: true, .. } if layers > 1 => {
             let (cols, rows) = crate::layout::grid(layers);
-            (420 * cols as u32, 360 * rows as u32 + 40)
+            (420 * cols as u32, 400 * rows as u32 + 40)
         }
         ViewJob::Lobe { .. } => (900, 620),
         ViewJob::Slice(_) => {

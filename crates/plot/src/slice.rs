@@ -135,7 +135,7 @@ impl Picture for SlicePicture<'_> {
         }
         let body = captioned(root, &lines)?;
         let (bw, _) = body.dim_in_pixel();
-        let (panels, bar) = body.split_horizontally(bw as i32 - 110);
+        let (panels, bar) = body.split_horizontally(bw as i32 - crate::request::COLOUR_BAR as i32);
         let max = self
             .data
             .iter()

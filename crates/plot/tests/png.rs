@@ -5,6 +5,7 @@ mod common;
 
 use common::render;
 use plot::ImageFormat;
+use plotters::prelude::ColorMap;
 
 /// RGB pixels and size of a PNG.
 fn decode(bytes: &[u8]) -> (u32, u32, Vec<[u8; 3]>) {
@@ -40,28 +41,46 @@ fn lobe_png_has_the_requested_size_and_its_curves() {
 }
 
 #[test]
-fn slice_png_fills_the_heat_map() {
-    let req = r#"{"view": "slice", "model": "lambert", "directions": {"isotropic_grid":
-        {"theta_i": {"start": 0, "stop": 1.4, "count": 8}, "theta_o": {"start": 0, "stop": 1.4,
-         "count": 8}, "phi_d": {"values": [0]}}}, "size": [500, 400]}"#;
+fn slice_png_shows_the_value_in_its_colour() {
+    let req = r#"{"view": "slice", "model": "lambert", "params": {"albedo": 0.5},
+        "directions": {"isotropic_grid": {"theta_i": {"start": 0, "stop": 1.4, "count": 8},
+        "theta_o": {"start": 0, "stop": 1.4, "count": 8}, "phi_d": {"values": [0]}}},
+        "range": [0, 0.2], "size": [500, 400]}"#;
     let bytes = render(req, ImageFormat::Png);
     let (w, h, px) = decode(&bytes);
     assert_eq!((w, h), (500, 400));
-    // Lambert is constant, so the whole map is the colour at the top of the linear scale
-    // [0, nice ceiling]: one viridis colour covering a large share of the picture.
-    let mut counts = std::collections::BTreeMap::new();
-    for p in &px {
-        *counts.entry(*p).or_insert(0usize) += 1;
-    }
-    let (colour, n) = counts
-        .iter()
-        .filter(|(c, _)| **c != [255, 255, 255])
-        .max_by_key(|(_, n)| **n)
-        .map(|(c, n)| (*c, *n))
-        .expect("some colour");
-    assert!(n as f64 > 0.2 * px.len() as f64, "{colour:?} covers {n}");
-    assert_ne!(colour, [0, 0, 0]);
+    // Lambert is constant, f = albedo/π (closed form), so the map is one colour: viridis at
+    // (albedo/π − 0)/(0.2 − 0) of the colour scale, covering a large share of the picture.
+    let t = (0.5 / std::f64::consts::PI / 0.2) as f32;
+    let expected = plotters::prelude::ViridisRGB.get_color(t);
+    let expected = [expected.0, expected.1, expected.2];
+    let n = px.iter().filter(|p| **p == expected).count();
+    assert!(
+        n as f64 > 0.3 * px.len() as f64,
+        "{expected:?} covers {n} pixels"
+    );
     assert_eq!(bytes, render(req, ImageFormat::Png), "same bytes");
+}
+
+#[test]
+fn the_smallest_pictures_render() {
+    let slice = r#""directions": {"rusinkiewicz": {"theta_h": {"values": [0.1]},
+        "theta_d": {"values": [0.2, 0.3]}, "phi_d": {"values": [0.5]}}}"#;
+    for req in [
+        r#"{"model": "ward", "size": [240, 240]}"#.to_string(),
+        r#"{"model": "ward", "axes": "cartesian", "size": [240, 240]}"#.to_string(),
+        format!(r#"{{"view": "slice", "model": "bagher_sgd", {slice}, "size": [350, 240]}}"#),
+        r#"{"layers": [{"model": "bagher_sgd"}, {"model": "phong"}], "arrange": "panels",
+            "size": [480, 240]}"#
+            .to_string(),
+        r#"{"view": "lut", "lut": {"kind": "albedo", "model": "cook_torrance", "size": [2]},
+            "size": [350, 240]}"#
+            .to_string(),
+    ] {
+        for format in [ImageFormat::Svg, ImageFormat::Png] {
+            assert!(!render(&req, format).is_empty(), "{req}");
+        }
+    }
 }
 
 #[test]

@@ -249,3 +249,22 @@ fn phong_lobe_points_follow_the_closed_form() {
     let f_peak = kd / PI + ks * (n + 2.0) / (2.0 * PI);
     assert!((peak - frame_px * f_peak).abs() <= 2.0, "peak {peak} px");
 }
+
+#[test]
+fn lambert_lobe_on_a_log_polar_plot_sits_at_its_decade() {
+    // Radius = log10(f/lo)/log10(hi/lo) of the frame, f = albedo/π (closed form).
+    let s = svg(
+        r#"{"model": "lambert", "params": {"albedo": 0.5}, "theta_i": [0.3],
+                    "scale": "log", "range": [0.001, 1], "size": [900, 700]}"#,
+    );
+    let doc = roxmltree::Document::parse(&s).expect("XML");
+    let ((cx, cy), frame_px) = frame(&doc);
+    let expected = frame_px * (0.5 / PI / 0.001).log10() / 3.0;
+    for (k, (x, y)) in curve(&doc).iter().enumerate() {
+        let r = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt();
+        assert!(
+            (r - expected).abs() <= 1.5,
+            "point {k}: {r} px, expected {expected}"
+        );
+    }
+}

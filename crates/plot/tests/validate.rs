@@ -113,3 +113,15 @@ fn a_raised_cancel_flag_stops_the_work() {
         Err(plot::PlotError::Cancelled)
     );
 }
+
+#[test]
+fn a_picture_too_small_for_its_panels_is_refused() {
+    let layers: Vec<String> = (0..10)
+        .map(|_| r#"{"model": "ward"}"#.to_string())
+        .collect();
+    let req = format!(
+        r#"{{"layers": [{}], "arrange": "panels", "size": [800, 400]}}"#,
+        layers.join(", ")
+    );
+    assert_eq!(pointers(&req), ["/size"]);
+}
