@@ -72,6 +72,11 @@ pub fn captioned<DB: DrawingBackend>(
     let mut y = 6i32;
     for (k, (text, size)) in lines.iter().take(fit).enumerate() {
         let style = font(*size).pos(Pos::new(HPos::Center, VPos::Top));
+        if text.is_empty() {
+            // Padding, so that panels side by side start their plots at the same height.
+            y += step(*size);
+            continue;
+        }
         let shown = if k + 1 == fit && fit < lines.len() {
             format!("{text} …")
         } else {
@@ -89,4 +94,14 @@ pub fn captioned<DB: DrawingBackend>(
 /// over half an em per character).
 pub fn chars_in(width: u32, size: f64) -> usize {
     ((width as f64) / (size * 0.5)).max(10.0) as usize
+}
+
+/// Pads every caption to the most lines any of them has (empty lines are not drawn), so
+/// panels in a row keep their plots level.
+pub fn pad_captions(captions: &mut [Vec<Line>]) {
+    let most = captions.iter().map(Vec::len).max().unwrap_or(0);
+    for c in captions.iter_mut() {
+        let size = c.last().map_or(SUBTITLE_SIZE, |l| l.1);
+        c.resize(most, (String::new(), size));
+    }
 }

@@ -486,9 +486,18 @@ impl Picture for LobePicture<'_> {
             )?;
             let (cols, rows) = layout::grid(n);
             let cells = body.split_evenly((rows, cols));
+            let mut titles: Vec<Vec<Line>> = cells
+                .iter()
+                .take(n)
+                .enumerate()
+                .map(|(l, cell)| self.layer_title(l, cell.dim_in_pixel().0))
+                .collect();
+            // Level within each row of panels.
+            for row in titles.chunks_mut(cols) {
+                layout::pad_captions(row);
+            }
             for (l, cell) in cells.iter().enumerate().take(n) {
-                let (cw, _) = cell.dim_in_pixel();
-                let inner = captioned(cell, &self.layer_title(l, cw))?;
+                let inner = captioned(cell, &titles[l])?;
                 let mine: Vec<&Curve> = self.curves.iter().filter(|c| c.layer == l).collect();
                 self.draw_panel(&inner, &mine)?;
             }

@@ -18,6 +18,23 @@ pub enum ImageFormat {
 }
 
 impl ImageFormat {
+    /// The `?format=` name: `svg` or `png`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ImageFormat::Svg => "svg",
+            ImageFormat::Png => "png",
+        }
+    }
+
+    /// From a `?format=` name or a media type (`image/svg+xml`, `image/png`).
+    pub fn parse(text: &str) -> Option<ImageFormat> {
+        match text.trim() {
+            "svg" | "image/svg+xml" => Some(ImageFormat::Svg),
+            "png" | "image/png" => Some(ImageFormat::Png),
+            _ => None,
+        }
+    }
+
     pub fn content_type(self) -> &'static str {
         match self {
             ImageFormat::Svg => "image/svg+xml",

@@ -151,17 +151,28 @@ impl Picture for SlicePicture<'_> {
         };
         let (cols, rows) = layout::grid(n);
         let cells = panels.split_evenly((rows, cols));
-        for (l, cell) in cells.iter().enumerate().take(n) {
-            let area = if n == 1 {
-                cell.clone()
-            } else {
-                let layer = &self.job.layers[l];
+        let mut titles: Vec<Vec<Line>> = cells
+            .iter()
+            .take(n)
+            .zip(&self.job.layers)
+            .map(|(cell, layer)| {
                 let (cw, _) = cell.dim_in_pixel();
                 let mut lines = vec![(layer.name.to_string(), layout::SUBTITLE_SIZE)];
                 for t in text::wrap(&layer.params_text, layout::chars_in(cw, layout::TICK_SIZE)) {
                     lines.push((t, layout::TICK_SIZE));
                 }
-                captioned(cell, &lines)?
+                lines
+            })
+            .collect();
+        // Level within each row of panels.
+        for row in titles.chunks_mut(cols) {
+            layout::pad_captions(row);
+        }
+        for (l, cell) in cells.iter().enumerate().take(n) {
+            let area = if n == 1 {
+                cell.clone()
+            } else {
+                captioned(cell, &titles[l])?
             };
             heat_panel(&area, &self.data[l], &axis, &text, raster)?;
         }
