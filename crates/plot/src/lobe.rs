@@ -185,11 +185,14 @@ impl LobePicture<'_> {
             head.push_str(&format!(" ({c})"));
         }
         let mut lines = vec![(head, layout::TITLE_SIZE)];
-        for l in text::wrap(
-            &layer.params_text,
-            layout::chars_in(width, layout::SUBTITLE_SIZE),
-        ) {
-            lines.push((l, layout::SUBTITLE_SIZE));
+        // Panels are small: their parameter lines use the tick size.
+        let size = if self.panels {
+            layout::TICK_SIZE
+        } else {
+            layout::SUBTITLE_SIZE
+        };
+        for l in text::wrap(&layer.params_text, layout::chars_in(width, size)) {
+            lines.push((l, size));
         }
         lines
     }
