@@ -147,9 +147,9 @@ pub struct PlotRequest {
     /// The picture's [width, height] in pixels.
     #[serde(default)]
     pub size: Option<[u64; 2]>,
-    /// Which value of the rgb triple is drawn (default `luminance`).
+    /// Which value of the rgb triple is drawn (default `luminance`; lobe and slice views).
     #[serde(default)]
-    pub channel: Channel,
+    pub channel: Option<Channel>,
 }
 
 /// The smallest and largest picture side in pixels.
@@ -480,6 +480,12 @@ impl PlotRequest {
             }
             View::Lut => {
                 only("theta_i", self.theta_i.is_some(), "`lobe`", &mut errors);
+                if self.channel.is_some() {
+                    errors.push(FieldError::new(
+                        "/channel",
+                        "the lut view takes its colour channel from `lut.channel`",
+                    ));
+                }
                 only(
                     "directions",
                     self.directions.is_some(),
@@ -556,7 +562,7 @@ impl PlotRequest {
             scale: self.scale,
             range: self.range,
             size,
-            channel: self.channel,
+            channel: self.channel.unwrap_or_default(),
         })
     }
 

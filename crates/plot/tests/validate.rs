@@ -69,8 +69,8 @@ fn view_specific_fields_are_checked() {
         ["/lut/model", "/lut/size/0"]
     );
     assert_eq!(
-        pointers(r#"{"view": "lut", "model": "ward"}"#),
-        ["/model", "/lut"]
+        pointers(r#"{"view": "lut", "model": "ward", "channel": "r"}"#),
+        ["/channel", "/model", "/lut"]
     );
     assert_eq!(
         pointers(r#"{"model": "ward", "scale": "log", "range": [0, 1]}"#),
