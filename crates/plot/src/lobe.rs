@@ -309,7 +309,7 @@ impl LobePicture<'_> {
             .map_err(draw_error)?;
         for &t in &ticks {
             let rad = axis.map(t);
-            if rad > 0.0 {
+            if rad > 0.0 || axis.scale == Scale::Log {
                 chart
                     .draw_series(std::iter::once(Text::new(
                         ValueAxis::label(t),

@@ -38,7 +38,8 @@ fn polar_lobe_has_title_axes_and_legend() {
             "θi = 75°",
             "0°",
             "−60°",
-            // Log rings are decades (the centre is the axis's low end, 1e-4 of the top).
+            // Log rings are decades; the centre is the low end, 1e-4 of the top.
+            "0.01",
             "0.1",
             "100",
         ],
