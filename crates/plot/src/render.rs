@@ -150,8 +150,8 @@ pub(crate) fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>,
         let mut encoder = png::Encoder::new(&mut out, width, height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_compression(png::Compression::Default);
-        encoder.set_filter(png::FilterType::Paeth);
+        encoder.set_compression(png::Compression::Balanced);
+        encoder.set_filter(png::Filter::Paeth);
         let mut writer = encoder.write_header().map_err(draw_error)?;
         writer.write_image_data(rgb).map_err(draw_error)?;
     }

@@ -110,7 +110,9 @@ fn slice_has_axes_colour_bar_and_an_embedded_png() {
         let png = base64::engine::general_purpose::STANDARD
             .decode(data)
             .expect("base64");
-        let reader = png::Decoder::new(png.as_slice()).read_info().expect("PNG");
+        let reader = png::Decoder::new(std::io::Cursor::new(png.as_slice()))
+            .read_info()
+            .expect("PNG");
         let info = reader.info();
         assert_eq!(
             (info.width.to_string(), info.height.to_string()),
