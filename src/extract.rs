@@ -18,7 +18,7 @@ use std::time::Duration;
 pub trait Endpoint: DeserializeOwned {
     /// The route, for messages.
     const PATH: &'static str;
-    /// The answer formats offered, JSON first.
+    /// The answer formats offered, the default first.
     const FORMATS: &'static [Format];
 }
 

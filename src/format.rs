@@ -14,15 +14,20 @@ pub enum Format {
     Merl,
     /// OpenEXR (`/v1/lut`).
     Exr,
+    /// Pictures (`/v1/plot`).
+    Svg,
+    Png,
 }
 
 impl Format {
-    pub const ALL: [Format; 5] = [
+    pub const ALL: [Format; 7] = [
         Format::Json,
         Format::Npy,
         Format::Raw,
         Format::Merl,
         Format::Exr,
+        Format::Svg,
+        Format::Png,
     ];
 
     /// The name `?format=` takes.
@@ -33,6 +38,8 @@ impl Format {
             Format::Raw => "raw",
             Format::Merl => "merl",
             Format::Exr => "exr",
+            Format::Svg => "svg",
+            Format::Png => "png",
         }
     }
 
@@ -47,26 +54,32 @@ impl Format {
             Format::Raw => "application/octet-stream",
             Format::Merl => "application/x-merl-binary",
             Format::Exr => "image/x-exr",
+            Format::Svg => "image/svg+xml",
+            Format::Png => "image/png",
         }
     }
 
-    /// A media range of an `Accept` header (lower-cased); wildcards mean JSON.
-    fn from_media_range(m: &str) -> Option<Format> {
+    /// A media range of an `Accept` header (lower-cased), among `offered`: `*/*` means the
+    /// endpoint's first format, `application/*` JSON, `image/*` its first image format.
+    fn from_media_range(m: &str, offered: &[Format]) -> Option<Format> {
+        let first = |pick: &dyn Fn(&Format) -> bool| offered.iter().copied().find(|f| pick(f));
         match m {
-            "*/*" | "application/*" => Some(Format::Json),
-            "image/aces" => Some(Format::Exr),
-            m => Format::ALL.into_iter().find(|f| f.media_type() == m),
+            "*/*" => offered.first().copied(),
+            "application/*" => first(&|f| *f == Format::Json),
+            "image/*" => first(&|f| f.media_type().starts_with("image/")),
+            "image/aces" => first(&|f| *f == Format::Exr),
+            m => first(&|f| f.media_type() == m),
         }
     }
 }
 
 /// The format an `Accept` header asks for among `offered`: the listed type with the highest
 /// q (first among equals; q ≤ 0 and unparsable q skipped). A missing or empty header means
-/// JSON; `None` when nothing listed is offered (406).
+/// the endpoint's first (default) format; `None` when nothing listed is offered (406).
 pub fn negotiate(accept: Option<&str>, offered: &[Format]) -> Option<Format> {
     let accept = match accept {
-        None => return Some(Format::Json),
-        Some(a) if a.trim().is_empty() => return Some(Format::Json),
+        None => return offered.first().copied(),
+        Some(a) if a.trim().is_empty() => return offered.first().copied(),
         Some(a) => a,
     };
     let mut best: Option<(f32, Format)> = None;
@@ -83,7 +96,7 @@ pub fn negotiate(accept: Option<&str>, offered: &[Format]) -> Option<Format> {
         if q <= 0.0 || q.is_nan() {
             continue;
         }
-        let Some(format) = Format::from_media_range(&media).filter(|f| offered.contains(f)) else {
+        let Some(format) = Format::from_media_range(&media, offered) else {
             continue;
         };
         if best.is_none_or(|(bq, _)| q > bq) {
@@ -178,6 +191,12 @@ mod tests {
             negotiate(Some("application/json;q=0.2, image/x-exr"), LUT),
             Some(Format::Exr)
         );
+        const PLOT: &[Format] = &[Format::Svg, Format::Png];
+        assert_eq!(negotiate(None, PLOT), Some(Format::Svg));
+        assert_eq!(negotiate(Some("*/*"), PLOT), Some(Format::Svg));
+        assert_eq!(negotiate(Some("image/png"), PLOT), Some(Format::Png));
+        assert_eq!(negotiate(Some("image/*"), PLOT), Some(Format::Svg));
+        assert_eq!(negotiate(Some("application/json"), PLOT), None);
         // Equal q: the first listed wins.
         assert_eq!(
             negotiate(Some("application/octet-stream, application/x-npy"), LUT),

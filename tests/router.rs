@@ -25,6 +25,10 @@ fn bases() -> Vec<(&'static str, Value)> {
             json!({"kind": "albedo", "model": "cook_torrance", "size": [2, 2],
                    "accuracy": {"nodes": 8}}),
         ),
+        (
+            "/v1/plot",
+            json!({"model": "cook_torrance", "size": [240, 240], "theta_i": [0.5]}),
+        ),
     ]
 }
 
@@ -56,25 +60,25 @@ fn the_same_mistake_gets_the_same_problem_on_every_route() {
         (
             "params",
             json!({"roughness": true}),
-            &["/v1/evaluate", "/v1/albedo", "/v1/lut"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/lut", "/v1/plot"],
             "/params/roughness",
         ),
         (
             "params",
             json!({"roughness": [0.1, "x", 0.3]}),
-            &["/v1/evaluate", "/v1/albedo", "/v1/lut"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/lut", "/v1/plot"],
             "/params/roughness",
         ),
         (
             "params",
             json!({"a/b~c": 1}),
-            &["/v1/evaluate", "/v1/albedo", "/v1/lut"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/lut", "/v1/plot"],
             "/params/a~1b~0c",
         ),
         (
             "params",
             json!({"roughness": 7}),
-            &["/v1/evaluate", "/v1/albedo", "/v1/lut"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/lut", "/v1/plot"],
             "/params/roughness",
         ),
         (
@@ -86,19 +90,19 @@ fn the_same_mistake_gets_the_same_problem_on_every_route() {
         (
             "components",
             json!([]),
-            &["/v1/evaluate", "/v1/albedo"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/plot"],
             "/components",
         ),
         (
             "components",
             json!(null),
-            &["/v1/evaluate", "/v1/albedo"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/plot"],
             "/components",
         ),
         (
             "components",
             json!(["diffuse", "sheen"]),
-            &["/v1/evaluate", "/v1/albedo"],
+            &["/v1/evaluate", "/v1/albedo", "/v1/plot"],
             "/components/1",
         ),
     ];
@@ -197,4 +201,25 @@ fn every_listed_route_is_served() {
             r.status
         );
     }
+}
+
+#[test]
+fn plot_answers_svg_by_default_and_png_on_request() {
+    let app = App::start(&[]);
+    let body = json!({"model": "lambert", "size": [240, 240], "theta_i": [0.5]});
+    let svg = app.post_json("/v1/plot", &body);
+    assert_eq!(svg.status, 200);
+    assert_eq!(svg.header("content-type"), Some("image/svg+xml"));
+    let text = String::from_utf8(svg.body.clone()).unwrap();
+    assert!(
+        text.contains("<svg") && text.contains("lambert"),
+        "{}",
+        &text[..200]
+    );
+    assert!(svg.header("server-timing").is_some());
+    // The same request gives the same bytes.
+    assert_eq!(app.post_json("/v1/plot", &body).body, svg.body);
+    let png = app.post_json("/v1/plot?format=png", &body);
+    assert_eq!(png.header("content-type"), Some("image/png"));
+    assert_eq!(&png.body[..8], b"\x89PNG\r\n\x1a\n");
 }

@@ -4,6 +4,7 @@ pub mod albedo;
 pub mod evaluate;
 pub mod lut;
 pub mod meta;
+pub mod plot;
 
 use crate::answer::Encoded;
 use crate::problem::{FieldError, Problem};

@@ -2,9 +2,9 @@
 //! estimate the server's limit is checked against.
 
 use crate::text;
-use brdf::albedo::{resolve_model, Resolved};
 use brdf::directions::{Axis, DirectionsInput, IsotropicGridInput, RusinkiewiczInput};
 use brdf::lut::{LutJob, LutKind, LutRequest};
+use brdf::request::{resolve_model, Resolved};
 use brdf::{FieldError, ParamInput};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -102,10 +102,10 @@ pub struct LayerInput {
     pub model: String,
     #[serde(default)]
     pub params: BTreeMap<String, ParamInput>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "brdf::request::present")]
     pub components: Option<Vec<String>>,
     /// The legend's text (default: the model's name and the parameters given).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "brdf::request::present")]
     pub label: Option<String>,
 }
 
@@ -116,11 +116,11 @@ pub struct PlotRequest {
     #[serde(default)]
     pub view: View,
     /// One model (or give `layers`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "brdf::request::present")]
     pub model: Option<String>,
     #[serde(default)]
     pub params: BTreeMap<String, ParamInput>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "brdf::request::present")]
     pub components: Option<Vec<String>>,
     /// Several models drawn together.
     #[serde(default)]
