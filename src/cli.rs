@@ -1,5 +1,6 @@
-//! `reflectance lut|table|albedo --request FILE|- [--out PATH] [--format ...]`: a pipeline
-//! step that needs no running server. The request goes through the service's own router in
+//! The command line: `serve` (the default) and the offline pipeline steps
+//! `reflectance lut|table|albedo` (a request built from flags, or `--request FILE|-`;
+//! `--out PATH`, `--format ...`), which need no running server. The request goes through the service's own router in
 //! process (same validation, same problem bodies, same encoders), so the file holds exactly
 //! the bytes the endpoint would answer with. Work limit and deadline are lifted: a build step
 //! decides for itself how long it may take. A progress bar goes to stderr for jobs that take
@@ -13,7 +14,9 @@ use axum::body::{to_bytes, Body};
 use axum::http::{header, Request};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::{json, Map, Value};
 use std::io::{Read, Write};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -22,8 +25,10 @@ use std::time::{Duration, Instant};
 use tower::ServiceExt;
 
 /// reflectance: a headless HTTP service that evaluates BRDFs and returns them as tables.
+///
+/// Without a subcommand it serves, taking `serve`'s flags.
 #[derive(Clone, Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -34,23 +39,35 @@ pub struct Cli {
 #[derive(Clone, Debug, Subcommand)]
 pub enum Command {
     /// Serve HTTP (the default when no subcommand is given).
-    Serve,
-    /// GET /healthz on the configured address; exit 0 when it answers 200, 1 otherwise.
+    Serve(ServeArgs),
+    /// GET /healthz; exit 0 when it answers 200, 1 otherwise.
+    ///
     /// Used as the container's HEALTHCHECK (no shell or curl needed).
     Healthcheck {
+        /// The server's address (an unspecified address such as 0.0.0.0 means loopback).
+        #[arg(long, env = "REFLECTANCE_ADDR", default_value = "127.0.0.1:8080")]
+        addr: SocketAddr,
         /// Give up after this many milliseconds.
         #[arg(long, default_value_t = 2000)]
         timeout_ms: u64,
     },
-    /// Compute a lookup table (the body of POST /v1/lut) and write it to a file, without a
-    /// server: the same bytes as the endpoint's answer.
-    Lut(TableArgs),
-    /// Compute a BRDF table (the body of POST /v1/evaluate) and write it to a file.
-    Table(TableArgs),
-    /// Compute directional albedos (the body of POST /v1/albedo) and write them to a file.
-    Albedo(TableArgs),
-    /// Rewrite the model-derived parts of the OpenAPI document (the model-name enum and
-    /// the per-model parameter schemas) from the registry, in place, or check them.
+    /// Compute a lookup table (POST /v1/lut) without a server.
+    ///
+    /// The file holds the same bytes as the endpoint's answer. E.g. `reflectance lut dfg --model cook_torrance
+    /// --param distribution=ggx --param geometry=smith --mapping perceptual --size 128
+    /// --dtype f16 --out dfg.exr`, or `reflectance lut --request lut.json`.
+    Lut(LutArgs),
+    /// Compute a BRDF table (POST /v1/evaluate) without a server.
+    ///
+    /// E.g. `reflectance table --model ward --merl --out ward.binary`.
+    Table(TableCmdArgs),
+    /// Compute directional albedos (POST /v1/albedo) without a server.
+    ///
+    /// E.g. `reflectance albedo --model cook_torrance --points 32 --out albedo.npy`.
+    Albedo(AlbedoArgs),
+    /// Regenerate (or check) the model-derived parts of openapi/openapi.json.
+    ///
+    /// The model-name enum and the per-model parameter schemas come from the registry.
     Openapi {
         /// The document to update.
         #[arg(long, default_value = "openapi/openapi.json")]
@@ -62,10 +79,18 @@ pub enum Command {
 }
 
 #[derive(Clone, Debug, clap::Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    pub config: Config,
+}
+
+/// Where the request comes from and where the answer goes.
+#[derive(Clone, Debug, clap::Args)]
 pub struct TableArgs {
-    /// The request body (JSON, as for the endpoint): a file, or `-` for standard input.
+    /// The whole request body (JSON, as for the endpoint): a file, or `-` for standard
+    /// input; instead of the flags that build one.
     #[arg(long)]
-    pub request: String,
+    pub request: Option<String>,
     /// Where to write the answer; standard output when absent or `-`.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -73,9 +98,230 @@ pub struct TableArgs {
     /// extension of --out (.npy, .exr, .json, .raw/.bin, .binary), else npy.
     #[arg(long)]
     pub format: Option<String>,
-    /// No progress bar.
+    /// No progress bar, no summary line.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The model and its parameters, for requests built from flags.
+#[derive(Clone, Debug, clap::Args)]
+pub struct ModelArgs {
+    /// The model (GET /v1/models lists them).
+    #[arg(long)]
+    pub model: Option<String>,
+    /// A parameter, NAME=VALUE; VALUE is a number, a JSON array such as [0.1,0.2,0.3], or a
+    /// name. Repeat for several.
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// Storage type: f32 (default), f16 (f64 too for `table`).
+    #[arg(long)]
+    pub dtype: Option<String>,
+}
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct LutArgs {
+    /// Table kind: dfg, albedo or albedo_average.
+    pub kind: Option<String>,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Mapping of the roughness axis: direct, perceptual or log.
+    #[arg(long)]
+    pub mapping: Option<String>,
+    /// Table size: N (N × N) or WxH.
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Add the diffuse albedo as a third DFG channel.
+    #[arg(long)]
+    pub diffuse: bool,
+    #[command(flatten)]
+    pub io: TableArgs,
+}
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct TableCmdArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The MERL layout (90 × 90 × 180 bins).
+    #[arg(long)]
+    pub merl: bool,
+    /// Any `directions` object of /v1/evaluate, as JSON.
+    #[arg(long, conflicts_with = "merl")]
+    pub directions: Option<String>,
+    /// Components to sum (comma-separated; default all).
+    #[arg(long, value_delimiter = ',')]
+    pub components: Vec<String>,
+    /// reference (default) or fast.
+    #[arg(long)]
+    pub precision: Option<String>,
+    #[command(flatten)]
+    pub io: TableArgs,
+}
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct AlbedoArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// θo points evenly spaced over [0, π/2], both ends included.
+    #[arg(long)]
+    pub points: Option<u64>,
+    /// Radial Gauss–Legendre nodes per point.
+    #[arg(long)]
+    pub nodes: Option<u64>,
+    #[command(flatten)]
+    pub io: TableArgs,
+}
+
+/// A request built from flags (`None` when `--request` gives it whole).
+trait RequestFlags {
+    fn io(&self) -> &TableArgs;
+    fn body(&self) -> Result<Option<Value>, String>;
+}
+
+fn model_body(m: &ModelArgs) -> Result<Map<String, Value>, String> {
+    let mut body = Map::new();
+    let model = m
+        .model
+        .as_ref()
+        .ok_or("give --model (or the whole request with --request)")?;
+    body.insert("model".into(), json!(model));
+    let mut params = Map::new();
+    for p in &m.params {
+        let (name, value) = p
+            .split_once('=')
+            .ok_or_else(|| format!("--param {p}: expected NAME=VALUE"))?;
+        // A number or an array as JSON, anything else as a name.
+        let value = serde_json::from_str::<Value>(value)
+            .ok()
+            .filter(|v| v.is_number() || v.is_array())
+            .unwrap_or_else(|| json!(value));
+        params.insert(name.to_string(), value);
+    }
+    if !params.is_empty() {
+        body.insert("params".into(), Value::Object(params));
+    }
+    if let Some(d) = &m.dtype {
+        body.insert("dtype".into(), json!(d));
+    }
+    Ok(body)
+}
+
+impl RequestFlags for LutArgs {
+    fn io(&self) -> &TableArgs {
+        &self.io
+    }
+    fn body(&self) -> Result<Option<Value>, String> {
+        let Some(kind) = &self.kind else {
+            return Ok(None);
+        };
+        let mut body = model_body(&self.model)?;
+        body.insert("kind".into(), json!(kind));
+        if let Some(size) = &self.size {
+            let dims: Result<Vec<u64>, _> = size.split(['x', 'X']).map(str::parse).collect();
+            let dims = dims.map_err(|_| format!("--size {size}: expected N or WxH"))?;
+            body.insert("size".into(), json!(dims));
+        }
+        if let Some(m) = &self.mapping {
+            body.insert("roughness".into(), json!({"mapping": m}));
+        }
+        if self.diffuse {
+            body.insert("diffuse".into(), json!(true));
+        }
+        Ok(Some(Value::Object(body)))
+    }
+}
+
+impl RequestFlags for TableCmdArgs {
+    fn io(&self) -> &TableArgs {
+        &self.io
+    }
+    fn body(&self) -> Result<Option<Value>, String> {
+        if self.model.model.is_none() && self.io.request.is_some() {
+            return Ok(None);
+        }
+        let mut body = model_body(&self.model)?;
+        let directions = match (&self.directions, self.merl) {
+            (Some(d), _) => serde_json::from_str::<Value>(d)
+                .map_err(|e| format!("--directions is not JSON: {e}"))?,
+            (None, true) => json!({"merl": {}}),
+            (None, false) => return Err("give --merl or --directions".into()),
+        };
+        body.insert("directions".into(), directions);
+        if !self.components.is_empty() {
+            body.insert("components".into(), json!(self.components));
+        }
+        if let Some(p) = &self.precision {
+            body.insert("precision".into(), json!(p));
+        }
+        Ok(Some(Value::Object(body)))
+    }
+}
+
+impl RequestFlags for AlbedoArgs {
+    fn io(&self) -> &TableArgs {
+        &self.io
+    }
+    fn body(&self) -> Result<Option<Value>, String> {
+        if self.model.model.is_none() && self.io.request.is_some() {
+            return Ok(None);
+        }
+        let mut body = model_body(&self.model)?;
+        let points = self.points.unwrap_or(32);
+        body.insert(
+            "theta_o".into(),
+            json!({"start": 0.0, "stop": std::f64::consts::FRAC_PI_2, "count": points}),
+        );
+        if let Some(n) = self.nodes {
+            body.insert("accuracy".into(), json!({"nodes": n}));
+        }
+        Ok(Some(Value::Object(body)))
+    }
+}
+
+/// `reflectance lut`.
+pub fn lut(args: &LutArgs) -> ExitCode {
+    run_flags("/v1/lut", args)
+}
+
+/// `reflectance table`.
+pub fn table(args: &TableCmdArgs) -> ExitCode {
+    run_flags("/v1/evaluate", args)
+}
+
+/// `reflectance albedo`.
+pub fn albedo(args: &AlbedoArgs) -> ExitCode {
+    run_flags("/v1/albedo", args)
+}
+
+/// Exit status of a request the service refused (a pipeline can tell it from a failure).
+pub const EXIT_BAD_REQUEST: u8 = 2;
+
+fn run_flags(route: &str, args: &impl RequestFlags) -> ExitCode {
+    let io = args.io();
+    let body = match (args.body(), &io.request) {
+        (Err(e), _) => {
+            eprintln!("reflectance: {e}");
+            return ExitCode::from(EXIT_BAD_REQUEST);
+        }
+        (Ok(Some(_)), Some(_)) => {
+            eprintln!("reflectance: give either --request or the flags that build one, not both");
+            return ExitCode::from(EXIT_BAD_REQUEST);
+        }
+        (Ok(Some(b)), None) => serde_json::to_vec(&b).unwrap_or_default(),
+        (Ok(None), Some(path)) => match read_request(path) {
+            Ok(b) => b,
+            Err(e) => {
+                eprintln!("reflectance: cannot read the request {path}: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        (Ok(None), None) => {
+            eprintln!(
+                "reflectance: give --request FILE (or the flags that build a request; see --help)"
+            );
+            return ExitCode::from(EXIT_BAD_REQUEST);
+        }
+    };
+    run(route, body, io)
 }
 
 /// The format named by the flag, or by the output file's extension.
@@ -109,17 +355,10 @@ fn read_request(path: &str) -> std::io::Result<Vec<u8>> {
     }
 }
 
-/// Runs `route` on the request and writes the answer; exit 1 on any refusal (the problem
-/// body goes to stderr).
-pub fn run(route: &str, args: &TableArgs, config: &Config) -> ExitCode {
-    let body = match read_request(&args.request) {
-        Ok(b) => b,
-        Err(e) => {
-            eprintln!("reflectance: cannot read the request {}: {e}", args.request);
-            return ExitCode::FAILURE;
-        }
-    };
-    let mut config = config.clone();
+/// Runs `route` on the request and writes the answer; a refused request exits 2 with the
+/// problem body on stderr, any other failure 1.
+fn run(route: &str, body: Vec<u8>, args: &TableArgs) -> ExitCode {
+    let mut config = Config::default();
     config.max_body_bytes = usize::MAX;
     config.max_evaluations = u64::MAX;
     config.max_table_work = u64::MAX;
@@ -183,7 +422,11 @@ pub fn run(route: &str, args: &TableArgs, config: &Config) -> ExitCode {
             "reflectance: refused ({status}): {}",
             String::from_utf8_lossy(&bytes)
         );
-        return ExitCode::FAILURE;
+        return if status.is_client_error() {
+            ExitCode::from(EXIT_BAD_REQUEST)
+        } else {
+            ExitCode::FAILURE
+        };
     }
     let written = match args.out.as_ref().filter(|p| p.as_os_str() != "-") {
         Some(path) => std::fs::write(path, &bytes).map(|_| path.display().to_string()),

@@ -39,86 +39,76 @@ pub enum LogFormat {
 #[derive(Clone, Debug, clap::Args)]
 pub struct Config {
     /// Address to listen on (port 0 picks a free port).
-    #[arg(
-        long,
-        env = "REFLECTANCE_ADDR",
-        default_value = "127.0.0.1:8080",
-        global = true
-    )]
+    #[arg(long, env = "REFLECTANCE_ADDR", default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
 
     /// Largest accepted request body, in bytes (413 beyond).
-    #[arg(long, env = "REFLECTANCE_MAX_BODY_BYTES", default_value_t = DEFAULT_MAX_BODY_BYTES, global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_BODY_BYTES", default_value_t = DEFAULT_MAX_BODY_BYTES)]
     pub max_body_bytes: usize,
 
     /// Largest number of direction pairs one request may evaluate (422 beyond). Each pair
     /// gives three channel values.
-    #[arg(long, env = "REFLECTANCE_MAX_EVALUATIONS", default_value_t = DEFAULT_MAX_EVALUATIONS, global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_EVALUATIONS", default_value_t = DEFAULT_MAX_EVALUATIONS)]
     pub max_evaluations: u64,
 
     /// Largest number of integrand evaluations one `/v1/albedo` or `/v1/lut` request may
     /// need, as the core bounds it before starting (422 beyond).
-    #[arg(long, env = "REFLECTANCE_MAX_TABLE_WORK", default_value_t = DEFAULT_MAX_TABLE_WORK, global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_TABLE_WORK", default_value_t = DEFAULT_MAX_TABLE_WORK)]
     pub max_table_work: u64,
 
     /// Time allowed for one evaluation, in milliseconds; past it the work is cancelled and
     /// the answer is 503.
-    #[arg(long, env = "REFLECTANCE_DEADLINE_MS", default_value_t = DEFAULT_DEADLINE_MS, global = true)]
+    #[arg(long, env = "REFLECTANCE_DEADLINE_MS", default_value_t = DEFAULT_DEADLINE_MS)]
     pub deadline_ms: u64,
 
     /// Evaluations that may run at once; more are refused at once with 503 and
     /// Retry-After. Default: twice the number of cores.
-    #[arg(long, env = "REFLECTANCE_MAX_CONCURRENT", global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_CONCURRENT")]
     pub max_concurrent: Option<usize>,
 
     /// Milliseconds to keep serving (with /readyz answering 503) after SIGTERM before the
     /// listener closes, so that a load balancer notices; in-flight requests always finish.
-    #[arg(
-        long,
-        env = "REFLECTANCE_DRAIN_DELAY_MS",
-        default_value_t = 0,
-        global = true
-    )]
+    #[arg(long, env = "REFLECTANCE_DRAIN_DELAY_MS", default_value_t = 0)]
     pub drain_delay_ms: u64,
 
     /// Open connections allowed at once. Beyond it a new connection displaces the oldest
     /// connection that has no request in flight (a slow or idle client); when every one is
     /// busy, the new one gets 503 and is closed.
-    #[arg(long, env = "REFLECTANCE_MAX_CONNECTIONS", default_value_t = DEFAULT_MAX_CONNECTIONS, global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_CONNECTIONS", default_value_t = DEFAULT_MAX_CONNECTIONS)]
     pub max_connections: usize,
 
     /// Milliseconds a client has to send a whole request head (request line and headers);
     /// the connection is closed past it.
-    #[arg(long, env = "REFLECTANCE_HEADER_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    #[arg(long, env = "REFLECTANCE_HEADER_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS)]
     pub header_timeout_ms: u64,
 
     /// Milliseconds a request body may stall between two reads (408 past it).
-    #[arg(long, env = "REFLECTANCE_BODY_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    #[arg(long, env = "REFLECTANCE_BODY_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS)]
     pub body_timeout_ms: u64,
 
     /// Milliseconds an answer may wait for the client to take its next bytes; the
     /// connection is closed past it (a client that never reads holds nothing for long).
-    #[arg(long, env = "REFLECTANCE_WRITE_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS, global = true)]
+    #[arg(long, env = "REFLECTANCE_WRITE_TIMEOUT_MS", default_value_t = DEFAULT_IO_TIMEOUT_MS)]
     pub write_timeout_ms: u64,
 
     /// Largest request head in bytes (431 beyond).
-    #[arg(long, env = "REFLECTANCE_MAX_HEADER_BYTES", default_value_t = DEFAULT_MAX_HEADER_BYTES, global = true)]
+    #[arg(long, env = "REFLECTANCE_MAX_HEADER_BYTES", default_value_t = DEFAULT_MAX_HEADER_BYTES)]
     pub max_header_bytes: usize,
 
     /// Bytes the answers in flight may hold at once (tables and encoded bodies until sent).
     /// A request whose answer alone would exceed it gets 422; one that does not fit now, 503.
-    #[arg(long, env = "REFLECTANCE_MEMORY_BUDGET_BYTES", default_value_t = DEFAULT_MEMORY_BUDGET_BYTES, global = true)]
+    #[arg(long, env = "REFLECTANCE_MEMORY_BUDGET_BYTES", default_value_t = DEFAULT_MEMORY_BUDGET_BYTES)]
     pub memory_budget_bytes: u64,
 
     /// Milliseconds that in-flight requests get after SIGTERM (after the drain delay) before
     /// their work is cancelled and the process exits.
-    #[arg(long, env = "REFLECTANCE_SHUTDOWN_GRACE_MS", default_value_t = DEFAULT_SHUTDOWN_GRACE_MS, global = true)]
+    #[arg(long, env = "REFLECTANCE_SHUTDOWN_GRACE_MS", default_value_t = DEFAULT_SHUTDOWN_GRACE_MS)]
     pub shutdown_grace_ms: u64,
 
     /// A file of bearer tokens, one per line (blank lines and `#` comments skipped). With
     /// tokens (from here or REFLECTANCE_AUTH_TOKENS), every route but /healthz, /readyz,
     /// /metrics and /version needs `Authorization: Bearer <token>` (401 otherwise).
-    #[arg(long, env = "REFLECTANCE_AUTH_TOKENS_FILE", global = true)]
+    #[arg(long, env = "REFLECTANCE_AUTH_TOKENS_FILE")]
     pub auth_tokens_file: Option<PathBuf>,
 
     /// Bearer tokens, comma-separated (prefer the environment or the file: flags show in
@@ -127,18 +117,17 @@ pub struct Config {
         long = "auth-token",
         env = "REFLECTANCE_AUTH_TOKENS",
         value_delimiter = ',',
-        global = true,
         hide_env_values = true
     )]
     pub auth_tokens: Vec<String>,
 
     /// Log format.
-    #[arg(long, env = "REFLECTANCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text, global = true)]
+    #[arg(long, env = "REFLECTANCE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
 
     /// Write the bound address to this file once listening (for tests and scripts that
     /// start the server on port 0).
-    #[arg(long, env = "REFLECTANCE_ADDR_FILE", global = true)]
+    #[arg(long, env = "REFLECTANCE_ADDR_FILE")]
     pub addr_file: Option<PathBuf>,
 }
 

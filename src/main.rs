@@ -5,13 +5,14 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        None | Some(Command::Serve) => reflectance::serve::run(cli.config),
-        Some(Command::Healthcheck { timeout_ms }) => {
-            reflectance::serve::healthcheck(&cli.config, timeout_ms)
+        None => reflectance::serve::run(cli.config),
+        Some(Command::Serve(args)) => reflectance::serve::run(args.config),
+        Some(Command::Healthcheck { addr, timeout_ms }) => {
+            reflectance::serve::healthcheck(addr, timeout_ms)
         }
-        Some(Command::Lut(args)) => reflectance::cli::run("/v1/lut", &args, &cli.config),
-        Some(Command::Table(args)) => reflectance::cli::run("/v1/evaluate", &args, &cli.config),
-        Some(Command::Albedo(args)) => reflectance::cli::run("/v1/albedo", &args, &cli.config),
+        Some(Command::Lut(args)) => reflectance::cli::lut(&args),
+        Some(Command::Table(args)) => reflectance::cli::table(&args),
+        Some(Command::Albedo(args)) => reflectance::cli::albedo(&args),
         Some(Command::Openapi { path, check }) => reflectance::openapi::update_file(&path, check),
     }
 }

@@ -140,8 +140,7 @@ async fn shutdown_signal() {
 
 /// `reflectance healthcheck`: GET /healthz on the configured address (an unspecified
 /// listen address such as 0.0.0.0 is reached through loopback).
-pub fn healthcheck(config: &Config, timeout_ms: u64) -> ExitCode {
-    let mut addr = config.addr;
+pub fn healthcheck(mut addr: SocketAddr, timeout_ms: u64) -> ExitCode {
     if addr.ip().is_unspecified() {
         addr = match addr {
             SocketAddr::V4(a) => SocketAddr::from(([127, 0, 0, 1], a.port())),

@@ -580,13 +580,13 @@ fn cli_writes_the_endpoints_bytes() {
     assert!(o.status.success());
     assert_eq!(o.stdout, post(&s, "/v1/albedo?format=npy", &alb, None).body);
 
-    // A refused request: exit status 1, the problem on stderr, no file.
+    // A refused request: exit status 2, the problem on stderr, no file.
     let bad = dir.join("bad.npy");
     let o = cli(
         &["lut", "--request", "-", "--out", bad.to_str().unwrap()],
         Some(br#"{"kind": "dfg", "model": "lambert"}"#),
     );
-    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/model"));
     assert!(!bad.exists());
     let _ = std::fs::remove_dir_all(&dir);
@@ -654,4 +654,99 @@ fn out_of_range_number_is_a_field_error() {
             "{path}: {p}"
         );
     }
+}
+
+#[test]
+fn cli_builds_the_common_requests_from_flags() {
+    let s = App::start(&[]);
+    // The DFG table pipelines ship, from flags, equals the endpoint's answer to the same JSON.
+    let o = cli(
+        &[
+            "lut",
+            "dfg",
+            "--model",
+            "cook_torrance",
+            "--param",
+            "distribution=ggx",
+            "--param",
+            "geometry=smith",
+            "--mapping",
+            "perceptual",
+            "--size",
+            "16",
+            "--dtype",
+            "f16",
+            "--format",
+            "exr",
+            "--quiet",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let req = json!({"kind": "dfg", "model": "cook_torrance",
+                     "params": {"distribution": "ggx", "geometry": "smith"},
+                     "roughness": {"mapping": "perceptual"}, "size": [16], "dtype": "f16"});
+    let answer = post(&s, "/v1/lut?format=exr", &req, None);
+    assert_eq!(answer.status, 200);
+    assert!(
+        o.stdout == answer.body,
+        "the flags' table differs from the endpoint's"
+    );
+    // A MERL table of ward with an RGB parameter.
+    let o = cli(
+        &[
+            "table",
+            "--model",
+            "ward",
+            "--param",
+            "kd=[0.1,0.2,0.3]",
+            "--merl",
+            "--format",
+            "merl",
+            "--quiet",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let req =
+        json!({"model": "ward", "params": {"kd": [0.1, 0.2, 0.3]}, "directions": {"merl": {}}});
+    let answer = s.post_json("/v1/evaluate?format=merl", &req);
+    assert_eq!(answer.status, 200);
+    assert!(o.stdout == answer.body);
+    // Albedos at evenly spaced angles.
+    let o = cli(
+        &["albedo", "--model", "lambert", "--points", "3", "--quiet"],
+        None,
+    );
+    assert!(o.status.success());
+    let req = json!({"model": "lambert", "theta_o": {"start": 0.0, "stop": std::f64::consts::FRAC_PI_2, "count": 3}});
+    assert_eq!(o.stdout, post(&s, "/v1/albedo?format=npy", &req, None).body);
+    // A bad request from flags: exit 2, the problem on stderr.
+    let o = cli(
+        &[
+            "table",
+            "--model",
+            "ward",
+            "--param",
+            "alpha_x=7",
+            "--merl",
+            "--quiet",
+        ],
+        None,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/params/alpha_x"));
+    // Offline subcommands show only their own flags; the server's belong to serve.
+    let help = String::from_utf8(cli(&["lut", "--help"], None).stdout).unwrap();
+    assert!(
+        help.contains("--mapping")
+            && !help.contains("--addr")
+            && !help.contains("--max-concurrent"),
+        "{help}"
+    );
+    let help = String::from_utf8(cli(&["serve", "--help"], None).stdout).unwrap();
+    assert!(
+        help.contains("--addr") && help.contains("--max-connections"),
+        "{help}"
+    );
 }
