@@ -7,8 +7,10 @@
 pub mod albedo;
 pub mod directions;
 pub mod evaluate;
+pub mod fit;
 pub mod geometry;
 pub mod lut;
+pub mod measured;
 pub mod microfacet;
 pub mod model;
 pub mod models;

@@ -1,0 +1,17 @@
+//! Fitting models to measured data (`api.md`, `POST /v1/fit`): metrics ([`metric`]), what each
+//! model frees ([`spec`], [`setup`]), the optimiser ([`fitter`]), the subsample ([`sample`]),
+//! costs and the trade ([`cost`]), and the request and answer ([`request`], [`answer`]).
+
+pub mod answer;
+pub mod cost;
+pub mod fitter;
+pub mod metric;
+pub mod request;
+pub mod sample;
+pub mod setup;
+pub mod spec;
+
+pub use answer::{CostNs, FitAnswer, FitResult, Held, ParamsOut, Recommendation};
+pub use metric::{Errors, Metric};
+pub use request::{DataFormat, FitError, FitJob, FitRequest, ModelsInput, Upload, DEFAULT_SAMPLES};
+pub use spec::{fit_spec, FIT_SPECS};

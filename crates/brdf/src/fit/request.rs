@@ -1,0 +1,919 @@
+//! `POST /v1/fit` (`api.md`): the request, its validation into a [`FitJob`] (every error at
+//! once, with JSON pointers), the work estimate, and the run that gives the [`FitAnswer`].
+
+use super::answer::{CostNs, DataSummary, FitAnswer, FitResult, Held, ParamsOut, Recommendation};
+use super::cost;
+use super::fitter::{self, Run, Sample, CHUNK};
+use super::metric::{rel_floor, ErrorSums, Errors, Metric, Residuals};
+use super::sample::stratified;
+use super::setup::{Setup, Slot};
+use super::spec::{fit_spec, FreeParam, FIT_SPECS};
+use crate::directions::{DirectionsInput, FieldError};
+use crate::evaluate::Precision;
+use crate::measured::{MeasuredData, MeasuredMaterial, Measurement};
+use crate::model::Model;
+use crate::params::{ParamInput, ParamKind, ParamValue, Params};
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// How many valid measurements the optimiser sees when `samples` is not given. Sized so that
+/// one model's fit takes about a second on the service's 2-core machine (see README).
+pub const DEFAULT_SAMPLES: usize = 20_000;
+
+/// Residual-evaluation budget of each start, and of the final run from the best start, in
+/// units of (number of variables + 1) (the optimiser's `patience`).
+pub const START_PATIENCE: usize = 4;
+pub const FINAL_PATIENCE: usize = 20;
+
+/// The request body (`api.md`, `POST /v1/fit`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitRequest {
+    pub data: DataSpec,
+    #[serde(default)]
+    pub models: ModelsInput,
+    #[serde(default)]
+    pub metric: Metric,
+    #[serde(default)]
+    pub samples: Option<SamplesInput>,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    #[serde(default)]
+    pub precision: PrecisionInput,
+}
+
+/// `data`: `{"format": "merl"}`, `{"format": "npy", "directions": ...}` or
+/// `{"directions": ..., "values": [[r, g, b], ...]}`, with optional `weights`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataSpec {
+    #[serde(default)]
+    pub format: Option<DataFormat>,
+    #[serde(default)]
+    pub directions: Option<DirectionsInput>,
+    #[serde(default)]
+    pub values: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    pub weights: Option<Vec<f64>>,
+}
+
+/// Where the measurement values come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DataFormat {
+    /// The `data` part is a MERL `.binary`.
+    Merl,
+    /// The `data` part is an `.npy` of shape [n, 3] or the directions' shape + [3].
+    Npy,
+}
+
+/// The uploaded `data` part, parsed by the transport.
+pub enum Upload {
+    Merl(MeasuredMaterial),
+    /// An `.npy` array: its shape and its values, flat in C order.
+    Array {
+        shape: Vec<usize>,
+        values: Vec<f64>,
+    },
+}
+
+/// `models`: `"all"` or a list of names and objects.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ModelsInput {
+    Keyword(String),
+    List(Vec<ModelEntry>),
+}
+
+impl Default for ModelsInput {
+    fn default() -> Self {
+        ModelsInput::Keyword("all".into())
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ModelEntry {
+    Name(String),
+    Spec(ModelSpec),
+}
+
+/// `{"model", "fixed": {...}, "start": {...}, "free": [...]}`. `free` (an addition to
+/// `api.md`) names parameters the fitter would otherwise hold: a tied follower such as
+/// `alpha_y` on isotropic data, or `bagher_sgd`'s fitted-G1 shape.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    pub model: String,
+    #[serde(default)]
+    pub fixed: BTreeMap<String, ParamInput>,
+    #[serde(default)]
+    pub start: BTreeMap<String, ParamInput>,
+    #[serde(default)]
+    pub free: Vec<String>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum SamplesInput {
+    Count(u64),
+    Keyword(String),
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PrecisionInput {
+    #[default]
+    Reference,
+    Fast,
+}
+
+/// Why a run stopped without an answer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FitError {
+    Cancelled,
+}
+
+impl std::fmt::Display for FitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "fit cancelled")
+    }
+}
+
+impl std::error::Error for FitError {}
+
+/// One model's validated fit.
+pub struct ModelJob {
+    pub setup: Setup,
+    /// Parameters held or tied by the fitter, with the reason.
+    pub held: Vec<Held>,
+    /// Values of the width parameter the multi-start tries.
+    pub width_starts: Vec<f64>,
+}
+
+/// A validated fit, ready to run.
+pub struct FitJob {
+    pub data: MeasuredData,
+    pub models: Vec<ModelJob>,
+    pub metric: Metric,
+    pub samples: usize,
+    pub seed: u64,
+    pub tolerance: Option<f64>,
+    pub precision: Precision,
+}
+
+impl FitRequest {
+    /// Whether the request expects a `data` part, and of which kind.
+    pub fn expects_part(&self) -> Option<DataFormat> {
+        self.data.format
+    }
+
+    /// The measurements: from the uploaded part (`format` merl or npy) or inline.
+    pub fn measured_data(&self, upload: Option<Upload>) -> Result<MeasuredData, Vec<FieldError>> {
+        let d = &self.data;
+        let dirs = |errors: &mut Vec<FieldError>| match &d.directions {
+            Some(input) => match input.clone().validate() {
+                Ok(x) => Some(x),
+                Err(es) => {
+                    errors.extend(es.into_iter().map(|e| {
+                        FieldError::new(format!("/data/directions{}", e.pointer), e.detail)
+                    }));
+                    None
+                }
+            },
+            None => {
+                errors.push(FieldError::new("/data/directions", "is required"));
+                None
+            }
+        };
+        let weights = d.weights.as_deref();
+        let mut errors = Vec::new();
+        match (d.format, upload) {
+            (Some(DataFormat::Merl), Some(Upload::Merl(material))) => {
+                if d.directions.is_some() || d.values.is_some() {
+                    errors.push(FieldError::new(
+                        "/data",
+                        "format merl takes its directions and values from the data part",
+                    ));
+                    return Err(errors);
+                }
+                MeasuredData::from_merl(&material, weights)
+            }
+            (Some(DataFormat::Npy), Some(Upload::Array { shape, values })) => {
+                if d.values.is_some() {
+                    errors.push(FieldError::new(
+                        "/data/values",
+                        "format npy takes its values from the data part",
+                    ));
+                }
+                let dirs = dirs(&mut errors);
+                match dirs {
+                    Some(dirs) if errors.is_empty() => {
+                        MeasuredData::explicit(&dirs, &values, &shape, weights)
+                    }
+                    _ => Err(errors),
+                }
+            }
+            (Some(f), _) => Err(vec![FieldError::new(
+                "/data/format",
+                format!(
+                    "format {} needs a multipart `data` part holding {}",
+                    if f == DataFormat::Merl { "merl" } else { "npy" },
+                    if f == DataFormat::Merl {
+                        "a MERL .binary file"
+                    } else {
+                        "an .npy array"
+                    }
+                ),
+            )]),
+            (None, Some(_)) => Err(vec![FieldError::new(
+                "/data/format",
+                "a data part was sent: set format to merl or npy",
+            )]),
+            (None, None) => {
+                let dirs = dirs(&mut errors);
+                let Some(values) = &d.values else {
+                    errors.push(FieldError::new(
+                        "/data/values",
+                        "is required for inline data ([[r, g, b], ...], one per direction pair)",
+                    ));
+                    return Err(errors);
+                };
+                match dirs {
+                    Some(dirs) if errors.is_empty() => {
+                        MeasuredData::from_rows(&dirs, values, weights)
+                    }
+                    _ => Err(errors),
+                }
+            }
+        }
+    }
+
+    /// Validates the request against its data; every error at once.
+    pub fn validate(&self, data: MeasuredData) -> Result<FitJob, Vec<FieldError>> {
+        let mut errors = Vec::new();
+        // (pointer of the entry, pointer of its model name, entry)
+        let entries: Vec<(String, String, ModelSpec)> = match &self.models {
+            ModelsInput::Keyword(k) if k == "all" => FIT_SPECS
+                .iter()
+                .map(|s| {
+                    (
+                        String::from("/models"),
+                        String::from("/models"),
+                        ModelSpec {
+                            model: s.model.into(),
+                            fixed: BTreeMap::new(),
+                            start: BTreeMap::new(),
+                            free: Vec::new(),
+                        },
+                    )
+                })
+                .collect(),
+            ModelsInput::Keyword(k) => {
+                errors.push(FieldError::new(
+                    "/models",
+                    format!("`{k}` is neither \"all\" nor a list of models"),
+                ));
+                Vec::new()
+            }
+            ModelsInput::List(list) => {
+                if list.is_empty() {
+                    errors.push(FieldError::new("/models", "must name at least one model"));
+                }
+                list.iter()
+                    .enumerate()
+                    .map(|(i, e)| match e {
+                        ModelEntry::Name(n) => (
+                            format!("/models/{i}"),
+                            format!("/models/{i}"),
+                            ModelSpec {
+                                model: n.clone(),
+                                fixed: BTreeMap::new(),
+                                start: BTreeMap::new(),
+                                free: Vec::new(),
+                            },
+                        ),
+                        ModelEntry::Spec(s) => (
+                            format!("/models/{i}"),
+                            format!("/models/{i}/model"),
+                            s.clone(),
+                        ),
+                    })
+                    .collect()
+            }
+        };
+        let mut models = Vec::new();
+        let mut seen: Vec<String> = Vec::new();
+        for (ptr, name_ptr, spec) in &entries {
+            if seen.contains(&spec.model) {
+                errors.push(FieldError::new(
+                    name_ptr.clone(),
+                    format!("model `{}` is listed twice", spec.model),
+                ));
+                continue;
+            }
+            seen.push(spec.model.clone());
+            match model_job(spec, ptr, name_ptr, data.isotropic) {
+                Ok(job) => models.push(job),
+                Err(es) => errors.extend(es),
+            }
+        }
+        let samples = match &self.samples {
+            None => DEFAULT_SAMPLES,
+            Some(SamplesInput::Count(0)) => {
+                errors.push(FieldError::new(
+                    "/samples",
+                    "must be at least 1, or \"all\"",
+                ));
+                0
+            }
+            Some(SamplesInput::Count(n)) => (*n).min(usize::MAX as u64) as usize,
+            Some(SamplesInput::Keyword(k)) if k == "all" => usize::MAX,
+            Some(SamplesInput::Keyword(k)) => {
+                errors.push(FieldError::new(
+                    "/samples",
+                    format!("`{k}` is neither a count nor \"all\""),
+                ));
+                0
+            }
+        };
+        if let Some(t) = self.tolerance {
+            if !t.is_finite() || t < 0.0 {
+                errors.push(FieldError::new(
+                    "/tolerance",
+                    "must be a finite number >= 0",
+                ));
+            }
+        }
+        if !errors.is_empty() {
+            return Err(errors);
+        }
+        Ok(FitJob {
+            samples: samples.min(data.valid.len()),
+            data,
+            models,
+            metric: self.metric,
+            seed: self.seed,
+            tolerance: self.tolerance,
+            precision: match self.precision {
+                PrecisionInput::Reference => Precision::Reference,
+                PrecisionInput::Fast => Precision::Fast,
+            },
+        })
+    }
+}
+
+/// Validates one model entry into its job.
+fn model_job(
+    spec: &ModelSpec,
+    ptr: &str,
+    name_ptr: &str,
+    isotropic: bool,
+) -> Result<ModelJob, Vec<FieldError>> {
+    let mut errors = Vec::new();
+    let Some(model) = crate::models::find(&spec.model) else {
+        let known: Vec<&str> = FIT_SPECS.iter().map(|s| s.model).collect();
+        return Err(vec![FieldError::new(
+            name_ptr,
+            format!(
+                "unknown model `{}`; models that can be fitted: {}",
+                spec.model,
+                known.join(", ")
+            ),
+        )]);
+    };
+    let Some(fspec) = fit_spec(&spec.model) else {
+        return Err(vec![FieldError::new(
+            name_ptr,
+            format!("model `{}` cannot be fitted", spec.model),
+        )]);
+    };
+    let catalogue = model.info().parameters;
+    for name in spec.fixed.keys() {
+        if spec.start.contains_key(name) {
+            errors.push(FieldError::new(
+                format!("{ptr}/start/{name}"),
+                "is also fixed; a parameter is either fixed or started",
+            ));
+        }
+    }
+    let resolve =
+        |map: &BTreeMap<String, ParamInput>, field: &str, errors: &mut Vec<FieldError>| {
+            if let Err(es) = Params::resolve(catalogue, map.iter().map(|(k, v)| (k.as_str(), v))) {
+                errors.extend(
+                    es.into_iter()
+                        .map(|e| FieldError::new(format!("{ptr}/{field}/{}", e.param), e.detail)),
+                );
+            }
+        };
+    resolve(&spec.fixed, "fixed", &mut errors);
+    resolve(&spec.start, "start", &mut errors);
+    for name in spec.start.keys() {
+        if catalogue
+            .iter()
+            .any(|c| c.name == name && c.kind == ParamKind::Enum)
+        {
+            errors.push(FieldError::new(
+                format!("{ptr}/start/{name}"),
+                "is a choice, not fitted: give it in `fixed`",
+            ));
+        }
+    }
+    let mut freed: Vec<&'static FreeParam> = Vec::new();
+    for (j, name) in spec.free.iter().enumerate() {
+        match fspec.params.iter().find(|p| p.name == name) {
+            Some(p) if spec.fixed.contains_key(name) => errors.push(FieldError::new(
+                format!("{ptr}/free/{j}"),
+                format!("`{}` is also fixed", p.name),
+            )),
+            Some(p) => freed.push(p),
+            None => errors.push(FieldError::new(
+                format!("{ptr}/free/{j}"),
+                format!(
+                    "`{name}` is not a continuous parameter of {}; it has: {}",
+                    fspec.model,
+                    fspec
+                        .params
+                        .iter()
+                        .map(|p| p.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )),
+        }
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let merged = spec.fixed.iter().chain(spec.start.iter());
+    let base = match Params::resolve(catalogue, merged.map(|(k, v)| (k.as_str(), v))) {
+        Ok(p) => p,
+        Err(es) => {
+            return Err(es
+                .into_iter()
+                .map(|e| FieldError::new(format!("{ptr}/fixed/{}", e.param), e.detail))
+                .collect())
+        }
+    };
+    if let Err(e) = model.prepare(&base) {
+        return Err(vec![FieldError::new(
+            format!("{ptr}/fixed/{}", e.param),
+            e.detail,
+        )]);
+    }
+    let mut held = Vec::new();
+    let mut ties = Vec::new();
+    let mut free: Vec<&'static FreeParam> = Vec::new();
+    for p in fspec.params {
+        if spec.fixed.contains_key(p.name) {
+            continue;
+        }
+        let requested = freed.iter().any(|f| f.name == p.name);
+        let tie = fspec
+            .isotropic_ties
+            .iter()
+            .find(|(follower, _)| *follower == p.name);
+        if let (Some(&(follower, leader)), true, false) = (tie, isotropic, requested) {
+            ties.push((follower, leader));
+            held.push(Held {
+                param: follower,
+                reason: format!(
+                    "tied to {leader}: the data's layout is isotropic (list both in `free` to fit them apart)"
+                ),
+            });
+            continue;
+        }
+        if let (Some(reason), false) = (p.held, requested) {
+            held.push(Held {
+                param: p.name,
+                reason: reason.to_string(),
+            });
+            continue;
+        }
+        free.push(p);
+    }
+    let width_free = free.iter().any(|p| p.name == fspec.width);
+    let width_starts = if !width_free {
+        Vec::new()
+    } else if let Some(v) = spec.start.get(fspec.width) {
+        match v {
+            ParamInput::Number(x) => vec![*x],
+            _ => Vec::new(),
+        }
+    } else {
+        fspec.width_starts.to_vec()
+    };
+    Ok(ModelJob {
+        setup: Setup::new(model, fspec, base, &free, ties),
+        held,
+        width_starts,
+    })
+}
+
+/// Upper bound on the sample size's multiple of model evaluations of one model's fit.
+fn evaluations_per_sample(job: &ModelJob) -> u64 {
+    let n = job.setup.slots.len() as u64;
+    let groups = job.setup.groups.len() as u64;
+    let starts = job.width_starts.len().max(1) as u64;
+    // Each residual evaluation may be followed by one Jacobian (groups evaluations, twice in
+    // f32 where differences are central); amplitude solves cost two evaluations per start.
+    let per_fev = 1 + 2 * groups;
+    let fev = starts * START_PATIENCE as u64 * (n + 1) + FINAL_PATIENCE as u64 * (n + 1) * 2;
+    fev * per_fev + 3 * starts + 2 + groups
+}
+
+impl FitJob {
+    /// An upper bound of the model evaluations the run will do (the optimiser's budgets are
+    /// hard limits), for a work limit and a progress bar (`progress` counts the same units).
+    pub fn max_work(&self) -> u64 {
+        let used = self.samples as u64;
+        let valid = self.data.valid.len() as u64;
+        self.models
+            .iter()
+            .map(|m| evaluations_per_sample(m).saturating_mul(used) + valid)
+            .fold(0u64, u64::saturating_add)
+    }
+
+    /// Fits every model, then measures their costs; `cancel` is polled between chunks of
+    /// [`CHUNK`] evaluations; `progress` counts model evaluations.
+    pub fn run(&self, cancel: &AtomicBool, progress: &AtomicUsize) -> Result<FitAnswer, FitError> {
+        let floor = rel_floor(&self.data.valid);
+        let picked = stratified(self.data.valid.len(), self.samples, self.seed);
+        let subset: Vec<Measurement> = picked.iter().map(|&i| self.data.valid[i]).collect();
+        let sample = Sample {
+            wi: subset.iter().map(|m| m.wi).collect(),
+            wo: subset.iter().map(|m| m.wo).collect(),
+            residuals: Residuals::new(self.metric, &subset, floor),
+            lin_weight: subset
+                .iter()
+                .map(|m| m.weight * m.cos_i * m.cos_i)
+                .collect(),
+            value: subset.iter().map(|m| m.value).collect(),
+        };
+        let mut fits = Vec::new();
+        for job in &self.models {
+            fits.push(self.fit_one(job, &sample, floor, cancel, progress)?);
+        }
+        // Costs after all fits, one model at a time, on pairs spread over the request's data.
+        let stride = (self.data.valid.len() / cost::COST_PAIRS).max(1);
+        let pairs: Vec<&Measurement> = self.data.valid.iter().step_by(stride).collect();
+        let wi: Vec<_> = pairs.iter().map(|m| m.wi).collect();
+        let wo: Vec<_> = pairs.iter().map(|m| m.wo).collect();
+        for (fit, job) in fits.iter_mut().zip(&self.models) {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(FitError::Cancelled);
+            }
+            let brdf = job
+                .setup
+                .model
+                .prepare(&fit.prepared)
+                .map_err(|_| FitError::Cancelled)?;
+            let (reference, fast) = cost::measure(
+                brdf.as_ref(),
+                &wi,
+                &wo,
+                job.setup.model.info().all_components(),
+            );
+            fit.result.cost_ns = CostNs { fast, reference };
+        }
+        let mut results: Vec<FitResult> = fits.into_iter().map(|f| f.result).collect();
+        let metric = self.metric;
+        results.sort_by(|a, b| a.errors.get(metric).total_cmp(&b.errors.get(metric)));
+        let points: Vec<(f64, f64)> = results
+            .iter()
+            .map(|r| (r.errors.get(metric), r.cost_ns.for_trade()))
+            .collect();
+        let pareto = cost::pareto(&points)
+            .into_iter()
+            .map(|i| results[i].model)
+            .collect();
+        let (recommendation, recommendation_note) = match self.tolerance {
+            None => (None, Some("no tolerance was given".to_string())),
+            Some(t) => match cost::recommend(&points, t) {
+                Some(i) => (
+                    Some(Recommendation {
+                        model: results[i].model,
+                        params: results[i].params.clone(),
+                        error: points[i].0,
+                        cost_ns: points[i].1,
+                        reason: format!(
+                            "the cheapest model with {} <= {t} (costs within {:.0} % tie; the smaller error wins)",
+                            metric.name(),
+                            cost::COST_TIE * 100.0
+                        ),
+                    }),
+                    None,
+                ),
+                None => (
+                    None,
+                    Some(format!(
+                        "no fit has {} <= {t}; the best is {} with {}",
+                        metric.name(),
+                        results.first().map_or("none", |r| r.model),
+                        results.first().map_or(f64::NAN, |r| r.errors.get(metric))
+                    )),
+                ),
+            },
+        };
+        Ok(FitAnswer {
+            metric,
+            data: DataSummary {
+                measurements: self.data.measurements,
+                valid: self.data.valid.len(),
+                used: sample.len(),
+            },
+            fits: results,
+            pareto,
+            recommendation,
+            recommendation_note,
+        })
+    }
+
+    fn fit_one(
+        &self,
+        job: &ModelJob,
+        sample: &Sample,
+        floor: f64,
+        cancel: &AtomicBool,
+        progress: &AtomicUsize,
+    ) -> Result<Fitted, FitError> {
+        let started = Instant::now();
+        let model = job.setup.model;
+        let precision = match self.precision {
+            Precision::Fast
+                if model
+                    .prepare(&job.setup.base)
+                    .ok()
+                    .and_then(|b| b.fast().map(|_| ()))
+                    .is_some() =>
+            {
+                Precision::Fast
+            }
+            _ => Precision::Reference,
+        };
+        let run = Run {
+            cancel,
+            progress,
+            evaluations: AtomicU64::new(0),
+            precision,
+        };
+        let mut setup = job.setup.clone();
+        let mut held = job.held.clone();
+        let spec = setup.spec;
+        let starts: Vec<Option<f64>> = if job.width_starts.is_empty() {
+            vec![None]
+        } else {
+            job.width_starts.iter().map(|w| Some(*w)).collect()
+        };
+        let mut best: Option<fitter::Outcome> = None;
+        for w in &starts {
+            let mut p = setup.base.clone();
+            if let Some(w) = w {
+                set_width(&mut p, spec.width, spec.isotropic_ties, *w);
+            }
+            fitter::solve_amplitudes(&setup, sample, &mut p, &run).ok_or(FitError::Cancelled)?;
+            let u0 = setup.u_of(&p);
+            let patience = if starts.len() > 1 {
+                START_PATIENCE
+            } else {
+                FINAL_PATIENCE
+            };
+            let out = fitter::minimise(&setup, sample, &run, u0, patience);
+            if out.cancelled {
+                return Err(FitError::Cancelled);
+            }
+            if best.as_ref().is_none_or(|b| out.objective < b.objective) {
+                best = Some(out);
+            }
+        }
+        let mut best = best.ok_or(FitError::Cancelled)?;
+        let mut iterations = best.iterations;
+        if starts.len() > 1 {
+            let out = fitter::minimise(&setup, sample, &run, best.u.clone(), FINAL_PATIENCE);
+            if out.cancelled {
+                return Err(FitError::Cancelled);
+            }
+            iterations += out.iterations;
+            if out.objective <= best.objective {
+                best = out;
+            } else {
+                best.converged = out.converged;
+            }
+        }
+        // Parameters the data cannot determine: held at their fitted value, then refitted.
+        for _ in 0..3 {
+            let undetermined =
+                undetermined_slots(&setup, sample, &best.u, &run).ok_or(FitError::Cancelled)?;
+            if undetermined.is_empty() {
+                break;
+            }
+            let params = setup.params(&best.u);
+            // Hold whole parameters (all channels) so that `held` means what it says.
+            let names: Vec<&'static str> =
+                undetermined.iter().map(|&i| setup.slots[i].name).collect();
+            for name in &names {
+                if !held.iter().any(|h| h.param == *name) {
+                    held.push(Held {
+                        param: name,
+                        reason: "the data cannot determine it (the fit does not change when \
+                                 it does, alone or with others); held at its value after the fit"
+                            .into(),
+                    });
+                }
+            }
+            let keep: Vec<usize> = (0..setup.slots.len())
+                .filter(|&i| !names.contains(&setup.slots[i].name))
+                .collect();
+            let u: Vec<f64> = keep.iter().map(|&i| best.u[i]).collect();
+            setup = reduced(&setup, params, &keep);
+            let out = fitter::minimise(&setup, sample, &run, u, FINAL_PATIENCE);
+            if out.cancelled {
+                return Err(FitError::Cancelled);
+            }
+            iterations += out.iterations;
+            best = out;
+        }
+        let fitted = setup.params(&best.u);
+        let errors = final_errors(model, &fitted, &self.data.valid, floor, &run)
+            .ok_or(FitError::Cancelled)?;
+        let evaluations = run.evaluations.load(Ordering::Relaxed);
+        let mut names: Vec<&'static str> = Vec::new();
+        for s in &setup.slots {
+            if !names.contains(&s.name) {
+                names.push(s.name);
+            }
+        }
+        Ok(Fitted {
+            result: FitResult {
+                model: model.info().name,
+                params: ParamsOut::of(&fitted),
+                errors,
+                cost_ns: CostNs {
+                    fast: None,
+                    reference: f64::NAN,
+                },
+                iterations,
+                evaluations,
+                time_ms: started.elapsed().as_secs_f64() * 1e3,
+                converged: best.converged,
+                fitted: names,
+                held,
+                precision: precision.name(),
+            },
+            prepared: fitted,
+        })
+    }
+}
+
+struct Fitted {
+    result: FitResult,
+    prepared: Params,
+}
+
+/// Sets the width parameter (and its isotropic partners) to a start value.
+fn set_width(p: &mut Params, width: &'static str, ties: &[(&'static str, &'static str)], w: f64) {
+    let names = std::iter::once(width).chain(
+        ties.iter()
+            .filter(|(_, leader)| *leader == width)
+            .map(|(f, _)| *f),
+    );
+    for name in names {
+        match p.get(name) {
+            Some(ParamValue::Rgb(_)) => p.set(name, ParamValue::Rgb([w; 3])),
+            _ => p.set(name, ParamValue::Scalar(w)),
+        }
+    }
+}
+
+/// A setup with only the variables `keep`, the others frozen into the base at `params`.
+fn reduced(setup: &Setup, params: Params, keep: &[usize]) -> Setup {
+    let slots: Vec<Slot> = keep.iter().map(|&i| setup.slots[i]).collect();
+    let mut groups = Vec::new();
+    for g in &setup.groups {
+        let ng: Vec<usize> = g
+            .iter()
+            .filter_map(|s| keep.iter().position(|k| k == s))
+            .collect();
+        if !ng.is_empty() {
+            groups.push(ng);
+        }
+    }
+    Setup {
+        model: setup.model,
+        spec: setup.spec,
+        base: params,
+        slots,
+        groups,
+        ties: setup.ties.clone(),
+    }
+}
+
+/// Variables whose effect on the residuals is null, or a combination of the others' (the
+/// column-scaled Jacobian in parameter space, by singular values): for each singular value
+/// below 1e-7 of the largest, the variable with the largest share of its singular vector.
+fn undetermined_slots(
+    setup: &Setup,
+    sample: &Sample,
+    u: &[f64],
+    run: &Run<'_>,
+) -> Option<Vec<usize>> {
+    let n = setup.slots.len();
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    let r0 = fitter::residuals(setup, sample, u, run)?;
+    let m = r0.len();
+    let x: Vec<f64> = setup.slots.iter().zip(u).map(|(s, &v)| s.x_of(v)).collect();
+    let mut jac = DMatrix::<f64>::zeros(m, n);
+    for (i, slot) in setup.slots.iter().enumerate() {
+        // A step in the parameter itself, towards the inside of its range.
+        let h = match slot.map {
+            super::spec::Map::Linear => 1e-6 * (slot.hi - slot.lo),
+            super::spec::Map::Log => 1e-6 * x[i],
+        };
+        let h = if x[i] + h <= slot.hi { h } else { -h };
+        let mut ui = u.to_vec();
+        ui[i] = slot.u_of(x[i] + h);
+        let actual = slot.x_of(ui[i]) - x[i];
+        if actual == 0.0 {
+            continue;
+        }
+        let r = fitter::residuals(setup, sample, &ui, run)?;
+        let scale = match slot.map {
+            super::spec::Map::Linear => slot.hi - slot.lo,
+            super::spec::Map::Log => x[i],
+        };
+        for k in 0..m {
+            jac[(k, i)] = (r[k] - r0[k]) / actual * scale;
+        }
+    }
+    let norms: Vec<f64> = (0..n).map(|i| jac.column(i).norm()).collect();
+    let max = norms.iter().copied().fold(0.0, f64::max);
+    if max == 0.0 {
+        return Some((0..n).collect());
+    }
+    let mut out: Vec<usize> = (0..n).filter(|&i| norms[i] <= 1e-9 * max).collect();
+    for i in 0..n {
+        if norms[i] > 0.0 {
+            let mut c = jac.column_mut(i);
+            c /= norms[i];
+        }
+    }
+    let svd = jac.svd(false, true);
+    let vt = svd.v_t?;
+    let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+    for (k, s) in svd.singular_values.iter().enumerate() {
+        if *s < 1e-7 * smax {
+            let row = vt.row(k);
+            let worst = (0..n)
+                .filter(|i| !out.contains(i))
+                .max_by(|&a, &b| row[a].abs().total_cmp(&row[b].abs()));
+            if let Some(w) = worst {
+                out.push(w);
+            }
+        }
+    }
+    out.sort_unstable();
+    Some(out)
+}
+
+/// All three errors of a parameter set on every valid measurement (reference precision).
+pub fn final_errors(
+    model: &'static dyn Model,
+    params: &Params,
+    data: &[Measurement],
+    floor: f64,
+    run: &Run<'_>,
+) -> Option<Errors> {
+    let brdf = model.prepare(params).ok()?;
+    let comps = model.info().all_components();
+    let sums: Vec<ErrorSums> = data
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            if run.cancel.load(Ordering::Relaxed) {
+                return None;
+            }
+            let wi: Vec<_> = chunk.iter().map(|m| m.wi).collect();
+            let wo: Vec<_> = chunk.iter().map(|m| m.wo).collect();
+            let mut vals = vec![[0.0; 3]; chunk.len()];
+            brdf.eval_batch(&wi, &wo, comps, &mut vals);
+            run.progress.fetch_add(chunk.len(), Ordering::Relaxed);
+            let mut s = ErrorSums::default();
+            for (m, v) in chunk.iter().zip(&vals) {
+                s.add(m, *v, floor);
+            }
+            Some(s)
+        })
+        .collect::<Option<Vec<_>>>()?;
+    let mut total = ErrorSums::default();
+    for s in &sums {
+        total.merge(s);
+    }
+    Some(total.errors())
+}
