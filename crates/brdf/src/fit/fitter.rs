@@ -212,8 +212,9 @@ pub fn minimise(
         r: None,
         jacobians: Cell::new(0),
     };
+    // The optimiser reads the residuals at the start before it sets any parameter.
+    problem.set_params(&DVector::from_vec(u0));
     if n == 0 {
-        problem.set_params(&DVector::from_vec(u0));
         let objective = problem
             .r
             .as_ref()
