@@ -5,6 +5,8 @@
 //! subsample so that each test stays quick.
 
 mod fit_support;
+use brdf::fit::metric::{rel_floor, ErrorSums};
+use brdf::measured::MeasuredData;
 use fit_support::*;
 
 const SAMPLES: usize = 3000;
@@ -40,4 +42,67 @@ merl_tests! {
     merl_low_smooth: "low_smooth",
     merl_low_microfacet: "low_microfacet",
     merl_guo_retro: "guo_retro",
+}
+
+fn explicit_round_trip(model: &str) {
+    let dirs = explicit_pairs(4000);
+    let values = table(model, &dirs);
+    let data = MeasuredData::explicit(&dirs, &values, &[dirs.len(), 3], None).expect("data");
+    let req: brdf::fit::FitRequest = serde_json::from_str(&format!(
+        r#"{{"data": {{"directions": {{"merl": {{}}}}, "values": []}}, "models": ["{model}"], "samples": "all"}}"#
+    ))
+    .expect("request");
+    let job = req.validate(data).expect("valid request");
+    let answer = run(&job);
+    let fit = &answer.fits[0];
+    assert!(fit.errors.e2 < 1e-6, "{model}: e2 {}", fit.errors.e2);
+    assert_recovered(model, &fit.params);
+}
+
+/// The E2 of the clean model against noisy data, computed from the definition (every valid
+/// measurement, the data's weights), next to the fitted E2.
+fn noisy_round_trip(model: &str) {
+    let material = merl_material(model, noise_1pct);
+    let data = merl_data(&material);
+    let clean = merl_material(model, |_, _| 1.0);
+    let floor = rel_floor(&data.valid);
+    let mut sums = ErrorSums::default();
+    for m in &data.valid {
+        sums.add(m, clean.values[m.index], floor);
+    }
+    let e2_noise = sums.errors().e2;
+    let req = request(&format!(r#"["{model}"]"#), SAMPLES);
+    let job = req.validate(data).expect("valid request");
+    let answer = run(&job);
+    let e2_fit = answer.fits[0].errors.e2;
+    assert!(
+        (e2_fit - e2_noise).abs() <= 0.1 * e2_noise,
+        "{model}: fitted e2 {e2_fit}, noise e2 {e2_noise}"
+    );
+}
+
+macro_rules! more_tests {
+    ($($explicit:ident, $noisy:ident: $model:literal,)*) => {$(
+        #[test]
+        fn $explicit() {
+            explicit_round_trip($model);
+        }
+        #[test]
+        fn $noisy() {
+            noisy_round_trip($model);
+        }
+    )*};
+}
+
+more_tests! {
+    explicit_lambert, noisy_lambert: "lambert",
+    explicit_phong, noisy_phong: "phong",
+    explicit_blinn_phong, noisy_blinn_phong: "blinn_phong",
+    explicit_cook_torrance, noisy_cook_torrance: "cook_torrance",
+    explicit_ward, noisy_ward: "ward",
+    explicit_ashikhmin_shirley, noisy_ashikhmin_shirley: "ashikhmin_shirley",
+    explicit_bagher_sgd, noisy_bagher_sgd: "bagher_sgd",
+    explicit_low_smooth, noisy_low_smooth: "low_smooth",
+    explicit_low_microfacet, noisy_low_microfacet: "low_microfacet",
+    explicit_guo_retro, noisy_guo_retro: "guo_retro",
 }

@@ -94,32 +94,43 @@ pub fn table(model: &str, dirs: &Directions) -> Vec<f64> {
     brdf::evaluate(brdf.as_ref(), dirs, &opts).expect("evaluate")
 }
 
-/// A MERL-layout material generated from the truth; bins whose sample lies below the horizon
-/// are unmeasured. `noise(bin, channel)` multiplies each value.
+/// A MERL-layout material generated from the truth at the bins' sample directions (the
+/// project's rule, `formats.md` §1). To keep tests quick only one bin in [`SPARSE`] (a fixed
+/// pseudo-random choice) is marked measured; bins whose sample lies below the horizon are
+/// unmeasured. `noise(bin, channel)` multiplies each value.
 pub fn merl_material(model: &str, noise: impl Fn(usize, usize) -> f64) -> MeasuredMaterial {
-    let flat = table(model, &Directions::Merl);
-    let measured: Vec<bool> = (0..merl::LEN).map(|i| merl::bin_directions(i).is_some()).collect();
-    let values = (0..merl::LEN)
-        .map(|i| {
-            if measured[i] {
-                [0, 1, 2].map(|c| flat[3 * i + c] * noise(i, c))
-            } else {
-                [0.0; 3]
-            }
-        })
-        .collect();
+    let m = brdf::models::find(model).expect("model");
+    let brdf = m.prepare(&params_of(model)).expect("prepare");
+    let comps = m.info().all_components();
+    let mut values = vec![[0.0; 3]; merl::LEN];
+    let mut measured = vec![false; merl::LEN];
+    for i in 0..merl::LEN {
+        if splitmix(i as u64 ^ 0x5eed) % SPARSE != 0 {
+            continue;
+        }
+        if let Some((wi, wo)) = merl::bin_directions(i) {
+            let f = brdf::eval_pair(brdf.as_ref(), wi, wo, comps);
+            values[i] = [0, 1, 2].map(|c| f[c] * noise(i, c));
+            measured[i] = true;
+        }
+    }
     MeasuredMaterial { values, measured }
+}
+
+/// One bin in this many is measured in the generated test materials.
+pub const SPARSE: u64 = 16;
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
 }
 
 /// 1 % multiplicative Gaussian noise, deterministic per (bin, channel): a splitmix64 hash
 /// into two uniforms, Box–Muller.
 pub fn noise_1pct(i: usize, c: usize) -> f64 {
-    let h = |mut z: u64| {
-        z = z.wrapping_add(0x9e3779b97f4a7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
-        z ^ (z >> 31)
-    };
+    let h = splitmix;
     let k = (i * 3 + c) as u64;
     let u1 = ((h(2 * k) >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
     let u2 = ((h(2 * k + 1) >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
