@@ -104,7 +104,11 @@ mod reference {
 }
 
 fn dir(theta: f64, phi: f64) -> DVec3 {
-    DVec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos())
+    DVec3::new(
+        theta.sin() * phi.cos(),
+        theta.sin() * phi.sin(),
+        theta.cos(),
+    )
 }
 
 #[test]
@@ -230,14 +234,22 @@ fn evaluate_on_the_merl_layout_reads_bin_centres_back() {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             continue;
         }
-        let f = table.lookup(wi, wo, Interpolation::Nearest).expect("measured");
+        let f = table
+            .lookup(wi, wo, Interpolation::Nearest)
+            .expect("measured");
         assert_eq!(f[0] as usize, ind);
         checked += 1;
     }
     assert!(checked > 500);
     let mut out = vec![0.0; 3 * LEN];
     let mut missing = Vec::new();
-    table.evaluate(&Directions::Merl, Interpolation::Nearest, false, &mut out, &mut missing);
+    table.evaluate(
+        &Directions::Merl,
+        Interpolation::Nearest,
+        false,
+        &mut out,
+        &mut missing,
+    );
     assert!(missing.is_empty());
 }
 
@@ -245,7 +257,9 @@ fn evaluate_on_the_merl_layout_reads_bin_centres_back() {
 // The reader.
 
 fn lambertian_file(rho: f64) -> (MeasuredMaterial, Vec<u8>) {
-    let measured: Vec<bool> = (0..LEN).map(|i| merl::bin_directions(i).is_some()).collect();
+    let measured: Vec<bool> = (0..LEN)
+        .map(|i| merl::bin_directions(i).is_some())
+        .collect();
     let values = measured
         .iter()
         .map(|m| if *m { [rho / PI; 3] } else { [0.0; 3] })
@@ -284,10 +298,16 @@ fn reader_refuses_bad_files() {
         read_merl(&bytes[..bytes.len() - 1]),
         Err(MerlError::Truncated { bytes: 34_992_011 })
     );
-    assert_eq!(read_merl(&bytes[..5]), Err(MerlError::Truncated { bytes: 5 }));
+    assert_eq!(
+        read_merl(&bytes[..5]),
+        Err(MerlError::Truncated { bytes: 5 })
+    );
     let mut long = bytes.clone();
     long.push(0);
-    assert_eq!(read_merl(&long), Err(MerlError::Oversized { bytes: 34_992_013 }));
+    assert_eq!(
+        read_merl(&long),
+        Err(MerlError::Oversized { bytes: 34_992_013 })
+    );
     let mut dims = bytes.clone();
     dims[8..12].copy_from_slice(&360i32.to_le_bytes());
     assert_eq!(
@@ -308,7 +328,10 @@ fn reader_refuses_bad_files() {
     );
     let mut inf = bytes.clone();
     inf[12..20].copy_from_slice(&f64::INFINITY.to_le_bytes());
-    assert!(matches!(read_merl(&inf), Err(MerlError::NonFinite { channel: 0, bin: 0 })));
+    assert!(matches!(
+        read_merl(&inf),
+        Err(MerlError::NonFinite { channel: 0, bin: 0 })
+    ));
     let none = write_merl(&MeasuredMaterial {
         values: vec![[0.0; 3]; LEN],
         measured: vec![false; LEN],
@@ -338,7 +361,10 @@ fn albedo_of_a_lambertian_table() {
     let (m, _) = lambertian_file(0.6);
     let albedo = m.albedo(&[0.0, 0.7, 1.3], Interpolation::Nearest);
     for a in &albedo {
-        assert!(a.unmeasured_share >= 0.0 && a.unmeasured_share < 0.05, "{a:?}");
+        assert!(
+            a.unmeasured_share >= 0.0 && a.unmeasured_share < 0.05,
+            "{a:?}"
+        );
         for c in 0..3 {
             let rho = a.value[c] / (1.0 - a.unmeasured_share);
             assert!((rho - 0.6).abs() < 1e-12, "{a:?}");
@@ -385,7 +411,14 @@ fn merl_weights_match_quadrature_per_bin() {
         }
         s * h / 3.0
     };
-    for &(i, j) in &[(0usize, 0usize), (0, 45), (1, 10), (30, 80), (89, 89), (60, 3)] {
+    for &(i, j) in &[
+        (0usize, 0usize),
+        (0, 45),
+        (1, 10),
+        (30, 80),
+        (89, 89),
+        (60, 3),
+    ] {
         let a = (i as f64 / 90.0).powi(2) * FRAC_PI_2;
         let b = ((i + 1) as f64 / 90.0).powi(2) * FRAC_PI_2;
         let c = j as f64 / 90.0 * FRAC_PI_2;
@@ -394,6 +427,9 @@ fn merl_weights_match_quadrature_per_bin() {
         let td = simpson(&|t: f64| t.cos() * t.sin(), c, d);
         let want = 4.0 * th * td * 2.0 * PI * 2.0 * PI / 180.0;
         let got = merl_bin_weight(i, j);
-        assert!((got - want).abs() < 1e-10 * want, "bin ({i}, {j}): {got} vs {want}");
+        assert!(
+            (got - want).abs() < 1e-10 * want,
+            "bin ({i}, {j}): {got} vs {want}"
+        );
     }
 }

@@ -139,8 +139,7 @@ pub struct ErrorSums {
 
 impl ErrorSums {
     pub fn add(&mut self, m: &Measurement, model: [f64; 3], floor: f64) {
-        for c in 0..3 {
-            let (f, g) = (m.value[c], model[c]);
+        for (&f, &g) in m.value.iter().zip(&model) {
             let d2 = (g * m.cos_i).ln_1p() - (f * m.cos_i).ln_1p();
             let d1 = (g - f) * m.cos_i;
             self.e2 += m.weight * d2 * d2;

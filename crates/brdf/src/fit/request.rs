@@ -859,10 +859,10 @@ fn undetermined_slots(
         return Some((0..n).collect());
     }
     let mut out: Vec<usize> = (0..n).filter(|&i| norms[i] <= 1e-9 * max).collect();
-    for i in 0..n {
-        if norms[i] > 0.0 {
+    for (i, &norm) in norms.iter().enumerate() {
+        if norm > 0.0 {
             let mut c = jac.column_mut(i);
-            c /= norms[i];
+            c /= norm;
         }
     }
     let svd = jac.svd(false, true);

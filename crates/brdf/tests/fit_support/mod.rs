@@ -105,7 +105,7 @@ pub fn merl_material(model: &str, noise: impl Fn(usize, usize) -> f64) -> Measur
     let mut values = vec![[0.0; 3]; merl::LEN];
     let mut measured = vec![false; merl::LEN];
     for i in 0..merl::LEN {
-        if splitmix(i as u64 ^ 0x5eed) % SPARSE != 0 {
+        if !splitmix(i as u64 ^ 0x5eed).is_multiple_of(SPARSE) {
             continue;
         }
         if let Some((wi, wo)) = merl::bin_directions(i) {
@@ -149,16 +149,24 @@ pub fn explicit_pairs(n: usize) -> Directions {
         let ti = (t(1.0)).acos().min(1.5); // cos θi uniform
         let pi = 2.0 * std::f64::consts::PI * t(2.0);
         let (to, po) = if k % 2 == 0 {
-            ((t(3.0)).acos().min(1.5), 2.0 * std::f64::consts::PI * t(5.0))
+            (
+                (t(3.0)).acos().min(1.5),
+                2.0 * std::f64::consts::PI * t(5.0),
+            )
         } else {
             // within ~0.5 rad of the mirror direction
-            ((ti + 0.5 * (t(3.0) - 0.5)).clamp(0.0, 1.5), pi + std::f64::consts::PI + 0.5 * (t(5.0) - 0.5))
+            (
+                (ti + 0.5 * (t(3.0) - 0.5)).clamp(0.0, 1.5),
+                pi + std::f64::consts::PI + 0.5 * (t(5.0) - 0.5),
+            )
         };
         let d = |th: f64, ph: f64| [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
         wi.push(d(ti, pi));
         wo.push(d(to, po));
     }
-    DirectionsInput::Pairs(PairsInput { wi, wo }).validate().expect("valid pairs")
+    DirectionsInput::Pairs(PairsInput { wi, wo })
+        .validate()
+        .expect("valid pairs")
 }
 
 /// A request fitting one model from JSON.
