@@ -381,3 +381,20 @@ fn colour_parameters_act_on_their_own_channel() {
         }
     }
 }
+
+/// `precision: "fast"` fits in f32 arithmetic (central differences); the final errors are in
+/// reference arithmetic, so they show the f32 fit's own accuracy (relative error of the fast
+/// path ≤ 1e-4, `api.md`).
+#[test]
+fn fast_precision_fits() {
+    let material = merl_material("cook_torrance", |_, _| 1.0);
+    let body = r#"{"data": {"format": "merl"}, "models": ["cook_torrance"], "samples": 2000, "precision": "fast"}"#;
+    let req = parse(body);
+    let a = run(&req.validate(merl_data(&material)).expect("valid"));
+    assert_eq!(a.fits[0].precision, "fast");
+    assert!(a.fits[0].errors.e2 < 1e-4, "{}", a.fits[0].errors.e2);
+    match a.fits[0].params.get("roughness") {
+        Some(brdf::ParamValue::Scalar(r)) => assert!((r - 0.2).abs() < 2e-3, "{r}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -4,9 +4,10 @@
 //! width, and Levenberg–Marquardt (the `levenberg-marquardt` crate, a MINPACK port) on the
 //! unbounded variables of [`Setup`].
 
-use super::metric::Residuals;
+use super::metric::{Metric, Residuals};
 use super::setup::Setup;
 use crate::evaluate::Precision;
+use crate::measured::Measurement;
 use crate::model::{Component, Components};
 use crate::params::{ParamValue, Params};
 use glam::DVec3;
@@ -16,9 +17,16 @@ use rayon::prelude::*;
 use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
-/// Pairs per parallel work unit; the cancel flag is polled once per unit, so a cancelled fit
-/// stops after at most a few units per thread (well under 100 ms).
+/// Most pairs per parallel work unit; the cancel flag is polled once per unit, so a cancelled
+/// fit stops after at most a few units per thread (well under 100 ms).
 pub const CHUNK: usize = 8192;
+
+/// Pairs per work unit for `n` pairs: about four units per thread, so that both cores stay
+/// busy on subsamples of a few thousand, and at most [`CHUNK`].
+pub fn chunk_len(n: usize) -> usize {
+    let units = 4 * rayon::current_num_threads().max(1);
+    n.div_ceil(units).clamp(256, CHUNK)
+}
 
 /// The measurements the optimiser sees.
 pub struct Sample {
@@ -32,6 +40,17 @@ pub struct Sample {
 }
 
 impl Sample {
+    /// The sample of some measurements for a metric (`floor`: its relative-error floor).
+    pub fn of(data: &[Measurement], metric: Metric, floor: f64) -> Sample {
+        Sample {
+            wi: data.iter().map(|m| m.wi).collect(),
+            wo: data.iter().map(|m| m.wo).collect(),
+            residuals: Residuals::new(metric, data, floor),
+            lin_weight: data.iter().map(|m| m.weight * m.cos_i * m.cos_i).collect(),
+            value: data.iter().map(|m| m.value).collect(),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.wi.len()
     }
@@ -68,13 +87,14 @@ pub fn residuals(setup: &Setup, sample: &Sample, u: &[f64], run: &Run<'_>) -> Op
         Precision::Fast => brdf.fast(),
         Precision::Reference => None,
     };
-    out.par_chunks_mut(3 * CHUNK)
+    let unit = chunk_len(n);
+    out.par_chunks_mut(3 * unit)
         .enumerate()
         .try_for_each(|(c, chunk)| {
             if run.cancel.load(Ordering::Relaxed) {
                 return None;
             }
-            let start = c * CHUNK;
+            let start = c * unit;
             let len = chunk.len() / 3;
             let (wi, wo) = (
                 &sample.wi[start..start + len],
@@ -276,12 +296,13 @@ pub fn solve_amplitudes(
     let basis = |c: Component| -> Option<Vec<[f64; 3]>> {
         let mut out = vec![[0.0; 3]; sample.len()];
         let comps = Components::of(&[c]);
+        let unit = chunk_len(sample.len());
         let chunks: Vec<(usize, Vec<[f64; 3]>)> = (0..sample.len())
-            .step_by(CHUNK)
+            .step_by(unit)
             .collect::<Vec<_>>()
             .par_iter()
             .map(|&start| {
-                let end = (start + CHUNK).min(sample.len());
+                let end = (start + unit).min(sample.len());
                 let mut v = vec![[0.0; 3]; end - start];
                 brdf.eval_batch(
                     &sample.wi[start..end],

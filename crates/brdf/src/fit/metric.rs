@@ -137,10 +137,22 @@ pub struct ErrorSums {
     rel_weight: f64,
 }
 
+/// ln(1 + f cos θi) per channel of a measurement: the data's side of E2, computed once per
+/// request and shared by every model's final errors.
+pub fn log_values(m: &Measurement) -> [f64; 3] {
+    m.value.map(|f| (f * m.cos_i).ln_1p())
+}
+
 impl ErrorSums {
     pub fn add(&mut self, m: &Measurement, model: [f64; 3], floor: f64) {
-        for (&f, &g) in m.value.iter().zip(&model) {
-            let d2 = (g * m.cos_i).ln_1p() - (f * m.cos_i).ln_1p();
+        self.add_with_log(m, log_values(m), model, floor);
+    }
+
+    /// [`ErrorSums::add`] with the data's ln(1 + f cos θi) given.
+    #[inline]
+    pub fn add_with_log(&mut self, m: &Measurement, log_f: [f64; 3], model: [f64; 3], floor: f64) {
+        for ((&f, &g), &lf) in m.value.iter().zip(&model).zip(&log_f) {
+            let d2 = (g * m.cos_i).ln_1p() - lf;
             let d1 = (g - f) * m.cos_i;
             self.e2 += m.weight * d2 * d2;
             self.e1 += m.weight * d1 * d1;

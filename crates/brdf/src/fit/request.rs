@@ -3,8 +3,8 @@
 
 use super::answer::{CostNs, DataSummary, FitAnswer, FitResult, Held, ParamsOut, Recommendation};
 use super::cost;
-use super::fitter::{self, Run, Sample, CHUNK};
-use super::metric::{rel_floor, ErrorSums, Errors, Metric, Residuals};
+use super::fitter::{self, Run, Sample};
+use super::metric::{log_values, rel_floor, ErrorSums, Errors, Metric};
 use super::sample::stratified;
 use super::setup::{Setup, Slot};
 use super::spec::{fit_spec, FreeParam, FIT_SPECS};
@@ -22,11 +22,18 @@ use std::time::Instant;
 
 /// How many valid measurements the optimiser sees when `samples` is not given. Sized so that
 /// one model's fit takes about a second on the service's 2-core machine (see README).
-pub const DEFAULT_SAMPLES: usize = 20_000;
+pub const DEFAULT_SAMPLES: usize = 10_000;
 
 /// Residual-evaluation budget of each start, and of the final run from the best start, in
 /// units of (number of variables + 1) (the optimiser's `patience`).
 pub const START_PATIENCE: usize = 4;
+
+/// The multi-start runs on every `COARSE_STRIDE`-th measurement of the subsample (when that
+/// leaves at least `COARSE_MIN`); only the best start continues on the whole subsample. The
+/// optimiser's cost per iteration grows with the number of residuals, and the starts only
+/// need to tell the basins apart.
+pub const COARSE_STRIDE: usize = 4;
+pub const COARSE_MIN: usize = 1000;
 pub const FINAL_PATIENCE: usize = 20;
 
 /// The request body (`api.md`, `POST /v1/fit`).
@@ -541,24 +548,23 @@ impl FitJob {
     }
 
     /// Fits every model, then measures their costs; `cancel` is polled between chunks of
-    /// [`CHUNK`] evaluations; `progress` counts model evaluations.
+    /// at most [`fitter::CHUNK`] evaluations; `progress` counts model evaluations.
     pub fn run(&self, cancel: &AtomicBool, progress: &AtomicUsize) -> Result<FitAnswer, FitError> {
         let floor = rel_floor(&self.data.valid);
-        let picked = stratified(self.data.valid.len(), self.samples, self.seed);
-        let subset: Vec<Measurement> = picked.iter().map(|&i| self.data.valid[i]).collect();
-        let sample = Sample {
-            wi: subset.iter().map(|m| m.wi).collect(),
-            wo: subset.iter().map(|m| m.wo).collect(),
-            residuals: Residuals::new(self.metric, &subset, floor),
-            lin_weight: subset
-                .iter()
-                .map(|m| m.weight * m.cos_i * m.cos_i)
-                .collect(),
-            value: subset.iter().map(|m| m.value).collect(),
-        };
+        let sample = self.sample(floor);
+        let coarse = self.coarse(floor);
+        let log_f: Vec<[f64; 3]> = self.data.valid.par_iter().map(log_values).collect();
         let mut fits = Vec::new();
         for job in &self.models {
-            fits.push(self.fit_one(job, &sample, floor, cancel, progress)?);
+            fits.push(self.fit_one(
+                job,
+                &sample,
+                coarse.as_ref(),
+                &log_f,
+                floor,
+                cancel,
+                progress,
+            )?);
         }
         // Costs after all fits, one model at a time, on pairs spread over the request's data.
         let stride = (self.data.valid.len() / cost::COST_PAIRS).max(1);
@@ -635,10 +641,73 @@ impl FitJob {
         })
     }
 
+    /// The optimiser's subsample, and the indices (into `data.valid`) it holds.
+    pub fn subsample(&self) -> Vec<usize> {
+        stratified(self.data.valid.len(), self.samples, self.seed)
+    }
+
+    fn sample(&self, floor: f64) -> Sample {
+        let subset: Vec<Measurement> = self
+            .subsample()
+            .iter()
+            .map(|&i| self.data.valid[i])
+            .collect();
+        Sample::of(&subset, self.metric, floor)
+    }
+
+    /// The multi-start's sample: every [`COARSE_STRIDE`]-th measurement of the subsample
+    /// (still stratified), or the whole subsample when it is small.
+    fn coarse(&self, floor: f64) -> Option<Sample> {
+        let picked = self.subsample();
+        if picked.len() < COARSE_MIN * COARSE_STRIDE {
+            return None;
+        }
+        let subset: Vec<Measurement> = picked
+            .iter()
+            .step_by(COARSE_STRIDE)
+            .map(|&i| self.data.valid[i])
+            .collect();
+        Some(Sample::of(&subset, self.metric, floor))
+    }
+
+    /// The starting points of model `k`'s multi-start (width value set, linear amplitudes
+    /// solved), as the optimiser begins from them; for comparisons with other fitters.
+    pub fn starting_points(&self, k: usize) -> Vec<ParamsOut> {
+        let job = &self.models[k];
+        let sample = self.sample(rel_floor(&self.data.valid));
+        let (cancel, progress) = (AtomicBool::new(false), AtomicUsize::new(0));
+        let run = Run {
+            cancel: &cancel,
+            progress: &progress,
+            evaluations: AtomicU64::new(0),
+            precision: Precision::Reference,
+        };
+        let spec = job.setup.spec;
+        let widths: Vec<Option<f64>> = if job.width_starts.is_empty() {
+            vec![None]
+        } else {
+            job.width_starts.iter().map(|w| Some(*w)).collect()
+        };
+        widths
+            .iter()
+            .filter_map(|w| {
+                let mut p = job.setup.base.clone();
+                if let Some(w) = w {
+                    set_width(&mut p, spec.width, spec.isotropic_ties, *w);
+                }
+                fitter::solve_amplitudes(&job.setup, &sample, &mut p, &run)?;
+                // As the optimiser sees it: through its variables (moved inside the ranges).
+                Some(ParamsOut::of(&job.setup.params(&job.setup.u_of(&p))))
+            })
+            .collect()
+    }
+
     fn fit_one(
         &self,
         job: &ModelJob,
         sample: &Sample,
+        coarse: Option<&Sample>,
+        log_f: &[[f64; 3]],
         floor: f64,
         cancel: &AtomicBool,
         progress: &AtomicUsize,
@@ -672,39 +741,45 @@ impl FitJob {
             job.width_starts.iter().map(|w| Some(*w)).collect()
         };
         let mut best: Option<fitter::Outcome> = None;
+        // Several starts run short on the coarse sample; the best one continues on the whole
+        // subsample (the optimiser never accepts a worse step, so it only improves).
+        let multi = starts.len() > 1;
+        let start_sample = if multi {
+            coarse.unwrap_or(sample)
+        } else {
+            sample
+        };
+        let mut iterations = 0;
         for w in &starts {
             let mut p = setup.base.clone();
             if let Some(w) = w {
                 set_width(&mut p, spec.width, spec.isotropic_ties, *w);
             }
-            fitter::solve_amplitudes(&setup, sample, &mut p, &run).ok_or(FitError::Cancelled)?;
+            fitter::solve_amplitudes(&setup, start_sample, &mut p, &run)
+                .ok_or(FitError::Cancelled)?;
             let u0 = setup.u_of(&p);
-            let patience = if starts.len() > 1 {
+            let patience = if multi {
                 START_PATIENCE
             } else {
                 FINAL_PATIENCE
             };
-            let out = fitter::minimise(&setup, sample, &run, u0, patience);
+            let out = fitter::minimise(&setup, start_sample, &run, u0, patience);
             if out.cancelled {
                 return Err(FitError::Cancelled);
             }
+            iterations += out.iterations;
             if best.as_ref().is_none_or(|b| out.objective < b.objective) {
                 best = Some(out);
             }
         }
         let mut best = best.ok_or(FitError::Cancelled)?;
-        let mut iterations = best.iterations;
-        if starts.len() > 1 {
+        if multi {
             let out = fitter::minimise(&setup, sample, &run, best.u.clone(), FINAL_PATIENCE);
             if out.cancelled {
                 return Err(FitError::Cancelled);
             }
             iterations += out.iterations;
-            if out.objective <= best.objective {
-                best = out;
-            } else {
-                best.converged = out.converged;
-            }
+            best = out;
         }
         // Parameters the data cannot determine: held at their fitted value, then refitted.
         for _ in 0..3 {
@@ -740,7 +815,7 @@ impl FitJob {
             best = out;
         }
         let fitted = setup.params(&best.u);
-        let errors = final_errors(model, &fitted, &self.data.valid, floor, &run)
+        let errors = final_errors(model, &fitted, &self.data.valid, log_f, floor, &run)
             .ok_or(FitError::Cancelled)?;
         let evaluations = run.evaluations.load(Ordering::Relaxed);
         let mut names: Vec<&'static str> = Vec::new();
@@ -883,19 +958,23 @@ fn undetermined_slots(
     Some(out)
 }
 
-/// All three errors of a parameter set on every valid measurement (reference precision).
+/// All three errors of a parameter set on every valid measurement (reference precision);
+/// `log_f` holds each measurement's [`log_values`].
 pub fn final_errors(
     model: &'static dyn Model,
     params: &Params,
     data: &[Measurement],
+    log_f: &[[f64; 3]],
     floor: f64,
     run: &Run<'_>,
 ) -> Option<Errors> {
     let brdf = model.prepare(params).ok()?;
     let comps = model.info().all_components();
+    let unit = fitter::chunk_len(data.len());
     let sums: Vec<ErrorSums> = data
-        .par_chunks(CHUNK)
-        .map(|chunk| {
+        .par_chunks(unit)
+        .zip(log_f.par_chunks(unit))
+        .map(|(chunk, logs)| {
             if run.cancel.load(Ordering::Relaxed) {
                 return None;
             }
@@ -905,8 +984,8 @@ pub fn final_errors(
             brdf.eval_batch(&wi, &wo, comps, &mut vals);
             run.progress.fetch_add(chunk.len(), Ordering::Relaxed);
             let mut s = ErrorSums::default();
-            for (m, v) in chunk.iter().zip(&vals) {
-                s.add(m, *v, floor);
+            for ((m, v), lf) in chunk.iter().zip(&vals).zip(logs) {
+                s.add_with_log(m, *lf, *v, floor);
             }
             Some(s)
         })
