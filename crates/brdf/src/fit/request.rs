@@ -556,15 +556,13 @@ impl FitJob {
         let log_f: Vec<[f64; 3]> = self.data.valid.par_iter().map(log_values).collect();
         let mut fits = Vec::new();
         for job in &self.models {
-            fits.push(self.fit_one(
-                job,
-                &sample,
-                coarse.as_ref(),
-                &log_f,
+            let shared = Shared {
+                sample: &sample,
+                coarse: coarse.as_ref(),
+                log_f: &log_f,
                 floor,
-                cancel,
-                progress,
-            )?);
+            };
+            fits.push(self.fit_one(job, &shared, cancel, progress)?);
         }
         // Costs after all fits, one model at a time, on pairs spread over the request's data.
         let stride = (self.data.valid.len() / cost::COST_PAIRS).max(1);
@@ -705,13 +703,16 @@ impl FitJob {
     fn fit_one(
         &self,
         job: &ModelJob,
-        sample: &Sample,
-        coarse: Option<&Sample>,
-        log_f: &[[f64; 3]],
-        floor: f64,
+        shared: &Shared<'_>,
         cancel: &AtomicBool,
         progress: &AtomicUsize,
     ) -> Result<Fitted, FitError> {
+        let Shared {
+            sample,
+            coarse,
+            log_f,
+            floor,
+        } = *shared;
         let started = Instant::now();
         let model = job.setup.model;
         let precision = match self.precision {
@@ -844,6 +845,16 @@ impl FitJob {
             prepared: fitted,
         })
     }
+}
+
+/// What every model's fit of one request shares.
+#[derive(Clone, Copy)]
+struct Shared<'a> {
+    sample: &'a Sample,
+    coarse: Option<&'a Sample>,
+    /// ln(1 + f cos θi) of every valid measurement.
+    log_f: &'a [[f64; 3]],
+    floor: f64,
 }
 
 struct Fitted {
