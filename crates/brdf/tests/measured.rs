@@ -433,3 +433,44 @@ fn merl_weights_match_quadrature_per_bin() {
         );
     }
 }
+
+/// On the MERL layout itself each bin reads its own value (with either interpolation), so
+/// evaluating a MERL material on `{"merl": {}}` gives its table back, masks included.
+#[test]
+fn the_merl_layout_reads_itself() {
+    let mut table = index_table();
+    table.measured[912510] = false;
+    for interp in [Interpolation::Nearest, Interpolation::Linear] {
+        let mut out = vec![0.0; 3 * LEN];
+        let mut missing = Vec::new();
+        table.evaluate(&Directions::Merl, interp, false, &mut out, &mut missing);
+        assert_eq!(missing, [912510]);
+        for ind in (0..LEN).step_by(7919) {
+            if ind != 912510 {
+                assert_eq!(out[3 * ind], ind as f64);
+            }
+        }
+    }
+}
+
+#[test]
+fn interpolation_parameter() {
+    use brdf::ParamInput;
+    let name = |s: &str| ParamInput::Name(s.into());
+    let linear = [("interpolation".to_string(), name("linear"))];
+    assert_eq!(
+        Interpolation::from_params(linear.iter().map(|(k, v)| (k.as_str(), v))),
+        Ok(Interpolation::Linear)
+    );
+    assert_eq!(
+        Interpolation::from_params(std::iter::empty()),
+        Ok(Interpolation::Nearest)
+    );
+    let bad = [
+        ("interpolation".to_string(), name("cubic")),
+        ("roughness".to_string(), ParamInput::Number(0.1)),
+    ];
+    let e = Interpolation::from_params(bad.iter().map(|(k, v)| (k.as_str(), v))).unwrap_err();
+    let ptrs: Vec<&str> = e.iter().map(|e| e.pointer.as_str()).collect();
+    assert_eq!(ptrs, ["/params/interpolation", "/params/roughness"]);
+}

@@ -5,9 +5,10 @@
 //! unmeasured bin are reported, never filled in.
 
 use super::merl_file::MeasuredMaterial;
-use crate::directions::Directions;
+use crate::directions::{Directions, FieldError};
 use crate::geometry::merl::{self, N_PHI_D, N_THETA_D, N_THETA_H};
 use crate::geometry::std_to_half_diff;
+use crate::params::ParamInput;
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -24,6 +25,41 @@ pub enum Interpolation {
     /// each bin's value placed at its lower edge, the project's sampling rule
     /// `bin_lower_edge`; φd wraps (bin 180 is bin 0 by the π fold).
     Linear,
+}
+
+impl Interpolation {
+    /// The `params` of `"model": "measured"` (`api.md`): only `interpolation`, `"nearest"`
+    /// (the default) or `"linear"`. Pointers are relative to the request (`/params/...`).
+    pub fn from_params<'a, I>(params: I) -> Result<Interpolation, Vec<FieldError>>
+    where
+        I: IntoIterator<Item = (&'a str, &'a ParamInput)>,
+    {
+        let mut out = Interpolation::default();
+        let mut errors = Vec::new();
+        for (name, value) in params {
+            match (name, value) {
+                ("interpolation", ParamInput::Name(n)) if n == "nearest" => {
+                    out = Interpolation::Nearest
+                }
+                ("interpolation", ParamInput::Name(n)) if n == "linear" => {
+                    out = Interpolation::Linear
+                }
+                ("interpolation", _) => errors.push(FieldError::new(
+                    "/params/interpolation",
+                    "must be \"nearest\" (the MERL reference lookup) or \"linear\" (trilinear in the table's index space)",
+                )),
+                (other, _) => errors.push(FieldError::new(
+                    format!("/params/{other}"),
+                    "unknown parameter; a measured material has: interpolation",
+                )),
+            }
+        }
+        if errors.is_empty() {
+            Ok(out)
+        } else {
+            Err(errors)
+        }
+    }
 }
 
 /// One looked-up value: the BRDF, or `None` when it would come from an unmeasured bin.
@@ -89,6 +125,11 @@ impl MeasuredMaterial {
     /// Evaluates a whole direction set into `out` (`3 · dirs.len()`, channels last, 1/sr,
     /// times cos θi when `cosine_weighted`). Unmeasured pairs get 0 in `out` and their
     /// row-major indices, ascending, in `unmeasured` (cleared first).
+    ///
+    /// On the MERL layout itself every bin reads its own value, with either interpolation: the
+    /// layout's sample directions (the bins' lower edges) would re-index into a neighbouring
+    /// bin for 806,710 of them (`formats.md` §1, the bin-edge trap), and the table is what
+    /// was asked for.
     pub fn evaluate(
         &self,
         dirs: &Directions,
@@ -107,7 +148,12 @@ impl MeasuredMaterial {
                 let mut missing = Vec::new();
                 for (k, o) in chunk.chunks_exact_mut(3).enumerate() {
                     let (wi, wo) = dirs.pair(start + k);
-                    match self.lookup(wi, wo, interpolation) {
+                    let value = if matches!(dirs, Directions::Merl) {
+                        self.bin(start + k)
+                    } else {
+                        self.lookup(wi, wo, interpolation)
+                    };
+                    match value {
                         Some(f) => {
                             let w = if cosine_weighted { wi.z.max(0.0) } else { 1.0 };
                             for ch in 0..3 {
