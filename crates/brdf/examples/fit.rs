@@ -256,9 +256,15 @@ fn main() {
         let check = format!(r#"{{"e2_sample_start0": {}}}"#, sums.errors().e2);
         std::fs::write(dir.join("check.json"), check).unwrap_or_else(|e| fail(&e.to_string()));
     }
+    let progress = AtomicUsize::new(0);
     let answer = job
-        .run(&AtomicBool::new(false), &AtomicUsize::new(0))
+        .run(&AtomicBool::new(false), &progress)
         .unwrap_or_else(|e| fail(&e.to_string()));
+    eprintln!(
+        "work: estimated at most {} evaluations, did {}",
+        job.max_work(),
+        progress.into_inner()
+    );
     println!(
         "{}",
         serde_json::to_string(&answer).unwrap_or_else(|e| fail(&e.to_string()))
