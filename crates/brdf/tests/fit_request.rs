@@ -398,3 +398,24 @@ fn fast_precision_fits() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Each metric can be minimised; a clean table is recovered whichever one is, and the answer
+/// names the metric and sorts by it.
+#[test]
+fn every_metric_can_be_minimised() {
+    let material = merl_material("blinn_phong", |_, _| 1.0);
+    for metric in ["e1", "rel_rms"] {
+        let body = format!(
+            r#"{{"data": {{"format": "merl"}}, "models": ["blinn_phong", "lambert"], "samples": 2000, "metric": "{metric}"}}"#
+        );
+        let a = run(&parse(&body).validate(merl_data(&material)).expect("valid"));
+        assert_eq!(a.metric.name(), metric);
+        assert_eq!(a.fits[0].model, "blinn_phong");
+        assert!(
+            a.fits[0].errors.get(a.metric) < 1e-8,
+            "{metric}: {:?}",
+            a.fits[0].errors
+        );
+        assert_recovered("blinn_phong", &a.fits[0].params);
+    }
+}

@@ -529,10 +529,14 @@ fn evaluations_per_sample(job: &ModelJob) -> u64 {
     let groups = job.setup.groups.len() as u64;
     let starts = job.width_starts.len().max(1) as u64;
     // Each residual evaluation may be followed by one Jacobian (groups evaluations, twice in
-    // f32 where differences are central); amplitude solves cost two evaluations per start.
+    // f32 where differences are central). Runs: the starts (on the coarse sample, a quarter,
+    // counted whole), the final run and up to three refits after holding parameters; each
+    // run re-evaluates its end point once. Amplitude solves: two evaluations per start; the
+    // checks for undetermined parameters: n + 1 each, up to four.
     let per_fev = 1 + 2 * groups;
-    let fev = starts * START_PATIENCE as u64 * (n + 1) + FINAL_PATIENCE as u64 * (n + 1) * 2;
-    fev * per_fev + 3 * starts + 2 + groups
+    let fev =
+        starts * (START_PATIENCE as u64 * (n + 1) + 2) + 4 * (FINAL_PATIENCE as u64 * (n + 1) + 2);
+    fev * per_fev + 2 * starts + 4 * (n + 1)
 }
 
 impl FitJob {
