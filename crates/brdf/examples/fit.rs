@@ -261,7 +261,8 @@ fn main() {
         .run(&AtomicBool::new(false), &progress)
         .unwrap_or_else(|e| fail(&e.to_string()));
     eprintln!(
-        "work: estimated at most {} evaluations, did {}",
+        "work: estimated {}, at most {} evaluations; did {}",
+        job.estimated_work(),
         job.max_work(),
         progress.into_inner()
     );

@@ -28,6 +28,10 @@ pub const DEFAULT_SAMPLES: usize = 10_000;
 /// units of (number of variables + 1) (the optimiser's `patience`).
 pub const START_PATIENCE: usize = 4;
 
+/// Sample passes per finite-difference group (plus one) of a typical fit, for
+/// [`FitJob::estimated_work`].
+pub const TYPICAL_PASSES_PER_GROUP: u64 = 25;
+
 /// The multi-start runs on every `COARSE_STRIDE`-th measurement of the subsample (when that
 /// leaves at least `COARSE_MIN`); only the best start continues on the whole subsample. The
 /// optimiser's cost per iteration grows with the number of residuals, and the starts only
@@ -548,6 +552,20 @@ impl FitJob {
         self.models
             .iter()
             .map(|m| evaluations_per_sample(m).saturating_mul(used) + valid)
+            .fold(0u64, u64::saturating_add)
+    }
+
+    /// A typical amount of work (model evaluations, the units of `progress`): about 25 sample
+    /// passes per finite-difference group plus one, per model, and the final errors on every
+    /// valid measurement. Measured on the MERL pseudo-measurements of `bench/fit_survey.py`,
+    /// the work done is within a factor 2 of it; [`FitJob::max_work`] is the hard bound
+    /// (about 40 times more). Meant for a work limit and a progress bar's length.
+    pub fn estimated_work(&self) -> u64 {
+        let used = self.samples as u64;
+        let valid = self.data.valid.len() as u64;
+        self.models
+            .iter()
+            .map(|m| TYPICAL_PASSES_PER_GROUP * (m.setup.groups.len() as u64 + 1) * used + valid)
             .fold(0u64, u64::saturating_add)
     }
 
