@@ -6,7 +6,7 @@ crates/brdf/data), the same subsample, weights and starts for both (exported by 
 same machine; the service's time is the better of its two runs, as is scipy's of its one
 (scipy takes seconds, so one run). Writes bench/results/fit_vs_scipy.md.
 
-Usage: python3 bench/fit_vs_scipy.py [--samples N] [--materials a,b,...]
+Usage: python3 bench/fit_vs_scipy.py [--samples N] [--materials a,b,...] [--out FILE]
 Needs: cargo, numpy, scipy.
 """
 import argparse
@@ -37,6 +37,7 @@ def main():
         "--materials",
         default="gold-metallic-paint2,alum-bronze,gray-plastic",
     )
+    ap.add_argument("--out", default=os.path.join("bench", "results", "fit_vs_scipy.md"))
     args = ap.parse_args()
     subprocess.run(
         ["cargo", "build", "--release", "-p", "brdf", "--example", "fit"], check=True, cwd=ROOT
@@ -77,8 +78,9 @@ def main():
             f"{ours['errors']['e2'] / peer['e2']:.4f} | {ms:.0f} | {peer['time_ms']:.0f} | "
             f"{peer['time_ms'] / ms:.1f}x | {'yes' if agree else 'NO'} |"
         )
-    os.makedirs(os.path.join(ROOT, "bench", "results"), exist_ok=True)
-    with open(os.path.join(ROOT, "bench", "results", "fit_vs_scipy.md"), "w") as f:
+    out = os.path.join(ROOT, args.out)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    with open(out, "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
 
