@@ -224,6 +224,7 @@ pub fn minimise(
     patience: usize,
 ) -> Outcome {
     let n = u0.len();
+    let u_start = u0.clone();
     let mut problem = Problem {
         setup,
         sample,
@@ -254,7 +255,13 @@ pub fn minimise(
         .with_patience(patience.max(1));
     let (problem, report) = lm.minimize(problem);
     let cancelled = run.cancel.load(Ordering::Relaxed);
-    let u: Vec<f64> = problem.u.iter().copied().collect();
+    // The crate stops on a non-finite step; should its parameters ever hold one, the start
+    // (finite, inside the ranges) stands, so no fit returns a non-finite parameter.
+    let u: Vec<f64> = if problem.u.iter().all(|v| v.is_finite()) {
+        problem.u.iter().copied().collect()
+    } else {
+        u_start
+    };
     // The crate may end on a rejected trial point; the objective is recomputed at the
     // parameters it returns so that the comparison between starts is exact.
     let objective = if cancelled {

@@ -14,7 +14,10 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 
 /// How many valid measurements the optimiser sees when `samples` is not given. Sized so that
-/// one model's fit takes about a second on the service's 2-core machine (see README).
+/// one model's fit of a full MERL material takes about a second on the service's shared 2-core
+/// machine: 0.1–1.2 s for every model but `bagher_sgd` (about 4 s; its reference evaluation
+/// costs about 0.6 µs), median over the survey's 21 pseudo-measurements
+/// (`bench/results/fit_survey.md`).
 pub const DEFAULT_SAMPLES: usize = 10_000;
 
 /// The request body (`api.md`, `POST /v1/fit`).
