@@ -355,19 +355,25 @@ fn reader_refuses_bad_files() {
 // Albedo.
 
 /// A Lambertian table: ∫ ρ/π cos θi dωi = ρ over the measured part, so value / (1 − share)
-/// gives ρ back (the closed form), whatever share fell in unmeasured bins near the horizon.
+/// gives ρ back (the closed form), whatever share fell in unmeasured bins near the horizon;
+/// either direction can be integrated over.
 #[test]
 fn albedo_of_a_lambertian_table() {
+    use brdf::measured::Integrate;
     let (m, _) = lambertian_file(0.6);
-    let albedo = m.albedo(&[0.0, 0.7, 1.3], Interpolation::Nearest);
-    for a in &albedo {
-        assert!(
-            a.unmeasured_share >= 0.0 && a.unmeasured_share < 0.05,
-            "{a:?}"
-        );
-        for c in 0..3 {
-            let rho = a.value[c] / (1.0 - a.unmeasured_share);
-            assert!((rho - 0.6).abs() < 1e-12, "{a:?}");
+    for over in [Integrate::OverWi, Integrate::OverWo] {
+        let points = [(0.0, 0.0), (0.7, 0.0), (1.3, 2.0)];
+        let albedo = m.albedo(&points, over, Interpolation::Nearest);
+        for a in &albedo {
+            assert!(
+                a.unmeasured_share >= 0.0 && a.unmeasured_share < 0.05,
+                "{a:?}"
+            );
+            for c in 0..3 {
+                let rho = a.value[c] / (1.0 - a.unmeasured_share);
+                assert!((rho - 0.6).abs() < 1e-12, "{a:?}");
+                assert!(a.error[c] < 0.05 && a.error[c].is_finite(), "{a:?}");
+            }
         }
     }
 }

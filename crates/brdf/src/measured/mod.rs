@@ -7,7 +7,7 @@ pub mod lookup;
 pub mod merl_file;
 pub mod weights;
 
-pub use albedo::MeasuredAlbedo;
+pub use albedo::{Integrate, MeasuredAlbedo};
 pub use data::{MeasuredData, Measurement};
 pub use lookup::Interpolation;
 pub use merl_file::{read_merl, write_merl, MeasuredMaterial, MerlError};
