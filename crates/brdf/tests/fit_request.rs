@@ -419,3 +419,26 @@ fn every_metric_can_be_minimised() {
         assert_recovered("blinn_phong", &a.fits[0].params);
     }
 }
+
+/// The example request of `api.md` (`POST /v1/fit`) is accepted as written.
+#[test]
+fn the_api_md_example_validates() {
+    let req = parse(
+        r#"{
+  "data": {"format": "merl"},
+  "models": ["cook_torrance", {"model": "bagher_sgd", "fixed": {"shadowing": "fitted"},
+                               "start": {"alpha": 0.05}}],
+  "metric": "e2",
+  "samples": 60000,
+  "seed": 0,
+  "tolerance": 0.02,
+  "precision": "fast"
+}"#,
+    );
+    let job = req.validate(small_data()).expect("valid");
+    assert_eq!(job.models.len(), 2);
+    assert_eq!(job.models[1].width_starts, [0.05]);
+    assert_eq!(job.samples, 60000.min(job.data.valid.len()));
+    assert_eq!(job.tolerance, Some(0.02));
+    assert!(job.max_work() >= job.estimated_work());
+}
