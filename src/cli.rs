@@ -358,12 +358,16 @@ fn read_request(path: &str) -> std::io::Result<Vec<u8>> {
 /// Runs `route` on the request and writes the answer; a refused request exits 2 with the
 /// problem body on stderr, any other failure 1.
 fn run(route: &str, body: Vec<u8>, args: &TableArgs) -> ExitCode {
-    let mut config = Config::default();
-    config.max_body_bytes = usize::MAX;
-    config.max_evaluations = u64::MAX;
-    config.max_table_work = u64::MAX;
-    config.deadline_ms = 30 * 24 * 3600 * 1000;
-    config.max_concurrent = Some(1);
+    // A build step decides for itself how much work it may do and how long it may take.
+    let config = Config {
+        max_body_bytes: usize::MAX,
+        max_evaluations: u64::MAX,
+        max_table_work: u64::MAX,
+        memory_budget_bytes: u64::MAX / 2,
+        deadline_ms: 30 * 24 * 3600 * 1000,
+        max_concurrent: Some(1),
+        ..Config::default()
+    };
     let format = format_for(args);
     let uri = format!("{route}?format={format}");
     let progress = Progress::default();
