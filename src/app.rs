@@ -2,7 +2,7 @@
 //! problem bodies for bare error statuses, panic catcher).
 
 use crate::problem::{Problem, PROBLEM_JSON};
-use crate::routes::{albedo, evaluate, lut, meta, plot};
+use crate::routes::{albedo, evaluate, fit, lut, meta, plot};
 use crate::state::SharedState;
 use axum::body::{Body, HttpBody};
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
@@ -48,6 +48,11 @@ pub const ROUTES: &[Route] = &[
         method: "post",
         path: "/v1/lut",
         handler: || post(lut::lut),
+    },
+    Route {
+        method: "post",
+        path: "/v1/fit",
+        handler: || post(fit::fit),
     },
     Route {
         method: "post",

@@ -65,6 +65,11 @@ pub enum Command {
     ///
     /// E.g. `reflectance albedo --model cook_torrance --points 32 --out albedo.npy`.
     Albedo(AlbedoArgs),
+    /// Fit models to a measured material (POST /v1/fit) without a server.
+    ///
+    /// E.g. `reflectance fit gold-paint.binary --models all --tolerance 0.02 --out fit.json`;
+    /// no deadline and no work limit, a progress bar on stderr.
+    Fit(FitArgs),
     /// Regenerate (or check) the model-derived parts of openapi/openapi.json.
     ///
     /// The model-name enum and the per-model parameter schemas come from the registry.
@@ -169,6 +174,99 @@ pub struct AlbedoArgs {
     pub nodes: Option<u64>,
     #[command(flatten)]
     pub io: TableArgs,
+}
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct FitArgs {
+    /// The measured material: a MERL `.binary` file.
+    pub material: Option<PathBuf>,
+    /// The models to fit: `all` (default) or names, comma-separated.
+    #[arg(long, default_value = "all")]
+    pub models: String,
+    /// What is minimised: e2 (default), e1 or rel_rms.
+    #[arg(long)]
+    pub metric: Option<String>,
+    /// Measurements the optimiser sees (a stratified subsample), or `all`.
+    #[arg(long)]
+    pub samples: Option<String>,
+    /// The largest acceptable error: the answer recommends the cheapest model within it.
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// The arithmetic while fitting: reference (default) or fast.
+    #[arg(long)]
+    pub precision: Option<String>,
+    #[command(flatten)]
+    pub io: TableArgs,
+}
+
+/// `reflectance fit`: the request is `--request` (JSON with inline data) or built from the
+/// flags, with the material as the `data` part of a multipart body.
+pub fn fit(args: &FitArgs) -> ExitCode {
+    const BOUNDARY: &str = "reflectance-cli-7f3a9c1e";
+    let Some(path) = &args.material else {
+        return match &args.io.request {
+            Some(request) => match read_request(request) {
+                Ok(body) => run_with_type("/v1/fit", body, "application/json", "json", &args.io),
+                Err(e) => {
+                    eprintln!("reflectance: cannot read the request {request}: {e}");
+                    ExitCode::FAILURE
+                }
+            },
+            None => {
+                eprintln!("reflectance: give the material (a MERL .binary) or --request FILE");
+                ExitCode::from(EXIT_BAD_REQUEST)
+            }
+        };
+    };
+    let material = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("reflectance: cannot read {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut request = Map::new();
+    request.insert("data".into(), json!({"format": "merl"}));
+    let models: Value = if args.models == "all" {
+        json!("all")
+    } else {
+        json!(args.models.split(',').map(str::trim).collect::<Vec<_>>())
+    };
+    request.insert("models".into(), models);
+    if let Some(m) = &args.metric {
+        request.insert("metric".into(), json!(m));
+    }
+    if let Some(n) = &args.samples {
+        let samples = n
+            .parse::<u64>()
+            .map(|n| json!(n))
+            .unwrap_or_else(|_| json!(n));
+        request.insert("samples".into(), samples);
+    }
+    if let Some(t) = args.tolerance {
+        request.insert("tolerance".into(), json!(t));
+    }
+    if let Some(p) = &args.precision {
+        request.insert("precision".into(), json!(p));
+    }
+    let mut body = Vec::with_capacity(material.len() + 1024);
+    let mut part = |name: &str, ct: &str, bytes: &[u8]| {
+        body.extend_from_slice(
+            format!("--{BOUNDARY}\r\nContent-Disposition: form-data; name=\"{name}\"\r\nContent-Type: {ct}\r\n\r\n")
+                .as_bytes(),
+        );
+        body.extend_from_slice(bytes);
+        body.extend_from_slice(b"\r\n");
+    };
+    part(
+        "request",
+        "application/json",
+        &serde_json::to_vec(&Value::Object(request)).unwrap_or_default(),
+    );
+    part("data", "application/octet-stream", &material);
+    body.extend_from_slice(format!("--{BOUNDARY}--\r\n").as_bytes());
+    let content_type = format!("multipart/form-data; boundary={BOUNDARY}");
+    run_with_type("/v1/fit", body, &content_type, "json", &args.io)
 }
 
 /// A request built from flags (`None` when `--request` gives it whole).
@@ -358,23 +456,35 @@ fn read_request(path: &str) -> std::io::Result<Vec<u8>> {
 /// Runs `route` on the request and writes the answer; a refused request exits 2 with the
 /// problem body on stderr, any other failure 1.
 fn run(route: &str, body: Vec<u8>, args: &TableArgs) -> ExitCode {
+    run_with_type(route, body, "application/json", &format_for(args), args)
+}
+
+fn run_with_type(
+    route: &str,
+    body: Vec<u8>,
+    content_type: &str,
+    format: &str,
+    args: &TableArgs,
+) -> ExitCode {
     // A build step decides for itself how much work it may do and how long it may take.
     let config = Config {
         max_body_bytes: usize::MAX,
+        max_upload_bytes: usize::MAX,
         max_evaluations: u64::MAX,
         max_table_work: u64::MAX,
+        max_fit_work: u64::MAX,
         memory_budget_bytes: u64::MAX / 2,
         deadline_ms: 30 * 24 * 3600 * 1000,
         max_concurrent: Some(1),
         ..Config::default()
     };
-    let format = format_for(args);
     let uri = format!("{route}?format={format}");
     let progress = Progress::default();
     let request = Request::builder()
         .method("POST")
         .uri(&uri)
-        .header(header::CONTENT_TYPE, "application/json")
+        .header(header::CONTENT_TYPE, content_type)
+        .header(header::CONTENT_LENGTH, body.len())
         .extension(progress.clone())
         .body(Body::from(body));
     let request = match request {

@@ -6,6 +6,12 @@ use std::path::PathBuf;
 
 /// Default body limit: 8 MiB, room for about 200,000 explicit direction pairs.
 pub const DEFAULT_MAX_BODY_BYTES: usize = 8 * 1024 * 1024;
+/// Default body limit of the routes that take an uploaded measurement (`/v1/fit`, and
+/// `/v1/evaluate`, `/v1/albedo` with `"model": "measured"`): a MERL file is 34,992,012 bytes.
+pub const DEFAULT_MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
+/// Default work limit of `/v1/fit`, in model evaluations (the core's estimate): a fit of
+/// every model to a whole MERL material needs about a tenth of it.
+pub const DEFAULT_MAX_FIT_WORK: u64 = 400_000_000;
 /// Default work limit in direction pairs per request (each pair gives 3 channel values).
 /// It admits the whole MERL layout (1,458,000 pairs).
 pub const DEFAULT_MAX_EVALUATIONS: u64 = 2_000_000;
@@ -46,6 +52,11 @@ pub struct Config {
     #[arg(long, env = "REFLECTANCE_MAX_BODY_BYTES", default_value_t = DEFAULT_MAX_BODY_BYTES)]
     pub max_body_bytes: usize,
 
+    /// Largest accepted upload (a multipart request with a measurement, or a `/v1/fit` body),
+    /// in bytes (413 beyond).
+    #[arg(long, env = "REFLECTANCE_MAX_UPLOAD_BYTES", default_value_t = DEFAULT_MAX_UPLOAD_BYTES)]
+    pub max_upload_bytes: usize,
+
     /// Largest number of direction pairs one request may evaluate (422 beyond). Each pair
     /// gives three channel values.
     #[arg(long, env = "REFLECTANCE_MAX_EVALUATIONS", default_value_t = DEFAULT_MAX_EVALUATIONS)]
@@ -55,6 +66,11 @@ pub struct Config {
     /// need, as the core bounds it before starting (422 beyond).
     #[arg(long, env = "REFLECTANCE_MAX_TABLE_WORK", default_value_t = DEFAULT_MAX_TABLE_WORK)]
     pub max_table_work: u64,
+
+    /// Largest number of model evaluations one `/v1/fit` request may need, as the core
+    /// estimates it before starting (422 beyond, saying how to ask for less).
+    #[arg(long, env = "REFLECTANCE_MAX_FIT_WORK", default_value_t = DEFAULT_MAX_FIT_WORK)]
+    pub max_fit_work: u64,
 
     /// Time allowed for one evaluation, in milliseconds; past it the work is cancelled and
     /// the answer is 503.
@@ -167,8 +183,10 @@ impl Default for Config {
         Config {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
+            max_upload_bytes: DEFAULT_MAX_UPLOAD_BYTES,
             max_evaluations: DEFAULT_MAX_EVALUATIONS,
             max_table_work: DEFAULT_MAX_TABLE_WORK,
+            max_fit_work: DEFAULT_MAX_FIT_WORK,
             deadline_ms: DEFAULT_DEADLINE_MS,
             max_concurrent: None,
             drain_delay_ms: 0,

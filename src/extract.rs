@@ -4,6 +4,7 @@
 //! errors are 400, shape errors 422 with a JSON Pointer at the field.
 
 use crate::format::{self, Format};
+use crate::pool;
 use crate::problem::Problem;
 use crate::state::SharedState;
 use axum::body::Body;
@@ -13,6 +14,7 @@ use brdf::request::escape_token;
 use http_body_util::BodyExt;
 use serde::de::DeserializeOwned;
 use std::time::Duration;
+use tokio::sync::OwnedSemaphorePermit;
 
 /// A request body type and the endpoint that takes it.
 pub trait Endpoint: DeserializeOwned {
@@ -20,12 +22,25 @@ pub trait Endpoint: DeserializeOwned {
     const PATH: &'static str;
     /// The answer formats offered, the default first.
     const FORMATS: &'static [Format];
+    /// Whether the endpoint also takes `multipart/form-data` (a `request` part holding the
+    /// JSON and a `data` part holding a measurement), under the upload limit.
+    const UPLOADS: bool = false;
+    /// Whether even its JSON bodies are uploads (inline measurements), under the upload limit.
+    const JSON_IS_UPLOAD: bool = false;
 }
 
-/// A parsed table request: the answer format and the typed body.
+/// A parsed table request: the answer format, the typed body and, for a multipart request,
+/// the `data` part.
 pub struct TableRequest<T> {
     pub format: Format,
     pub body: T,
+    pub data: Option<Upload>,
+}
+
+/// The `data` part of a multipart request, with its share of the memory budget.
+pub struct Upload {
+    pub bytes: Vec<u8>,
+    pub _memory: OwnedSemaphorePermit,
 }
 
 impl<T: Endpoint> FromRequest<SharedState> for TableRequest<T> {
@@ -40,16 +55,108 @@ impl<T: Endpoint> FromRequest<SharedState> for TableRequest<T> {
 async fn extract<T: Endpoint>(req: Request, st: &SharedState) -> Result<TableRequest<T>, Problem> {
     // Everything the head tells is checked before the body is read, so a body that will be
     // refused is never waited for (and `Expect: 100-continue` gets no 100 Continue).
-    let limit = st.config.max_body_bytes;
-    if content_length(req.headers()).is_some_and(|n| n > limit as u64) {
-        return Err(too_large(limit));
+    let boundary = if T::UPLOADS {
+        multipart_boundary(req.headers())
+    } else {
+        None
+    };
+    let (limit, flag) = if boundary.is_some() || T::JSON_IS_UPLOAD {
+        (
+            st.config.max_upload_bytes,
+            "--max-upload-bytes / REFLECTANCE_MAX_UPLOAD_BYTES",
+        )
+    } else {
+        (
+            st.config.max_body_bytes,
+            "--max-body-bytes / REFLECTANCE_MAX_BODY_BYTES",
+        )
+    };
+    let declared = content_length(req.headers());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large(limit, flag));
     }
-    check_content_type(req.headers())?;
+    if boundary.is_none() {
+        check_content_type(req.headers(), T::UPLOADS)?;
+    }
     let format = format::choose(T::PATH, T::FORMATS, req.uri().query(), req.headers())?;
+    // An upload holds its share of the memory budget from before it is read until the
+    // request is answered.
+    let memory = match &boundary {
+        Some(_) => Some(pool::reserve_memory(
+            st,
+            declared.unwrap_or(limit as u64).saturating_mul(2),
+            "",
+        )?),
+        None => None,
+    };
     let stall = Duration::from_millis(st.config.body_timeout_ms.max(1));
-    let body = read_body(req.into_body(), limit, stall).await?;
-    let body = parse_json_body(&body)?;
-    Ok(TableRequest { format, body })
+    let raw = read_body(req.into_body(), limit, flag, stall).await?;
+    let Some(boundary) = boundary else {
+        let body = parse_json_body(&raw)?;
+        return Ok(TableRequest {
+            format,
+            body,
+            data: None,
+        });
+    };
+    let (request, data) = split_multipart(raw, boundary).await?;
+    let body = parse_json_body(&request)?;
+    Ok(TableRequest {
+        format,
+        body,
+        data: data.zip(memory).map(|(bytes, memory)| Upload {
+            bytes,
+            _memory: memory,
+        }),
+    })
+}
+
+/// The boundary of a `multipart/form-data` request.
+fn multipart_boundary(headers: &HeaderMap) -> Option<String> {
+    let ct = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    multer::parse_boundary(ct).ok()
+}
+
+/// The `request` part (JSON) and the `data` part of a multipart body; any other part is
+/// refused, so nothing a client sent is silently ignored.
+async fn split_multipart(
+    raw: Vec<u8>,
+    boundary: String,
+) -> Result<(Vec<u8>, Option<Vec<u8>>), Problem> {
+    let bad = |detail: String| Problem::new("bad-request", detail);
+    let stream = futures_util::stream::once(async move {
+        Ok::<_, std::convert::Infallible>(axum::body::Bytes::from(raw))
+    });
+    let mut parts = multer::Multipart::new(stream, boundary);
+    let (mut request, mut data) = (None, None);
+    while let Some(field) = parts
+        .next_field()
+        .await
+        .map_err(|e| bad(format!("the multipart body is malformed: {e}")))?
+    {
+        let name = field.name().unwrap_or("").to_string();
+        let bytes = field
+            .bytes()
+            .await
+            .map_err(|e| bad(format!("the multipart part `{name}` is malformed: {e}")))?
+            .to_vec();
+        let slot = match name.as_str() {
+            "request" => &mut request,
+            "data" => &mut data,
+            other => {
+                return Err(bad(format!(
+                    "unknown multipart part `{other}`; the parts are `request` (JSON) and `data`"
+                )))
+            }
+        };
+        if slot.replace(bytes).is_some() {
+            return Err(bad(format!("the multipart part `{name}` is given twice")));
+        }
+    }
+    let request = request.ok_or_else(|| {
+        bad("the multipart body has no `request` part (the JSON request)".to_string())
+    })?;
+    Ok((request, data))
 }
 
 fn content_length(headers: &HeaderMap) -> Option<u64> {
@@ -59,18 +166,21 @@ fn content_length(headers: &HeaderMap) -> Option<u64> {
         .and_then(|v| v.trim().parse().ok())
 }
 
-fn too_large(limit: usize) -> Problem {
+fn too_large(limit: usize, flag: &str) -> Problem {
     Problem::new(
         "payload-too-large",
-        format!(
-            "the request body is larger than the limit of {limit} bytes (--max-body-bytes / REFLECTANCE_MAX_BODY_BYTES)"
-        ),
+        format!("the request body is larger than the limit of {limit} bytes ({flag})"),
     )
 }
 
 /// The whole body, at most `limit` bytes (413 beyond), each read within `stall` (408 past
 /// it: a client that stops sending loses its request, not the server its memory).
-async fn read_body(mut body: Body, limit: usize, stall: Duration) -> Result<Vec<u8>, Problem> {
+async fn read_body(
+    mut body: Body,
+    limit: usize,
+    flag: &str,
+    stall: Duration,
+) -> Result<Vec<u8>, Problem> {
     let mut out = Vec::new();
     loop {
         let frame = match tokio::time::timeout(stall, body.frame()).await {
@@ -94,14 +204,19 @@ async fn read_body(mut body: Body, limit: usize, stall: Duration) -> Result<Vec<
         };
         if let Ok(data) = frame.into_data() {
             if out.len() + data.len() > limit {
-                return Err(too_large(limit));
+                return Err(too_large(limit, flag));
             }
             out.extend_from_slice(&data);
         }
     }
 }
 
-fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
+fn check_content_type(headers: &HeaderMap, uploads: bool) -> Result<(), Problem> {
+    let wanted = if uploads {
+        "`Content-Type: application/json` (or multipart/form-data with `request` and `data` parts)"
+    } else {
+        "`Content-Type: application/json`"
+    };
     let ct = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -119,12 +234,12 @@ fn check_content_type(headers: &HeaderMap) -> Result<(), Problem> {
     } else if ct.is_empty() {
         Err(Problem::new(
             "unsupported-media-type",
-            "the request needs `Content-Type: application/json`",
+            format!("the request needs {wanted}"),
         ))
     } else {
         Err(Problem::new(
             "unsupported-media-type",
-            format!("`{ct}` is not accepted; send `Content-Type: application/json`"),
+            format!("`{ct}` is not accepted; send {wanted}"),
         ))
     }
 }

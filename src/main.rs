@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         Some(Command::Lut(args)) => reflectance::cli::lut(&args),
         Some(Command::Table(args)) => reflectance::cli::table(&args),
         Some(Command::Albedo(args)) => reflectance::cli::albedo(&args),
+        Some(Command::Fit(args)) => reflectance::cli::fit(&args),
         Some(Command::Openapi { path, check }) => reflectance::openapi::update_file(&path, check),
     }
 }

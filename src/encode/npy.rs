@@ -92,3 +92,112 @@ mod tests {
         );
     }
 }
+
+/// A `.npy` file read back: its shape and its values as f64, in C order.
+pub struct Array {
+    pub shape: Vec<usize>,
+    pub values: Vec<f64>,
+}
+
+/// Reads a `.npy` file (versions 1 to 3) of little-endian floats (`<f8`, `<f4`, `<f2`) in C
+/// order; anything else is refused with a sentence saying why.
+pub fn decode(bytes: &[u8]) -> Result<Array, String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not a .npy file (no \\x93NUMPY magic)".into());
+    }
+    let (header_len, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        v => return Err(format!(".npy version {v} is not supported")),
+    };
+    let header = bytes
+        .get(start..start + header_len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("the .npy header is truncated or not text")?;
+    let field = |key: &str| -> Option<&str> {
+        let at = header.find(&format!("'{key}':"))? + key.len() + 3;
+        Some(header[at..].trim_start())
+    };
+    let descr = field("descr")
+        .and_then(|r| r.strip_prefix('\''))
+        .and_then(|r| r.split('\'').next())
+        .ok_or("the .npy header has no descr")?;
+    let size = match descr {
+        "<f8" => 8,
+        "<f4" => 4,
+        "<f2" => 2,
+        other => {
+            return Err(format!(
+                "dtype {other} is not supported; send <f8, <f4 or <f2"
+            ))
+        }
+    };
+    if field("fortran_order").is_some_and(|r| r.starts_with("True")) {
+        return Err("Fortran-ordered arrays are not supported; send C order".into());
+    }
+    let shape_text = field("shape")
+        .and_then(|r| r.strip_prefix('('))
+        .and_then(|r| r.split(')').next())
+        .ok_or("the .npy header has no shape")?;
+    let shape: Vec<usize> = shape_text
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse()
+                .map_err(|_| format!("bad dimension `{s}` in the .npy shape"))
+        })
+        .collect::<Result<_, _>>()?;
+    let count = shape
+        .iter()
+        .try_fold(1usize, |n, d| n.checked_mul(*d))
+        .ok_or("the .npy shape is too large")?;
+    let data = &bytes[start + header_len..];
+    if Some(data.len()) != count.checked_mul(size) {
+        return Err(format!(
+            "the .npy data holds {} bytes; its shape and dtype need {}",
+            data.len(),
+            count.saturating_mul(size)
+        ));
+    }
+    let values = match size {
+        8 => data
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+            .collect(),
+        4 => data
+            .chunks_exact(4)
+            .map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap_or([0; 4]))))
+            .collect(),
+        _ => data
+            .chunks_exact(2)
+            .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f64())
+            .collect(),
+    };
+    Ok(Array { shape, values })
+}
+
+#[cfg(test)]
+mod decode_tests {
+    use super::*;
+
+    #[test]
+    fn reads_back_what_encode_writes() {
+        let values = [1.0f32, -0.5, 0.25, 3.0, 7.5, 0.0];
+        for dtype in [Dtype::F32, Dtype::F64, Dtype::F16] {
+            let file = encode(&values, &[2, 3], dtype, true);
+            let a = decode(&file).unwrap();
+            assert_eq!(a.shape, [2, 3]);
+            let back: Vec<f32> = a.values.iter().map(|v| *v as f32).collect();
+            assert_eq!(back, values);
+        }
+        let file = encode(&values, &[2, 3], Dtype::F32, true);
+        assert!(decode(&file[..file.len() - 1])
+            .unwrap_err()
+            .contains("bytes"));
+        assert!(decode(b"nonsense-file").is_err());
+    }
+}

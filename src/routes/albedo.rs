@@ -28,7 +28,7 @@ impl Endpoint for AlbedoRequest {
 pub async fn albedo(
     State(st): State<SharedState>,
     progress: Option<Extension<Progress>>,
-    TableRequest { format, body }: TableRequest<AlbedoRequest>,
+    TableRequest { format, body, .. }: TableRequest<AlbedoRequest>,
 ) -> Result<Encoded, Problem> {
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(

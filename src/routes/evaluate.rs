@@ -33,7 +33,7 @@ const INLINE_PAIRS: usize = 64;
 
 pub async fn evaluate(
     State(st): State<SharedState>,
-    TableRequest { format, body }: TableRequest<EvaluateRequest>,
+    TableRequest { format, body, .. }: TableRequest<EvaluateRequest>,
 ) -> Result<Encoded, Problem> {
     let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")
         .map_err(|p| p.timed(0.0))?;

@@ -28,7 +28,7 @@ impl Endpoint for LutRequest {
 pub async fn lut(
     State(st): State<SharedState>,
     progress: Option<Extension<Progress>>,
-    TableRequest { format, body }: TableRequest<LutRequest>,
+    TableRequest { format, body, .. }: TableRequest<LutRequest>,
 ) -> Result<Encoded, Problem> {
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(

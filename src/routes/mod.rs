@@ -2,6 +2,7 @@
 
 pub mod albedo;
 pub mod evaluate;
+pub mod fit;
 pub mod lut;
 pub mod meta;
 pub mod plot;

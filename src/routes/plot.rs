@@ -20,7 +20,7 @@ impl Endpoint for PlotRequest {
 
 pub async fn plot(
     State(st): State<SharedState>,
-    TableRequest { format, body }: TableRequest<PlotRequest>,
+    TableRequest { format, body, .. }: TableRequest<PlotRequest>,
 ) -> Result<Encoded, Problem> {
     // Evaluations (or LUT integrand evaluations) the picture costs, against the table limit.
     let work = body.max_work();

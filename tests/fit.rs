@@ -1,0 +1,263 @@
+//! `POST /v1/fit` through the router in process: inline JSON and multipart (MERL `.binary`,
+//! `.npy`) transports, round trips from tables the service made with known parameters, and
+//! every bad-data case as a problem.
+
+mod common;
+
+use common::*;
+use serde_json::{json, Value};
+
+const BOUNDARY: &str = "reflectance-test-boundary-7d1e";
+
+fn multipart(request: &Value, data: Option<&[u8]>, extra: Option<(&str, &[u8])>) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut part = |name: &str, ct: &str, bytes: &[u8]| {
+        out.extend_from_slice(
+            format!(
+                "--{BOUNDARY}\r\nContent-Disposition: form-data; name=\"{name}\"\r\nContent-Type: {ct}\r\n\r\n"
+            )
+            .as_bytes(),
+        );
+        out.extend_from_slice(bytes);
+        out.extend_from_slice(b"\r\n");
+    };
+    part(
+        "request",
+        "application/json",
+        &serde_json::to_vec(request).unwrap(),
+    );
+    if let Some(d) = data {
+        part("data", "application/octet-stream", d);
+    }
+    if let Some((name, bytes)) = extra {
+        part(name, "application/octet-stream", bytes);
+    }
+    out.extend_from_slice(format!("--{BOUNDARY}--\r\n").as_bytes());
+    out
+}
+
+fn post_multipart(app: &App, body: &[u8]) -> Resp {
+    let ct = format!("multipart/form-data; boundary={BOUNDARY}");
+    app.post("/v1/fit", &[("Content-Type", ct.as_str())], body)
+}
+
+fn fitted(answer: &Value, model: &str) -> Value {
+    answer["fits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["model"] == model)
+        .unwrap_or_else(|| panic!("no fit of {model}: {answer}"))
+        .clone()
+}
+
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * b.abs().max(1e-300)
+}
+
+#[test]
+fn inline_measurements_of_a_lambertian_surface() {
+    let app = App::start(&[]);
+    // Lambert: f = albedo/π per channel (a closed form), at scattered pairs.
+    let albedo = [0.2, 0.45, 0.7];
+    let mut wi = Vec::new();
+    let mut wo = Vec::new();
+    let mut values = Vec::new();
+    for k in 0..40 {
+        let (ti, to, p) = (0.03 * k as f64, 1.4 - 0.03 * k as f64, 0.15 * k as f64);
+        wi.push(json!([ti.sin(), 0.0, ti.cos()]));
+        wo.push(json!([to.sin() * p.cos(), to.sin() * p.sin(), to.cos()]));
+        values.push(json!(albedo.map(|a| a / std::f64::consts::PI)));
+    }
+    let req = json!({"data": {"directions": {"pairs": {"wi": wi, "wo": wo}}, "values": values},
+                     "models": ["lambert"], "tolerance": 0.01});
+    let r = app.post_json("/v1/fit", &req);
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    assert!(r.header("server-timing").is_some());
+    let answer = r.json();
+    let fit = fitted(&answer, "lambert");
+    let got = fit["params"]["albedo"].as_array().unwrap();
+    for c in 0..3 {
+        let g = got[c].as_f64().unwrap();
+        assert!(
+            close(g, albedo[c], 1e-6),
+            "channel {c}: {g} vs {}",
+            albedo[c]
+        );
+    }
+    assert!(fit["errors"]["e2"].as_f64().unwrap() < 1e-9, "{fit}");
+    assert_eq!(answer["data"]["measurements"], 40);
+    assert_eq!(answer["recommendation"]["model"], "lambert");
+}
+
+#[test]
+fn a_merl_file_made_by_the_service_is_fitted_back() {
+    let app = App::start(&[]);
+    let truth = json!({"kd": 0.05, "ks": 0.6, "roughness": 0.25, "f0": 0.04});
+    let merl = app.post_json(
+        "/v1/evaluate?format=merl",
+        &json!({"model": "cook_torrance", "params": truth, "directions": {"merl": {}}}),
+    );
+    assert_eq!(merl.status, 200);
+    assert_eq!(merl.body.len(), 34_992_012);
+    let req = json!({"data": {"format": "merl"}, "models": ["cook_torrance"], "samples": 4000});
+    let r = post_multipart(&app, &multipart(&req, Some(&merl.body), None));
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let answer = r.json();
+    let fit = fitted(&answer, "cook_torrance");
+    for p in ["ks", "roughness"] {
+        // A colour parameter comes back as [r, g, b]; all three were the same.
+        let v = &fit["params"][p];
+        let got = v.as_f64().or_else(|| v[0].as_f64()).unwrap();
+        let want = truth[p].as_f64().unwrap();
+        assert!(close(got, want, 1e-3), "{p}: {got} vs {want}: {fit}");
+    }
+    assert!(answer["data"]["valid"].as_u64().unwrap() > 1_000_000);
+    assert_eq!(answer["data"]["used"], 4000);
+    assert!(fit["cost_ns"]["reference"].as_f64().unwrap() > 0.0);
+    // The fitted parameters are /v1/evaluate's: they render at once.
+    let again = app.post_json(
+        "/v1/evaluate",
+        &json!({"model": "cook_torrance", "params": fit["params"],
+                "directions": {"pairs": {"wi": [[0, 0, 1]], "wo": [[0.6, 0, 0.8]]}}}),
+    );
+    assert_eq!(again.status, 200);
+}
+
+#[test]
+fn an_npy_part_with_its_directions() {
+    let app = App::start(&[]);
+    let dirs = json!({"isotropic_grid": {"theta_i": {"start": 0.1, "stop": 1.3, "count": 6},
+                                         "theta_o": {"start": 0.1, "stop": 1.3, "count": 6},
+                                         "phi_d": {"start": 0, "stop": 3.1, "count": 8}}});
+    let truth = json!({"kd": 0.1, "ks": 0.3, "alpha_x": 0.2, "alpha_y": 0.2});
+    let table = app.post_json(
+        "/v1/evaluate?format=npy",
+        &json!({"model": "ward", "params": truth, "directions": dirs, "dtype": "float64"}),
+    );
+    assert_eq!(table.status, 200);
+    let req = json!({"data": {"format": "npy", "directions": dirs}, "models": ["ward"]});
+    let r = post_multipart(&app, &multipart(&req, Some(&table.body), None));
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let fit = fitted(&r.json(), "ward");
+    let got = fit["params"]["alpha_x"].as_f64().unwrap();
+    assert!(close(got, 0.2, 1e-3), "{fit}");
+}
+
+#[test]
+fn bad_data_is_a_problem() {
+    let app = App::start(&["--max-upload-bytes", "40000000"]);
+    let merl_req = json!({"data": {"format": "merl"}, "models": ["lambert"]});
+    // Truncated and oversized files, a wrong header.
+    let p = post_multipart(&app, &multipart(&merl_req, Some(&[0u8; 1000]), None)).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/data");
+    let mut wrong = vec![0u8; 34_992_012];
+    wrong[..4].copy_from_slice(&64i32.to_le_bytes());
+    let p = post_multipart(&app, &multipart(&merl_req, Some(&wrong), None)).problem(422);
+    assert!(
+        p["errors"][0]["detail"].as_str().unwrap().contains("90"),
+        "{p}"
+    );
+    let big = vec![0u8; 34_992_020];
+    post_multipart(&app, &multipart(&merl_req, Some(&big), None)).problem(422);
+    // No data part where one is named; a part nobody asked for.
+    let p = post_multipart(&app, &multipart(&merl_req, None, None)).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/data/format");
+    post_multipart(
+        &app,
+        &multipart(&merl_req, Some(&[0u8; 10]), Some(("extra", b"x"))),
+    )
+    .problem(400);
+    // Values whose shape does not match their directions; non-finite values.
+    let p = app
+        .post_json(
+            "/v1/fit",
+            &json!({"data": {"directions": {"pairs": {"wi": [[0, 0, 1], [0, 0, 1]], "wo": [[0, 0, 1], [0, 0, 1]]}},
+                             "values": [[0.1, 0.1, 0.1]]}, "models": ["lambert"]}),
+        )
+        .problem(422);
+    assert!(
+        p["errors"][0]["pointer"]
+            .as_str()
+            .unwrap()
+            .starts_with("/data"),
+        "{p}"
+    );
+    // Over the upload limit: 413 from the declared length.
+    let huge = vec![0u8; 41_000_000];
+    post_multipart(&app, &multipart(&merl_req, Some(&huge), None)).problem(413);
+    // Unknown model.
+    let p = app
+        .post_json(
+            "/v1/fit",
+            &json!({"data": {"directions": {"pairs": {"wi": [[0, 0, 1]], "wo": [[0, 0, 1]]}},
+                             "values": [[0.1, 0.1, 0.1]]}, "models": ["nope"]}),
+        )
+        .problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/models/0");
+}
+
+#[test]
+fn too_much_fitting_is_refused_before_it_starts() {
+    let app = App::start(&["--max-fit-work", "1000"]);
+    let mut wi = Vec::new();
+    let mut values = Vec::new();
+    for k in 0..50 {
+        let t = 0.02 * k as f64;
+        wi.push(json!([t.sin(), 0.0, t.cos()]));
+        values.push(json!([0.1, 0.1, 0.1]));
+    }
+    let p = app
+        .post_json(
+            "/v1/fit",
+            &json!({"data": {"directions": {"pairs": {"wi": wi, "wo": wi}}, "values": values},
+                    "models": "all"}),
+        )
+        .problem(422);
+    assert_eq!(p["type"], "urn:reflectance:problem:work-limit");
+    assert!(p["detail"].as_str().unwrap().contains("samples"), "{p}");
+}
+
+#[test]
+fn the_command_line_fits_a_merl_file() {
+    let app = App::start(&[]);
+    let merl = app.post_json(
+        "/v1/evaluate?format=merl",
+        &json!({"model": "cook_torrance", "params": {"roughness": 0.3}, "directions": {"merl": {}}}),
+    );
+    let dir = std::env::temp_dir().join(format!("reflectance-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("material.binary");
+    std::fs::write(&file, &merl.body).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_reflectance"))
+        .args([
+            "fit",
+            file.to_str().unwrap(),
+            "--models",
+            "lambert,cook_torrance",
+        ])
+        .args(["--samples", "2000", "--tolerance", "0.5", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let answer: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(answer["fits"].as_array().unwrap().len(), 2);
+    let ct = fitted(&answer, "cook_torrance");
+    assert!(
+        close(ct["params"]["roughness"].as_f64().unwrap(), 0.3, 1e-3),
+        "{ct}"
+    );
+    // A file that is not a MERL material: exit 2, the problem on stderr.
+    std::fs::write(&file, b"not a material").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_reflectance"))
+        .args(["fit", file.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/data"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
