@@ -94,6 +94,7 @@ mod tests {
 }
 
 /// A `.npy` file read back: its shape and its values as f64, in C order.
+#[derive(Debug)]
 pub struct Array {
     pub shape: Vec<usize>,
     pub values: Vec<f64>,
