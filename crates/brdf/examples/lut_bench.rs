@@ -24,7 +24,7 @@ fn request(kind: LutKind, size: u64, rule: Rule) -> LutRequest {
         texel: Default::default(),
         roughness: brdf::lut::RoughnessAxisInput {
             param: None,
-            mapping: Mapping::Perceptual,
+            mapping: Some(Mapping::Perceptual),
             range: None,
         },
         channel: None,
@@ -35,6 +35,7 @@ fn request(kind: LutKind, size: u64, rule: Rule) -> LutRequest {
             tolerance: None,
         }),
         mu_nodes: None,
+        rows: None,
     }
 }
 

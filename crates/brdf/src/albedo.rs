@@ -11,7 +11,7 @@ use crate::evaluate::eval_pair;
 use crate::geometry::from_angles;
 use crate::model::{Brdf, Component, Components, Model};
 use crate::params::{ParamInput, ParamValue, Params};
-use crate::quadrature::{integrate, Estimate, Lobe, Rule};
+use crate::quadrature::{integrate_cancellable, Estimate, Lobe, Rule};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -87,9 +87,24 @@ pub fn albedo_with_rule(
     symmetric: bool,
     rule: Rule,
 ) -> Estimate {
+    let never = AtomicBool::new(false);
+    albedo_with_rule_cancellable(brdf, fixed, components, over, symmetric, rule, &never)
+        .unwrap_or_default()
+}
+
+/// [`albedo_with_rule`], None once `cancel` is raised (polled once per ring of the rule).
+pub fn albedo_with_rule_cancellable(
+    brdf: &dyn Brdf,
+    fixed: DVec3,
+    components: Components,
+    over: Over,
+    symmetric: bool,
+    rule: Rule,
+    cancel: &AtomicBool,
+) -> Option<Estimate> {
     let mut total = Estimate::default();
     if fixed.z <= 0.0 {
-        return total;
+        return Some(total);
     }
     for component in components.list() {
         let only = Components::of(&[component]);
@@ -108,7 +123,7 @@ pub fn albedo_with_rule(
                     Over::Outgoing => eval_pair(brdf, fixed, v, only),
                 }
             };
-            let e = integrate(&lobes[ch], fixed, symmetric, rule, &g);
+            let e = integrate_cancellable(&lobes[ch], fixed, symmetric, rule, &g, cancel)?;
             for &k in &group {
                 total.value[k] += e.value[k];
                 total.error[k] += e.error[k];
@@ -116,7 +131,7 @@ pub fn albedo_with_rule(
             }
         }
     }
-    total
+    Some(total)
 }
 
 /// The albedo at one fixed direction with the requested accuracy.
@@ -128,23 +143,42 @@ pub fn albedo(
     symmetric: bool,
     accuracy: Accuracy,
 ) -> Albedo {
+    let never = AtomicBool::new(false);
+    albedo_cancellable(brdf, fixed, components, over, symmetric, accuracy, &never)
+        .expect("never cancelled")
+}
+
+/// [`albedo`], None once `cancel` is raised (polled once per ring of every rule, so at most
+/// `rule.azimuthal` evaluations apart).
+pub fn albedo_cancellable(
+    brdf: &dyn Brdf,
+    fixed: DVec3,
+    components: Components,
+    over: Over,
+    symmetric: bool,
+    accuracy: Accuracy,
+    cancel: &AtomicBool,
+) -> Option<Albedo> {
+    let with = |rule: Rule| {
+        albedo_with_rule_cancellable(brdf, fixed, components, over, symmetric, rule, cancel)
+    };
     match accuracy {
-        Accuracy::Nodes(rule) => Albedo {
-            estimate: albedo_with_rule(brdf, fixed, components, over, symmetric, rule),
+        Accuracy::Nodes(rule) => Some(Albedo {
+            estimate: with(rule)?,
             rule,
             converged: true,
-        },
+        }),
         Accuracy::Tolerance(tol) => {
             let mut rule = Accuracy::START;
             loop {
-                let estimate = albedo_with_rule(brdf, fixed, components, over, symmetric, rule);
+                let estimate = with(rule)?;
                 let ok = estimate.max_error() <= tol;
                 if ok || rule.radial >= Accuracy::MAX_RADIAL {
-                    return Albedo {
+                    return Some(Albedo {
                         estimate,
                         rule,
                         converged: ok,
-                    };
+                    });
                 }
                 rule = rule.doubled();
             }
@@ -440,7 +474,18 @@ impl AlbedoRequest {
 }
 
 impl AlbedoJob {
-    /// Runs every point (in parallel); `cancel` is polled between points.
+    /// An upper bound of the work in reference-evaluation units (one unit = one reference
+    /// evaluation of `cook_torrance` at its defaults): [`AlbedoRequest::max_work`]'s count
+    /// for the validated axes and components, weighted by the model's
+    /// [`Model::evaluation_cost`] at these parameters.
+    pub fn max_cost(&self) -> f64 {
+        let r = &self.resolved;
+        let points = self.points() as f64;
+        let comps = r.components.list().len() as f64;
+        points * comps * self.accuracy.max_evaluations() as f64 * r.model.evaluation_cost(&r.params)
+    }
+
+    /// Runs every point (in parallel); `cancel` is polled once per ring of every point's rule.
     pub fn run(&self, cancel: &AtomicBool) -> Result<AlbedoTable, crate::EvalError> {
         self.run_with_progress(cancel, &AtomicUsize::new(0))
     }
@@ -471,14 +516,15 @@ impl AlbedoJob {
                 }
                 let fixed = from_angles(theta, phi);
                 let symmetric = info.isotropic && fixed.y == 0.0;
-                let a = albedo(
+                let a = albedo_cancellable(
                     r.brdf.as_ref(),
                     fixed,
                     r.components,
                     self.over,
                     symmetric,
                     self.accuracy,
-                );
+                    cancel,
+                )?;
                 points_done.fetch_add(1, Ordering::Relaxed);
                 Some(a)
             })

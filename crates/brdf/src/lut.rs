@@ -8,17 +8,20 @@
 //!   E_avg = 2 ∫₀¹ E(μ) μ dμ,  E_d = ∫ f_d cos θi dωi.
 //! Every texel is a fixed Gauss–Legendre product rule over h (the model's own inverse CDF of
 //! D cos θh), so tables are deterministic; rows are computed in parallel.
+//!
+//! Accuracy: a tolerance (by default the one the storage dtype can show, [`default_tolerance`])
+//! picks the rule per row, doubling it from [`LADDER_START`] until the row's error estimate
+//! meets it; `nodes` fixes the rule. Every row's values are checked against the rule with
+//! twice the nodes ([`LutJob::row`]), which makes the estimate close to the true error. Which model a table can be
+//! made of, and how, each model declares itself ([`crate::model::LutSupport`]).
 
 use crate::albedo::{resolve_model, Accuracy, AccuracyInput, Resolved, MAX_NODES};
 use crate::directions::FieldError;
 use crate::evaluate::eval_pair;
-use crate::microfacet::abc::Abc;
-use crate::microfacet::beckmann::Beckmann;
-use crate::microfacet::shadowing::v_cavity;
-use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
-use crate::model::{Brdf, Component, Components};
+use crate::microfacet::{tan2_theta, Distribution, SmithLambda};
+use crate::model::{Brdf, Component, Components, LutSupport};
 use crate::params::{ParamInput, ParamKind, ParamValue, Params};
-use crate::quadrature::{integrate, Estimate, GaussLegendre, Lobe, Rule};
+use crate::quadrature::{integrate_rule, Estimate, GaussLegendre, Rule};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -119,12 +122,15 @@ pub enum Dtype {
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoughnessAxisInput {
-    /// The model parameter the axis sweeps (default per model, see [`default_roughness`]).
+    /// The model parameter the axis sweeps (default: the model's [`LutSupport::roughness`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub param: Option<String>,
-    #[serde(default)]
-    pub mapping: Mapping,
-    /// [lo, hi] of the parameter (default [0, 1]; [10, 1e7] for `b`).
+    /// Default: the model's [`LutSupport::mapping`] for its roughness parameter (`log` for
+    /// `low_microfacet`'s `b`), `direct` for any other parameter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mapping: Option<Mapping>,
+    /// [lo, hi] of the parameter (default: the model's [`LutSupport::range`] for its
+    /// roughness parameter, the documented range for any other).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub range: Option<[f64; 2]>,
 }
@@ -159,132 +165,68 @@ pub struct LutRequest {
     /// Gauss–Legendre nodes in μ for `albedo_average` (default 32).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mu_nodes: Option<u64>,
+    /// A band of rows (half-open) to compute instead of the whole table: a tile. The bands
+    /// of a partition, concatenated, are the whole table's values byte for byte.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows: Option<RowRange>,
+}
+
+/// Rows `start` to `stop − 1` of a table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RowRange {
+    pub start: u64,
+    pub stop: u64,
 }
 
 /// The largest table side.
 pub const MAX_SIZE: u64 = 1024;
-/// Default texel rule: 64 × 32 nodes over h (error estimates are reported per table).
+/// The rule of `dfg_point`'s callers that give none: 64 × 32 nodes over h.
 pub const DEFAULT_RULE: Rule = Rule::new(64, 32);
 pub const DEFAULT_MU_NODES: usize = 32;
+/// The first rule of the per-row ladder of a tolerance (checked against 16 × 8).
+pub const LADDER_START: Rule = Rule::new(8, 4);
+/// The last rule of the ladder (checked against twice its nodes): a row that has not met its
+/// tolerance there is reported with `converged: false` and its estimate.
+pub const LADDER_MAX: Rule = Rule::new(512, 256);
 
-/// The parameter a model's roughness axis sweeps by default, with its default range.
-pub fn default_roughness(model: &str) -> Option<(&'static str, [f64; 2])> {
-    match model {
-        "cook_torrance" => Some(("roughness", [0.0, 1.0])),
-        "bagher_sgd" => Some(("alpha", [0.0, 1.0])),
-        "guo_retro" => Some(("alpha", [0.0, 1.0])),
-        "low_microfacet" => Some(("b", [10.0, 1e7])),
-        _ => None,
+/// The tolerance of a request that gives no `accuracy`: what its storage can show. f16: half
+/// the f16 step just below 1 (2⁻¹¹/2 ≈ 2.4e-4), so integration error never moves a value by
+/// more than its rounding does; f32: 1e-5.
+pub fn default_tolerance(dtype: Dtype) -> f64 {
+    match dtype {
+        Dtype::F16 => 2.4e-4,
+        Dtype::F32 => 1e-5,
     }
 }
 
-/// The models a LUT can be made of.
-pub const LUT_MODELS: &[&str] = &["cook_torrance", "bagher_sgd", "low_microfacet", "guo_retro"];
+/// The models a LUT can be made of: those that declare [`LutSupport`], in registry order.
+pub fn lut_models() -> Vec<&'static str> {
+    crate::models::MODELS
+        .iter()
+        .filter(|m| m.lut_support().is_some())
+        .map(|m| m.info().name)
+        .collect()
+}
 
-/// The specular component of `model` at `params` with its Fresnel factor replaced by 1.
-///
-/// `cook_torrance` and `bagher_sgd` reach F ≡ 1 through their own parameters (f0 = 1, and
-/// f1 = 0 for SGD). `guo_retro`'s surface term with F = 1 is ks·D·G1·G1/(4 cos θi cos θo) with
-/// Beckmann D and exact Smith G1, assembled here from the same pieces.
+/// The specular component of the resolved model at `params` with its Fresnel factor replaced
+/// by 1, built by the model itself ([`LutSupport::unit_fresnel_specular`]).
 pub fn unit_fresnel_specular(
     resolved: &Resolved,
     params: &Params,
 ) -> Result<Box<dyn Brdf>, String> {
-    let name = resolved.model.info().name;
-    let mut p = params.clone();
-    match name {
-        "cook_torrance" => {
-            p.set("f0", ParamValue::Rgb([1.0; 3]));
-        }
-        "bagher_sgd" => {
-            p.set("f0", ParamValue::Rgb([1.0; 3]));
-            p.set("f1", ParamValue::Rgb([0.0; 3]));
-        }
-        "low_microfacet" => {
-            let k = if p.choice("normalization") == "one" {
-                1.0
-            } else {
-                std::f64::consts::PI
-            };
-            return Ok(Box::new(AbcVCavity {
-                d: Abc::new(p.scalar("b"), p.scalar("c")),
-                a_over_k: p.rgb("a").map(|a| a / k),
-            }));
-        }
-        "guo_retro" => {
-            return Ok(Box::new(SeparableBeckmann {
-                d: Beckmann::new(p.scalar("alpha")),
-                ks: p.scalar("ks"),
-            }));
-        }
-        _ => {
-            return Err(format!(
-                "no lookup table for `{name}`: tables are made of the microfacet models ({})",
-                LUT_MODELS.join(", ")
-            ))
-        }
-    }
-    resolved.model.prepare(&p).map_err(|e| e.to_string())
+    let support = lut_support_of(resolved)?;
+    (support.unit_fresnel_specular)(params).map_err(|e| e.to_string())
 }
 
-/// ks·D·G1(wi)·G1(wo)/(4 cos θi cos θo) with Beckmann D and exact Smith G1: `guo_retro`'s
-/// surface reflection (`guo_retro.md`) with F = 1.
-struct SeparableBeckmann {
-    d: Beckmann,
-    ks: f64,
-}
-
-impl Brdf for SeparableBeckmann {
-    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        if !components.has(Component::Specular) {
-            return [0.0; 3];
-        }
-        let hv = HalfVector::new(wi, wo);
-        let d = self.d.d(hv.tan2_theta_h);
-        let g1 = |w: DVec3| 1.0 / (1.0 + self.d.lambda(tan2_theta(w)));
-        [self.ks * d * g1(wi) * g1(wo) / (4.0 * wi.z * wo.z); 3]
-    }
-    fn reciprocal(&self) -> bool {
-        true
-    }
-    fn integration_lobe(&self, component: Component, _channel: usize) -> Lobe<'_> {
-        match component {
-            Component::Specular => Lobe::Microfacet(&self.d),
-            _ => Lobe::Diffuse,
-        }
-    }
-}
-
-/// A·D·G/(k cos θi cos θo) with the ABC D and the V-cavity G: `low_microfacet`'s specular
-/// term (`low_microfacet.md`) with F = 1.
-struct AbcVCavity {
-    d: Abc,
-    a_over_k: [f64; 3],
-}
-
-impl Brdf for AbcVCavity {
-    fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
-        if !components.has(Component::Specular) {
-            return [0.0; 3];
-        }
-        let hv = HalfVector::new(wi, wo);
-        // 1 − cos θh from the components, without cancellation.
-        let h = hv.h;
-        let d = self
-            .d
-            .d_of_one_minus_cos((h.x * h.x + h.y * h.y) / (1.0 + h.z));
-        let s = d * v_cavity(wi, wo, &hv) / (wi.z * wo.z);
-        self.a_over_k.map(|a| a * s)
-    }
-    fn reciprocal(&self) -> bool {
-        true
-    }
-    fn integration_lobe(&self, component: Component, _channel: usize) -> Lobe<'_> {
-        match component {
-            Component::Specular => Lobe::Microfacet(&self.d),
-            _ => Lobe::Diffuse,
-        }
-    }
+fn lut_support_of(resolved: &Resolved) -> Result<LutSupport, String> {
+    resolved.model.lut_support().ok_or_else(|| {
+        format!(
+            "no lookup table for `{}`: tables are made of the microfacet models ({})",
+            resolved.model.info().name,
+            lut_models().join(", ")
+        )
+    })
 }
 
 /// A, B and E_d at one (μ, parameter set), with error estimates.
@@ -304,14 +246,15 @@ pub fn view(mu: f64) -> DVec3 {
     DVec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu)
 }
 
-/// A and B of `specular` (F = 1), and E_d of `diffuse` if given, at μ for colour `channel`.
-pub fn dfg_point(
+/// [A, B, E_d] at μ with one rule (E_d = 0 without `diffuse`); None once `cancel` is raised.
+pub fn dfg_rule(
     specular: &dyn Brdf,
     diffuse: Option<&dyn Brdf>,
     mu: f64,
     channel: usize,
     rule: Rule,
-) -> DfgPoint {
+    cancel: &AtomicBool,
+) -> Option<[f64; 3]> {
     let wo = view(mu);
     let spec = Components::of(&[Component::Specular]);
     let lobe = specular.integration_lobe(Component::Specular, channel);
@@ -326,23 +269,38 @@ pub fn dfg_point(
         let fc = m * m * m * m * m;
         [f * (1.0 - fc), f * fc, 0.0]
     };
-    let e = integrate(&lobe, wo, true, rule, &g);
-    let mut point = DfgPoint {
-        scale: e.value[0],
-        bias: e.value[1],
-        scale_error: e.error[0],
-        bias_error: e.error[1],
-        ..DfgPoint::default()
-    };
+    let ab = integrate_rule(&lobe, wo, true, rule, &g, cancel)?;
+    let mut out = [ab[0], ab[1], 0.0];
     if let Some(d) = diffuse {
         let only = Components::of(&[Component::Diffuse]);
         let lobe = d.integration_lobe(Component::Diffuse, channel);
         let gd = |wi: DVec3| -> [f64; 3] { [eval_pair(d, wi, wo, only)[channel], 0.0, 0.0] };
-        let ed = integrate(&lobe, wo, true, rule, &gd);
-        point.diffuse = ed.value[0];
-        point.diffuse_error = ed.error[0];
+        out[2] = integrate_rule(&lobe, wo, true, rule, &gd, cancel)?[0];
     }
-    point
+    Some(out)
+}
+
+/// A and B of `specular` (F = 1), and E_d of `diffuse` if given, at μ for colour `channel`,
+/// each with the classic estimate |rule − rule with half the nodes|.
+pub fn dfg_point(
+    specular: &dyn Brdf,
+    diffuse: Option<&dyn Brdf>,
+    mu: f64,
+    channel: usize,
+    rule: Rule,
+) -> DfgPoint {
+    let never = AtomicBool::new(false);
+    let fine = dfg_rule(specular, diffuse, mu, channel, rule, &never).unwrap_or_default();
+    let coarse =
+        dfg_rule(specular, diffuse, mu, channel, rule.halved(), &never).unwrap_or_default();
+    DfgPoint {
+        scale: fine[0],
+        bias: fine[1],
+        diffuse: fine[2],
+        scale_error: (fine[0] - coarse[0]).abs(),
+        bias_error: (fine[1] - coarse[1]).abs(),
+        diffuse_error: (fine[2] - coarse[2]).abs(),
+    }
 }
 
 /// E_avg = 2∫₀¹ E(μ) μ dμ by `mu_nodes`-point Gauss–Legendre in μ, each E with `rule`. The
@@ -380,8 +338,12 @@ type RowBrdfs = (Box<dyn Brdf>, Option<Box<dyn Brdf>>);
 pub struct LutJob {
     pub kind: LutKind,
     pub resolved: Resolved,
+    pub support: LutSupport,
     pub width: usize,
+    /// Rows of the whole table.
     pub height: usize,
+    /// The band of rows computed, half-open (the whole table by default).
+    pub rows: [usize; 2],
     pub layout: Layout,
     pub diffuse: bool,
     pub texel: Texel,
@@ -393,7 +355,8 @@ pub struct LutJob {
     pub param_bounds: [f64; 2],
     pub channel: usize,
     pub dtype: Dtype,
-    pub rule: Rule,
+    /// A fixed rule (`nodes`) or a tolerance (given, or the dtype's default).
+    pub accuracy: Accuracy,
     pub mu_nodes: usize,
 }
 
@@ -401,6 +364,7 @@ pub struct LutJob {
 #[derive(Clone, Debug, Serialize)]
 pub struct AxisInfo {
     pub name: &'static str,
+    /// Texels along the axis in the whole table (a band holds `rows.stop − rows.start`).
     pub size: usize,
     /// The coordinate's range before mapping ([0, 1] for both axes).
     pub range: [f64; 2],
@@ -411,9 +375,25 @@ pub struct AxisInfo {
     pub mapping: Option<Mapping>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub param_range: Option<[f64; 2]>,
-    /// The parameter value of every row, after clamping into its documented range.
+    /// The parameter value of every row computed, after clamping into its documented range.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<f64>>,
+}
+
+/// Per computed row: what the rule selection did (for `X-Lut-Metadata` and the JSON answer).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RowInfo {
+    /// The row's index in the whole table.
+    pub row: usize,
+    /// The roughness parameter's value (clamped).
+    pub param_value: f64,
+    /// The rule that produced the row's values.
+    pub rule: Rule,
+    /// The estimated largest integration error of the row's stored values (before rounding to
+    /// the storage dtype).
+    pub max_error: f64,
+    /// False when a tolerance was asked for and the largest rule did not meet it.
+    pub converged: bool,
 }
 
 /// A computed table and everything a consumer needs to use it.
@@ -428,19 +408,31 @@ pub struct LutTable {
     pub channels: Vec<&'static str>,
     /// The colour channel rgb parameters were taken from.
     pub colour_channel: &'static str,
-    /// [H, W, C] (dfg, albedo) or [N] (albedo_average); row 0 = smallest roughness.
+    /// [H, W, C] (dfg, albedo) or [N] (albedo_average) of the rows computed (H = the band's
+    /// rows for a tile); row 0 = smallest roughness.
     pub shape: Vec<usize>,
+    /// The band of rows computed, half-open, in the whole table's row numbers.
+    pub rows: [usize; 2],
     pub axes: Vec<AxisInfo>,
     pub row_order: &'static str,
     pub dtype: Dtype,
     pub integration: &'static str,
+    /// The largest rule any row used.
     pub rule: Rule,
+    /// The tolerance the rules were chosen for (None with fixed `nodes`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mu_nodes: Option<usize>,
     pub precision: &'static str,
     pub fresnel: &'static str,
-    /// The largest error estimate over all values.
+    pub error_estimate: &'static str,
+    /// The largest error estimate over all rows.
     pub max_error: f64,
+    /// Every row met the tolerance.
+    pub converged: bool,
+    /// Rule, estimate and parameter value of every computed row.
+    pub row_info: Vec<RowInfo>,
     /// Values, row-major in `shape` (not serialised with the metadata).
     #[serde(skip)]
     pub values: Vec<f32>,
@@ -449,8 +441,11 @@ pub struct LutTable {
 const ROW_ORDER: &str = "row 0 holds the smallest roughness coordinate and comes first in memory \
      (GL/Vulkan t = 0; EXR line 0)";
 const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector through the inverse \
-     CDF of D cos(theta_h), azimuth on the arc above the horizon; error estimate = |rule - rule \
-     with half the nodes in each dimension|";
+     CDF of D cos(theta_h), azimuth on the arc above the horizon; per row the rule doubles from \
+     8x4 until the row's estimate meets the tolerance (or is fixed by `nodes`)";
+const ERROR_ESTIMATE: &str = "per row and stored channel, 2 max |I(2n) - I(n)| over the row's \
+     texels, I(n) the values given and I(2n) the rule with twice the nodes in each dimension; \
+     of the values before rounding to the dtype (which adds at most half its step)";
 const FRESNEL: &str = "the model's Fresnel factor replaced by 1; scale/bias split with \
      Fc = (1 - wo.h)^5";
 
@@ -464,16 +459,11 @@ impl LutRequest {
             Some(&["specular".to_string()]),
             &mut errors,
         );
-        let defaults = default_roughness(&self.model);
-        if resolved.is_some() && defaults.is_none() {
-            errors.push(FieldError::new(
-                "/model",
-                format!(
-                    "no lookup table for `{}`: tables are made of the microfacet models ({})",
-                    self.model,
-                    LUT_MODELS.join(", ")
-                ),
-            ));
+        let support = resolved.as_ref().and_then(|r| r.model.lut_support());
+        if let (Some(r), None) = (&resolved, support) {
+            if let Err(m) = lut_support_of(r) {
+                errors.push(FieldError::new("/model", m));
+            }
         }
         let (w_default, h_default) = match self.kind {
             LutKind::Dfg => (128, 128),
@@ -532,6 +522,22 @@ impl LutRequest {
                 "`node` texels need at least 2 texels per axis",
             ));
         }
+        let mut rows = [0, height];
+        if let Some(band) = self.rows {
+            if band.stop > height as u64 {
+                errors.push(FieldError::new(
+                    "/rows/stop",
+                    format!("must be at most the table's {height} rows"),
+                ));
+            } else if band.start >= band.stop {
+                errors.push(FieldError::new(
+                    "/rows/start",
+                    "must be below `stop` (the band is half-open: rows start to stop - 1)",
+                ));
+            } else {
+                rows = [band.start as usize, band.stop as usize];
+            }
+        }
         if self.kind != LutKind::Dfg {
             if self.diffuse {
                 errors.push(FieldError::new("/diffuse", "only for kind `dfg`"));
@@ -552,22 +558,7 @@ impl LutRequest {
                 0
             }
         };
-        let accuracy = AccuracyInput::resolve(
-            self.accuracy.as_ref(),
-            DEFAULT_RULE,
-            "/accuracy",
-            &mut errors,
-        );
-        let rule = match accuracy {
-            Accuracy::Nodes(rule) => rule,
-            Accuracy::Tolerance(_) => {
-                errors.push(FieldError::new(
-                    "/accuracy/tolerance",
-                    "tables take node counts (`nodes`), not a tolerance",
-                ));
-                DEFAULT_RULE
-            }
-        };
+        let accuracy = self.accuracy_or_default(&mut errors);
         let mu_nodes = match self.mu_nodes {
             None => DEFAULT_MU_NODES,
             Some(n) if (2..=MAX_NODES).contains(&n) => n as usize,
@@ -590,9 +581,10 @@ impl LutRequest {
         let mut param_kind = ParamKind::Scalar;
         let mut bounds = [0.0, 0.0];
         let mut range = [0.0, 1.0];
-        if let (Some(r), Some((default_param, default_range))) = (&resolved, defaults) {
+        let mut mapping = Mapping::Direct;
+        if let (Some(r), Some(support)) = (&resolved, support) {
             let info = r.model.info();
-            let wanted = self.roughness.param.as_deref().unwrap_or(default_param);
+            let wanted = self.roughness.param.as_deref().unwrap_or(support.roughness);
             match info
                 .parameters
                 .iter()
@@ -602,10 +594,10 @@ impl LutRequest {
                     param = spec.name;
                     param_kind = spec.kind;
                     bounds = [spec.min.unwrap_or(f64::MIN), spec.max.unwrap_or(f64::MAX)];
-                    range = if spec.name == default_param {
-                        default_range
+                    (range, mapping) = if spec.name == support.roughness {
+                        (support.range, support.mapping)
                     } else {
-                        bounds
+                        (bounds, Mapping::Direct)
                     };
                 }
                 None => errors.push(FieldError::new(
@@ -622,14 +614,15 @@ impl LutRequest {
                     ));
                 }
             }
-            if self.roughness.mapping == Mapping::Log && !(range[0] > 0.0 && range[1] > 0.0) {
+            mapping = self.roughness.mapping.unwrap_or(mapping);
+            if mapping == Mapping::Log && !(range[0] > 0.0 && range[1] > 0.0) {
                 errors.push(FieldError::new(
                     "/roughness/range",
                     "`log` mapping needs lo > 0 and hi > 0",
                 ));
             }
         }
-        let Some(resolved) = resolved else {
+        let (Some(resolved), Some(support)) = (resolved, support) else {
             return Err(errors);
         };
         if !errors.is_empty() {
@@ -638,43 +631,76 @@ impl LutRequest {
         Ok(LutJob {
             kind: self.kind,
             resolved,
+            support,
             width,
             height,
+            rows,
             layout: self.layout,
             diffuse: self.diffuse,
             texel: self.texel,
             param,
             param_kind,
-            mapping: self.roughness.mapping,
+            mapping,
             range,
             param_bounds: bounds,
             channel,
             dtype: self.dtype,
-            rule,
+            accuracy,
             mu_nodes,
         })
     }
 
-    /// An upper bound of the integrand evaluations (for the server's work limit).
+    /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per row), or the
+    /// dtype's [`default_tolerance`] when absent.
+    fn accuracy_or_default(&self, errors: &mut Vec<FieldError>) -> Accuracy {
+        match &self.accuracy {
+            None => Accuracy::Tolerance(default_tolerance(self.dtype)),
+            Some(a) => AccuracyInput::resolve(Some(a), DEFAULT_RULE, "/accuracy", errors),
+        }
+    }
+
+    /// An upper bound of the integrand evaluations (for the server's work limit), before
+    /// validation: every texel at the largest rule its accuracy allows (the whole ladder for a
+    /// tolerance). [`LutJob::max_cost`] weights it by the model's cost.
     pub fn max_work(&self) -> u64 {
         let (w, h) = match self.size.as_deref() {
             Some([n]) => (*n, *n),
             Some([w, h]) => (*w, *h),
-            _ => (128, 128),
+            _ => match self.kind {
+                LutKind::Dfg => (128, 128),
+                _ => (32, 32),
+            },
         };
-        let mut errs = Vec::new();
-        let rule = match AccuracyInput::resolve(self.accuracy.as_ref(), DEFAULT_RULE, "", &mut errs)
-        {
-            Accuracy::Nodes(r) => r,
-            Accuracy::Tolerance(_) => DEFAULT_RULE,
+        let h = match self.rows {
+            Some(r) if r.stop > r.start => (r.stop - r.start).min(h),
+            _ => h,
         };
-        let per = rule.evaluations() * if self.diffuse { 2 } else { 1 };
+        let per = ladder_evaluations(self.accuracy_or_default(&mut Vec::new()))
+            * if self.diffuse { 2 } else { 1 };
         match self.kind {
             LutKind::AlbedoAverage => {
                 let mu = self.mu_nodes.unwrap_or(DEFAULT_MU_NODES as u64);
                 h.saturating_mul(mu + mu / 2).saturating_mul(per)
             }
             _ => w.saturating_mul(h).saturating_mul(per),
+        }
+    }
+}
+
+/// The most integrand evaluations one texel (one lobe) can cost under `accuracy`: the rule
+/// and its check (twice the nodes), or the whole ladder of a tolerance.
+fn ladder_evaluations(accuracy: Accuracy) -> u64 {
+    let count = |r: Rule| (r.radial * r.azimuthal) as u64;
+    match accuracy {
+        Accuracy::Nodes(rule) => count(rule) + count(rule.doubled()),
+        Accuracy::Tolerance(_) => {
+            let mut rule = LADDER_START;
+            let mut total = count(rule);
+            while rule.radial < LADDER_MAX.radial {
+                rule = rule.doubled();
+                total += count(rule);
+            }
+            total + count(rule.doubled())
         }
     }
 }
@@ -718,14 +744,33 @@ impl LutJob {
         }
     }
 
-    /// Computes the table (rows in parallel); `cancel` is polled between rows.
+    /// An upper bound of the work, in reference-evaluation units: integrand evaluations
+    /// (every texel at the largest rule its accuracy allows) weighted by what one evaluation
+    /// of this model and variant costs relative to one reference evaluation of `cook_torrance`
+    /// at its defaults ([`crate::Model::evaluation_cost`]). For admission: compare it with a
+    /// budget calibrated in the same unit.
+    pub fn max_cost(&self) -> f64 {
+        let per_texel = ladder_evaluations(self.accuracy) as f64;
+        let spec = self.resolved.model.evaluation_cost(&self.resolved.params);
+        let lobes = if self.diffuse { 2.0 * spec } else { spec };
+        let rows = (self.rows[1] - self.rows[0]) as f64;
+        let texels = match self.kind {
+            LutKind::AlbedoAverage => (self.mu_nodes + (self.mu_nodes / 2).max(1)) as f64,
+            _ => self.width as f64,
+        };
+        rows * texels * per_texel * lobes
+    }
+
+    /// Computes the table (rows in parallel); `cancel` is polled once per ring of every
+    /// texel's rule (at most 256 evaluations apart, [`LADDER_MAX`]'s azimuth, or the
+    /// requested azimuthal nodes).
     pub fn run(&self, cancel: &AtomicBool) -> Result<LutTable, LutError> {
         self.run_with_progress(cancel, &AtomicUsize::new(0))
     }
 
-    /// Rows of the table (the unit of [`LutJob::run_with_progress`]'s counter).
+    /// Rows of the band computed (the unit of [`LutJob::run_with_progress`]'s counter).
     pub fn rows(&self) -> usize {
-        self.height
+        self.rows[1] - self.rows[0]
     }
 
     /// [`LutJob::run`], adding 1 to `rows_done` as each row finishes (for progress bars).
@@ -740,25 +785,28 @@ impl LutJob {
         } else {
             self.width * channels
         };
-        let mut values = vec![0.0f32; row_len * self.height];
-        let errors: Vec<Result<f64, LutError>> = values
+        let band = self.rows[0]..self.rows[1];
+        let mut values = vec![0.0f32; row_len * band.len()];
+        let infos: Vec<Result<RowInfo, LutError>> = values
             .par_chunks_mut(row_len)
-            .enumerate()
-            .map(|(j, row)| {
+            .zip(band.clone().into_par_iter())
+            .map(|(row, j)| {
                 if cancel.load(Ordering::Relaxed) {
                     return Err(LutError::Cancelled);
                 }
-                let e = self.fill_row(j, row, channels);
+                let info = self.fill_row(j, row, cancel);
                 rows_done.fetch_add(1, Ordering::Relaxed);
-                e
+                info
             })
             .collect();
-        let mut max_error: f64 = 0.0;
-        for e in errors {
-            max_error = max_error.max(e?);
-        }
+        let row_info = infos.into_iter().collect::<Result<Vec<RowInfo>, _>>()?;
+        let max_error = row_info.iter().fold(0.0f64, |m, r| m.max(r.max_error));
+        let rule = row_info
+            .iter()
+            .map(|r| r.rule)
+            .max_by_key(|r| (r.radial, r.azimuthal))
+            .unwrap_or(LADDER_START);
         let r = &self.resolved;
-        let rows: Vec<f64> = (0..self.height).map(|j| self.row_parameter(j)).collect();
         let mut axes = Vec::new();
         if self.kind != LutKind::AlbedoAverage {
             axes.push(AxisInfo {
@@ -780,11 +828,11 @@ impl LutJob {
             param: Some(self.param),
             mapping: Some(self.mapping),
             param_range: Some(self.range),
-            values: Some(rows),
+            values: Some(row_info.iter().map(|r| r.param_value).collect()),
         });
         let shape = match self.kind {
-            LutKind::AlbedoAverage => vec![self.height],
-            _ => vec![self.height, self.width, channels],
+            LutKind::AlbedoAverage => vec![band.len()],
+            _ => vec![band.len(), self.width, channels],
         };
         Ok(LutTable {
             kind: self.kind,
@@ -800,15 +848,23 @@ impl LutJob {
             channels: self.channel_names(),
             colour_channel: ["r", "g", "b"][self.channel],
             shape,
+            rows: self.rows,
             axes,
             row_order: ROW_ORDER,
             dtype: self.dtype,
             integration: INTEGRATION,
-            rule: self.rule,
+            rule,
+            tolerance: match self.accuracy {
+                Accuracy::Tolerance(t) => Some(t),
+                Accuracy::Nodes(_) => None,
+            },
             mu_nodes: (self.kind == LutKind::AlbedoAverage).then_some(self.mu_nodes),
             precision: "reference",
             fresnel: FRESNEL,
+            error_estimate: ERROR_ESTIMATE,
             max_error,
+            converged: row_info.iter().all(|r| r.converged),
+            row_info,
             values,
         })
     }
@@ -825,7 +881,8 @@ impl LutJob {
                 _ => ParamValue::Scalar(p),
             },
         );
-        let spec = unit_fresnel_specular(&self.resolved, &params).map_err(LutError::Model)?;
+        let spec = (self.support.unit_fresnel_specular)(&params)
+            .map_err(|e| LutError::Model(e.to_string()))?;
         let diffuse = if self.diffuse {
             Some(
                 self.resolved
@@ -839,50 +896,190 @@ impl LutJob {
         Ok((spec, diffuse))
     }
 
-    fn fill_row(&self, j: usize, row: &mut [f32], channels: usize) -> Result<f64, LutError> {
-        let (spec, diffuse) = self.row_brdfs(j)?;
-        let mut max_error: f64 = 0.0;
-        if self.kind == LutKind::AlbedoAverage {
-            let e = albedo_average(spec.as_ref(), self.channel, self.rule, self.mu_nodes);
-            row[0] = e.value[0] as f32;
-            return Ok(e.error[0]);
+    /// The μ of every texel the row integrates: the columns, or for `albedo_average` the
+    /// Gauss–Legendre nodes of its μ rule followed by those of the halved μ rule.
+    fn row_mus(&self) -> Vec<f64> {
+        match self.kind {
+            LutKind::AlbedoAverage => {
+                let fine = GaussLegendre::get(self.mu_nodes);
+                let coarse = GaussLegendre::get((self.mu_nodes / 2).max(1));
+                fine.on(0.0, 1.0)
+                    .chain(coarse.on(0.0, 1.0))
+                    .map(|(mu, _)| mu)
+                    .collect()
+            }
+            _ => (0..self.width)
+                .map(|i| self.coordinate(i, self.width))
+                .collect(),
         }
-        for i in 0..self.width {
-            let mu = self.coordinate(i, self.width);
-            let p = dfg_point(
-                spec.as_ref(),
-                diffuse.as_deref(),
-                mu,
-                self.channel,
-                self.rule,
-            );
-            let out = &mut row[i * channels..(i + 1) * channels];
-            match self.kind {
-                LutKind::Albedo => {
-                    out[0] = (p.scale + p.bias) as f32;
-                    max_error = max_error.max(p.scale_error + p.bias_error);
-                }
-                _ => {
+    }
+
+    /// The stored quantities of a row from its texels' [A, B, E_d] (in f64): the channels of
+    /// every column, or for `albedo_average` [E_avg with the μ rule, E_avg with half its
+    /// nodes].
+    fn stored(&self, texels: &[[f64; 3]]) -> Vec<f64> {
+        match self.kind {
+            LutKind::AlbedoAverage => {
+                let average = |n: usize, texels: &[[f64; 3]]| -> f64 {
+                    let gl = GaussLegendre::get(n);
+                    let mut sum = 0.0;
+                    for ((mu, w), p) in gl.on(0.0, 1.0).zip(texels) {
+                        sum += 2.0 * w * mu * (p[0] + p[1]);
+                    }
+                    sum
+                };
+                let n = self.mu_nodes;
+                vec![
+                    average(n, &texels[..n]),
+                    average((n / 2).max(1), &texels[n..]),
+                ]
+            }
+            LutKind::Albedo => texels.iter().map(|p| p[0] + p[1]).collect(),
+            LutKind::Dfg => {
+                let mut out = Vec::with_capacity(texels.len() * 3);
+                for p in texels {
                     match self.layout {
-                        Layout::ScaleBias => {
-                            out[0] = p.scale as f32;
-                            out[1] = p.bias as f32;
-                        }
-                        Layout::FilamentMultiscatter => {
-                            out[0] = p.bias as f32;
-                            out[1] = (p.scale + p.bias) as f32;
-                        }
+                        Layout::ScaleBias => out.extend_from_slice(&[p[0], p[1]]),
+                        Layout::FilamentMultiscatter => out.extend_from_slice(&[p[1], p[0] + p[1]]),
                     }
-                    max_error = max_error.max(p.scale_error).max(p.bias_error);
                     if self.diffuse {
-                        out[2] = p.diffuse as f32;
-                        max_error = max_error.max(p.diffuse_error);
+                        out.push(p[2]);
                     }
                 }
+                out
             }
         }
-        Ok(max_error)
     }
+
+    /// The stored quantities of row j at one rule (texels in parallel).
+    fn row_at(
+        &self,
+        brdfs: &RowBrdfs,
+        mus: &[f64],
+        rule: Rule,
+        cancel: &AtomicBool,
+    ) -> Result<Vec<f64>, LutError> {
+        let (spec, diffuse) = brdfs;
+        let texels: Option<Vec<[f64; 3]>> = mus
+            .par_iter()
+            .map(|&mu| {
+                if cancel.load(Ordering::Relaxed) {
+                    return None;
+                }
+                dfg_rule(
+                    spec.as_ref(),
+                    diffuse.as_deref(),
+                    mu,
+                    self.channel,
+                    rule,
+                    cancel,
+                )
+            })
+            .collect();
+        texels.map(|t| self.stored(&t)).ok_or(LutError::Cancelled)
+    }
+
+    /// Row j's stored values (f32) into `row`.
+    fn fill_row(
+        &self,
+        j: usize,
+        row: &mut [f32],
+        cancel: &AtomicBool,
+    ) -> Result<RowInfo, LutError> {
+        let (fine, info) = self.row(j, cancel)?;
+        for (out, v) in row.iter_mut().zip(&fine) {
+            *out = *v as f32;
+        }
+        Ok(info)
+    }
+
+    /// Row j (of the whole table) in f64 before storage rounding: the row's stored quantities
+    /// (for `albedo_average`, [E_avg]) and what the rule selection did.
+    ///
+    /// The values come from a rule R and are checked against 2R (twice the nodes in each
+    /// dimension): the estimate is [`ESTIMATE_FACTOR`]·max |I(2R) − I(R)| over the row, per
+    /// stored channel. Gauss–Legendre converges fast enough here that I(2R) is far closer to
+    /// the integral than I(R) is, so this is within a small factor of I(R)'s true error (where
+    /// |I(R) − I(R/2)| would be I(R/2)'s, tens to hundreds of times too large). A fixed rule
+    /// gives R; a tolerance doubles R from [`LADDER_START`] until the estimate meets it.
+    pub fn row(&self, j: usize, cancel: &AtomicBool) -> Result<(Vec<f64>, RowInfo), LutError> {
+        let brdfs = self.row_brdfs(j)?;
+        let mus = self.row_mus();
+        let mut rule = match self.accuracy {
+            Accuracy::Nodes(rule) => rule,
+            Accuracy::Tolerance(_) => LADDER_START,
+        };
+        let mut value = self.row_at(&brdfs, &mus, rule, cancel)?;
+        let (mut error, mut converged);
+        loop {
+            let check = self.row_at(&brdfs, &mus, rule.doubled(), cancel)?;
+            error = row_estimate(
+                &value,
+                &check,
+                self.channel_names().len(),
+                self.kind == LutKind::AlbedoAverage,
+            );
+            converged = match self.accuracy {
+                Accuracy::Nodes(_) => true,
+                Accuracy::Tolerance(t) => error <= t,
+            };
+            if converged || rule.radial >= LADDER_MAX.radial {
+                break;
+            }
+            rule = rule.doubled();
+            value = check;
+        }
+        if self.kind == LutKind::AlbedoAverage {
+            value.truncate(1);
+        }
+        let info = RowInfo {
+            row: j,
+            param_value: self.row_parameter(j),
+            rule,
+            max_error: error,
+            converged,
+        };
+        Ok((value, info))
+    }
+
+    /// Row j's stored quantities (f64) at one rule, without an estimate (for comparisons).
+    pub fn row_with_rule(
+        &self,
+        j: usize,
+        rule: Rule,
+        cancel: &AtomicBool,
+    ) -> Result<Vec<f64>, LutError> {
+        let brdfs = self.row_brdfs(j)?;
+        let mut v = self.row_at(&brdfs, &self.row_mus(), rule, cancel)?;
+        if self.kind == LutKind::AlbedoAverage {
+            v.truncate(1);
+        }
+        Ok(v)
+    }
+}
+
+/// The factor of the row estimate ESTIMATE_FACTOR·max |I(2R) − I(R)|: the true error of I(R)
+/// is at most |I(2R) − I(R)| plus I(2R)'s own, which the factor covers while I(2R) is at
+/// least twice as accurate as I(R).
+pub const ESTIMATE_FACTOR: f64 = 2.0;
+
+/// A row's error estimate from its stored quantities at R (`value`) and 2R (`check`): per
+/// stored channel (positions k mod `stride`) the largest difference over the row, times
+/// [`ESTIMATE_FACTOR`]; the largest over the channels. For `albedo_average` the quantities
+/// are [E_avg, E_avg with half the μ nodes], and the μ rule's difference is added.
+fn row_estimate(value: &[f64], check: &[f64], stride: usize, average: bool) -> f64 {
+    if average {
+        return ESTIMATE_FACTOR * (check[0] - value[0]).abs() + (value[0] - value[1]).abs();
+    }
+    let mut worst: f64 = 0.0;
+    for q in 0..stride {
+        let mut d: f64 = 0.0;
+        for k in (q..value.len()).step_by(stride) {
+            d = d.max((check[k] - value[k]).abs());
+        }
+        worst = worst.max(ESTIMATE_FACTOR * d);
+    }
+    worst
 }
 
 impl LutTable {

@@ -89,6 +89,21 @@ impl ModelInfo {
     }
 }
 
+/// What a model declares about its lookup tables (`formats.md`, section 3), kept beside the
+/// model so that the table code names no model.
+#[derive(Clone, Copy, Debug)]
+pub struct LutSupport {
+    /// The parameter the roughness axis sweeps by default.
+    pub roughness: &'static str,
+    /// Its default [lo, hi].
+    pub range: [f64; 2],
+    /// Its default mapping r ∈ [0, 1] → p.
+    pub mapping: crate::lut::Mapping,
+    /// The specular component with its Fresnel factor replaced by 1, at validated `params`
+    /// (the model builds it from its own pieces). Only its specular component is integrated.
+    pub unit_fresnel_specular: fn(&Params) -> Result<Box<dyn Brdf>, ParamError>,
+}
+
 /// A model: a description and a factory for per-request evaluators.
 pub trait Model: Send + Sync {
     fn info(&self) -> &'static ModelInfo;
@@ -97,6 +112,20 @@ pub trait Model: Send + Sync {
     /// an evaluator. `params` has been validated against `info().parameters`; a model may
     /// still refuse combinations that its catalogue cannot express.
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError>;
+
+    /// What one reference evaluation of this model at `params` costs, in units of one
+    /// reference evaluation of `cook_torrance` at its defaults (Beckmann, V-cavity, dielectric
+    /// Fresnel), as measured by `bench/lut_speed.py`'s cost table on the scalar path that albedo
+    /// and LUT quadrature use. Work limits weight evaluation counts by it.
+    fn evaluation_cost(&self, params: &Params) -> f64 {
+        let _ = params;
+        1.0
+    }
+
+    /// The model's lookup-table declaration; `None` (the default) when no LUT is made of it.
+    fn lut_support(&self) -> Option<LutSupport> {
+        None
+    }
 }
 
 /// A prepared BRDF: pure functions of the direction pair, shared across threads.

@@ -16,6 +16,7 @@ use glam::DVec3;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 /// A Gauss–Legendre rule on [−1, 1], nodes ascending.
@@ -28,6 +29,16 @@ pub struct GaussLegendre {
 impl GaussLegendre {
     /// The n-point rule (n ≥ 1), computed once per process and shared.
     pub fn get(n: usize) -> Arc<GaussLegendre> {
+        // Tables ask for the same few small rules for every ring panel of every texel: those
+        // come from a lock-free array, the rest from the locked map.
+        const SMALL: usize = 1025;
+        static SMALL_RULES: [OnceLock<Arc<GaussLegendre>>; SMALL] =
+            [const { OnceLock::new() }; SMALL];
+        if n < SMALL {
+            return SMALL_RULES[n]
+                .get_or_init(|| Arc::new(GaussLegendre::compute(n.max(1))))
+                .clone();
+        }
         static CACHE: OnceLock<Mutex<HashMap<usize, Arc<GaussLegendre>>>> = OnceLock::new();
         let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
         if let Some(rule) = cache.lock().unwrap_or_else(|e| e.into_inner()).get(&n) {
@@ -426,10 +437,19 @@ fn arc(a: f64, b: f64, c: f64, symmetric: bool) -> Option<(f64, f64)> {
 /// ∫ g(v) v_z dωv over the upper hemisphere with one rule (no error estimate).
 /// `fixed` is u, the direction held fixed. `symmetric` may be set when u_y = 0 and g is even
 /// in v_y: the azimuth then runs over half the circle, doubled.
-fn integrate_once<G>(lobe: &Lobe<'_>, fixed: DVec3, symmetric: bool, rule: Rule, g: &G) -> [f64; 3]
+fn integrate_once<G>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+    cancel: Option<&AtomicBool>,
+) -> Option<[f64; 3]>
 where
     G: Fn(DVec3) -> [f64; 3] + ?Sized,
 {
+    // Polled once per ring (at most `rule.azimuthal` evaluations apart).
+    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let u = fixed;
     let (space, radial) = match *lobe {
         // The star-shaped slope domain grows a sharp feature in ψ towards grazing u, where
@@ -437,7 +457,7 @@ where
         // (measured on anisotropic Ward and Ashikhmin–Shirley lobes); below 30° the stretched
         // rule wins by orders of magnitude.
         Lobe::Slopes { width_x, width_y } if u.z >= SLOPES_MIN_COS => {
-            return integrate_slopes(u, width_x, width_y, symmetric, rule, g);
+            return integrate_slopes(u, width_x, width_y, symmetric, rule, g, cancel);
         }
         Lobe::Slopes { width_x, width_y } => (
             Space::Half,
@@ -488,6 +508,9 @@ where
             let partial = FRAC_PI_2 - theta_a;
             let end = FRAC_PI_2 + theta_a;
             for ring in rings(radial, rule.radial, partial, end) {
+                if cancelled() {
+                    return None;
+                }
                 // v_z = cos β a_z + sin β (cos ψ t1_z + sin ψ t2_z).
                 let a = ring.cos * axis.z;
                 let b = ring.sin * t1.z;
@@ -519,6 +542,9 @@ where
             let partial = 0.25 * PI - 0.5 * theta_u;
             let end = (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2);
             for ring in rings(radial, rule.radial, partial, end) {
+                if cancelled() {
+                    return None;
+                }
                 // v_z > 0 ⇔ u_z cos 2θh + 2 cos θh sin θh (u_x cos φ + u_y sin φ) > 0.
                 let cos2 = ring.cos * ring.cos - ring.sin * ring.sin;
                 let s2 = 2.0 * ring.cos * ring.sin;
@@ -552,7 +578,7 @@ where
             }
         }
     }
-    sum
+    Some(sum)
 }
 
 /// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
@@ -571,7 +597,8 @@ fn integrate_slopes<G>(
     symmetric: bool,
     rule: Rule,
     g: &G,
-) -> [f64; 3]
+    cancel: Option<&AtomicBool>,
+) -> Option<[f64; 3]>
 where
     G: Fn(DVec3) -> [f64; 3] + ?Sized,
 {
@@ -588,6 +615,9 @@ where
     let gl_rho = GaussLegendre::get(rule.radial.div_ceil(8).max(1));
     let mut sum = [0.0f64; 3];
     for (psi, w_psi) in gl_psi.on(0.0, psi_end) {
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return None;
+        }
         let (sp, cp) = psi.sin_cos();
         let e = (wx * cp, wy * sp);
         let ee = e.0 * e.0 + e.1 * e.1;
@@ -623,7 +653,7 @@ where
             sum[ch] += ray[ch] * w_psi * factor;
         }
     }
-    sum
+    Some(sum)
 }
 
 /// ∫ g(v) cos θv dωv over the upper hemisphere of v, with u = `fixed` held fixed, nodes placed
@@ -636,14 +666,47 @@ pub fn integrate<G>(lobe: &Lobe<'_>, fixed: DVec3, symmetric: bool, rule: Rule, 
 where
     G: Fn(DVec3) -> [f64; 3] + ?Sized,
 {
-    let symmetric = symmetric && fixed.y == 0.0;
-    let fine = integrate_once(lobe, fixed, symmetric, rule, g);
-    let coarse = integrate_once(lobe, fixed, symmetric, rule.halved(), g);
+    let never = AtomicBool::new(false);
+    integrate_cancellable(lobe, fixed, symmetric, rule, g, &never).unwrap_or_default()
+}
+
+/// [`integrate`], giving up (None) once `cancel` is raised; it is polled once per ring of
+/// the outer rule, i.e. at most `rule.azimuthal` integrand evaluations apart.
+pub fn integrate_cancellable<G>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+    cancel: &AtomicBool,
+) -> Option<Estimate>
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let fine = integrate_rule(lobe, fixed, symmetric, rule, g, cancel)?;
+    let coarse = integrate_rule(lobe, fixed, symmetric, rule.halved(), g, cancel)?;
     let mut error = [0.0; 3];
     for c in 0..3 {
         error[c] = (fine[c] - coarse[c]).abs();
     }
-    Estimate { value: fine, error }
+    Some(Estimate { value: fine, error })
+}
+
+/// The integral of [`integrate`] with this one rule and no error estimate (callers that
+/// compare several rules themselves); None once `cancel` is raised (polled once per ring).
+pub fn integrate_rule<G>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+    cancel: &AtomicBool,
+) -> Option<[f64; 3]>
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let symmetric = symmetric && fixed.y == 0.0;
+    integrate_once(lobe, fixed, symmetric, rule, g, Some(cancel))
 }
 
 /// ∫ D(h) cos θh dωh over the upper hemisphere of h through D's inverse CDF: `projected_area()`

@@ -258,6 +258,7 @@ fn base(kind: LutKind, model: &str) -> LutRequest {
         dtype: Dtype::F32,
         accuracy: None,
         mu_nodes: None,
+        rows: None,
     }
 }
 
@@ -323,7 +324,7 @@ fn requests_are_validated_with_pointers() {
     }
     let mut req = base(LutKind::Dfg, "guo_retro");
     req.params.insert("alpha".into(), ParamInput::Number(5.0));
-    req.roughness.mapping = Mapping::Log;
+    req.roughness.mapping = Some(Mapping::Log);
     req.roughness.range = Some([0.0, 1.0]);
     let errs = req.validate().err().expect("refused");
     let pointers: Vec<&str> = errs.iter().map(|e| e.pointer.as_str()).collect();
@@ -341,7 +342,7 @@ fn cook_torrance_reference_through_the_request() {
     let mut req = base(LutKind::Dfg, "cook_torrance");
     req.size = Some(vec![11, 5]);
     req.texel = brdf::lut::Texel::Node;
-    req.roughness.mapping = Mapping::Perceptual;
+    req.roughness.mapping = Some(Mapping::Perceptual);
     req.params
         .insert("distribution".into(), ParamInput::Name("ggx".into()));
     req.params
@@ -393,7 +394,7 @@ fn unit_fresnel_terms_match_the_models() {
 /// Every LUT model and kind runs through the request at a small size: finite, ≥ 0.
 #[test]
 fn every_lut_model_and_kind_runs() {
-    for model in brdf::lut::LUT_MODELS {
+    for model in brdf::lut::lut_models() {
         for kind in [LutKind::Dfg, LutKind::Albedo, LutKind::AlbedoAverage] {
             let mut req = base(kind, model);
             req.size = Some(if kind == LutKind::AlbedoAverage {
@@ -458,4 +459,227 @@ fn weak_white_furnace_sgd() {
     }
     println!("SGD weak white furnace: worst |value − 1| = {worst:.2e} at (p, α, μ) = {at:?}");
     assert!(worst < 1e-4, "{worst} at {at:?}");
+}
+
+/// The rule ladder of `fixed` nodes: the honesty and tightness test's rules, coarse to fine.
+const HONESTY_RULES: [Rule; 4] = [
+    Rule::new(8, 4),
+    Rule::new(16, 8),
+    Rule::new(32, 16),
+    Rule::new(64, 32),
+];
+
+fn nodes(rule: Rule) -> Option<brdf::albedo::AccuracyInput> {
+    Some(brdf::albedo::AccuracyInput {
+        nodes: Some(rule.radial as u64),
+        azimuthal_nodes: Some(rule.azimuthal as u64),
+        tolerance: None,
+    })
+}
+
+/// A small DFG table (with the diffuse channel where the model has one) of every LUT model
+/// at its defaults, and the Filament GGX variant.
+fn honesty_cases() -> Vec<(String, LutRequest)> {
+    let mut cases = Vec::new();
+    for model in brdf::lut::lut_models() {
+        let mut req = base(LutKind::Dfg, model);
+        req.size = Some(vec![8, 4]);
+        req.diffuse = true;
+        cases.push((model.to_string(), req));
+    }
+    let mut ggx = base(LutKind::Dfg, "cook_torrance");
+    ggx.size = Some(vec![8, 4]);
+    ggx.roughness.mapping = Some(Mapping::Perceptual);
+    ggx.params
+        .insert("distribution".into(), ParamInput::Name("ggx".into()));
+    ggx.params
+        .insert("geometry".into(), ParamInput::Name("smith".into()));
+    cases.push(("cook_torrance ggx smith perceptual".into(), ggx));
+    let mut alb = base(LutKind::Albedo, "bagher_sgd");
+    alb.size = Some(vec![8, 4]);
+    alb.params
+        .insert("shadowing".into(), ParamInput::Name("smith".into()));
+    cases.push(("bagher_sgd smith albedo".into(), alb));
+    cases
+}
+
+/// Issue 13: the per-row error estimate is never below the true error (against a rule four
+/// times finer in each dimension) and within 10× of it wherever the true error exceeds 1e-9,
+/// on every LUT model, at rules from coarse (8 × 4) to fine (64 × 32). Values compared in f64
+/// before storage rounding.
+#[test]
+fn row_error_estimates_are_honest_and_tight() {
+    let cancel = AtomicBool::new(false);
+    let mut violations = Vec::new();
+    let mut ratios = Vec::new();
+    for (name, req) in honesty_cases() {
+        for rule in HONESTY_RULES {
+            let mut at = req.clone();
+            at.accuracy = nodes(rule);
+            let finer = Rule::new(rule.radial * 4, rule.azimuthal * 4);
+            let job = at.validate().expect("valid");
+            for j in 0..job.height {
+                let (v, info) = job.row(j, &cancel).expect("runs");
+                let t = job.row_with_rule(j, finer, &cancel).expect("runs");
+                let err = v
+                    .iter()
+                    .zip(&t)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                let est = info.max_error;
+                if err > 1e-9 {
+                    ratios.push((est / err, format!("{name} {rule:?} row {j}")));
+                }
+                if est < err || (err > 1e-9 && est > 10.0 * err) {
+                    violations.push(format!(
+                        "{name} {rule:?} row {j} (p = {:.4}): estimate {est:.3e}, true {err:.3e}",
+                        info.param_value
+                    ));
+                }
+            }
+        }
+    }
+    ratios.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if let (Some(lo), Some(hi)) = (ratios.first(), ratios.last()) {
+        println!(
+            "estimate/true over {} rows: min {:.2} ({}), median {:.2}, max {:.2} ({})",
+            ratios.len(),
+            lo.0,
+            lo.1,
+            ratios[ratios.len() / 2].0,
+            hi.0,
+            hi.1
+        );
+    }
+    assert!(violations.is_empty(), "\n{}", violations.join("\n"));
+}
+
+/// Tiles (issue 13): bands of rows, concatenated, are the whole table's values byte for byte,
+/// for a tolerance (rules picked per row) and for fixed nodes, and every band reports its own
+/// rows' metadata.
+#[test]
+fn row_bands_concatenate_to_the_whole_table() {
+    for (model, kind, accuracy) in [
+        ("cook_torrance", LutKind::Dfg, None),
+        ("low_microfacet", LutKind::Albedo, nodes(Rule::new(16, 8))),
+        ("guo_retro", LutKind::AlbedoAverage, None),
+    ] {
+        let mut req = base(kind, model);
+        req.size = Some(if kind == LutKind::AlbedoAverage {
+            vec![7]
+        } else {
+            vec![6, 7]
+        });
+        req.dtype = Dtype::F16;
+        req.accuracy = accuracy;
+        let whole = request(req.clone());
+        let mut joined = Vec::new();
+        let mut infos = Vec::new();
+        for (start, stop) in [(0, 2), (2, 3), (3, 7)] {
+            let mut band = req.clone();
+            band.rows = Some(brdf::lut::RowRange { start, stop });
+            let t = request(band);
+            assert_eq!(t.rows, [start as usize, stop as usize]);
+            assert_eq!(t.shape[0], (stop - start) as usize, "{model}");
+            joined.extend_from_slice(&t.values);
+            infos.extend(t.row_info);
+        }
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+        assert_eq!(bits(&joined), bits(&whole.values), "{model} {kind:?}");
+        assert_eq!(infos, whole.row_info, "{model} {kind:?}");
+    }
+    // A band outside the table, or empty, is refused with a pointer.
+    let mut req = base(LutKind::Dfg, "cook_torrance");
+    req.rows = Some(brdf::lut::RowRange { start: 0, stop: 7 });
+    let errs = req.validate().err().expect("refused");
+    assert_eq!(errs[0].pointer, "/rows/stop");
+    req.rows = Some(brdf::lut::RowRange { start: 3, stop: 3 });
+    let errs = req.validate().err().expect("refused");
+    assert_eq!(errs[0].pointer, "/rows/start");
+}
+
+/// Issue 13: a request without `accuracy` uses the tolerance of its dtype (f16: 2.4e-4,
+/// f32: 1e-5), and its values agree with the fine-rule table (128 × 64 nodes) within that
+/// tolerance, for every LUT model; every row reports its rule and estimate, and the estimate
+/// meets the tolerance.
+#[test]
+fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
+    let cancel = AtomicBool::new(false);
+    for model in brdf::lut::lut_models() {
+        for (dtype, tolerance) in [(Dtype::F16, 2.4e-4), (Dtype::F32, 1e-5)] {
+            let mut req = base(LutKind::Dfg, model);
+            req.size = Some(vec![8, 5]);
+            req.diffuse = true;
+            req.dtype = dtype;
+            let job = req.validate().expect("valid");
+            let t = job.run(&cancel).expect("runs");
+            assert_eq!(t.tolerance, Some(tolerance));
+            assert_eq!(t.row_info.len(), 5);
+            assert!(t.converged, "{model} {dtype:?}: {:?}", t.row_info);
+            let mut worst: f64 = 0.0;
+            for info in &t.row_info {
+                assert!(info.max_error <= tolerance, "{model}: {info:?}");
+                let fine = job
+                    .row_with_rule(info.row, Rule::new(128, 64), &cancel)
+                    .expect("runs");
+                let got = &t.values[info.row * 24..(info.row + 1) * 24];
+                for (a, b) in got.iter().zip(&fine) {
+                    worst = worst.max((*a as f64 - b).abs());
+                }
+            }
+            // f32 storage adds its rounding (below 6e-8 for these values).
+            println!("{model} {dtype:?}: worst deviation from the fine rule {worst:.2e}");
+            assert!(worst <= tolerance + 1e-7, "{model} {dtype:?}: {worst:.3e}");
+        }
+    }
+}
+
+/// `low_microfacet`'s roughness axis is `b` on a log scale by default (`formats.md`): row 0
+/// of 128 rows at b = 10·(1e6)^(1/256), not at b ≈ 39,000 as the linear axis put it.
+#[test]
+fn low_microfacet_b_axis_is_log_by_default() {
+    let mut req = base(LutKind::Dfg, "low_microfacet");
+    req.size = Some(vec![1, 128]);
+    let job = req.validate().expect("valid");
+    assert_eq!(job.mapping, Mapping::Log);
+    assert_eq!(job.param, "b");
+    // Independent: 10 · (1e7/10)^(0.5/128).
+    let want = 10.0 * 1e6f64.powf(0.5 / 128.0);
+    assert!((job.row_parameter(0) - want).abs() < 1e-9 * want);
+    assert!((job.row_parameter(127) - 10.0 * 1e6f64.powf(127.5 / 128.0)).abs() < 1e-3);
+    // An explicit mapping still wins.
+    req.roughness.mapping = Some(Mapping::Direct);
+    let job = req.validate().expect("valid");
+    assert!((job.row_parameter(0) - (10.0 + (1e7 - 10.0) * 0.5 / 128.0)).abs() < 1e-6);
+}
+
+/// Cancellation stops a large table promptly: a flag raised while rows are being computed
+/// ends the run with `Cancelled` within a fraction of a second (polled once per ring).
+#[test]
+fn cancelled_tables_stop_promptly() {
+    use std::sync::atomic::Ordering;
+    use std::time::{Duration, Instant};
+    let mut req = base(LutKind::Dfg, "bagher_sgd");
+    req.size = Some(vec![2, 2]);
+    req.params
+        .insert("shadowing".into(), ParamInput::Name("smith".into()));
+    // One texel per row at 4096 x 2048 nodes: tens of seconds of work per texel.
+    req.accuracy = nodes(Rule::new(4096, 2048));
+    let job = req.validate().expect("valid");
+    let cancel = AtomicBool::new(false);
+    let stopped = std::thread::scope(|s| {
+        let h = s.spawn(|| {
+            let r = job.run(&cancel);
+            (r.map(|_| ()), Instant::now())
+        });
+        std::thread::sleep(Duration::from_millis(300));
+        let raised = Instant::now();
+        cancel.store(true, Ordering::Relaxed);
+        let (result, ended) = h.join().expect("no panic");
+        (result, ended.duration_since(raised))
+    });
+    assert_eq!(stopped.0, Err(brdf::lut::LutError::Cancelled));
+    println!("stopped {:?} after the flag", stopped.1);
+    // Generous for a loaded test machine; the poll interval itself is one ring (≤ 2048
+    // evaluations, well under a millisecond).
+    assert!(stopped.1 < Duration::from_millis(500), "{:?}", stopped.1);
 }

@@ -17,13 +17,14 @@
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use super::F32_LOBE_BIAS;
+use crate::lut::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::Sgd;
 use crate::microfacet::sgd_fitted_g1::FittedG1;
 use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, HalfVector};
-use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
-use crate::params::{ParamError, ParamSpec, Params};
+use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, ParamValue, Params};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::collections::HashMap;
@@ -135,6 +136,22 @@ impl Model for BagherSgd {
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
         Ok(Box::new(prepare_concrete(params)?))
+    }
+
+    /// The roughness axis sweeps `alpha` on [0, 1]; F ≡ 1 is the fitted Fresnel curve with
+    /// f0 = 1 and f1 = 0.
+    fn lut_support(&self) -> Option<LutSupport> {
+        Some(LutSupport {
+            roughness: "alpha",
+            range: [0.0, 1.0],
+            mapping: Mapping::Direct,
+            unit_fresnel_specular: |params| {
+                let mut p = params.clone();
+                p.set("f0", ParamValue::Rgb([1.0; 3]));
+                p.set("f1", ParamValue::Rgb([0.0; 3]));
+                BagherSgd.prepare(&p)
+            },
+        })
     }
 }
 

@@ -12,14 +12,15 @@
 
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
+use crate::lut::Mapping;
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::fresnel::{schlick, Dielectric};
 use crate::microfacet::ggx::Ggx;
 use crate::microfacet::shadowing::{smith_correlated, smith_separable, v_cavity};
 use crate::microfacet::{Distribution, HalfVector, SmithLambda};
-use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
-use crate::params::{ParamError, ParamSpec, Params};
+use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
+use crate::params::{ParamError, ParamSpec, ParamValue, Params};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -108,6 +109,21 @@ enum Fres {
 impl Model for CookTorrance {
     fn info(&self) -> &'static ModelInfo {
         &INFO
+    }
+
+    /// The roughness axis sweeps `roughness` on [0, 1]; F ≡ 1 is f0 = 1 (η = ∞ for the
+    /// dielectric form, Schlick's quintic at f0 = 1).
+    fn lut_support(&self) -> Option<LutSupport> {
+        Some(LutSupport {
+            roughness: "roughness",
+            range: [0.0, 1.0],
+            mapping: Mapping::Direct,
+            unit_fresnel_specular: |params| {
+                let mut p = params.clone();
+                p.set("f0", ParamValue::Rgb([1.0; 3]));
+                CookTorrance.prepare(&p)
+            },
+        })
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {

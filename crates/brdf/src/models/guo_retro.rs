@@ -16,12 +16,13 @@
 
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
+use crate::lut::Mapping;
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::corner_cube;
 use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
-use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::special::f32_math;
 use glam::DVec3;
@@ -86,6 +87,25 @@ impl Model for GuoRetro {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params, false)))
+    }
+
+    /// The roughness axis sweeps `alpha` on [0, 1] (clamped to its minimum 1e-3); F ≡ 1 is
+    /// the surface reflection ks·D·G1·G1/(4 cos θi cos θo) of this model without its
+    /// dielectric Fresnel factor, on the reference path only.
+    fn lut_support(&self) -> Option<LutSupport> {
+        Some(LutSupport {
+            roughness: "alpha",
+            range: [0.0, 1.0],
+            mapping: Mapping::Direct,
+            unit_fresnel_specular: |params| Ok(Box::new(prepare_concrete(params, true))),
+        })
+    }
+}
+
+/// The evaluator; `unit_fresnel` replaces the surface term's Fresnel factor by 1.
+fn prepare_concrete(params: &Params, unit_fresnel: bool) -> Prepared {
+    {
         let kd = params.rgb("kd");
         let alpha = params.scalar("alpha");
         let eta = params.scalar("eta");
@@ -109,9 +129,10 @@ impl Model for GuoRetro {
             interface,
             lobe_width,
             diffuse_scale,
+            unit_fresnel,
             fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
         };
-        Ok(Box::new(prepared))
+        prepared
     }
 }
 
@@ -122,6 +143,8 @@ struct Prepared {
     interface: Interface,
     lobe_width: LobeWidth,
     diffuse_scale: [f64; 3],
+    /// The surface term without its Fresnel factor (LUTs); the f32 path is then off.
+    unit_fresnel: bool,
     fast: FastConstants,
 }
 
@@ -165,9 +188,13 @@ impl Brdf for Prepared {
             let hv = HalfVector::new(wi, wo);
             let d = self.beckmann.d(hv.tan2_theta_h);
             if d > 0.0 {
-                let f = self.interface.reflectance(hv.cos_theta_d);
-                let g = self.g1(tan2_theta(wi)) * self.g1(tan2_theta(wo));
-                surface = self.ks * f * d * g / (4.0 * ci * co);
+                let (gi, go) = (self.g1(tan2_theta(wi)), self.g1(tan2_theta(wo)));
+                surface = if self.unit_fresnel {
+                    self.ks * d * gi * go / (4.0 * ci * co)
+                } else {
+                    let f = self.interface.reflectance(hv.cos_theta_d);
+                    self.ks * f * d * (gi * go) / (4.0 * ci * co)
+                };
             }
         }
         let want_retro = components.has(Component::Retro);
@@ -212,7 +239,11 @@ impl Brdf for Prepared {
     }
 
     fn fast(&self) -> Option<&dyn FastBrdf> {
-        Some(self)
+        if self.unit_fresnel {
+            None
+        } else {
+            Some(self)
+        }
     }
 }
 

@@ -8,11 +8,12 @@
 //! (bbm: their supplement carries an extra factor π); k = 1 is eq. 15 as printed.
 
 use super::fast_block::{gated, per_block, BLOCK};
+use crate::lut::Mapping;
 use crate::microfacet::abc::Abc;
 use crate::microfacet::fresnel::Dielectric;
 use crate::microfacet::shadowing::v_cavity;
 use crate::microfacet::HalfVector;
-use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
+use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::models::low_smooth::fresnel_f32;
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::special::f32_math;
@@ -80,11 +81,33 @@ impl Model for LowMicrofacet {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        let fresnel = Dielectric::from_eta(params.scalar("eta"));
+        Ok(Box::new(Prepared::new(params, fresnel, true)))
+    }
+
+    /// The roughness axis sweeps `b` from 10 to 1e7 on a log scale (six decades: a linear
+    /// axis of 128 rows would start at b ≈ 39,000, `formats.md`); F ≡ 1 is this model with
+    /// the Fresnel factor 1 (η = ∞), on the reference path only.
+    fn lut_support(&self) -> Option<LutSupport> {
+        Some(LutSupport {
+            roughness: "b",
+            range: [10.0, 1e7],
+            mapping: Mapping::Log,
+            unit_fresnel_specular: |params| {
+                Ok(Box::new(Prepared::new(params, Dielectric::One, false)))
+            },
+        })
+    }
+}
+
+impl Prepared {
+    /// The evaluator with this Fresnel factor; `fast` offers the f32 path (which computes the
+    /// dielectric Fresnel of η itself, so it is off when the factor is replaced).
+    fn new(params: &Params, fresnel: Dielectric, fast: bool) -> Prepared {
         let k = match params.choice("normalization") {
             "one" => 1.0,
             _ => PI,
         };
-        let fresnel = Dielectric::from_eta(params.scalar("eta"));
         let eta2_minus_1 = match fresnel {
             Dielectric::Index { eta2_minus_1 } => eta2_minus_1,
             // η = 1: F ≡ 0, handled in f32 by a zero amplitude (the dummy keeps 0/0 away).
@@ -95,11 +118,12 @@ impl Model for LowMicrofacet {
         let diffuse = super::lambertian(params.rgb("rho_d"));
         let b = params.scalar("b");
         let c = params.scalar("c");
-        Ok(Box::new(Prepared {
+        Prepared {
             diffuse,
             a_over_k,
             distribution: Abc::new(b, c),
             fresnel,
+            fast,
             diffuse_f32: diffuse.map(|v| v as f32),
             a_over_k_f32: if f_zero {
                 [0.0; 3]
@@ -108,7 +132,7 @@ impl Model for LowMicrofacet {
             },
             c_f32: c as f32,
             eta2_minus_1_f32: eta2_minus_1 as f32,
-        }))
+        }
     }
 }
 
@@ -118,6 +142,8 @@ struct Prepared {
     a_over_k: [f64; 3],
     distribution: Abc,
     fresnel: Dielectric,
+    /// Whether the f32 path is offered.
+    fast: bool,
     diffuse_f32: [f32; 3],
     /// A/k per channel, or 0 when η = 1 (F ≡ 0).
     a_over_k_f32: [f32; 3],
@@ -172,7 +198,11 @@ impl Brdf for Prepared {
     }
 
     fn fast(&self) -> Option<&dyn FastBrdf> {
-        Some(self)
+        if self.fast {
+            Some(self)
+        } else {
+            None
+        }
     }
 }
 
