@@ -4,12 +4,12 @@
 Times the NumPy Karis generator (bench/karis_dfg.py: 1024 Hammersley GGX samples per texel)
 and the service's default 128 x 128 f16 DFG table of every LUT model (through the core, the
 `lut_table` example: compute time only, no process start or I/O), in interleaved rounds, and
-reports medians. Errors are measured against a fine rule (256 x 128 nodes, f32) on every 8th
+reports medians. Errors are measured against a fine rule (256 x 128 nodes, f32) on every 16th
 row of the table: the service's values after rounding to the requested dtype, and the
-generator's in float64. Then the same for a fine tolerance (1e-6, f32). Writes
+generator's in float64. Then the same for a fine tolerance (1e-5, the f32 default). Writes
 bench/results/lut_speed.md.
 
-Usage: python3 bench/lut_speed.py [--rounds 5] [--no-build]
+Usage: python3 bench/lut_speed.py [--rounds 3] [--no-build]
 """
 
 import argparse
@@ -28,9 +28,9 @@ import karis_dfg  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "target", "release", "examples", "lut_table")
 SIZE = 128
-TRUTH_ROWS = list(range(4, SIZE, 8))
-TRUTH_RULE = {"nodes": 256, "azimuthal_nodes": 128}
-FINE_TOLERANCE = 1e-6
+TRUTH_ROWS = list(range(4, SIZE, 16))
+TRUTH_RULE = "256x128"
+FINE_TOLERANCE = 1e-5
 
 GGX = {
     "kind": "dfg",
@@ -51,9 +51,10 @@ CASES = [
 ]
 
 
-def run_table(request, rounds=1, out=None):
+def run_table(request, rounds=1, out=None, env=None):
     args = [BIN, json.dumps(request), str(rounds)] + ([out] if out else [])
-    p = subprocess.run(args, capture_output=True, text=True, check=True)
+    p = subprocess.run(args, capture_output=True, text=True, check=True,
+                       env=dict(os.environ, **(env or {})))
     lines = [json.loads(x) for x in p.stdout.splitlines() if x.strip()]
     values = None
     if out:
@@ -65,8 +66,8 @@ def truth_rows(request):
     """The fine-rule values of TRUTH_ROWS, shape (len, W, C), from one-row tiles."""
     rows = []
     for j in TRUTH_ROWS:
-        req = dict(request, dtype="f32", accuracy=TRUTH_RULE, rows={"start": j, "stop": j + 1})
-        _, v = run_table(req, 1, "/tmp/lut_truth.f32")
+        req = dict(request, dtype="f32", rows={"start": j, "stop": j + 1})
+        _, v = run_table(req, 1, "/tmp/lut_truth.f32", env={"LUT_TRUTH_RULE": TRUTH_RULE})
         rows.append(v.reshape(SIZE, -1))
     return np.array(rows, dtype=np.float64)
 
@@ -80,7 +81,7 @@ def stored(values, dtype):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--no-build", action="store_true")
     a = ap.parse_args()
     if not a.no_build:
@@ -92,20 +93,24 @@ def main():
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load = os.getloadavg()
 
-    # Speed: interleaved rounds, the generator first in each round.
-    karis_times, times, last = [], {n: [] for n, _ in CASES}, {}
+    # Speed. The pipeline table: interleaved rounds (the generator, then the table). Every
+    # other table: one run right after a run of the generator (each pair interleaved), since a
+    # default bagher_sgd table takes minutes on a shared machine.
+    karis_times, times, last, pair = [], {n: [] for n, _ in CASES}, {}, {}
     karis_table = None
-    for _ in range(a.rounds):
-        t0 = time.perf_counter()
-        karis_table = karis_dfg.dfg(SIZE, SIZE, 1024)
-        karis_times.append(time.perf_counter() - t0)
-        for name, req in CASES:
+    for k, (name, req) in enumerate(CASES):
+        for _ in range(a.rounds if k == 0 else 1):
+            t0 = time.perf_counter()
+            karis_table = karis_dfg.dfg(SIZE, SIZE, 1024)
+            karis_times.append(time.perf_counter() - t0)
+            pair[name] = karis_times[-1]
             lines, values = run_table(dict(req, dtype="f16"), 1, "/tmp/lut_default.f32")
             times[name].append(lines[-1]["seconds"])
             last[name] = (lines[-1], values)
-    karis_med = statistics.median(karis_times)
+    karis_med = statistics.median(karis_times[: a.rounds])
 
-    # Accuracy of the default tables, and the fine tolerance (one run each).
+    # Accuracy of the default tables on the truth rows; the fine tolerance as one-row tiles of
+    # the truth rows (its full-table time estimated as 128/len(TRUTH_ROWS) times theirs).
     rows = []
     karis_err = None
     for name, req in CASES:
@@ -115,18 +120,27 @@ def main():
         err_quad = np.abs(stored(values, "f32") - truth).max()
         if karis_err is None:
             karis_err = np.abs(karis_table[TRUTH_ROWS] - truth[:, :, :2]).max()
-        fine_req = dict(req, dtype="f32", accuracy={"tolerance": FINE_TOLERANCE})
-        fine_lines, fine_values = run_table(fine_req, 1, "/tmp/lut_fine.f32")
-        fine_err = np.abs(stored(fine_values, "f32") - truth).max()
+        fine_time, fine_max, fine_rules, fine_vals = 0.0, 0.0, [], []
+        for j in TRUTH_ROWS:
+            fine_req = dict(req, dtype="f32", accuracy={"tolerance": FINE_TOLERANCE},
+                            rows={"start": j, "stop": j + 1})
+            fl, fv = run_table(fine_req, 1, "/tmp/lut_fine.f32")
+            fine_time += fl[-1]["seconds"]
+            fine_max = max(fine_max, fl[-1]["max_error"])
+            fine_rules.append(fl[-1]["rule"])
+            fine_vals.append(fv.reshape(SIZE, -1))
+        fine_err = np.abs(np.array(fine_vals, dtype=np.float64) - truth).max()
         rows.append(
             dict(
                 name=name,
                 time=statistics.median(times[name]),
+                karis_pair=pair[name],
                 info=info,
                 err_stored=err_stored,
                 err_quad=err_quad,
-                fine_time=fine_lines[-1]["seconds"],
-                fine_info=fine_lines[-1],
+                fine_time=fine_time * SIZE / len(TRUTH_ROWS),
+                fine_info={"max_error": fine_max,
+                           "rule": max(fine_rules, key=lambda r: int(r.split("x")[0]))},
                 fine_err=fine_err,
             )
         )
@@ -136,10 +150,11 @@ def main():
     out.append(f"- Run: {started}; load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; "
                f"{os.cpu_count()} logical cores, shared")
     out.append(f"- Command: `python3 bench/lut_speed.py --rounds {a.rounds}`")
-    out.append("- Speed: medians of interleaved rounds (each round: the generator, then every "
-               "table once). Service times are compute only (validation and rows, rayon on all "
-               "cores), from the `lut_table` example; the generator is NumPy in this process.")
-    out.append(f"- Errors: max |value - fine rule| over every 8th row ({len(TRUTH_ROWS)} rows x "
+    out.append("- Speed: the pipeline table, medians of interleaved rounds (the generator, then the "
+               "table); every other table one run, right after its own run of the generator, and "
+               "compared with that run. Service times are compute only (validation and rows, rayon "
+               "on all cores), from the `lut_table` example; the generator is NumPy in this process.")
+    out.append(f"- Errors: max |value - fine rule| over every 16th row ({len(TRUTH_ROWS)} rows x "
                f"{SIZE} columns x channels), fine rule = 256 x 128 nodes. \"stored\" = after "
                "rounding to the table's dtype (f16 for the defaults); \"before rounding\" = the "
                "f32 values; the estimate is the table's own `max_error` (of the values before "
@@ -152,12 +167,12 @@ def main():
     out.append(f"| service, default (tolerance 2.4e-4) | {g['time']:.3f} | {g['err_stored']:.2e} (stored f16) |")
     out.append(f"\nSpeed-up: **{karis_med / g['time']:.1f}x** (target: at least 10x); "
                f"error: {g['err_stored']:.2e} against the generator's {karis_err:.2e}.\n")
-    out.append("## Every LUT model: default (f16, tolerance 2.4e-4) and fine (f32, tolerance 1e-6)\n")
-    out.append("| table | default time (s) | / generator time | true error, stored f16 | before rounding | estimate | largest row rule | fine time (s) | fine true error | fine estimate | fine largest rule |")
+    out.append(f"## Every LUT model: default (f16, tolerance 2.4e-4) and fine (f32, tolerance {FINE_TOLERANCE:g})\n")
+    out.append("| table | default time (s) | / generator time (its run just before) | true error, stored f16 | before rounding | estimate | largest row rule | fine time (s, est. full table) | fine true error | fine estimate | fine largest rule |")
     out.append("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---|")
     for r in rows:
         out.append(
-            f"| {r['name']} | {r['time']:.3f} | {r['time'] / karis_med:.2f} | {r['err_stored']:.2e} | "
+            f"| {r['name']} | {r['time']:.3f} | {r['time'] / r['karis_pair']:.2f} | {r['err_stored']:.2e} | "
             f"{r['err_quad']:.2e} | {r['info']['max_error']:.2e} | {r['info']['rule']} | "
             f"{r['fine_time']:.3f} | {r['fine_err']:.2e} | {r['fine_info']['max_error']:.2e} | "
             f"{r['fine_info']['rule']} |"

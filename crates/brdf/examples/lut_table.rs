@@ -3,8 +3,12 @@
 //! the last table's values (little-endian f32, row-major) to the third argument if given, and
 //! prints one JSON line per round: the compute time (validation and rows, no I/O), the
 //! table's estimated max error, the largest rule and the shape.
+//!
+//! With `LUT_TRUTH_RULE=RxA` in the environment it writes instead every row of the request's
+//! band at that one rule (no estimate, no check rule): the reference values of the benchmark.
 
 use brdf::lut::LutRequest;
+use rayon::prelude::*;
 use std::io::Write;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -24,6 +28,45 @@ fn main() {
     };
     let rounds: usize = args.get(2).and_then(|r| r.parse().ok()).unwrap_or(1);
     let cancel = AtomicBool::new(false);
+    if let Ok(rule) = std::env::var("LUT_TRUTH_RULE") {
+        let parsed: Vec<usize> = rule.split('x').filter_map(|n| n.parse().ok()).collect();
+        let [radial, azimuthal] = parsed[..] else {
+            eprintln!("LUT_TRUTH_RULE must be RxA, e.g. 256x128");
+            std::process::exit(2);
+        };
+        let job = match req.validate() {
+            Ok(j) => j,
+            Err(e) => {
+                eprintln!("invalid request: {e:?}");
+                std::process::exit(2);
+            }
+        };
+        let rows: Vec<Vec<f64>> = (job.rows[0]..job.rows[1])
+            .into_par_iter()
+            .map(|j| {
+                job.row_with_rule(j, brdf::Rule::new(radial, azimuthal), &cancel)
+                    .unwrap_or_else(|e| {
+                        eprintln!("failed: {e}");
+                        std::process::exit(1)
+                    })
+            })
+            .collect();
+        let mut bytes = Vec::new();
+        for v in rows.iter().flatten() {
+            bytes.extend_from_slice(&(*v as f32).to_le_bytes());
+        }
+        if let Some(path) = args.get(3) {
+            if let Err(e) = std::fs::write(path, &bytes) {
+                eprintln!("cannot write {path}: {e}");
+                std::process::exit(1);
+            }
+        }
+        println!(
+            "{}",
+            serde_json::json!({"truth_rule": rule, "rows": rows.len()})
+        );
+        return;
+    }
     for round in 0..rounds {
         let t0 = Instant::now();
         let job = match req.validate() {

@@ -115,8 +115,10 @@ pub trait Model: Send + Sync {
 
     /// What one reference evaluation of this model at `params` costs, in units of one
     /// reference evaluation of `cook_torrance` at its defaults (Beckmann, V-cavity, dielectric
-    /// Fresnel), as measured by `bench/lut_speed.py`'s cost table on the scalar path that albedo
-    /// and LUT quadrature use. Work limits weight evaluation counts by it.
+    /// Fresnel; about 90 ns here), on the scalar path that albedo and LUT quadrature use, with
+    /// the integrator's own work per node: `cargo run --release -p brdf --example eval_cost`.
+    /// The default, 1, covers every model measured at or below the unit. Work limits weight
+    /// evaluation counts by it (`LutJob::max_cost`, `AlbedoJob::max_cost`).
     fn evaluation_cost(&self, params: &Params) -> f64 {
         let _ = params;
         1.0

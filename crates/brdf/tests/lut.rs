@@ -598,8 +598,9 @@ fn row_bands_concatenate_to_the_whole_table() {
 }
 
 /// Issue 13: a request without `accuracy` uses the tolerance of its dtype (f16: 2.4e-4,
-/// f32: 1e-5), and its values agree with the fine-rule table (128 × 64 nodes) within that
-/// tolerance, for every LUT model; every row reports its rule and estimate, and the estimate
+/// f32: 1e-5), and its values agree with the fine-rule table within that
+/// tolerance, for every LUT model (fine rule 256 × 128: V-cavity tables converge slowly, and
+/// 128 × 64 is itself 1e-5 off there); every row reports its rule and estimate, and the estimate
 /// meets the tolerance.
 #[test]
 fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
@@ -619,7 +620,7 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
             for info in &t.row_info {
                 assert!(info.max_error <= tolerance, "{model}: {info:?}");
                 let fine = job
-                    .row_with_rule(info.row, Rule::new(128, 64), &cancel)
+                    .row_with_rule(info.row, Rule::new(256, 128), &cancel)
                     .expect("runs");
                 let got = &t.values[info.row * 24..(info.row + 1) * 24];
                 for (a, b) in got.iter().zip(&fine) {
@@ -679,7 +680,8 @@ fn cancelled_tables_stop_promptly() {
     });
     assert_eq!(stopped.0, Err(brdf::lut::LutError::Cancelled));
     println!("stopped {:?} after the flag", stopped.1);
-    // Generous for a loaded test machine; the poll interval itself is one ring (≤ 2048
-    // evaluations, well under a millisecond).
-    assert!(stopped.1 < Duration::from_millis(500), "{:?}", stopped.1);
+    // Generous for a loaded test machine (measured alone: about 120 ms, most of it placing the
+    // 4096 rings of this rule before the first poll); between polls there is one ring (at most
+    // 2048 evaluations, about a millisecond here).
+    assert!(stopped.1 < Duration::from_millis(1000), "{:?}", stopped.1);
 }

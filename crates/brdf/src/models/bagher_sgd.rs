@@ -138,6 +138,15 @@ impl Model for BagherSgd {
         Ok(Box::new(prepare_concrete(params)?))
     }
 
+    /// 6.2 units with the fitted G1, 7.8 with exact Smith G1 (`examples/eval_cost.rs`, on the
+    /// quadrature path with its per-request G1 tables warm).
+    fn evaluation_cost(&self, params: &Params) -> f64 {
+        match params.choice("shadowing") {
+            "smith" => 7.8,
+            _ => 6.2,
+        }
+    }
+
     /// The roughness axis sweeps `alpha` on [0, 1]; F ≡ 1 is the fitted Fresnel curve with
     /// f0 = 1 and f1 = 0.
     fn lut_support(&self) -> Option<LutSupport> {

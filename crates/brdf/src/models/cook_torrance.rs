@@ -111,6 +111,15 @@ impl Model for CookTorrance {
         &INFO
     }
 
+    /// Beckmann with Smith shadowing evaluates erfc and exp per direction: 1.7 units; every
+    /// other variant at most 1 (`examples/eval_cost.rs`).
+    fn evaluation_cost(&self, params: &Params) -> f64 {
+        match (params.choice("distribution"), params.choice("geometry")) {
+            ("beckmann", "smith" | "smith_separable") => 1.7,
+            _ => 1.0,
+        }
+    }
+
     /// The roughness axis sweeps `roughness` on [0, 1]; F ≡ 1 is f0 = 1 (η = ∞ for the
     /// dielectric form, Schlick's quintic at f0 = 1).
     fn lut_support(&self) -> Option<LutSupport> {

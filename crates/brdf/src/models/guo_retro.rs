@@ -90,6 +90,11 @@ impl Model for GuoRetro {
         Ok(Box::new(prepare_concrete(params, false)))
     }
 
+    /// 1.8 units with all three components (`examples/eval_cost.rs`).
+    fn evaluation_cost(&self, _params: &Params) -> f64 {
+        1.8
+    }
+
     /// The roughness axis sweeps `alpha` on [0, 1] (clamped to its minimum 1e-3); F ≡ 1 is
     /// the surface reflection ks·D·G1·G1/(4 cos θi cos θo) of this model without its
     /// dielectric Fresnel factor, on the reference path only.
@@ -105,34 +110,31 @@ impl Model for GuoRetro {
 
 /// The evaluator; `unit_fresnel` replaces the surface term's Fresnel factor by 1.
 fn prepare_concrete(params: &Params, unit_fresnel: bool) -> Prepared {
-    {
-        let kd = params.rgb("kd");
-        let alpha = params.scalar("alpha");
-        let eta = params.scalar("eta");
-        let ks = params.scalar("ks");
-        let lobe_width = match params.choice("lobe_width") {
-            "as_ported" => LobeWidth::AsPorted,
-            _ => LobeWidth::Derived,
-        };
-        let interface = Interface::new(eta);
-        let f_d = interface.internal_diffuse_reflectance();
-        // kd/(π η² (1 − kd F_d)) per channel; 1 − kd F_d ≥ 1 − F_d > 0.
-        let kd_over_pi = super::lambertian(kd);
-        let mut diffuse_scale = [0.0; 3];
-        for ch in 0..3 {
-            diffuse_scale[ch] = kd_over_pi[ch] / (interface.eta2 * (1.0 - kd[ch] * f_d));
-        }
-        let prepared = Prepared {
-            ks,
-            alpha2: alpha * alpha,
-            beckmann: Beckmann::new(alpha),
-            interface,
-            lobe_width,
-            diffuse_scale,
-            unit_fresnel,
-            fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
-        };
-        prepared
+    let kd = params.rgb("kd");
+    let alpha = params.scalar("alpha");
+    let eta = params.scalar("eta");
+    let ks = params.scalar("ks");
+    let lobe_width = match params.choice("lobe_width") {
+        "as_ported" => LobeWidth::AsPorted,
+        _ => LobeWidth::Derived,
+    };
+    let interface = Interface::new(eta);
+    let f_d = interface.internal_diffuse_reflectance();
+    // kd/(π η² (1 − kd F_d)) per channel; 1 − kd F_d ≥ 1 − F_d > 0.
+    let kd_over_pi = super::lambertian(kd);
+    let mut diffuse_scale = [0.0; 3];
+    for ch in 0..3 {
+        diffuse_scale[ch] = kd_over_pi[ch] / (interface.eta2 * (1.0 - kd[ch] * f_d));
+    }
+    Prepared {
+        ks,
+        alpha2: alpha * alpha,
+        beckmann: Beckmann::new(alpha),
+        interface,
+        lobe_width,
+        diffuse_scale,
+        unit_fresnel,
+        fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
     }
 }
 

@@ -85,6 +85,11 @@ impl Model for LowMicrofacet {
         Ok(Box::new(Prepared::new(params, fresnel, true)))
     }
 
+    /// 1.9 units (`examples/eval_cost.rs`).
+    fn evaluation_cost(&self, _params: &Params) -> f64 {
+        1.9
+    }
+
     /// The roughness axis sweeps `b` from 10 to 1e7 on a log scale (six decades: a linear
     /// axis of 128 rows would start at b ≈ 39,000, `formats.md`); F ≡ 1 is this model with
     /// the Fresnel factor 1 (η = ∞), on the reference path only.
