@@ -187,8 +187,10 @@ pub const DEFAULT_MU_NODES: usize = 32;
 /// The first rule of the per-row ladder of a tolerance (checked against 16 × 8).
 pub const LADDER_START: Rule = Rule::new(8, 4);
 /// The last rule of the ladder (checked against twice its nodes): a row that has not met its
-/// tolerance there is reported with `converged: false` and its estimate.
-pub const LADDER_MAX: Rule = Rule::new(512, 256);
+/// tolerance there is reported with `converged: false` and its estimate. With it the work
+/// bound of a default 128 × 128 DFG table with the diffuse channel, 2 · 16384 · 174,752
+/// evaluations, stays under the server's default work limit (6e9).
+pub const LADDER_MAX: Rule = Rule::new(256, 128);
 
 /// The tolerance of a request that gives no `accuracy`: what its storage can show. f16: half
 /// the f16 step just below 1 (2⁻¹¹/2 ≈ 2.4e-4), so integration error never moves a value by
@@ -762,7 +764,7 @@ impl LutJob {
     }
 
     /// Computes the table (rows in parallel); `cancel` is polled once per ring of every
-    /// texel's rule (at most 256 evaluations apart, [`LADDER_MAX`]'s azimuth, or the
+    /// texel's rule (at most 256 evaluations apart, the check of [`LADDER_MAX`], or the
     /// requested azimuthal nodes).
     pub fn run(&self, cancel: &AtomicBool) -> Result<LutTable, LutError> {
         self.run_with_progress(cancel, &AtomicUsize::new(0))

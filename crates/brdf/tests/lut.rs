@@ -600,7 +600,8 @@ fn row_bands_concatenate_to_the_whole_table() {
 /// Issue 13: a request without `accuracy` uses the tolerance of its dtype (f16: 2.4e-4,
 /// f32: 1e-5), and its values agree with the fine-rule table within that
 /// tolerance, for every LUT model (fine rule 256 × 128 or four times the row's rule: V-cavity
-/// tables converge slowly, and 128 × 64 is itself 1e-5 off there); every row reports its rule and estimate, and the estimate
+/// tables converge slowly, and 128 × 64 is itself 1e-5 off there), except `low_microfacet`'s
+/// broadest lobes, which report that they did not converge; every row reports its rule and estimate, and the estimate
 /// meets the tolerance.
 #[test]
 fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
@@ -640,11 +641,12 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     assert!(info.max_error <= tolerance, "{model}: {info:?}");
                     worst = worst.max(row_worst);
                 } else {
-                    // Known limit: `low_microfacet`'s broadest lobe (b ≈ 40, row 0 of the log
-                    // axis) stalls near 1.8e-4 up to the largest rule, so it misses the f32
-                    // tolerance and says so; its estimate must still hold.
+                    // Known limit: `low_microfacet`'s lobes up to b ≈ 1e4 (the first rows of the
+                    // log axis) converge slowly (7.4e-4 at b ≈ 40 and 1.1e-5 at b = 1e4 with
+                    // 256 × 128 nodes), so they can miss the tolerance at the largest rule and
+                    // say so; their estimate must still hold.
                     assert!(
-                        model == "low_microfacet" && info.param_value < 100.0,
+                        model == "low_microfacet" && info.param_value <= 1e4,
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);
@@ -708,4 +710,50 @@ fn cancelled_tables_stop_promptly() {
     // 4096 rings of this rule before the first poll); between polls there is one ring (at most
     // 2048 evaluations, about a millisecond here).
     assert!(stopped.1 < Duration::from_millis(1000), "{:?}", stopped.1);
+}
+
+/// `max_cost()` counts every texel at its rule and the check rule (twice the nodes) and
+/// weights the count by the model's cost per evaluation: 1 for `cook_torrance` at its
+/// defaults (the unit), 7.8 for `bagher_sgd` with exact Smith G1 (`examples/eval_cost.rs`).
+#[test]
+fn max_cost_weights_evaluations_by_the_model() {
+    let mut ct = base(LutKind::Dfg, "cook_torrance");
+    ct.size = Some(vec![4, 3]);
+    ct.accuracy = nodes(Rule::new(16, 8));
+    // 12 texels × (16·8 + 32·16) evaluations.
+    let count = 12.0 * (16.0 * 8.0 + 32.0 * 16.0);
+    assert_eq!(ct.validate().expect("valid").max_cost(), count);
+    let mut sgd = ct.clone();
+    sgd.model = "bagher_sgd".into();
+    sgd.params
+        .insert("shadowing".into(), ParamInput::Name("smith".into()));
+    let cost = sgd.validate().expect("valid").max_cost();
+    assert!((cost - 7.8 * count).abs() < 1e-9 * cost, "{cost}");
+    // A band costs its rows only.
+    let mut band = ct.clone();
+    band.rows = Some(brdf::lut::RowRange { start: 1, stop: 2 });
+    assert_eq!(band.validate().expect("valid").max_cost(), count / 3.0);
+    // The diffuse channel is a second lobe per texel.
+    let mut with_diffuse = ct.clone();
+    with_diffuse.diffuse = true;
+    assert_eq!(
+        with_diffuse.validate().expect("valid").max_cost(),
+        2.0 * count
+    );
+}
+
+/// The work bound of a default table stays under the server's default limit (6e9
+/// evaluations), so default requests are admitted.
+#[test]
+fn default_requests_fit_the_default_work_limit() {
+    for model in brdf::lut::lut_models() {
+        let mut req = base(LutKind::Dfg, model);
+        req.size = None;
+        req.diffuse = true;
+        assert!(
+            req.max_work() <= 6_000_000_000,
+            "{model}: {}",
+            req.max_work()
+        );
+    }
 }
