@@ -83,7 +83,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--no-build", action="store_true")
+    ap.add_argument("--only", help="substring of the table names to run (the pipeline table always runs)")
+    ap.add_argument("--skip", help="substring of the table names to leave out")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "lut_speed.md"))
     a = ap.parse_args()
+    ap_skip = a.skip
+    global CASES
+    if ap_skip:
+        CASES = [c for c in CASES if ap_skip not in c[0]]
+    if a.only:
+        CASES = [CASES[0]] + [c for c in CASES[1:] if a.only in c[0]]
     if not a.no_build:
         subprocess.run(
             ["cargo", "build", "--release", "-p", "brdf", "--example", "lut_table"],
@@ -149,7 +158,7 @@ def main():
     out.append("# LUT speed and accuracy against the NumPy Karis generator\n")
     out.append(f"- Run: {started}; load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; "
                f"{os.cpu_count()} logical cores, shared")
-    out.append(f"- Command: `python3 bench/lut_speed.py --rounds {a.rounds}`")
+    out.append("- Command: `python3 bench/lut_speed.py " + " ".join(sys.argv[1:]) + "`")
     out.append("- Speed: the pipeline table, medians of interleaved rounds (the generator, then the "
                "table); every other table one run, right after its own run of the generator, and "
                "compared with that run. Service times are compute only (validation and rows, rayon "
@@ -183,7 +192,7 @@ def main():
         out.append(f"\n{name} times (s): {', '.join(f'{t:.3f}' for t in times[name])}")
     text = "\n".join(out) + "\n"
     os.makedirs(os.path.join(ROOT, "bench", "results"), exist_ok=True)
-    with open(os.path.join(ROOT, "bench", "results", "lut_speed.md"), "w") as f:
+    with open(a.out, "w") as f:
         f.write(text)
     print(text)
 
