@@ -166,6 +166,11 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
 fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
     let rough = table.axes.iter().find(|a| a.name == "roughness");
     let mut meta = lut_metadata(table);
+    // Per-row lists stay in the JSON answer: a 1024-row table's would make a header of tens
+    // of kilobytes, past what HTTP clients accept (h11, behind httpx, stops at 16 KiB).
+    if let Some(o) = meta.as_object_mut() {
+        o.remove("row_info");
+    }
     if let Some(axes) = meta.get_mut("axes").and_then(|a| a.as_array_mut()) {
         for a in axes {
             if let Some(o) = a.as_object_mut() {

@@ -203,6 +203,10 @@ pub fn default_tolerance(dtype: Dtype) -> f64 {
     }
 }
 
+/// The rule of a request without `accuracy`, checked against half its nodes (cheap, and
+/// never below the true error, but loose: see [`LutJob::row`]).
+pub const DEFAULT_FIXED_RULE: Rule = DEFAULT_RULE;
+
 /// The models a LUT can be made of: those that declare [`LutSupport`], in registry order.
 pub fn lut_models() -> Vec<&'static str> {
     crate::models::MODELS
@@ -358,8 +362,11 @@ pub struct LutJob {
     pub param_bounds: [f64; 2],
     pub channel: usize,
     pub dtype: Dtype,
-    /// A fixed rule (`nodes`) or a tolerance (given, or the dtype's default).
+    /// A fixed rule (`nodes`) or a tolerance.
     pub accuracy: Accuracy,
+    /// The request gave no `accuracy`: [`DEFAULT_FIXED_RULE`], its estimate from half the
+    /// nodes (the cost of the default stays what it was).
+    pub default_accuracy: bool,
     pub mu_nodes: usize,
 }
 
@@ -449,6 +456,11 @@ const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector thro
 const ERROR_ESTIMATE: &str = "per row and stored channel, 2 max |I(2n) - I(n)| over the row's \
      texels, I(n) the values given and I(2n) the rule with twice the nodes in each dimension; \
      of the values before rounding to the dtype (which adds at most half its step)";
+const ERROR_ESTIMATE_DEFAULT: &str = "per row and stored channel, max |I(n) - I(n/2)| over the \
+     row's texels, I(n) the values given (the default rule, no `accuracy` in the request) and \
+     I(n/2) the rule with half the nodes in each dimension: never below the true error, often \
+     far above it (ask for a `tolerance` for a tight estimate); of the values before rounding \
+     to the dtype";
 const FRESNEL: &str = "the model's Fresnel factor replaced by 1; scale/bias split with \
      Fc = (1 - wo.h)^5";
 
@@ -650,15 +662,18 @@ impl LutRequest {
             channel,
             dtype: self.dtype,
             accuracy,
+            default_accuracy: self.accuracy.is_none(),
             mu_nodes,
         })
     }
 
-    /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per row), or the
-    /// dtype's [`default_tolerance`] when absent.
+    /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per row), or
+    /// [`DEFAULT_FIXED_RULE`] when absent. (The dtype's [`default_tolerance`] is what a request
+    /// asks for with `{"tolerance": ...}`; as the default it made tables several times slower
+    /// than the rule below, past the deadline under load, so it is not the default yet.)
     fn accuracy_or_default(&self, errors: &mut Vec<FieldError>) -> Accuracy {
         match &self.accuracy {
-            None => Accuracy::Tolerance(default_tolerance(self.dtype)),
+            None => Accuracy::Nodes(DEFAULT_FIXED_RULE),
             Some(a) => AccuracyInput::resolve(Some(a), DEFAULT_RULE, "/accuracy", errors),
         }
     }
@@ -679,8 +694,13 @@ impl LutRequest {
             Some(r) if r.stop > r.start => (r.stop - r.start).min(h),
             _ => h,
         };
-        let per = ladder_evaluations(self.accuracy_or_default(&mut Vec::new()))
-            * if self.diffuse { 2 } else { 1 };
+        let per = match self.accuracy {
+            None => {
+                let count = |r: Rule| (r.radial * r.azimuthal) as u64;
+                count(DEFAULT_FIXED_RULE) + count(DEFAULT_FIXED_RULE.halved())
+            }
+            Some(_) => ladder_evaluations(self.accuracy_or_default(&mut Vec::new())),
+        } * if self.diffuse { 2 } else { 1 };
         match self.kind {
             LutKind::AlbedoAverage => {
                 let mu = self.mu_nodes.unwrap_or(DEFAULT_MU_NODES as u64);
@@ -865,7 +885,11 @@ impl LutJob {
             mu_nodes: (self.kind == LutKind::AlbedoAverage).then_some(self.mu_nodes),
             precision: "reference",
             fresnel: FRESNEL,
-            error_estimate: ERROR_ESTIMATE,
+            error_estimate: if self.default_accuracy {
+                ERROR_ESTIMATE_DEFAULT
+            } else {
+                ERROR_ESTIMATE
+            },
             max_error,
             converged: row_info.iter().all(|r| r.converged),
             row_info,
@@ -1015,6 +1039,29 @@ impl LutJob {
         };
         let mut value = self.row_at(&brdfs, &mus, rule, cancel)?;
         let (mut error, mut converged);
+        if self.default_accuracy {
+            // The rule with half the nodes: |I(R) − I(R/2)| bounds I(R)'s error from above.
+            let half = self.row_at(&brdfs, &mus, rule.halved(), cancel)?;
+            let stride = self.channel_names().len();
+            error = if self.kind == LutKind::AlbedoAverage {
+                (half[0] - value[0]).abs() + (value[0] - value[1]).abs()
+            } else {
+                row_estimate(&value, &half, stride, false) / ESTIMATE_FACTOR
+            };
+            value.truncate(if self.kind == LutKind::AlbedoAverage {
+                1
+            } else {
+                value.len()
+            });
+            let info = RowInfo {
+                row: j,
+                param_value: self.row_parameter(j),
+                rule,
+                max_error: error,
+                converged: true,
+            };
+            return Ok((value, info));
+        }
         loop {
             let check = self.row_at(&brdfs, &mus, rule.doubled(), cancel)?;
             error = row_estimate(
