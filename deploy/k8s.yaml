@@ -5,8 +5,8 @@
 # REFLECTANCE_MAX_CONCURRENT with 503 + Retry-After instead of queueing.
 # On rollout the pod gets SIGTERM: /readyz turns 503 at once, the listener stays open for
 # REFLECTANCE_DRAIN_DELAY_MS so that the endpoints controller removes the pod, then the
-# requests in flight finish and the process exits 0 (well inside the grace period, since
-# every evaluation is bounded by REFLECTANCE_DEADLINE_MS).
+# requests in flight get REFLECTANCE_SHUTDOWN_GRACE_MS to finish and the process exits 0
+# (inside the grace period in every case: what is still running then is cancelled).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -60,13 +60,21 @@ spec:
               value: "4"
             - name: REFLECTANCE_DRAIN_DELAY_MS
               value: "5000"
+            # Drain delay + grace stay below terminationGracePeriodSeconds (45 s): after it,
+            # work still running is cancelled and the process exits 0 by itself.
+            - name: REFLECTANCE_SHUTDOWN_GRACE_MS
+              value: "30000"
+            # The answers in flight hold at most this much; with the process's own ~50 MB the
+            # pod stays under its memory limit below.
+            - name: REFLECTANCE_MEMORY_BUDGET_BYTES
+              value: "671088640"
           resources:
             requests:
               cpu: "1"
               memory: 256Mi
             limits:
               cpu: "2"
-              # A full MERL table as JSON is about 70 MB; four at once fit comfortably.
+              # REFLECTANCE_MEMORY_BUDGET_BYTES (640 MiB) + the process (~50 MB) + headroom.
               memory: 1Gi
           livenessProbe:
             httpGet:

@@ -27,8 +27,7 @@ step "mypy --strict (the reflectance_client package)"
 "$venv/bin/python" -m mypy --strict --cache-dir target/mypy-cache clients/python/src/reflectance_client
 
 step "pytest clients/python/tests against $url"
-# The /v1/fit tests wait in clients/python/tests/fit_live_pending.py until the route exists;
-# rename it to test_fit_live.py to run them here.
+# The /v1/fit tests are clients/python/tests/test_fit_live.py.
 REFLECTANCE_URL="$url" "$venv/bin/python" -m pytest -q -p no:cacheprovider clients/python/tests
 
 step "examples/node_client.mjs against $url"

@@ -1,8 +1,4 @@
-"""Live tests of Client.fit against POST /v1/fit — NOT collected yet (the route does not exist).
-
-Enable them once the server routes /v1/fit (its /openapi.json lists the path) by renaming this
-file to test_fit_live.py (pytest then collects it with the others). Until then, running it by
-name (`pytest clients/python/tests/fit_live_pending.py`) fails with the server's 404 problem.
+"""Live tests of Client.fit against POST /v1/fit.
 
 The data are made from known parameters (closed forms, the NumPy cook_torrance reference of
 this directory, or a MERL file written by merl_reference), so each fit must give them back.
