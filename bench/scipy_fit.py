@@ -8,7 +8,7 @@ Input: a directory written by `cargo run --release -p brdf --example fit -- ... 
 the models receive them, values in 1/sr, weights, cos(theta_i); `starts.json`: the service's
 starting points, lobe width set and linear amplitudes solved).
 
-The residuals are the service's E2 residuals (api.md, cosine inside the log):
+The residuals are the service's E2 residuals (docs/api.md, cosine inside the log):
 r = sqrt(w / (3 sum w)) * (ln(1 + f_model cos) - ln(1 + f cos)), so that ||r||^2 = E2^2.
 Bounds are the documented ranges, given to least_squares (trust-region reflective). The best
 start is kept; E2 is then computed on every valid measurement. Prints one JSON line.
@@ -26,7 +26,7 @@ import numpy_cook_torrance as numpy_ct  # noqa: E402
 
 def cook_torrance(x, wi, wo):
     """f per channel [n, 3]; x = kd[3], ks[3], roughness, f0[3]; the formula of
-    numpy_cook_torrance.py (the project's NumPy transcription of cook_torrance.md)."""
+    numpy_cook_torrance.py (the project's NumPy transcription of docs/models/cook_torrance.md)."""
     out = np.empty((wi.shape[0], 3))
     vi, vo = (wi[:, 0], wi[:, 1], wi[:, 2]), (wo[:, 0], wo[:, 1], wo[:, 2])
     for ch in range(3):

@@ -8,7 +8,7 @@
 //!
 //! `--published` builds a pseudo-measurement in the MERL layout from a published fit in
 //! `crates/brdf/data/` (`--source bagher_sgd`, `low_smooth` or `low_microfacet`), evaluated
-//! at every bin's sample direction (`formats.md` §1). `--export DIR` also writes, as `.npy`,
+//! at every bin's sample direction (`docs/formats.md` §1). `--export DIR` also writes, as `.npy`,
 //! the optimiser's subsample and every valid measurement (directions as the models receive
 //! them, values, weights, cos θi) and the starting points of the first model, for a peer
 //! fitter on the same bins, weights and starts.

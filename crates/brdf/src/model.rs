@@ -89,7 +89,7 @@ impl ModelInfo {
     }
 }
 
-/// What a model declares about its lookup tables (`formats.md`, section 3), kept beside the
+/// What a model declares about its lookup tables (`docs/formats.md` §3), kept beside the
 /// model so that the table code names no model.
 #[derive(Clone, Copy, Debug)]
 pub struct LutSupport {

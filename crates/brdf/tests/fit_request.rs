@@ -384,7 +384,7 @@ fn colour_parameters_act_on_their_own_channel() {
 
 /// `precision: "fast"` fits in f32 arithmetic (central differences); the final errors are in
 /// reference arithmetic, so they show the f32 fit's own accuracy (relative error of the fast
-/// path ≤ 1e-4, `api.md`).
+/// path ≤ 1e-4, `docs/api.md`).
 #[test]
 fn fast_precision_fits() {
     let material = merl_material("cook_torrance", |_, _| 1.0);
@@ -420,7 +420,7 @@ fn every_metric_can_be_minimised() {
     }
 }
 
-/// The example request of `api.md` (`POST /v1/fit`) is accepted as written.
+/// The example request of `docs/api.md` (`POST /v1/fit`) is accepted as written.
 #[test]
 fn the_api_md_example_validates() {
     let req = parse(

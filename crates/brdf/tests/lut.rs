@@ -664,7 +664,7 @@ fn dtype_tolerance_tables_agree_with_the_fine_rule_within_their_tolerance() {
     }
 }
 
-/// `low_microfacet`'s roughness axis is `b` on a log scale by default (`formats.md`): row 0
+/// `low_microfacet`'s roughness axis is `b` on a log scale by default (`docs/formats.md`): row 0
 /// of 128 rows at b = 10·(1e6)^(1/256), not at b ≈ 39,000 as the linear axis put it.
 #[test]
 fn low_microfacet_b_axis_is_log_by_default() {

@@ -1,5 +1,5 @@
 //! Measured materials: the MERL `.binary` reader and its refusals, the nearest lookup against
-//! an independent transcription of the MERL reference formulas (`formats.md` §1), trilinear
+//! an independent transcription of the MERL reference formulas (`docs/formats.md` §1), trilinear
 //! interpolation, the unmeasured mask, the albedo, and the MERL bin weights against closed
 //! forms.
 
@@ -34,7 +34,7 @@ fn index_table() -> MeasuredMaterial {
 
 // ---------------------------------------------------------------------------------------
 // The MERL reference lookup, transcribed from the formulas of BRDFRead.cpp (© 2005 MERL) as
-// `formats.md` §1 states them, independently of `brdf::geometry`: angles → vectors,
+// `docs/formats.md` §1 states them, independently of `brdf::geometry`: angles → vectors,
 // normalised half vector from the averaged vectors, the incoming vector rotated by −φh about
 // z and by −θh about y with the term-by-term Rodrigues formula, and the index mappings.
 mod reference {
@@ -134,7 +134,7 @@ fn nearest_lookup_matches_the_reference_formulas() {
 
 #[test]
 fn nearest_lookup_worked_examples() {
-    // formats.md §1: (θi, φi, θo, φo) in degrees → flat index.
+    // docs/formats.md §1: (θi, φi, θo, φo) in degrees → flat index.
     let table = index_table();
     let d = |x: f64| x.to_radians();
     for ((ti, pi, to, po), ind) in [

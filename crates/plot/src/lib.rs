@@ -1,4 +1,4 @@
-//! `plot`: pictures of BRDFs for `POST /v1/plot` (`api.md`), as SVG or PNG. A plain library:
+//! `plot`: pictures of BRDFs for `POST /v1/plot` (`docs/api.md`), as SVG or PNG. A plain library:
 //! no async, no HTTP.
 //!
 //! ```no_run

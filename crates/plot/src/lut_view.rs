@@ -12,7 +12,7 @@ use brdf::lut::{LutJob, LutKind, LutTable, Mapping, Texel};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// Texel coordinates on [0, 1] (as `formats.md` §3 places them).
+/// Texel coordinates on [0, 1] (as `docs/formats.md` §3 places them).
 fn coordinates(texel: Texel, n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| match texel {

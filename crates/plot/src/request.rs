@@ -1,4 +1,4 @@
-//! The body of `POST /v1/plot` (`api.md`), its validation into a [`PlotJob`], and the work
+//! The body of `POST /v1/plot` (`docs/api.md`), its validation into a [`PlotJob`], and the work
 //! estimate the server's limit is checked against.
 
 use crate::text;

@@ -223,7 +223,7 @@ fn lambert_lobe_on_a_linear_polar_plot_is_a_circle_of_radius_albedo_over_pi() {
 
 #[test]
 fn phong_lobe_points_follow_the_closed_form() {
-    // phong.md: f = kd/π + ks (n + 2)/(2π) max(0, R(wi)·wo)^n; in the plane of incidence
+    // docs/models/phong.md: f = kd/π + ks (n + 2)/(2π) max(0, R(wi)·wo)^n; in the plane of incidence
     // R(wi)·wo = cos(θo − θi) with θo signed positive on the mirror side.
     let (kd, ks, n, theta_i) = (0.2, 0.5, 8.0, 0.6);
     let s = svg(&format!(

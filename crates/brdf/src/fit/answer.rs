@@ -1,4 +1,4 @@
-//! The answer of `POST /v1/fit` (`api.md`).
+//! The answer of `POST /v1/fit` (`docs/api.md`).
 
 use super::metric::{Errors, Metric};
 use crate::params::{ParamValue, Params};

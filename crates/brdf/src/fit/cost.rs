@@ -1,5 +1,5 @@
 //! The trade between error and cost: each fit's measured evaluation cost, the error/cost
-//! Pareto front and the recommendation (`api.md`, `POST /v1/fit`). Costs within
+//! Pareto front and the recommendation (`docs/api.md`, `POST /v1/fit`). Costs within
 //! [`COST_TIE`] of each other tie, and the smaller error wins the tie.
 
 use crate::model::{Brdf, Components};

@@ -1,4 +1,4 @@
-//! The error metrics of `api.md` (`POST /v1/fit`), with w_k the weight of measurement k, f its
+//! The error metrics of `docs/api.md` (`POST /v1/fit`), with w_k the weight of measurement k, f its
 //! value, f̂ the model's, c the channel and cos θi the incident cosine:
 //!
 //! - E2 (Löw et al. 2012 as the BRDF benchmark BBM implements it, the cosine inside the log):

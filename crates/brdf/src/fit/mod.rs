@@ -1,4 +1,4 @@
-//! Fitting models to measured data (`api.md`, `POST /v1/fit`): metrics ([`metric`]), what each
+//! Fitting models to measured data (`docs/api.md`, `POST /v1/fit`): metrics ([`metric`]), what each
 //! model frees ([`spec`], [`setup`]), the optimiser ([`fitter`]), the subsample ([`sample`]),
 //! costs and the trade ([`cost`]), the request ([`request`]), the run ([`job`]) and the answer
 //! ([`answer`]).

@@ -1,4 +1,4 @@
-//! `POST /v1/fit` (`api.md`): the request and its validation into a [`FitJob`] (every error
+//! `POST /v1/fit` (`docs/api.md`): the request and its validation into a [`FitJob`] (every error
 //! at once, with JSON pointers). The run is in [`super::job`].
 
 use super::answer::Held;
@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 /// (`bench/results/fit_survey.md`).
 pub const DEFAULT_SAMPLES: usize = 10_000;
 
-/// The request body (`api.md`, `POST /v1/fit`).
+/// The request body (`docs/api.md`, `POST /v1/fit`).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FitRequest {
@@ -96,7 +96,7 @@ pub enum ModelEntry {
 }
 
 /// `{"model", "fixed": {...}, "start": {...}, "free": [...]}`. `free` (an addition to
-/// `api.md`) names parameters the fitter would otherwise hold: a tied follower such as
+/// `docs/api.md`) names parameters the fitter would otherwise hold: a tied follower such as
 /// `alpha_y` on isotropic data, or `bagher_sgd`'s fitted-G1 shape.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,4 +1,4 @@
-//! A measured material in the MERL layout evaluated at any directions (`api.md`, "Measured
+//! A measured material in the MERL layout evaluated at any directions (`docs/api.md`, "Measured
 //! materials as a model"): the MERL reference lookup (the bin the reference code's
 //! `lookup_brdf_val` reads, through [`crate::geometry::merl::index_of`]) or trilinear
 //! interpolation in the table's index space. Directions whose value would come from an
@@ -28,7 +28,7 @@ pub enum Interpolation {
 }
 
 impl Interpolation {
-    /// The `params` of `"model": "measured"` (`api.md`): only `interpolation`, `"nearest"`
+    /// The `params` of `"model": "measured"` (`docs/api.md`): only `interpolation`, `"nearest"`
     /// (the default) or `"linear"`. Pointers are relative to the request (`/params/...`).
     pub fn from_params<'a, I>(params: I) -> Result<Interpolation, Vec<FieldError>>
     where
@@ -70,7 +70,7 @@ const CHUNK: usize = 4096;
 
 impl MeasuredMaterial {
     /// f(wi, wo) in 1/sr. A pair at or below the horizon gives 0 (as every one-sided model
-    /// does, `api.md`); `None` means an unmeasured bin contributes.
+    /// does, `docs/api.md`); `None` means an unmeasured bin contributes.
     pub fn lookup(&self, wi: DVec3, wo: DVec3, interpolation: Interpolation) -> Lookup {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return Some([0.0; 3]);
@@ -128,7 +128,7 @@ impl MeasuredMaterial {
     ///
     /// On the MERL layout itself every bin reads its own value, with either interpolation: the
     /// layout's sample directions (the bins' lower edges) would re-index into a neighbouring
-    /// bin for 806,710 of them (`formats.md` §1, the bin-edge trap), and the table is what
+    /// bin for 806,710 of them (`docs/formats.md` §1, the bin-edge trap), and the table is what
     /// was asked for.
     pub fn evaluate(
         &self,

@@ -1,4 +1,4 @@
-//! The MERL `.binary` file (`formats.md` §1): a 12-byte header of three little-endian `int32`
+//! The MERL `.binary` file (`docs/formats.md` §1): a 12-byte header of three little-endian `int32`
 //! (90, 90, 180), then three blocks of 1,458,000 little-endian `float64` (red, green, blue),
 //! each stored value times its channel scale being the BRDF in 1/sr. Negative stored values
 //! mark unmeasured bins.

@@ -1,4 +1,4 @@
-//! The solid-angle measure a MERL bin stands for (`api.md`, `POST /v1/fit`, weights):
+//! The solid-angle measure a MERL bin stands for (`docs/api.md`, `POST /v1/fit`, weights):
 //! dωi dωo = 4 cos θd sin θh sin θd dθh dφh dθd dφd integrated over the bin, φh over [0, 2π),
 //! θh between the bin's edges of the squared mapping, ×2 for the φd half MERL does not store.
 

@@ -91,7 +91,7 @@ impl Model for LowMicrofacet {
     }
 
     /// The roughness axis sweeps `b` from 10 to 1e7 on a log scale (six decades: a linear
-    /// axis of 128 rows would start at b ≈ 39,000, `formats.md`); F ≡ 1 is this model with
+    /// axis of 128 rows would start at b ≈ 39,000, `docs/formats.md`); F ≡ 1 is this model with
     /// the Fresnel factor 1 (η = ∞), on the reference path only.
     fn lut_support(&self) -> Option<LutSupport> {
         Some(LutSupport {

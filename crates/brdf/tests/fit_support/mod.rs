@@ -95,7 +95,7 @@ pub fn table(model: &str, dirs: &Directions) -> Vec<f64> {
 }
 
 /// A MERL-layout material generated from the truth at the bins' sample directions (the
-/// project's rule, `formats.md` §1). To keep tests quick only one bin in [`SPARSE`] (a fixed
+/// project's rule, `docs/formats.md` §1). To keep tests quick only one bin in [`SPARSE`] (a fixed
 /// pseudo-random choice) is marked measured; bins whose sample lies below the horizon are
 /// unmeasured. `noise(bin, channel)` multiplies each value.
 pub fn merl_material(model: &str, noise: impl Fn(usize, usize) -> f64) -> MeasuredMaterial {
