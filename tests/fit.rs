@@ -261,3 +261,94 @@ fn the_command_line_fits_a_merl_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/data"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `"model": "measured"` on /v1/evaluate: a material the service wrote from cook_torrance,
+/// looked up at the bins' own sample directions, gives the model's values back; a bin marked
+/// unmeasured (−1 in the file) is reported, never filled in.
+#[test]
+fn a_measured_material_is_a_model() {
+    let app = App::start(&[]);
+    let params = json!({"roughness": 0.3, "kd": 0.2});
+    let mut merl = app
+        .post_json(
+            "/v1/evaluate?format=merl",
+            &json!({"model": "cook_torrance", "params": params, "directions": {"merl": {}}}),
+        )
+        .body;
+    // Bins (i, j, k) of (θh, θd, φd): the file holds the model at each bin's lower edge
+    // (docs/formats.md §1: θh = (i/90)² π/2, θd = j/90 · π/2, φd = k/180 · π); the nearest
+    // lookup of any direction inside the bin (here its middle) must give that value.
+    let pi = std::f64::consts::PI;
+    let grid = |off: f64| {
+        let th: Vec<f64> = [3.0, 20.0, 45.0]
+            .iter()
+            .map(|i: &f64| ((i + off) / 90.0).powi(2) * pi / 2.0)
+            .collect();
+        let td: Vec<f64> = [10.0, 60.0]
+            .iter()
+            .map(|j: &f64| (j + off) / 90.0 * pi / 2.0)
+            .collect();
+        json!({"rusinkiewicz": {"theta_h": {"values": th}, "theta_d": {"values": td},
+                                "phi_d": {"values": [(30.0 + off) / 180.0 * pi]}}})
+    };
+    let dirs = grid(0.5);
+    let model = app
+        .post_json(
+            "/v1/evaluate",
+            &json!({"model": "cook_torrance", "params": params, "directions": grid(0.0)}),
+        )
+        .json();
+    let ct = format!("multipart/form-data; boundary={BOUNDARY}");
+    let measured = |body: &[u8], query: &str| {
+        app.post(
+            &format!("/v1/evaluate{query}"),
+            &[("Content-Type", ct.as_str())],
+            body,
+        )
+    };
+    let req = json!({"model": "measured", "directions": dirs});
+    let r = measured(&multipart(&req, Some(&merl), None), "");
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let got = r.json();
+    assert_eq!(got["shape"], json!([3, 2, 1, 3]));
+    assert_eq!(got["unmeasured"], json!([]));
+    let (a, b) = (
+        got["values"].as_array().unwrap(),
+        model["values"].as_array().unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+        // The file stores value / scale; reading it back multiplies: a rounding or two.
+        assert!((x - y).abs() <= 1e-12 * y.abs(), "value {k}: {x} vs {y}");
+    }
+    // Bin 0 (normal incidence) unmeasured: reported in JSON, −1.0 in binary answers.
+    for ch in 0..3 {
+        let at = 12 + 8 * (ch * 90 * 90 * 180);
+        merl[at..at + 8].copy_from_slice(&(-1.0f64).to_le_bytes());
+    }
+    let normal = json!({"model": "measured", "params": {"interpolation": "nearest"},
+                        "directions": {"pairs": {"wi": [[0, 0, 1], [0.6, 0, 0.8]], "wo": [[0, 0, 1], [0, 0, 1]]}}});
+    let got = measured(&multipart(&normal, Some(&merl), None), "").json();
+    assert_eq!(got["unmeasured"], json!([0]));
+    assert_eq!(
+        &got["values"].as_array().unwrap()[..3],
+        &[json!(0.0), json!(0.0), json!(0.0)]
+    );
+    let r = measured(&multipart(&normal, Some(&merl), None), "?format=npy");
+    assert_eq!(r.header("x-unmeasured"), Some("1"));
+    let npy = parse_npy(&r.body);
+    assert_eq!(&f32s(&npy.data)[..3], &[-1.0, -1.0, -1.0]);
+    // Without its material, or with a model parameter: a problem.
+    let p = app.post_json("/v1/evaluate", &normal).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/model");
+    let bad = json!({"model": "measured", "params": {"roughness": 0.1}, "directions": dirs});
+    let p = measured(&multipart(&bad, Some(&merl), None), "").problem(422);
+    assert!(
+        p["errors"][0]["pointer"]
+            .as_str()
+            .unwrap()
+            .starts_with("/params"),
+        "{p}"
+    );
+}

@@ -26,6 +26,8 @@ use std::time::Instant;
 impl Endpoint for EvaluateRequest {
     const PATH: &'static str = "/v1/evaluate";
     const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw, Format::Merl];
+    /// `"model": "measured"` comes with its material as a `data` part.
+    const UPLOADS: bool = true;
 }
 
 /// The most pairs a request may have to be computed inline (see [`Placement::Inline`]).
@@ -33,8 +35,18 @@ const INLINE_PAIRS: usize = 64;
 
 pub async fn evaluate(
     State(st): State<SharedState>,
-    TableRequest { format, body, .. }: TableRequest<EvaluateRequest>,
+    TableRequest { format, body, data }: TableRequest<EvaluateRequest>,
 ) -> Result<Encoded, Problem> {
+    if body.model == super::measured::MEASURED {
+        return super::measured::evaluate(&st, format, body, data).await;
+    }
+    if data.is_some() {
+        return Err(Problem::field(
+            "/model",
+            "a `data` part was sent: it is the material of `\"model\": \"measured\"`",
+        )
+        .timed(0.0));
+    }
     let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")
         .map_err(|p| p.timed(0.0))?;
     let job = admit(&st, format, body).map_err(|p| p.timed(0.0))?;

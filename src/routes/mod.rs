@@ -4,6 +4,7 @@ pub mod albedo;
 pub mod evaluate;
 pub mod fit;
 pub mod lut;
+pub mod measured;
 pub mod meta;
 pub mod plot;
 
