@@ -47,9 +47,10 @@ pub async fn evaluate(
         )
         .timed(0.0));
     }
+    admit_pairs(&st, body.pairs()).map_err(|p| p.timed(0.0))?;
     let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")
         .map_err(|p| p.timed(0.0))?;
-    let job = admit(&st, format, body).map_err(|p| p.timed(0.0))?;
+    let job = admit(format, body).map_err(|p| p.timed(0.0))?;
     let placement = if job.directions.len() <= INLINE_PAIRS {
         Placement::Inline
     } else {
@@ -65,6 +66,19 @@ pub async fn evaluate(
         .evaluations
         .fetch_add(encoded.values, Ordering::Relaxed);
     Ok(encoded.holding(memory))
+}
+
+/// The work limit of a table: direction pairs, before anything is validated or allocated.
+pub(super) fn admit_pairs(st: &SharedState, pairs: u64) -> Result<(), Problem> {
+    let limit = st.config.max_evaluations;
+    if pairs <= limit {
+        return Ok(());
+    }
+    let detail = format!(
+        "{pairs} direction pairs exceed the limit of {limit} per request (--max-evaluations / REFLECTANCE_MAX_EVALUATIONS)"
+    );
+    Err(Problem::new("work-limit", detail.clone())
+        .with_errors(vec![FieldError::new("/directions", detail)]))
 }
 
 /// The most bytes the answer holds: the evaluated table and, for JSON, its text.
@@ -85,18 +99,10 @@ fn answer_bytes(req: &EvaluateRequest, format: Format) -> u64 {
         .saturating_add(METADATA_BYTES)
 }
 
-/// The work limit first (nothing is validated or allocated for a refused request), then the
-/// core's validation and the format's own conditions, in one list.
-fn admit(st: &SharedState, format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
-    let count = req.pairs();
-    let limit = st.config.max_evaluations;
-    if count > limit {
-        let detail = format!(
-            "{count} direction pairs exceed the limit of {limit} per request (--max-evaluations / REFLECTANCE_MAX_EVALUATIONS)"
-        );
-        return Err(Problem::new("work-limit", detail.clone())
-            .with_errors(vec![FieldError::new("/directions", detail)]));
-    }
+/// The core's validation and the format's own conditions, in one list (the work limit and
+/// the memory budget were checked before: nothing is validated or allocated for a refused
+/// request).
+fn admit(format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
     let mut errors = Vec::new();
     if format == Format::Merl {
         if !matches!(req.directions, DirectionsInput::Merl(_)) {

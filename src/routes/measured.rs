@@ -27,15 +27,7 @@ pub async fn evaluate(
     data: Option<Upload>,
 ) -> Result<Encoded, Problem> {
     let pairs = req.pairs();
-    let limit = st.config.max_evaluations;
-    if pairs > limit {
-        let detail = format!(
-            "{pairs} direction pairs exceed the limit of {limit} per request (--max-evaluations / REFLECTANCE_MAX_EVALUATIONS)"
-        );
-        return Err(Problem::new("work-limit", detail.clone())
-            .with_errors(vec![FieldError::new("/directions", detail)])
-            .timed(0.0));
-    }
+    super::evaluate::admit_pairs(st, pairs).map_err(|p| p.timed(0.0))?;
     let memory = pool::reserve_memory(
         st,
         pairs
