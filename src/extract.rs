@@ -261,6 +261,14 @@ pub fn parse_json_body<T: DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
                     pointer,
                     "number out of range: must be a finite double-precision number",
                 ),
+                // serde_json reports some shape errors (an empty object where an enum is
+                // expected) as syntax errors: valid JSON makes them field errors.
+                Category::Syntax | Category::Eof
+                    if serde_json::from_slice::<serde::de::IgnoredAny>(body).is_ok() =>
+                {
+                    let (pointer, detail) = explain(pointer, &msg);
+                    Problem::field(pointer, detail)
+                }
                 Category::Syntax | Category::Eof | Category::Io => Problem::new(
                     "malformed-json",
                     format!("the body is not valid JSON: {inner}"),
@@ -339,6 +347,33 @@ mod tests {
         let p = parse_json_body::<Body>(br#"{"params": {"a/b~c": "x"}}"#).unwrap_err();
         assert_eq!(p.status, 422);
         assert_eq!(p.errors[0].pointer, "/params/a~1b~0c");
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    enum Shape {
+        Pairs(u32),
+        Grid(u32),
+    }
+
+    #[derive(Debug, Deserialize)]
+    struct WithShape {
+        #[allow(dead_code)]
+        shape: Shape,
+    }
+
+    #[test]
+    fn an_empty_object_for_an_enum_is_a_field_error() {
+        let p = parse_json_body::<WithShape>(br#"{"shape": {}}"#).unwrap_err();
+        assert_eq!(p.status, 422, "{p:?}");
+        assert_eq!(p.errors[0].pointer, "/shape");
+        // Truly malformed JSON stays a 400.
+        assert_eq!(
+            parse_json_body::<WithShape>(br#"{"shape": {"#)
+                .unwrap_err()
+                .status,
+            400
+        );
     }
 
     #[test]
