@@ -12,6 +12,7 @@ pub mod evaluate_request;
 pub mod fit;
 pub mod geometry;
 pub mod lut;
+pub mod mapping;
 pub mod measured;
 pub mod microfacet;
 pub mod model;

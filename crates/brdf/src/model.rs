@@ -98,7 +98,7 @@ pub struct LutSupport {
     /// Its default [lo, hi].
     pub range: [f64; 2],
     /// Its default mapping r ∈ [0, 1] → p.
-    pub mapping: crate::lut::Mapping,
+    pub mapping: crate::mapping::Mapping,
     /// The specular component with its Fresnel factor replaced by 1, at validated `params`
     /// (the model builds it from its own pieces). Only its specular component is integrated.
     pub unit_fresnel_specular: fn(&Params) -> Result<Box<dyn Brdf>, ParamError>,

@@ -17,7 +17,7 @@
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use super::F32_LOBE_BIAS;
-use crate::lut::Mapping;
+use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::Sgd;
 use crate::microfacet::sgd_fitted_g1::FittedG1;

@@ -12,7 +12,7 @@
 
 use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
-use crate::lut::Mapping;
+use crate::mapping::Mapping;
 use crate::microfacet::beckmann::Beckmann;
 use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::fresnel::{schlick, Dielectric};

@@ -8,7 +8,7 @@
 //! (bbm: their supplement carries an extra factor π); k = 1 is eq. 15 as printed.
 
 use super::fast_block::{gated, per_block, BLOCK};
-use crate::lut::Mapping;
+use crate::mapping::Mapping;
 use crate::microfacet::abc::Abc;
 use crate::microfacet::fresnel::Dielectric;
 use crate::microfacet::shadowing::v_cavity;
