@@ -79,13 +79,10 @@ pub async fn evaluate(
         }
     };
     let kind = req.directions.kind();
-    let directions = match req.directions.validate() {
+    let directions = match req.directions.validate_in_request() {
         Ok(d) => Some(d),
         Err(es) => {
-            errors.extend(
-                es.into_iter()
-                    .map(|e| FieldError::new(format!("/directions{}", e.pointer), e.detail)),
-            );
+            errors.extend(es);
             None
         }
     };

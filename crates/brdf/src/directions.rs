@@ -228,6 +228,16 @@ impl DirectionsInput {
     }
 
     /// Validates; pointers are relative to the `directions` object.
+    /// [`DirectionsInput::validate`] with the pointers prefixed by `/directions`, as a request
+    /// body holds them.
+    pub fn validate_in_request(self) -> Result<Directions, Vec<FieldError>> {
+        self.validate().map_err(|es| {
+            es.into_iter()
+                .map(|e| FieldError::new(format!("/directions{}", e.pointer), e.detail))
+                .collect()
+        })
+    }
+
     pub fn validate(self) -> Result<Directions, Vec<FieldError>> {
         let mut errors = Vec::new();
         let dirs = match self {

@@ -54,13 +54,10 @@ impl EvaluateRequest {
     pub fn validate(self) -> Result<EvaluateJob, Vec<FieldError>> {
         let mut errors = Vec::new();
         let kind = self.directions.kind();
-        let directions = match self.directions.validate() {
+        let directions = match self.directions.validate_in_request() {
             Ok(d) => Some(d),
             Err(es) => {
-                errors.extend(
-                    es.into_iter()
-                        .map(|e| FieldError::new(format!("/directions{}", e.pointer), e.detail)),
-                );
+                errors.extend(es);
                 None
             }
         };
