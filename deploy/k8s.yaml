@@ -68,13 +68,17 @@ spec:
             # pod stays under its memory limit below.
             - name: REFLECTANCE_MEMORY_BUDGET_BYTES
               value: "671088640"
+            # Repeated /v1/lut and /v1/albedo answers are kept in this many bytes per pod.
+            - name: REFLECTANCE_CACHE_BYTES
+              value: "67108864"
           resources:
             requests:
               cpu: "1"
               memory: 256Mi
             limits:
               cpu: "2"
-              # REFLECTANCE_MEMORY_BUDGET_BYTES (640 MiB) + the process (~50 MB) + headroom.
+              # REFLECTANCE_MEMORY_BUDGET_BYTES (640 MiB) + REFLECTANCE_CACHE_BYTES (64 MiB)
+              # + the process (~50 MB) + headroom.
               memory: 1Gi
           livenessProbe:
             httpGet:

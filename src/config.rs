@@ -34,6 +34,9 @@ pub const DEFAULT_SHUTDOWN_GRACE_MS: u64 = 30_000;
 /// until sent): 640 MiB, which with the process's own ~50 MB stays inside the deployment's
 /// 1 GiB limit.
 pub const DEFAULT_MEMORY_BUDGET_BYTES: u64 = 640 * 1024 * 1024;
+/// 64 MiB: a few hundred default tables (a 128 × 128 DFG table in f16 is 64 KiB as `.npy`,
+/// about 0.5 MB as JSON).
+pub const DEFAULT_CACHE_BYTES: u64 = 64 * 1024 * 1024;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -116,6 +119,12 @@ pub struct Config {
     #[arg(long, env = "REFLECTANCE_MEMORY_BUDGET_BYTES", default_value_t = DEFAULT_MEMORY_BUDGET_BYTES)]
     pub memory_budget_bytes: u64,
 
+    /// Bytes of `/v1/lut` and `/v1/albedo` answers kept in memory for repeated requests
+    /// (least recently and least often used go first); 0 turns the cache off. Counted apart
+    /// from the memory budget.
+    #[arg(long, env = "REFLECTANCE_CACHE_BYTES", default_value_t = DEFAULT_CACHE_BYTES)]
+    pub cache_bytes: u64,
+
     /// Milliseconds that in-flight requests get after SIGTERM (after the drain delay) before
     /// their work is cancelled and the process exits.
     #[arg(long, env = "REFLECTANCE_SHUTDOWN_GRACE_MS", default_value_t = DEFAULT_SHUTDOWN_GRACE_MS)]
@@ -196,6 +205,7 @@ impl Default for Config {
             write_timeout_ms: DEFAULT_IO_TIMEOUT_MS,
             max_header_bytes: DEFAULT_MAX_HEADER_BYTES,
             memory_budget_bytes: DEFAULT_MEMORY_BUDGET_BYTES,
+            cache_bytes: DEFAULT_CACHE_BYTES,
             shutdown_grace_ms: DEFAULT_SHUTDOWN_GRACE_MS,
             auth_tokens_file: None,
             auth_tokens: Vec::new(),

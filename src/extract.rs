@@ -3,6 +3,7 @@
 //! (`?format=`, then `Accept`), reads the body under the limit and the stall timeout, and parses the JSON into the endpoint's typed request. Syntax
 //! errors are 400, shape errors 422 with a JSON Pointer at the field.
 
+use crate::cache::AnswerKey;
 use crate::format::{self, Format};
 use crate::pool;
 use crate::problem::Problem;
@@ -27,6 +28,8 @@ pub trait Endpoint: DeserializeOwned {
     const UPLOADS: bool = false;
     /// Whether even its JSON bodies are uploads (inline measurements), under the upload limit.
     const JSON_IS_UPLOAD: bool = false;
+    /// Whether its answers are named by the request ([`AnswerKey`]: ETag, 304, the cache).
+    const CACHED: bool = false;
 }
 
 /// A parsed table request: the answer format, the typed body and, for a multipart request,
@@ -35,6 +38,9 @@ pub struct TableRequest<T> {
     pub format: Format,
     pub body: T,
     pub data: Option<Upload>,
+    /// The name of the answer, for endpoints whose answers are cached (JSON bodies only: an
+    /// upload is not named).
+    pub key: Option<AnswerKey>,
 }
 
 /// The `data` part of a multipart request, with its share of the memory budget.
@@ -93,10 +99,16 @@ async fn extract<T: Endpoint>(req: Request, st: &SharedState) -> Result<TableReq
     let raw = read_body(req.into_body(), limit, flag, stall).await?;
     let Some(boundary) = boundary else {
         let body = parse_json_body(&raw)?;
+        let key = if T::CACHED {
+            AnswerKey::of(T::PATH, format, &raw)
+        } else {
+            None
+        };
         return Ok(TableRequest {
             format,
             body,
             data: None,
+            key,
         });
     };
     let (request, data) = split_multipart(raw, boundary).await?;
@@ -108,6 +120,7 @@ async fn extract<T: Endpoint>(req: Request, st: &SharedState) -> Result<TableReq
             bytes,
             _memory: memory,
         }),
+        key: None,
     })
 }
 

@@ -1,6 +1,7 @@
 //! The state every handler shares: settings, metrics, the evaluation slots and the
 //! draining flag.
 
+use crate::cache::AnswerCache;
 use crate::config::Config;
 use crate::connections::Connections;
 use crate::metrics::Metrics;
@@ -19,6 +20,8 @@ pub struct AppState {
     pub slots: Arc<Semaphore>,
     /// The memory budget of answers in flight, in [`MEMORY_UNIT`]s.
     pub memory: Arc<Semaphore>,
+    /// Answers of `/v1/lut` and `/v1/albedo` kept for repeated requests.
+    pub cache: AnswerCache,
     /// Set on SIGTERM/Ctrl-C: `/readyz` answers 503 from then on.
     pub draining: AtomicBool,
     /// The open connections (the listener admits them).
@@ -35,6 +38,7 @@ impl AppState {
         Arc::new(AppState {
             memory: Arc::new(Semaphore::new(units as usize)),
             metrics: Metrics::default(),
+            cache: AnswerCache::new(config.cache_bytes),
             slots,
             draining: AtomicBool::new(false),
             connections: Connections::new(config.max_connections),

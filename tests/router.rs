@@ -223,3 +223,65 @@ fn plot_answers_svg_by_default_and_png_on_request() {
     assert_eq!(png.header("content-type"), Some("image/png"));
     assert_eq!(&png.body[..8], b"\x89PNG\r\n\x1a\n");
 }
+
+#[test]
+fn binary_lut_answers_carry_the_per_row_metadata_as_far_as_it_fits() {
+    let app = App::start(&[]);
+    let lut = |rows: usize, format: &str| {
+        let body = json!({"kind": "albedo", "model": "cook_torrance", "size": [1, rows],
+                          "accuracy": {"nodes": 4}});
+        app.post_json(&format!("/v1/lut?format={format}"), &body)
+    };
+    // A small table: every per-row list, as in the JSON answer.
+    let json_answer = lut(16, "json").json();
+    let raw = lut(16, "raw");
+    assert_eq!(raw.status, 200);
+    let meta: Value = serde_json::from_str(raw.header("x-lut-metadata").expect("metadata"))
+        .expect("metadata is JSON");
+    assert_eq!(meta["axes"], json_answer["axes"]);
+    assert_eq!(meta["row_info"], json_answer["row_info"]);
+    assert_eq!(meta["axes"][1]["values"].as_array().map(Vec::len), Some(16));
+    assert!(meta.get("omitted").is_none());
+    // Larger: row_info first, then the parameter values give way, and the header says so.
+    for (rows, gone) in [
+        (200, vec!["row_info"]),
+        (1024, vec!["row_info", "axes/values"]),
+    ] {
+        let r = lut(rows, "npy");
+        assert_eq!(r.status, 200);
+        let text = r.header("x-lut-metadata").expect("metadata");
+        assert!(text.len() <= 8 * 1024, "{rows} rows: {} bytes", text.len());
+        let meta: Value = serde_json::from_str(text).expect("JSON");
+        assert_eq!(meta["omitted"]["fields"], json!(gone), "{rows} rows");
+        let values = meta["axes"][1]["values"].as_array().map(Vec::len);
+        assert_eq!(values, (gone.len() == 1).then_some(rows), "{rows} rows");
+    }
+}
+
+#[test]
+fn bands_of_rows_over_http_concatenate_to_the_whole_table() {
+    let app = App::start(&[]);
+    let body = |rows: Option<(u64, u64)>| {
+        let mut b = json!({"kind": "dfg", "model": "cook_torrance", "size": [6, 7],
+                           "params": {"distribution": "ggx", "geometry": "smith"},
+                           "roughness": {"mapping": "perceptual"}, "dtype": "f16",
+                           "accuracy": {"tolerance": 1e-3}});
+        if let Some((start, stop)) = rows {
+            b["rows"] = json!({"start": start, "stop": stop});
+        }
+        b
+    };
+    let whole = app.post_json("/v1/lut?format=raw", &body(None));
+    assert_eq!(whole.status, 200);
+    let mut joined = Vec::new();
+    for band in [(0, 3), (3, 4), (4, 7)] {
+        let r = app.post_json("/v1/lut?format=raw", &body(Some(band)));
+        assert_eq!(r.status, 200, "{band:?}");
+        assert_eq!(
+            r.header("x-shape"),
+            Some(format!("{},6,2", band.1 - band.0).as_str())
+        );
+        joined.extend_from_slice(&r.body);
+    }
+    assert_eq!(joined, whole.body);
+}

@@ -13,6 +13,8 @@ use crate::progress::Progress;
 use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::Response;
 use axum::Extension;
 use brdf::albedo::{AlbedoRequest, AlbedoTable};
 use brdf::Dtype;
@@ -22,14 +24,18 @@ use std::time::Instant;
 
 impl Endpoint for AlbedoRequest {
     const PATH: &'static str = "/v1/albedo";
+    const CACHED: bool = true;
     const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw];
 }
 
 pub async fn albedo(
     State(st): State<SharedState>,
     progress: Option<Extension<Progress>>,
-    TableRequest { format, body, .. }: TableRequest<AlbedoRequest>,
-) -> Result<Encoded, Problem> {
+    headers: HeaderMap,
+    TableRequest {
+        format, body, key, ..
+    }: TableRequest<AlbedoRequest>,
+) -> Result<Response, Problem> {
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(
         &st,
@@ -37,10 +43,13 @@ pub async fn albedo(
         "/accuracy",
         "these points at this accuracy",
     )?;
-    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/theta_o")
-        .map_err(|p| p.timed(0.0))?;
     let dtype = body.dtype;
     let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
+    if let Some(answer) = key.and_then(|k| st.cache.answer(&k, &headers)) {
+        return Ok(answer);
+    }
+    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/theta_o")
+        .map_err(|p| p.timed(0.0))?;
     progress.total.store(job.points(), Ordering::Relaxed);
     let started = Instant::now();
     let encoded = pool::run(
@@ -61,7 +70,7 @@ pub async fn albedo(
     .await
     .map_err(|p| p.timed(ms_since(started)))?;
     count_table_values(&st, &encoded);
-    Ok(encoded.holding(memory))
+    Ok(st.cache.keep(key, encoded, memory))
 }
 
 /// The most bytes the answer holds: values, errors and the axes, and their text for JSON.

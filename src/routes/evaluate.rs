@@ -35,7 +35,9 @@ const INLINE_PAIRS: usize = 64;
 
 pub async fn evaluate(
     State(st): State<SharedState>,
-    TableRequest { format, body, data }: TableRequest<EvaluateRequest>,
+    TableRequest {
+        format, body, data, ..
+    }: TableRequest<EvaluateRequest>,
 ) -> Result<Encoded, Problem> {
     if body.model == super::measured::MEASURED {
         return super::measured::evaluate(&st, format, body, data).await;

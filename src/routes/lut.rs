@@ -13,6 +13,8 @@ use crate::progress::Progress;
 use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::Response;
 use axum::Extension;
 use brdf::lut::{LutError, LutRequest, LutTable};
 use brdf::Dtype;
@@ -22,14 +24,18 @@ use std::time::Instant;
 
 impl Endpoint for LutRequest {
     const PATH: &'static str = "/v1/lut";
+    const CACHED: bool = true;
     const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw, Format::Exr];
 }
 
 pub async fn lut(
     State(st): State<SharedState>,
     progress: Option<Extension<Progress>>,
-    TableRequest { format, body, .. }: TableRequest<LutRequest>,
-) -> Result<Encoded, Problem> {
+    headers: HeaderMap,
+    TableRequest {
+        format, body, key, ..
+    }: TableRequest<LutRequest>,
+) -> Result<Response, Problem> {
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(
         &st,
@@ -37,9 +43,12 @@ pub async fn lut(
         "/size",
         "a table of this size and accuracy",
     )?;
+    let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
+    if let Some(answer) = key.and_then(|k| st.cache.answer(&k, &headers)) {
+        return Ok(answer);
+    }
     let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/size")
         .map_err(|p| p.timed(0.0))?;
-    let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
     progress.total.store(job.rows(), Ordering::Relaxed);
     let started = Instant::now();
     let encoded = pool::run(
@@ -60,7 +69,7 @@ pub async fn lut(
     .await
     .map_err(|p| p.timed(ms_since(started)))?;
     count_table_values(&st, &encoded);
-    Ok(encoded.holding(memory))
+    Ok(st.cache.keep(key, encoded, memory))
 }
 
 /// The most bytes the answer holds: the f32 table, its copy in the file's form, the text of
@@ -161,23 +170,52 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
     })
 }
 
-/// The metadata of binary table answers, as headers (the full JSON without per-row values
-/// in `x-lut-metadata`).
-fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
-    let rough = table.axes.iter().find(|a| a.name == "roughness");
+/// The most bytes of `x-lut-metadata`: with the other headers the head stays under the
+/// 16 KiB that common HTTP clients accept (h11, behind httpx, stops there).
+pub const METADATA_HEADER_BYTES: usize = 8 * 1024;
+
+/// The table's metadata as `x-lut-metadata` carries it: all of the JSON answer's when it fits
+/// in [`METADATA_HEADER_BYTES`]; else without `row_info` (per-row rules and errors), then
+/// without the per-row parameter values, each omission named in `omitted` (the JSON answer,
+/// or a band of rows with `rows`, has them).
+fn header_metadata(table: &LutTable) -> serde_json::Value {
     let mut meta = lut_metadata(table);
-    // Per-row lists stay in the JSON answer: a 1024-row table's would make a header of tens
-    // of kilobytes, past what HTTP clients accept (h11, behind httpx, stops at 16 KiB).
-    if let Some(o) = meta.as_object_mut() {
-        o.remove("row_info");
-    }
-    if let Some(axes) = meta.get_mut("axes").and_then(|a| a.as_array_mut()) {
-        for a in axes {
-            if let Some(o) = a.as_object_mut() {
-                o.remove("values");
-            }
+    let mut omitted = Vec::new();
+    let fits = |m: &serde_json::Value| m.to_string().len() <= METADATA_HEADER_BYTES;
+    if !fits(&meta) {
+        if let Some(o) = meta.as_object_mut() {
+            o.remove("row_info");
+            omitted.push("row_info");
         }
     }
+    if !fits(&meta) {
+        if let Some(axes) = meta.get_mut("axes").and_then(|a| a.as_array_mut()) {
+            for a in axes {
+                if let Some(o) = a.as_object_mut() {
+                    o.remove("values");
+                }
+            }
+            omitted.push("axes/values");
+        }
+    }
+    if !omitted.is_empty() {
+        meta["omitted"] = serde_json::json!({
+            "fields": omitted,
+            "reason": format!(
+                "the per-row lists of {} rows exceed the {} bytes of this header; the JSON answer, or bands of fewer rows (`rows`), carry them",
+                table.row_info.len(),
+                METADATA_HEADER_BYTES
+            ),
+        });
+    }
+    meta
+}
+
+/// The metadata of binary table answers, as headers (all of it, per-row lists as far as they
+/// fit, in `x-lut-metadata`).
+fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
+    let rough = table.axes.iter().find(|a| a.name == "roughness");
+    let meta = header_metadata(table);
     let text = |v: &serde_json::Value| match v {
         serde_json::Value::String(s) => s.clone(),
         other => other.to_string(),

@@ -45,6 +45,7 @@ pub async fn readyz(State(st): State<SharedState>) -> Response {
 pub async fn metrics(State(st): State<SharedState>) -> Response {
     let mut text = st.metrics.render();
     let conns = &st.connections;
+    let (cache_entries, cache_bytes) = st.cache.size();
     let budget_units = st.config.memory_budget_bytes / crate::state::MEMORY_UNIT;
     let held = budget_units.saturating_sub(st.memory.available_permits() as u64)
         * crate::state::MEMORY_UNIT;
@@ -66,6 +67,36 @@ pub async fn metrics(State(st): State<SharedState>) -> Response {
             "counter",
             "Connections refused (503) because every open one was busy.",
             conns.refused.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_cache_hits_total",
+            "counter",
+            "/v1/lut and /v1/albedo answers served from the answer cache.",
+            st.cache.hits.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_cache_misses_total",
+            "counter",
+            "/v1/lut and /v1/albedo answers computed because the cache did not hold them.",
+            st.cache.misses.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_cache_not_modified_total",
+            "counter",
+            "304 answers to If-None-Match naming the answer the client holds.",
+            st.cache.not_modified.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_cache_entries",
+            "gauge",
+            "Answers in the answer cache now.",
+            cache_entries,
+        ),
+        (
+            "reflectance_cache_bytes",
+            "gauge",
+            "Bytes the answer cache holds now (at most --cache-bytes).",
+            cache_bytes,
         ),
         (
             "reflectance_answer_memory_bytes",
