@@ -192,7 +192,7 @@ impl AnswerCache {
         h.insert("x-cache", HeaderValue::from_static("hit"));
         h.insert(
             SERVER_TIMING,
-            HeaderValue::from_static("cache;desc=\"hit\", eval;dur=0.000, encode;dur=0.000"),
+            HeaderValue::from_static("eval;dur=0.000, encode;dur=0.000, cache;desc=\"hit\""),
         );
         Some(resp)
     }

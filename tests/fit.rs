@@ -352,3 +352,85 @@ fn a_measured_material_is_a_model() {
         "{p}"
     );
 }
+
+/// `"model": "measured"` on /v1/albedo: a Lambertian material (f = ρ/π in every bin, written
+/// by the service) has albedo ρ at every view angle (closed form: ∫ ρ/π cos θi dωi = ρ). Nodes
+/// in unmeasured bins (the file marks the bins whose sample directions lie below the horizon,
+/// and here a grazing half too) are left out and their weight reported, so for this constant
+/// table E = ρ (1 − unmeasured share) exactly.
+#[test]
+fn a_measured_material_has_an_albedo() {
+    let app = App::start(&[]);
+    let rho = [0.2, 0.5, 0.8];
+    let mut merl = app
+        .post_json(
+            "/v1/evaluate?format=merl",
+            &json!({"model": "lambert", "params": {"albedo": rho}, "directions": {"merl": {}}}),
+        )
+        .body;
+    let ct = format!("multipart/form-data; boundary={BOUNDARY}");
+    let albedo = |req: &Value, merl: &[u8], query: &str| {
+        app.post(
+            &format!("/v1/albedo{query}"),
+            &[("Content-Type", ct.as_str())],
+            &multipart(req, Some(merl), None),
+        )
+    };
+    let req = json!({"model": "measured", "theta_o": {"values": [0.0, 0.7, 1.4]}});
+    let r = albedo(&req, &merl, "");
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let got = r.json();
+    assert_eq!(got["shape"], json!([3, 3]));
+    let check = |got: &Value, largest: f64| {
+        let shares = got["unmeasured_share"].as_array().unwrap();
+        for (p, share) in shares.iter().enumerate() {
+            let share = share.as_f64().unwrap();
+            assert!((0.0..largest).contains(&share), "point {p}: share {share}");
+            for ch in 0..3 {
+                let v = got["values"][3 * p + ch].as_f64().unwrap();
+                let want = rho[ch] * (1.0 - share);
+                assert!(
+                    (v - want).abs() < 1e-9,
+                    "point {p} channel {ch}: {v} vs {want}"
+                );
+            }
+        }
+    };
+    // The horizon bins hold a few millionths of the weight: E is ρ to 1e-5.
+    check(&got, 1e-5);
+    // Grazing half of θd unmeasured (bins j ≥ 45 of every θh, φd and channel).
+    for ch in 0..3 {
+        for i in 0..90 {
+            for j in 45..90 {
+                let bin = (i * 90 + j) * 180;
+                for k in 0..180 {
+                    let at = 12 + 8 * (ch * 90 * 90 * 180 + bin + k);
+                    merl[at..at + 8].copy_from_slice(&(-1.0f64).to_le_bytes());
+                }
+            }
+        }
+    }
+    let got = albedo(&req, &merl, "").json();
+    check(&got, 1.0);
+    assert!(got["max_unmeasured_share"].as_f64().unwrap() > 0.1, "{got}");
+    // Binary: the values as f32, the largest share in a header.
+    let r = albedo(&req, &merl, "?format=npy");
+    assert_eq!(r.status, 200);
+    assert_eq!(parse_npy(&r.body).shape, vec![3, 3]);
+    assert!(r.header("x-max-unmeasured-share").is_some());
+    // Refused: no material, a rule, components, or a data part for another model.
+    let p = app.post_json("/v1/albedo", &req).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/model");
+    let with_rule = json!({"model": "measured", "theta_o": {"values": [0.1]},
+                           "accuracy": {"nodes": 8}, "components": ["diffuse"]});
+    let p = albedo(&with_rule, &merl, "").problem(422);
+    let pointers: Vec<&str> = p["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["pointer"].as_str().unwrap())
+        .collect();
+    assert_eq!(pointers, ["/components", "/accuracy"]);
+    let other = json!({"model": "lambert", "theta_o": {"values": [0.1]}});
+    albedo(&other, &merl, "").problem(422);
+}

@@ -14,7 +14,7 @@ use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::HeaderMap;
-use axum::response::Response;
+use axum::response::{IntoResponse, Response};
 use axum::Extension;
 use brdf::albedo::{AlbedoRequest, AlbedoTable};
 use brdf::Dtype;
@@ -25,6 +25,8 @@ use std::time::Instant;
 impl Endpoint for AlbedoRequest {
     const PATH: &'static str = "/v1/albedo";
     const CACHED: bool = true;
+    /// `"model": "measured"` comes with its material as a `data` part.
+    const UPLOADS: bool = true;
     const FORMATS: &'static [Format] = &[Format::Json, Format::Npy, Format::Raw];
 }
 
@@ -33,9 +35,24 @@ pub async fn albedo(
     progress: Option<Extension<Progress>>,
     headers: HeaderMap,
     TableRequest {
-        format, body, key, ..
+        format,
+        body,
+        key,
+        data,
     }: TableRequest<AlbedoRequest>,
 ) -> Result<Response, Problem> {
+    if body.model == super::measured::MEASURED {
+        let encoded = super::measured_albedo::albedo(&st, format, body, data).await?;
+        count_table_values(&st, &encoded);
+        return Ok(encoded.into_response());
+    }
+    if data.is_some() {
+        return Err(Problem::field(
+            "/model",
+            "a `data` part was sent: it is the material of `\"model\": \"measured\"`",
+        )
+        .timed(0.0));
+    }
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(
         &st,

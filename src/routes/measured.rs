@@ -165,7 +165,7 @@ struct JsonAnswer<'a> {
     timing: Timing,
 }
 
-fn interpolation_name(i: Interpolation) -> &'static str {
+pub(super) fn interpolation_name(i: Interpolation) -> &'static str {
     match i {
         Interpolation::Nearest => "nearest",
         Interpolation::Linear => "linear",

@@ -5,6 +5,7 @@ pub mod evaluate;
 pub mod fit;
 pub mod lut;
 pub mod measured;
+pub mod measured_albedo;
 pub mod meta;
 pub mod plot;
 
