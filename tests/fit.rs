@@ -434,3 +434,45 @@ fn a_measured_material_has_an_albedo() {
     let other = json!({"model": "lambert", "theta_o": {"values": [0.1]}});
     albedo(&other, &merl, "").problem(422);
 }
+
+/// A fit drawn over its measurement through `/v1/plot`: the material is the `data` part.
+#[test]
+fn a_measurement_and_its_fit_in_one_picture() {
+    let app = App::start(&[]);
+    let merl = app
+        .post_json(
+            "/v1/evaluate?format=merl",
+            &json!({"model": "ward", "params": {"alpha_x": 0.2, "alpha_y": 0.2},
+                    "directions": {"merl": {}}}),
+        )
+        .body;
+    let ct = format!("multipart/form-data; boundary={BOUNDARY}");
+    let plot = |req: &Value| {
+        app.post(
+            "/v1/plot",
+            &[("Content-Type", ct.as_str())],
+            &multipart(req, Some(&merl), None),
+        )
+    };
+    let req = json!({"layers": [{"model": "measured"},
+                                {"model": "ward", "params": {"alpha_x": 0.2, "alpha_y": 0.2},
+                                 "label": "fit"}],
+                     "theta_i": [0.6], "size": [500, 400]});
+    let r = plot(&req);
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    assert!(r
+        .header("content-type")
+        .unwrap()
+        .starts_with("image/svg+xml"));
+    let svg = String::from_utf8(r.body).unwrap();
+    assert!(
+        svg.contains("measured (nearest)") && svg.contains("fit"),
+        "legend: {}",
+        &svg[..svg.len().min(3000)]
+    );
+    // A data part without a measured layer, and a measured layer without data: problems.
+    let p = plot(&json!({"model": "ward", "size": [500, 400]})).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/layers");
+    let p = app.post_json("/v1/plot", &req).problem(422);
+    assert_eq!(p["errors"][0]["pointer"], "/layers/0/model");
+}

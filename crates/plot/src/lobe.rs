@@ -338,12 +338,12 @@ impl LobePicture<'_> {
                 .map_err(draw_error)?;
         }
         for c in curves {
-            let pts: Vec<(f64, f64)> = c
+            let pts: Vec<Option<(f64, f64)>> = c
                 .points
                 .iter()
                 .map(|&(to, v)| {
                     let rad = axis.map(v);
-                    (rad * to.sin(), rad * to.cos())
+                    v.is_finite().then(|| (rad * to.sin(), rad * to.cos()))
                 })
                 .collect();
             self.draw_curve(&mut chart, c, pts)?;
@@ -351,27 +351,43 @@ impl LobePicture<'_> {
         self.legend(&mut chart, curves.len())
     }
 
+    /// One curve, broken where a point has no value (a measured material's unmeasured
+    /// bins), with one legend entry.
     fn draw_curve<'a, DB: DrawingBackend + 'a>(
         &self,
         chart: &mut Chart<'a, DB>,
         c: &Curve,
-        pts: Vec<(f64, f64)>,
+        pts: Vec<Option<(f64, f64)>>,
     ) -> Result<(), PlotError> {
         let (colour, dash) = self.style_of(c);
         let style = ShapeStyle::from(&colour).stroke_width(2);
         let legend_style = style;
-        let anno = if dash == 0 {
-            chart
-                .draw_series(LineSeries::new(pts, style))
-                .map_err(draw_error)?
-        } else {
-            let (on, off) = dash_pattern(dash);
-            chart
-                .draw_series(DashedLineSeries::new(pts, on, off, style))
-                .map_err(draw_error)?
-        };
-        anno.label(self.legend_of(c))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], legend_style));
+        let mut runs: Vec<Vec<(f64, f64)>> = pts
+            .split(Option::is_none)
+            .map(|run| run.iter().flatten().copied().collect::<Vec<_>>())
+            .filter(|run| !run.is_empty())
+            .collect();
+        if runs.is_empty() {
+            // Nothing measured along this curve: the legend entry stays.
+            runs.push(Vec::new());
+        }
+        for (k, run) in runs.into_iter().enumerate() {
+            let anno = if dash == 0 {
+                chart
+                    .draw_series(LineSeries::new(run, style))
+                    .map_err(draw_error)?
+            } else {
+                let (on, off) = dash_pattern(dash);
+                chart
+                    .draw_series(DashedLineSeries::new(run, on, off, style))
+                    .map_err(draw_error)?
+            };
+            if k == 0 {
+                anno.label(self.legend_of(c)).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], legend_style)
+                });
+            }
+        }
         Ok(())
     }
 
@@ -433,7 +449,7 @@ impl LobePicture<'_> {
             .draw()
             .map_err(draw_error)?;
         for c in curves {
-            let pts: Vec<(f64, f64)> = c
+            let pts: Vec<Option<(f64, f64)>> = c
                 .points
                 .iter()
                 .map(|&(to, v)| {
@@ -441,7 +457,7 @@ impl LobePicture<'_> {
                         Scale::Linear => axis.map(v),
                         Scale::Log => axis.map(v) + y_lo,
                     };
-                    (to.to_degrees(), y)
+                    v.is_finite().then(|| (to.to_degrees(), y))
                 })
                 .collect();
             self.draw_curve(&mut chart, c, pts)?;

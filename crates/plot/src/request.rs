@@ -4,10 +4,12 @@
 use crate::text;
 use brdf::directions::{Axis, DirectionsInput, IsotropicGridInput, RusinkiewiczInput};
 use brdf::lut::{LutJob, LutKind, LutRequest};
+use brdf::measured::{Interpolation, MeasuredMaterial};
 use brdf::request::{resolve_model, Resolved};
 use brdf::{FieldError, ParamInput};
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// Which picture.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
@@ -94,8 +96,8 @@ impl Channel {
     }
 }
 
-/// One model of a picture, as in `/v1/evaluate`. A `measured` layer (a MERL material sent as
-/// a multipart `data` part) is not available yet: see [`LayerSource`].
+/// One model of a picture, as in `/v1/evaluate`, or `"model": "measured"`: the MERL material
+/// sent as the multipart `data` part (`params` may hold only `interpolation`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LayerInput {
@@ -162,13 +164,20 @@ pub const MAX_CELLS_PER_AXIS: u64 = 2048;
 /// Samples of θo per lobe curve (0.5° apart, see [`crate::lobe::sample_angle`]).
 pub const LOBE_SAMPLES: usize = 360;
 
-/// Where a layer's values come from. `Model` is the only source today. A `Measured` variant
-/// (a MERL table looked up per direction pair, for fit-against-measurement overlays) is the
-/// extension point: the views only call [`Layer::value`] (lobes) and [`Layer::table`]
-/// (slices), so adding it means one arm in each of those and one in validation.
+/// Where a layer's values come from: a model, or a measured material looked up per direction
+/// pair (a fit drawn over its measurement). The views only call [`Layer::value`] (lobes) and
+/// [`Layer::table`] (slices); a direction in an unmeasured bin gives NaN, which the views draw
+/// as a gap (lobes) or the missing colour (heat maps), never as a value.
 pub enum LayerSource {
     Model(Resolved),
+    Measured {
+        material: Arc<MeasuredMaterial>,
+        interpolation: Interpolation,
+    },
 }
+
+/// The name of the measured layer's model.
+pub const MEASURED: &str = "measured";
 
 /// A validated layer.
 pub struct Layer {
@@ -186,6 +195,12 @@ impl Layer {
     pub fn value(&self, wi: glam::DVec3, wo: glam::DVec3) -> [f64; 3] {
         match &self.source {
             LayerSource::Model(r) => brdf::eval_pair(r.brdf.as_ref(), wi, wo, r.components),
+            LayerSource::Measured {
+                material,
+                interpolation,
+            } => material
+                .lookup(wi, wo, *interpolation)
+                .unwrap_or([f64::NAN; 3]),
         }
     }
 
@@ -207,6 +222,18 @@ impl Layer {
                 brdf::evaluate_into(r.brdf.as_ref(), directions, &options, &mut out, cancel)?;
                 Ok(out)
             }
+            LayerSource::Measured {
+                material,
+                interpolation,
+            } => {
+                let mut out = vec![0.0f64; 3 * directions.len()];
+                let mut unmeasured = Vec::new();
+                material.evaluate(directions, *interpolation, false, &mut out, &mut unmeasured);
+                for i in unmeasured {
+                    out[3 * i..3 * i + 3].fill(f64::NAN);
+                }
+                Ok(out)
+            }
         }
     }
 
@@ -224,6 +251,7 @@ impl Layer {
                         .join(" + ")
                 })
             }
+            LayerSource::Measured { .. } => None,
         }
     }
 }
@@ -276,8 +304,12 @@ fn layer(
     params: &BTreeMap<String, ParamInput>,
     components: Option<&[String]>,
     label: Option<&str>,
+    material: Option<&Arc<MeasuredMaterial>>,
     errors: &mut Vec<FieldError>,
 ) -> Option<Layer> {
+    if model == MEASURED {
+        return measured_layer(prefix, params, components, label, material, errors);
+    }
     let mut own = Vec::new();
     let resolved = resolve_model(model, params, components, &mut own);
     rebase(prefix, own, errors);
@@ -309,6 +341,52 @@ fn layer(
     })
 }
 
+/// The layer of the uploaded material.
+fn measured_layer(
+    prefix: &str,
+    params: &BTreeMap<String, ParamInput>,
+    components: Option<&[String]>,
+    label: Option<&str>,
+    material: Option<&Arc<MeasuredMaterial>>,
+    errors: &mut Vec<FieldError>,
+) -> Option<Layer> {
+    let interpolation =
+        match Interpolation::from_params(params.iter().map(|(k, v)| (k.as_str(), v))) {
+            Ok(i) => Some(i),
+            Err(own) => {
+                rebase(prefix, own, errors);
+                None
+            }
+        };
+    if components.is_some() {
+        errors.push(FieldError::new(
+            format!("{prefix}/components"),
+            "a measured material has no components; leave it out",
+        ));
+    }
+    let Some(material) = material else {
+        errors.push(FieldError::new(
+            format!("{prefix}/model"),
+            "the measured model needs its material: send multipart/form-data with a `request` part (this JSON) and a `data` part (a MERL .binary)",
+        ));
+        return None;
+    };
+    let interpolation = interpolation?;
+    let how = match interpolation {
+        Interpolation::Nearest => "nearest",
+        Interpolation::Linear => "linear",
+    };
+    Some(Layer {
+        source: LayerSource::Measured {
+            material: Arc::clone(material),
+            interpolation,
+        },
+        name: MEASURED,
+        label: label.map_or_else(|| format!("measured ({how})"), str::to_string),
+        params_text: format!("interpolation = {how}"),
+    })
+}
+
 fn axis_values(a: &Axis) -> Vec<f64> {
     (0..a.len() as usize).map(|i| a.at(i)).collect()
 }
@@ -331,7 +409,11 @@ impl PlotRequest {
         }
     }
 
-    fn layers(&self, errors: &mut Vec<FieldError>) -> Vec<Layer> {
+    fn layers(
+        &self,
+        material: Option<&Arc<MeasuredMaterial>>,
+        errors: &mut Vec<FieldError>,
+    ) -> Vec<Layer> {
         match (&self.model, &self.layers) {
             (Some(_), Some(_)) => {
                 errors.push(FieldError::new(
@@ -350,6 +432,7 @@ impl PlotRequest {
                 &self.params,
                 self.components.as_deref(),
                 None,
+                material,
                 errors,
             )
             .into_iter()
@@ -380,6 +463,7 @@ impl PlotRequest {
                             &l.params,
                             l.components.as_deref(),
                             l.label.as_deref(),
+                            material,
                             errors,
                         )
                     })
@@ -390,6 +474,21 @@ impl PlotRequest {
 
     /// Validates everything; all errors are reported, each with its JSON pointer.
     pub fn validate(&self) -> Result<PlotJob, Vec<FieldError>> {
+        self.validate_with(None)
+    }
+
+    /// Whether a layer is the measured material (which comes as an upload).
+    pub fn wants_material(&self) -> bool {
+        self.model.as_deref() == Some(MEASURED)
+            || self.layers.iter().flatten().any(|l| l.model == MEASURED)
+    }
+
+    /// [`PlotRequest::validate`] with the uploaded material that `measured` layers draw.
+    pub fn validate_with(
+        &self,
+        material: Option<Arc<MeasuredMaterial>>,
+    ) -> Result<PlotJob, Vec<FieldError>> {
+        let material = material.as_ref();
         let mut errors = Vec::new();
         let only = |field: &str, present: bool, views: &str, errors: &mut Vec<FieldError>| {
             if present {
@@ -532,7 +631,7 @@ impl PlotRequest {
         let layers = if self.view == View::Lut {
             Vec::new()
         } else {
-            self.layers(&mut errors)
+            self.layers(material, &mut errors)
         };
         let (Some(view), true) = (view, errors.is_empty()) else {
             return Err(errors);
