@@ -45,7 +45,7 @@ pub async fn plot(
     // the job: a MERL file takes tens of milliseconds to decode).
     let pending = match (data, body.wants_material()) {
         (None, _) => Pending::Ready(body.validate().map_err(|e| Problem::from(e).timed(0.0))?),
-        (Some(upload), true) => Pending::Material(body, upload),
+        (Some(upload), true) => Pending::Material(Box::new(body), upload),
         (Some(_), false) => {
             return Err(Problem::field(
                 "/layers",
@@ -98,7 +98,7 @@ pub async fn plot(
 /// A picture validated at once, or one that waits for its material to be read.
 enum Pending {
     Ready(plot::PlotJob),
-    Material(PlotRequest, Upload),
+    Material(Box<PlotRequest>, Upload),
 }
 
 /// The most bytes drawing holds: the canvas (RGB) twice over, and the file.
