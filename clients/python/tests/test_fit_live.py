@@ -101,3 +101,19 @@ def test_a_bad_fit_request_names_its_field(client: Client) -> None:
     with pytest.raises(ReflectanceError) as caught:
         client.fit(["no_such_model"], values=[[0.1, 0.1, 0.1]], wi=wi, wo=wi)
     assert caught.value.status == 422 and caught.value.pointers == ["/models/0"]
+
+
+def test_a_measured_material_is_evaluated_and_integrated(client: Client) -> None:
+    # A Lambertian material written by the service: f = ρ/π in every bin (closed form), so
+    # its albedo is ρ at every view angle, up to the few horizon bins the file leaves
+    # unmeasured; the answer says how much weight those were.
+    material = client.merl_file("lambert", {"albedo": ALBEDO})
+    table = client.evaluate(
+        "measured", wi=[[0.0, 0.0, 1.0]], wo=[[0.6, 0.0, 0.8]], material=material, dtype="float64"
+    )
+    np.testing.assert_allclose(table.values[0], np.array(ALBEDO) / math.pi, rtol=1e-12)
+    albedo = client.albedo("measured", theta_o=[0.1, 0.8], material=material, transfer="json")
+    shares = np.asarray(albedo.metadata["unmeasured_share"])
+    assert shares.shape == (2,) and np.all((shares >= 0) & (shares < 1e-5))
+    # (the values arrive as float32, the client's default element type)
+    np.testing.assert_allclose(albedo.values, np.outer(1.0 - shares, ALBEDO), rtol=1e-7, atol=0.0)

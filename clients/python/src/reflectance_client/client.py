@@ -153,6 +153,22 @@ class Client:
                     continue
             raise ReflectanceError.from_response(response)
 
+    def _post(
+        self,
+        path: str,
+        body: Mapping[str, Any],
+        accept: str,
+        material: Optional[MerlSource],
+    ) -> httpx.Response:
+        """POSTs a JSON request, or with a material, multipart ``request`` and ``data`` parts."""
+        if material is None:
+            return self._send("POST", path, body=body, accept=accept)
+        parts = {
+            "request": (None, _dumps(body), JSON),
+            "data": ("material.binary", _read_merl(material), MERL_BINARY),
+        }
+        return self._send("POST", path, files=parts, accept=accept)
+
     def _json(self, response: httpx.Response) -> Any:
         if _essence(response.headers.get("content-type")) != JSON:
             raise ReflectanceError.unexpected(
@@ -228,6 +244,7 @@ class Client:
         precision: Optional[str] = None,
         dtype: Any = None,
         transfer: str = "auto",
+        material: Optional[MerlSource] = None,
         extra: Optional[Params] = None,
     ) -> Table:
         """Evaluates a BRDF, f(wi, wo) in 1/sr (times cos θi with ``cosine_weighted``).
@@ -246,6 +263,10 @@ class Client:
             precision: ``"reference"`` (f64, the server's default) or ``"fast"`` (f32).
             dtype: element type of the values: ``float32`` (default), ``float64``, ``float16``.
             transfer: ``"auto"`` (``.npy`` unless JSON is smaller), ``"npy"`` or ``"json"``.
+            material: with ``model="measured"``, the MERL ``.binary`` material (a path, bytes
+                or an open binary file), sent as the multipart ``data`` part. Directions in
+                unmeasured bins are 0 in JSON answers (listed in ``metadata["unmeasured"]``) and
+                -1 in ``.npy`` ones (counted in ``metadata["unmeasured_count"]``).
             extra: further request members, sent as they are.
 
         Returns:
@@ -267,9 +288,7 @@ class Client:
         )
         body.update(extra or {})
         fmt = choose(transfer, dirs.count(d) * 3, dtype_out)
-        response = self._send(
-            "POST", "/v1/evaluate", body=body, accept=NPY if fmt == "npy" else JSON
-        )
+        response = self._post("/v1/evaluate", body, NPY if fmt == "npy" else JSON, material)
         values, json_meta = self._table_values(response, dtype_out)
         if json_meta is not None:
             meta = {k: v for k, v in json_meta.items() if k != "timing"}
@@ -309,6 +328,7 @@ class Client:
         dtype: Any = None,
         errors: bool = False,
         transfer: str = "auto",
+        material: Optional[MerlSource] = None,
         extra: Optional[Params] = None,
     ) -> AlbedoTable:
         """Directional albedo E(θo) = ∫ f(wi, wo) cos θi dωi, with error estimates.
@@ -325,6 +345,9 @@ class Client:
             errors: also return the error estimate of every value; only JSON answers carry
                 them, so this sends for JSON whatever ``transfer`` says.
             transfer: as for :meth:`evaluate`.
+            material: with ``model="measured"``, the MERL material (as for :meth:`evaluate`);
+                its albedo covers the measured bins only, and the JSON answer's
+                ``metadata["unmeasured_share"]`` gives each point's share of unmeasured weight.
             extra: further request members.
         """
         theta_axis = dirs.to_axis(theta_o)
@@ -347,7 +370,7 @@ class Client:
             dirs.axis_length(theta_axis) * (dirs.axis_length(phi_axis) if phi_axis else 1) * 3
         )
         fmt = "json" if errors else choose(transfer, n_values, dtype_out)
-        response = self._send("POST", "/v1/albedo", body=body, accept=NPY if fmt == "npy" else JSON)
+        response = self._post("/v1/albedo", body, NPY if fmt == "npy" else JSON, material)
         values, json_meta = self._table_values(response, dtype_out)
         error_values: Optional[npt.NDArray[np.float64]] = None
         if json_meta is not None:
