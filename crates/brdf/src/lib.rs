@@ -20,6 +20,7 @@ pub mod models;
 pub mod params;
 pub mod quadrature;
 pub mod request;
+pub(crate) mod simd;
 pub mod special;
 
 pub use directions::{Directions, DirectionsInput, FieldError};

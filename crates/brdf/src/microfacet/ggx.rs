@@ -1,7 +1,7 @@
 //! GGX (Trowbridge–Reitz) distribution and its Smith Λ (Walter et al. 2007, eqs. 33 and 34;
 //! `docs/models/cook_torrance.md`). `roughness` is α.
 
-use super::{Distribution, SmithLambda};
+use super::{Distribution, FastDistribution, LambdaF32, SmithLambda};
 use std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug)]
@@ -53,5 +53,101 @@ impl SmithLambda for Ggx {
             return f64::MAX;
         }
         x / (2.0 * (1.0 + (1.0 + x).sqrt()))
+    }
+}
+
+/// The f32 form of [`Ggx`] (`fast` paths). D is a rational function of tan²θh, so the f32
+/// quotient of the rounded parts of H suffices; Λ = x/(2P) with x = r² tan²θ and
+/// P = 1 + sqrt(1 + x), as a quotient (a Smith form then divides once for both directions).
+#[derive(Clone, Copy, Debug)]
+pub struct GgxF32 {
+    r2: f32,
+    /// r²/π.
+    d0: f32,
+}
+
+impl GgxF32 {
+    pub fn new(roughness: f64) -> Self {
+        let r2 = roughness * roughness;
+        GgxF32 {
+            r2: r2 as f32,
+            d0: (r2 / PI) as f32,
+        }
+    }
+}
+
+impl FastDistribution for GgxF32 {
+    fn amplitude_scale(&self) -> f64 {
+        1.0
+    }
+
+    #[inline(always)]
+    fn stage(&self, s2: f64, hz2: f64) -> (f32, f32) {
+        (s2 as f32 / hz2 as f32, 0.0)
+    }
+
+    #[inline(always)]
+    fn d(&self, tan2_theta_h: f32, _staged: f32) -> f32 {
+        let q = (1.0 + tan2_theta_h) / (self.r2 + tan2_theta_h);
+        self.d0 * (q * q)
+    }
+
+    /// x = r² s/z² of both directions from one division of r² by z_i² z_o² ≥ 1e-24; x ≤ 4e12,
+    /// so every product a Smith form takes of these stays below 1e27.
+    #[inline(always)]
+    fn lambda_pair(&self, sin2_i: f32, z_i: f32, sin2_o: f32, z_o: f32) -> (LambdaF32, LambdaF32) {
+        let (zi2, zo2) = (z_i * z_i, z_o * z_o);
+        let q = self.r2 / (zi2 * zo2);
+        let (x_i, x_o) = (sin2_i * zo2 * q, sin2_o * zi2 * q);
+        let lambda = |x: f32| LambdaF32 {
+            num: x,
+            den: 2.0 * (1.0 + (1.0 + x).sqrt()),
+        };
+        (lambda(x_i), lambda(x_o))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep() -> impl Iterator<Item = (f64, f64)> {
+        (0..=40).flat_map(|i| {
+            let r = 1e-4 * (2e4f64).powf(i as f64 / 40.0);
+            (0..=400).map(move |j| (r, 1e-12 * (1e24f64).powf(j as f64 / 400.0)))
+        })
+    }
+
+    /// The f32 D against the f64 one (the reference) from roughness 1e-4 to 2 and tan²θh
+    /// from 1e-12 to 1e12: a few ulp (≤ 1e-6 relative).
+    #[test]
+    fn d_f32_matches_f64() {
+        let mut worst = 0.0f64;
+        for (r, t) in sweep() {
+            let want = Ggx::new(r).d(t);
+            let fast = GgxF32::new(r);
+            let (t32, staged) = fast.stage(t, 1.0);
+            let got = f64::from(fast.d(t32, staged)) * fast.amplitude_scale();
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
+    }
+
+    /// The f32 Λ against the f64 one over the same sweep, directions down to the cosine floor.
+    #[test]
+    fn lambda_f32_matches_f64() {
+        let mut worst = 0.0f64;
+        for (r, t) in sweep() {
+            let z = 1.0 / (1.0 + t).sqrt();
+            let s = t * z * z;
+            let want = Ggx::new(r).lambda(t);
+            let (li, lo) = GgxF32::new(r).lambda_pair(s as f32, z as f32, 0.5, 0.5f32.sqrt());
+            let got = f64::from(li.num / li.den);
+            worst = worst.max((got / want - 1.0).abs());
+            let want_other = Ggx::new(r).lambda(1.0);
+            let other = f64::from(lo.num / lo.den);
+            assert!((other / want_other - 1.0).abs() < 1e-6, "r {r}");
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
     }
 }

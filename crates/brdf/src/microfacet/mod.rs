@@ -3,6 +3,12 @@
 //! Fresnel term F, each in its own file. A better distribution is one new piece.
 //!
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
+//!
+//! Each piece also has an f32 form for the `fast` paths, in the same file as its f64 form:
+//! a type holding the per-request f32 constants that implements [`FastDistribution`],
+//! [`shadowing::FastShadowing`] or [`fresnel::FastFresnel`]. The models' f32 loops are
+//! generic over these types (monomorphised, so the inner loops stay branch-free), much as
+//! pbrt-v4 and Mitsuba 3 bundle D and Λ in one distribution type that the Smith forms take.
 
 pub mod abc;
 pub mod beckmann;
@@ -80,4 +86,47 @@ pub trait Distribution: Send + Sync {
 pub trait SmithLambda: Send + Sync {
     /// Λ of a direction with this tan²θ (0 at the normal).
     fn lambda(&self, tan2_theta: f64) -> f64;
+}
+
+/// Smith's Λ of one direction in f32 as a quotient `num / den`, so that a Smith form can
+/// combine the two directions' Λ with a single division.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LambdaF32 {
+    pub num: f32,
+    pub den: f32,
+}
+
+/// The f32 quantities of one direction pair that the f32 shadowing forms read, each rounded
+/// once from f64 (`docs/models/README.md` §4, "f32 and sharp lobes").
+#[derive(Clone, Copy, Debug)]
+pub struct PairF32 {
+    /// cos θi, cos θo (≥ the cosine floor).
+    pub cos_i: f32,
+    pub cos_o: f32,
+    /// x² + y² of wi and wo (read only by the Smith forms).
+    pub sin2_i: f32,
+    pub sin2_o: f32,
+    /// Hz and |H|² of the unnormalised half vector H = wi + wo (read by the V-cavity form).
+    pub hz: f32,
+    pub len2: f32,
+}
+
+/// The f32 form of an isotropic distribution with its Smith Λ (the `fast` paths): a value
+/// holding the per-request constants, used as a type parameter of the models' f32 loops.
+pub trait FastDistribution: Copy + Send + Sync {
+    /// The factor a model folds into its amplitude (in f64, before rounding): e^(−bias) for a
+    /// distribution whose [`FastDistribution::d`] is evaluated biased by
+    /// [`crate::models::F32_LOBE_BIAS`] so that it stays a normal f32, else 1.
+    fn amplitude_scale(&self) -> f64;
+
+    /// Stage 1, in f64 from the unnormalised H: tan²θh = s2/hz2 rounded to f32, and a second
+    /// f32 that [`FastDistribution::d`] reads (a distribution that needs a difference formed
+    /// in f64, such as an exponent, puts it there; else 0).
+    fn stage(&self, s2: f64, hz2: f64) -> (f32, f32);
+
+    /// D / [`FastDistribution::amplitude_scale`] from the two values of [`FastDistribution::stage`].
+    fn d(&self, tan2_theta_h: f32, staged: f32) -> f32;
+
+    /// Λ of wi and wo from x² + y² and z of each (the pair shares its divisions).
+    fn lambda_pair(&self, sin2_i: f32, z_i: f32, sin2_o: f32, z_o: f32) -> (LambdaF32, LambdaF32);
 }

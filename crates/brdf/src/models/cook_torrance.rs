@@ -10,20 +10,22 @@
 //!
 //! The pieces live in [`crate::microfacet`]; this file combines them and owns the f32 path.
 
-use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::mapping::Mapping;
-use crate::microfacet::beckmann::Beckmann;
-use crate::microfacet::fresnel::dielectric_f32_parts;
-use crate::microfacet::fresnel::{schlick, Dielectric};
-use crate::microfacet::ggx::Ggx;
-use crate::microfacet::shadowing::{smith_correlated, smith_separable, v_cavity};
-use crate::microfacet::{Distribution, HalfVector, SmithLambda};
+use crate::microfacet::beckmann::{Beckmann, BeckmannF32};
+use crate::microfacet::fresnel::{
+    schlick, Dielectric, DielectricF32, DielectricWideF32, FastFresnel, SchlickF32,
+};
+use crate::microfacet::ggx::{Ggx, GgxF32};
+use crate::microfacet::shadowing::{
+    smith_correlated, smith_separable, v_cavity, FastShadowing, SmithCorrelated, SmithSeparable,
+    VCavity,
+};
+use crate::microfacet::{Distribution, FastDistribution, HalfVector, PairF32, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
-use crate::special::f32_math;
+use crate::simd::{self, Isa};
 use glam::DVec3;
-use std::f64::consts::PI;
 
 pub struct CookTorrance;
 
@@ -136,6 +138,12 @@ impl Model for CookTorrance {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)?))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Result<Prepared, ParamError> {
+    {
         let bad = |name: &str, v: &str| ParamError {
             param: name.to_string(),
             detail: format!("unknown value `{v}`"),
@@ -162,7 +170,7 @@ impl Model for CookTorrance {
         let kd_pi = super::lambertian(params.rgb("kd"));
         let dielectric = f0.map(Dielectric::from_f0);
         let fast = FastParams::new(dist, geom, fres, roughness, f0, ks, kd_pi, &dielectric);
-        Ok(Box::new(Prepared {
+        Ok(Prepared {
             dist,
             geom,
             fres,
@@ -172,9 +180,8 @@ impl Model for CookTorrance {
             ks,
             f0,
             dielectric,
-            fast_kernel: kernel(&fast, avx2_available()),
             fast,
-        }))
+        })
     }
 }
 
@@ -189,8 +196,6 @@ struct Prepared {
     f0: [f64; 3],
     dielectric: [Dielectric; 3],
     fast: FastParams,
-    /// The f32 loop for this enum combination and CPU, chosen once here.
-    fast_kernel: Kernel,
 }
 
 impl Prepared {
@@ -265,60 +270,38 @@ impl Brdf for Prepared {
 }
 
 // ---------------------------------------------------------------------------------------------
-// f32 path.
+// f32 path: a composition of the pieces' f32 forms (`FastDistribution`, `FastShadowing`,
+// `FastFresnel`), one monomorphised loop per combination, chosen once per batch.
 //
-// Per block of pairs: (1) in f64, H = wi + wo and tan²θh = (Hx² + Hy²)/Hz² (and, for Beckmann,
-// the whole exponent ln(1/(π r²)) − tan²θh/r²), then rounded to f32; (2) everything else in
-// f32 over structure-of-arrays buffers, one monomorphised loop per enum combination, so the
-// inner loop has no branches on the variant and vectorises; (3) interleave into the output.
+// Per block of pairs: (1) in f64, H = wi + wo and what the distribution stages from it
+// (tan²θh; Beckmann's whole exponent), |H|², 1 − cos θd for Schlick, then rounded to f32;
+// (2) everything else in f32 over structure-of-arrays buffers, so the inner loop has no
+// branches on the variant and vectorises; (3) interleave into the output.
 
-/// Below this exponent the f32 lobe is 0 (`docs/models/README.md` §3, rule 3).
-const EXP_MIN_F32: f32 = -104.0;
-/// The Beckmann exponent is stored biased by this (formed in f64, so the bias adds no
-/// rounding), and e^(−bias) travels in `ks`: the biased exponent lies in [−84, 37.3] for every
-/// roughness in range, so e^x is a normal f32 there and one exponent split suffices
-/// (see `F32_LOBE_BIAS`).
-const EXP_BIAS: f32 = super::F32_LOBE_BIAS;
-const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
-
-const BECKMANN: u8 = 0;
-const GGX: u8 = 1;
-const V_CAVITY: u8 = 0;
-const SMITH: u8 = 1;
-const SMITH_SEPARABLE: u8 = 2;
-/// Exact dielectric F with one division (every channel has η² − 1 ≤ `ONE_DIVISION_MAX`).
-const DIELECTRIC: u8 = 0;
-const SCHLICK: u8 = 1;
-/// Exact dielectric F with two divisions, for η² − 1 up to ~1e33 (f0 within 4e-6 of 1).
-const DIELECTRIC_WIDE: u8 = 2;
-/// Largest η² − 1 for the one-division F (η ≤ 1e4, f0 ≤ 0.9996), where its parts are normal
-/// f32 (see [`dielectric_f32_parts`]).
-const ONE_DIVISION_MAX: f32 = 1e8;
+/// The f32 Fresnel of the three channels, the form chosen per request.
+#[derive(Clone, Copy, Debug)]
+enum FresnelF32 {
+    /// Every channel has η² − 1 within the one-division form's range.
+    Dielectric([DielectricF32; 3]),
+    Wide([DielectricWideF32; 3]),
+    Schlick([SchlickF32; 3]),
+}
 
 /// Per-request f32 constants of the fast path.
 #[derive(Clone, Copy, Debug)]
 struct FastParams {
-    dist: u8,
-    geom: u8,
-    fres: u8,
+    dist: Dist,
+    geom: Geom,
+    beckmann: BeckmannF32,
+    ggx: GgxF32,
+    fresnel: FresnelF32,
     /// All three f0 equal: F is computed once per pair.
     mono: bool,
-    /// ks, times e^(−EXP_BIAS) for Beckmann (whose D is evaluated biased).
+    /// ks times the distribution's amplitude scale.
     ks: [f32; 3],
     kd_pi: [f32; 3],
-    f0: [f32; 3],
-    /// η² − 1 per channel (1 where f0 = 1, whose F is forced to 1 by `f_min`).
-    eta2_minus_1: [f32; 3],
-    /// Lower bound applied to the dielectric F: 1 for f0 = 1 (η = ∞), else 0.
-    f_min: [f32; 3],
-    /// ln(1/(π r²)) + EXP_BIAS, folded into the Beckmann exponent so that D stays a normal
-    /// f32 for as long as the product can matter.
-    ln_d0_biased: f64,
-    inv_r2_f64: f64,
-    inv_r2: f32,
-    r2: f32,
-    /// r²/π (GGX).
-    ggx_d0: f32,
+    /// The instruction set the loops run with, chosen once here.
+    isa: Isa,
 }
 
 impl FastParams {
@@ -333,135 +316,39 @@ impl FastParams {
         kd_pi: [f64; 3],
         dielectric: &[Dielectric; 3],
     ) -> FastParams {
-        let r2 = roughness * roughness;
-        let mut eta2_minus_1 = [0.0f32; 3];
-        let mut f_min = [0.0f32; 3];
-        for ch in 0..3 {
-            match dielectric[ch] {
-                Dielectric::Zero => {}
-                Dielectric::One => {
-                    eta2_minus_1[ch] = 1.0;
-                    f_min[ch] = 1.0;
-                }
-                Dielectric::Index { eta2_minus_1: e } => eta2_minus_1[ch] = e as f32,
+        let beckmann = BeckmannF32::new(roughness);
+        let ggx = GgxF32::new(roughness);
+        let scale = match dist {
+            Dist::Beckmann => beckmann.amplitude_scale(),
+            Dist::Ggx => ggx.amplitude_scale(),
+        };
+        let one_division = dielectric.map(|d| DielectricF32::new(&d));
+        let fresnel = match (fres, one_division) {
+            (Fres::Schlick, _) => FresnelF32::Schlick(f0.map(SchlickF32::new)),
+            (Fres::Dielectric, [Some(r), Some(g), Some(b)]) => FresnelF32::Dielectric([r, g, b]),
+            (Fres::Dielectric, _) => {
+                FresnelF32::Wide(dielectric.map(|d| DielectricWideF32::new(&d)))
             }
-        }
+        };
         FastParams {
-            dist: match dist {
-                Dist::Beckmann => BECKMANN,
-                Dist::Ggx => GGX,
-            },
-            geom: match geom {
-                Geom::VCavity => V_CAVITY,
-                Geom::Smith => SMITH,
-                Geom::SmithSeparable => SMITH_SEPARABLE,
-            },
-            fres: match fres {
-                Fres::Dielectric if eta2_minus_1.iter().all(|&e| e <= ONE_DIVISION_MAX) => {
-                    DIELECTRIC
-                }
-                Fres::Dielectric => DIELECTRIC_WIDE,
-                Fres::Schlick => SCHLICK,
-            },
+            dist,
+            geom,
+            beckmann,
+            ggx,
+            fresnel,
             mono: f0[0] == f0[1] && f0[1] == f0[2],
-            ks: match dist {
-                Dist::Beckmann => ks.map(|v| (v * super::f32_lobe_unbias()) as f32),
-                Dist::Ggx => ks.map(|v| v as f32),
-            },
+            ks: ks.map(|v| (v * scale) as f32),
             kd_pi: kd_pi.map(|v| v as f32),
-            f0: f0.map(|v| v as f32),
-            eta2_minus_1,
-            f_min,
-            ln_d0_biased: -(PI * r2).ln() + f64::from(EXP_BIAS),
-            inv_r2_f64: 1.0 / r2,
-            inv_r2: (1.0 / r2) as f32,
-            r2: r2 as f32,
-            ggx_d0: (r2 / PI) as f32,
+            isa: Isa::best(),
         }
-    }
-}
-
-/// The exact unpolarised dielectric F in f32, with g − c = (η² − 1)/(g + c).
-#[inline(always)]
-fn fresnel_dielectric_wide_f32(c: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
-    let g = (eta2_minus_1 + c * c).sqrt();
-    let g_plus_c = g + c;
-    let inv = 1.0 / g_plus_c;
-    let g_minus_c = eta2_minus_1 * inv;
-    let a = g_minus_c * inv;
-    let b = (c * g_plus_c - 1.0) / (c * g_minus_c + 1.0);
-    (0.5 * a * a * (1.0 + b * b)).max(f_min)
-}
-
-/// The same F with one division and one square root, for η² − 1 = e ≤ `ONE_DIVISION_MAX`,
-/// from c² alone (see [`dielectric_f32_parts`]).
-#[inline(always)]
-fn fresnel_dielectric_f32(c2: f32, eta2_minus_1: f32, f_min: f32) -> f32 {
-    let (num, den) = dielectric_f32_parts(eta2_minus_1, c2);
-    (num / den).max(f_min)
-}
-
-/// Schlick from m = 1 − c, which the geometry stage forms in f64: near c = 1, 1 − c in f32
-/// has no correct digits, and with f0 → 0 the value is (1 − c)⁵ alone.
-#[inline(always)]
-fn fresnel_schlick_f32(one_minus_c: f32, f0: f32) -> f32 {
-    let m = one_minus_c.max(0.0);
-    let m2 = m * m;
-    f0 + (1.0 - f0) * (m2 * m2 * m)
-}
-
-/// Beckmann Λ of both directions, from s = x² + y² and z of each:
-/// a² = z²/(r² s) (capped at 36, where Λ < 1e-17), Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)).
-/// The two directions share their divisions: one for both a², one for both 1/(a(2 + a)),
-/// which gives 1/a and t = 2/(2 + a) (the erfcx variable). With s floored at 1e-18 the
-/// product of the s is a normal f32; where r²·s_i·s_o is so small that the quotient
-/// overflows, each a² is ∞ and capped (z ≥ 1e-6, so no 0·∞); a(2 + a) ∈ [1e-6, 48], so
-/// their product is normal too.
-#[inline(always)]
-fn beckmann_lambda_pair_f32(s_i: f32, z_i: f32, s_o: f32, z_o: f32, inv_r2: f32) -> (f32, f32) {
-    let (s_i, s_o) = (s_i.max(1e-18), s_o.max(1e-18));
-    let q = inv_r2 / (s_i * s_o);
-    let a2_i = (z_i * z_i * s_o * q).min(36.0);
-    let a2_o = (z_o * z_o * s_i * q).min(36.0);
-    let (a_i, a_o) = (a2_i.sqrt(), a2_o.sqrt());
-    let (d_i, d_o) = (a_i * (2.0 + a_i), a_o * (2.0 + a_o));
-    let r = 1.0 / (d_i * d_o);
-    let lambda = |a2: f32, a: f32, inv_d: f32| {
-        let inv_a = (2.0 + a) * inv_d;
-        let t = 2.0 * a * inv_d;
-        let v =
-            0.5 * f32_math::exp_d5(-a2) * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
-        v.max(0.0)
-    };
-    (lambda(a2_i, a_i, d_o * r), lambda(a2_o, a_o, d_i * r))
-}
-
-/// G/(4 cos θi cos θo) for GGX Smith with one division. With x = r² s/z² per direction
-/// (both from one division of r² by z_i² z_o² ≥ 1e-24) and P = 1 + sqrt(1 + x), Λ = x/(2P):
-/// correlated 1/(1 + Λi + Λo) = 2PiPo/(2PiPo + xiPo + xoPi), separable
-/// 1/((1 + Λi)(1 + Λo)) = 4PiPo/((2Pi + xi)(2Po + xo)). x ≤ 4e12, so every product stays
-/// below 1e27.
-#[inline(always)]
-fn ggx_g_over_f32<const GEOM: u8>(s_i: f32, z_i: f32, s_o: f32, z_o: f32, r2: f32) -> f32 {
-    let (zi2, zo2) = (z_i * z_i, z_o * z_o);
-    let q = r2 / (zi2 * zo2);
-    let (x_i, x_o) = (s_i * zo2 * q, s_o * zi2 * q);
-    let (p_i, p_o) = (1.0 + (1.0 + x_i).sqrt(), 1.0 + (1.0 + x_o).sqrt());
-    let four_cc = 4.0 * (z_i * z_o);
-    if GEOM == SMITH {
-        let pp2 = 2.0 * (p_i * p_o);
-        pp2 / ((pp2 + (x_i * p_o + x_o * p_i)) * four_cc)
-    } else {
-        (4.0 * (p_i * p_o)) / (((2.0 * p_i + x_i) * (2.0 * p_o + x_o)) * four_cc)
     }
 }
 
 /// SoA buffers of one block.
 struct Block {
-    /// tan²θh.
+    /// tan²θh and the distribution's staged value.
     t: [f32; BLOCK],
-    /// Beckmann: ln(1/(π r²)) − tan²θh/r² + EXP_BIAS, formed in f64.
-    expo: [f32; BLOCK],
+    staged: [f32; BLOCK],
     /// |H|².
     len2: [f32; BLOCK],
     /// 1 − c, c = |H|/2, formed in f64 (Schlick).
@@ -479,7 +366,7 @@ impl Block {
     fn new() -> Block {
         Block {
             t: [0.0; BLOCK],
-            expo: [0.0; BLOCK],
+            staged: [0.0; BLOCK],
             len2: [0.0; BLOCK],
             one_minus_c: [0.0; BLOCK],
             hz: [0.0; BLOCK],
@@ -493,8 +380,8 @@ impl Block {
 }
 
 #[inline(always)]
-fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
-    p: &FastParams,
+fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
+    dist: &D,
     wi: &[DVec3],
     wo: &[DVec3],
     b: &mut Block,
@@ -507,17 +394,9 @@ fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
         let hz = a.z + c.z;
         let s2 = hx * hx + hy * hy;
         let hz2 = hz * hz;
-        if DIST == BECKMANN {
-            // The exponent needs tan²θh to ~1e-9 (it reaches ~100), so divide in f64.
-            let t = s2 / hz2;
-            b.t[k] = t as f32;
-            b.expo[k] = (p.ln_d0_biased - t * p.inv_r2_f64) as f32;
-        } else {
-            // GGX is a rational function of t: f32 relative accuracy of t suffices.
-            b.t[k] = s2 as f32 / hz2 as f32;
-        }
+        (b.t[k], b.staged[k]) = dist.stage(s2, hz2);
         b.len2[k] = (s2 + hz2) as f32;
-        if FRES == SCHLICK {
+        if F::USES_ONE_MINUS_C {
             // 1 − |H|/2 = (4 − |H|²)/(4 + 2|H|) with 4 − |H|² = |wi − wo|² + 2(2 − |wi|² − |wo|²),
             // which keeps its digits as wi → wo.
             let (dx, dy, dz) = (a.x - c.x, a.y - c.y, a.z - c.z);
@@ -528,7 +407,7 @@ fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
         b.hz[k] = hz as f32;
         b.cos_i[k] = a.z as f32;
         b.cos_o[k] = c.z as f32;
-        if GEOM != V_CAVITY {
+        if G::USES_SIN2 {
             b.sin2_i[k] = (a.x * a.x + a.y * a.y) as f32;
             b.sin2_o[k] = (c.x * c.x + c.y * c.y) as f32;
         }
@@ -536,72 +415,51 @@ fn stage_geometry<const DIST: u8, const GEOM: u8, const FRES: u8>(
 }
 
 #[inline(always)]
-fn stage_value<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
-    p: &FastParams,
+fn stage_value<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO: bool>(
+    dist: &D,
+    fresnel: &[F; 3],
+    ks: [f32; 3],
     n: usize,
     b: &mut Block,
 ) {
     let n = n.min(BLOCK);
     let [spec_r, spec_g, spec_b] = &mut b.spec;
     for k in 0..n {
-        let t = b.t[k];
-        let one_t = 1.0 + t;
-        let d = if DIST == BECKMANN {
-            let x = b.expo[k];
-            let v = f32_math::exp_d5(x) * (one_t * one_t);
-            if x < EXP_MIN_F32 + EXP_BIAS {
-                0.0
-            } else {
-                v
-            }
-        } else {
-            let q = one_t / (p.r2 + t);
-            p.ggx_d0 * (q * q)
+        let d = dist.d(b.t[k], b.staged[k]);
+        let pair = PairF32 {
+            cos_i: b.cos_i[k],
+            cos_o: b.cos_o[k],
+            sin2_i: b.sin2_i[k],
+            sin2_o: b.sin2_o[k],
+            hz: b.hz[k],
+            len2: b.len2[k],
         };
-        let (ci, co) = (b.cos_i[k], b.cos_o[k]);
-        // G/(4 cos θi cos θo) with one division. It is at most ~1e12, and D is multiplied last
-        // so that D keeps its digits.
-        let g_over = if GEOM == V_CAVITY {
-            // G = min(1, 2 (Hz/|H|) min(cos)/c) with c = |H|/2, i.e. min(|H|², 4 Hz min)/|H|².
-            let len2 = b.len2[k];
-            (4.0 * b.hz[k] * ci.min(co)).min(len2) / (len2 * (4.0 * (ci * co)))
-        } else if DIST == GGX {
-            ggx_g_over_f32::<GEOM>(b.sin2_i[k], ci, b.sin2_o[k], co, p.r2)
-        } else {
-            let (li, lo) = beckmann_lambda_pair_f32(b.sin2_i[k], ci, b.sin2_o[k], co, p.inv_r2);
-            let inv_g = if GEOM == SMITH {
-                1.0 + (li + lo)
-            } else {
-                (1.0 + li) * (1.0 + lo)
-            };
-            1.0 / (inv_g * (4.0 * (ci * co)))
-        };
-        let dg = d * g_over;
+        // D is multiplied last so that it keeps its digits.
+        let dg = d * G::g_over(dist, &pair);
         let c2 = 0.25 * b.len2[k];
-        let fres = |ch: usize| {
-            if FRES == DIELECTRIC {
-                fresnel_dielectric_f32(c2, p.eta2_minus_1[ch], p.f_min[ch])
-            } else if FRES == DIELECTRIC_WIDE {
-                fresnel_dielectric_wide_f32(c2.sqrt(), p.eta2_minus_1[ch], p.f_min[ch])
-            } else {
-                fresnel_schlick_f32(b.one_minus_c[k], p.f0[ch])
-            }
-        };
+        let m = b.one_minus_c[k];
         let (f_r, f_g, f_b) = if MONO {
-            let f = fres(0);
+            let f = fresnel[0].eval(c2, m);
             (f, f, f)
         } else {
-            (fres(0), fres(1), fres(2))
+            (
+                fresnel[0].eval(c2, m),
+                fresnel[1].eval(c2, m),
+                fresnel[2].eval(c2, m),
+            )
         };
-        spec_r[k] = p.ks[0] * f_r * dg;
-        spec_g[k] = p.ks[1] * f_g * dg;
-        spec_b[k] = p.ks[2] * f_b * dg;
+        spec_r[k] = ks[0] * f_r * dg;
+        spec_g[k] = ks[1] * f_g * dg;
+        spec_b[k] = ks[2] * f_b * dg;
     }
 }
 
+/// The f32 loop of one combination of pieces.
 #[inline(always)]
-fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
-    p: &FastParams,
+fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO: bool>(
+    dist: &D,
+    fresnel: &[F; 3],
+    ks: [f32; 3],
     wi: &[DVec3],
     wo: &[DVec3],
     diffuse: [f32; 3],
@@ -609,83 +467,87 @@ fn run<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
 ) {
     let mut b = Block::new();
     for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
-        stage_geometry::<DIST, GEOM, FRES>(p, wi, wo, &mut b);
-        stage_value::<DIST, GEOM, FRES, MONO>(p, out.len(), &mut b);
+        stage_geometry::<D, G, F>(dist, wi, wo, &mut b);
+        stage_value::<D, G, F, MONO>(dist, fresnel, ks, out.len(), &mut b);
         fast_block::write_rows(out, diffuse, &b.spec);
     }
 }
 
-type Kernel = fn(&FastParams, &[DVec3], &[DVec3], [f32; 3], &mut [[f32; 3]]);
-
-/// The loop compiled for the build's baseline target (SSE2 on x86-64).
-fn run_baseline<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
-    p: &FastParams,
-    wi: &[DVec3],
-    wo: &[DVec3],
-    diffuse: [f32; 3],
-    out: &mut [[f32; 3]],
-) {
-    run::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out);
-}
-
-/// The same loop compiled with AVX2 enabled (8 f32 lanes instead of 4). Same operations in
-/// the same order (no FMA contraction), so the values equal the baseline's.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2_inner<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
-    p: &FastParams,
-    wi: &[DVec3],
-    wo: &[DVec3],
-    diffuse: [f32; 3],
-    out: &mut [[f32; 3]],
-) {
-    run::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out);
-}
-
-#[cfg(target_arch = "x86_64")]
-fn run_avx2<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(
-    p: &FastParams,
-    wi: &[DVec3],
-    wo: &[DVec3],
-    diffuse: [f32; 3],
-    out: &mut [[f32; 3]],
-) {
-    // SAFETY: `pick` hands out this function only after `is_x86_feature_detected!("avx2")`
-    // returned true, so the CPU executes every instruction of `run_avx2_inner`.
-    unsafe { run_avx2_inner::<DIST, GEOM, FRES, MONO>(p, wi, wo, diffuse, out) }
-}
-
-/// `avx2` must only be true when [`avx2_available`] is.
-fn pick<const DIST: u8, const GEOM: u8, const FRES: u8, const MONO: bool>(avx2: bool) -> Kernel {
-    #[cfg(target_arch = "x86_64")]
-    if avx2 && avx2_available() {
-        return run_avx2::<DIST, GEOM, FRES, MONO>;
+impl FastParams {
+    /// The specular loop over a batch, with the pieces of this request, built for `isa`.
+    fn eval_specular(
+        &self,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        diffuse: [f32; 3],
+        out: &mut [[f32; 3]],
+    ) {
+        match self.dist {
+            Dist::Beckmann => self.with_distribution(&self.beckmann, isa, wi, wo, diffuse, out),
+            Dist::Ggx => self.with_distribution(&self.ggx, isa, wi, wo, diffuse, out),
+        }
     }
-    let _ = avx2;
-    run_baseline::<DIST, GEOM, FRES, MONO>
-}
 
-fn kernel_for<const DIST: u8, const GEOM: u8>(fres: u8, mono: bool, avx2: bool) -> Kernel {
-    match (fres, mono) {
-        (DIELECTRIC, true) => pick::<DIST, GEOM, DIELECTRIC, true>(avx2),
-        (DIELECTRIC, false) => pick::<DIST, GEOM, DIELECTRIC, false>(avx2),
-        (DIELECTRIC_WIDE, true) => pick::<DIST, GEOM, DIELECTRIC_WIDE, true>(avx2),
-        (DIELECTRIC_WIDE, false) => pick::<DIST, GEOM, DIELECTRIC_WIDE, false>(avx2),
-        (_, true) => pick::<DIST, GEOM, SCHLICK, true>(avx2),
-        (_, false) => pick::<DIST, GEOM, SCHLICK, false>(avx2),
+    fn with_distribution<D: FastDistribution>(
+        &self,
+        dist: &D,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        diffuse: [f32; 3],
+        out: &mut [[f32; 3]],
+    ) {
+        match self.geom {
+            Geom::VCavity => self.with_shadowing::<D, VCavity>(dist, isa, wi, wo, diffuse, out),
+            Geom::Smith => {
+                self.with_shadowing::<D, SmithCorrelated>(dist, isa, wi, wo, diffuse, out)
+            }
+            Geom::SmithSeparable => {
+                self.with_shadowing::<D, SmithSeparable>(dist, isa, wi, wo, diffuse, out)
+            }
+        }
     }
-}
 
-/// The kernel for this parameter set: AVX2 when asked for and available, else baseline.
-fn kernel(p: &FastParams, avx2: bool) -> Kernel {
-    let (f, m) = (p.fres, p.mono);
-    match (p.dist, p.geom) {
-        (BECKMANN, V_CAVITY) => kernel_for::<BECKMANN, V_CAVITY>(f, m, avx2),
-        (BECKMANN, SMITH) => kernel_for::<BECKMANN, SMITH>(f, m, avx2),
-        (BECKMANN, _) => kernel_for::<BECKMANN, SMITH_SEPARABLE>(f, m, avx2),
-        (_, V_CAVITY) => kernel_for::<GGX, V_CAVITY>(f, m, avx2),
-        (_, SMITH) => kernel_for::<GGX, SMITH>(f, m, avx2),
-        (_, _) => kernel_for::<GGX, SMITH_SEPARABLE>(f, m, avx2),
+    fn with_shadowing<D: FastDistribution, G: FastShadowing>(
+        &self,
+        dist: &D,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        diffuse: [f32; 3],
+        out: &mut [[f32; 3]],
+    ) {
+        match &self.fresnel {
+            FresnelF32::Dielectric(f) => {
+                self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out)
+            }
+            FresnelF32::Wide(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
+            FresnelF32::Schlick(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn with_all<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
+        &self,
+        dist: &D,
+        fresnel: &[F; 3],
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        diffuse: [f32; 3],
+        out: &mut [[f32; 3]],
+    ) {
+        let ks = self.ks;
+        if self.mono {
+            simd::dispatch(isa, || {
+                run::<D, G, F, true>(dist, fresnel, ks, wi, wo, diffuse, out)
+            })
+        } else {
+            simd::dispatch(isa, || {
+                run::<D, G, F, false>(dist, fresnel, ks, wi, wo, diffuse, out)
+            })
+        }
     }
 }
 
@@ -703,7 +565,7 @@ impl FastBrdf for Prepared {
             out.fill(diffuse);
             return;
         }
-        (self.fast_kernel)(p, wi, wo, diffuse, out);
+        p.eval_specular(p.isa, wi, wo, diffuse, out);
     }
 }
 
@@ -711,41 +573,13 @@ impl FastBrdf for Prepared {
 mod tests {
     use super::*;
 
-    /// Both f32 dielectric forms against the f64 piece (reference: `microfacet::fresnel`,
-    /// itself checked against the spec's values), for η² − 1 from 1e-6 to the one-division
-    /// limit and, for the two-division form, far past it; c from the cosine floor to 1.
+    /// Every combination of pieces, built for each instruction set this CPU runs: the
+    /// baseline build against the f64 reference path (`Brdf::eval`, the independent scalar
+    /// form) to 1e-5 relative wherever the reference exceeds 1e-30, and every other build
+    /// against the baseline bit for bit (same operations in the same order; only the vector
+    /// width differs).
     #[test]
-    fn f32_dielectric_forms_match_f64() {
-        let mut worst = [0.0f64; 2];
-        for e in [
-            1e-6, 1e-3, 0.5, 1.25, 40.0, 1443.0, 1e6, 0.99e8, 1e8, 1e10, 1e14,
-        ] {
-            let exact = Dielectric::Index { eta2_minus_1: e };
-            for i in 0..=2000 {
-                let c64 = 1e-6f64.powf(1.0 - i as f64 / 2000.0);
-                let c = c64 as f32;
-                let want = exact.eval(f64::from(c));
-                let c2 = c * c;
-                if e <= f64::from(ONE_DIVISION_MAX) {
-                    let got = fresnel_dielectric_f32(c2, e as f32, 0.0);
-                    worst[0] = worst[0].max((f64::from(got) / want - 1.0).abs());
-                }
-                let got = fresnel_dielectric_wide_f32(c, e as f32, 0.0);
-                worst[1] = worst[1].max((f64::from(got) / want - 1.0).abs());
-            }
-        }
-        // η² − 1 itself is rounded to f32 here (as in `FastParams`), which moves F by up to
-        // ~2 ulp near grazing; the forms add a few more.
-        assert!(worst[0] < 1.5e-6 && worst[1] < 1.5e-6, "{worst:?}");
-    }
-
-    /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
-    /// the same order; only the vector width differs).
-    #[test]
-    fn avx2_and_baseline_kernels_agree() {
-        if !avx2_available() {
-            return;
-        }
+    fn kernels_match_reference_and_each_other() {
         let n = 1000;
         let mut wi = Vec::with_capacity(n);
         let mut wo = Vec::with_capacity(n);
@@ -753,35 +587,72 @@ mod tests {
             let x = k as f64;
             let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5), x * 0.37);
             let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5), -x * 0.91);
-            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
-            wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
+            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
+            wi.push(a);
+            // Every fifth pair near the mirror direction, where the sharp lobes live.
+            wo.push(if k % 5 == 0 {
+                (DVec3::new(-a.x, -a.y, a.z) + 0.003 * b).normalize()
+            } else {
+                DVec3::new(b.x, b.y, b.z.max(1e-6))
+            });
         }
-        for dist in [Dist::Beckmann, Dist::Ggx] {
-            for geom in [Geom::VCavity, Geom::Smith, Geom::SmithSeparable] {
-                for fres in [Fres::Dielectric, Fres::Schlick] {
-                    for f0 in [[0.04; 3], [0.0, 0.3, 1.0], [1.0 - 1e-9, 0.5, 0.02]] {
-                        for roughness in [1e-4, 0.05, 0.7, 2.0] {
-                            let d = f0.map(Dielectric::from_f0);
-                            let p = FastParams::new(
-                                dist, geom, fres, roughness, f0, [1.5; 3], [0.1; 3], &d,
-                            );
-                            let mut a = vec![[0.0f32; 3]; n];
-                            let mut b = vec![[0.0f32; 3]; n];
-                            kernel(&p, false)(&p, &wi, &wo, [0.1; 3], &mut a);
-                            kernel(&p, true)(&p, &wi, &wo, [0.1; 3], &mut b);
-                            for k in 0..n {
-                                for ch in 0..3 {
-                                    assert_eq!(
-                                        a[k][ch].to_bits(),
-                                        b[k][ch].to_bits(),
-                                        "{dist:?} {geom:?} {fres:?} {f0:?} {roughness} pair {k}"
-                                    );
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        let mut worst = 0.0f64;
+        simd::for_each_isa("cook_torrance kernels", |isa| {
+            for dist in ["beckmann", "ggx"] {
+                for geom in ["v_cavity", "smith", "smith_separable"] {
+                    for fres in ["dielectric", "schlick"] {
+                        for f0 in [[0.04; 3], [0.0, 0.3, 1.0], [1.0 - 1e-9, 0.5, 0.02]] {
+                            for roughness in [1e-4, 0.05, 0.7, 2.0] {
+                                let mut params = Params::defaults(INFO.parameters);
+                                params.set("distribution", ParamValue::Enum(dist));
+                                params.set("geometry", ParamValue::Enum(geom));
+                                params.set("fresnel", ParamValue::Enum(fres));
+                                params.set("f0", ParamValue::Rgb(f0));
+                                params.set("ks", ParamValue::Rgb([1.5; 3]));
+                                params.set("kd", ParamValue::Rgb([0.1; 3]));
+                                params.set("roughness", ParamValue::Scalar(roughness));
+                                let brdf = prepare_concrete(&params).expect("valid");
+                                let fast = &brdf.fast;
+                                let label = format!("{dist} {geom} {fres} {f0:?} {roughness}");
+                                let mut base = vec![[0.0f32; 3]; n];
+                                fast.eval_specular(Isa::BASELINE, &wi, &wo, fast.kd_pi, &mut base);
+                                if isa == Isa::BASELINE {
+                                    for k in 0..n {
+                                        let want = brdf.eval(wi[k], wo[k], comps);
+                                        for ch in 0..3 {
+                                            if want[ch] > 1e-30 {
+                                                let got = f64::from(base[k][ch]);
+                                                let rel = (got / want[ch] - 1.0).abs();
+                                                assert!(
+                                                    rel <= 1e-5,
+                                                    "{label} pair {k}: {got:e} vs {:e}",
+                                                    want[ch]
+                                                );
+                                                worst = worst.max(rel);
+                                            }
+                                        }
+                                    }
+                                    continue;
+                                }
+                                let mut other = vec![[0.0f32; 3]; n];
+                                fast.eval_specular(isa, &wi, &wo, fast.kd_pi, &mut other);
+                                for k in 0..n {
+                                    for ch in 0..3 {
+                                        assert_eq!(
+                                            base[k][ch].to_bits(),
+                                            other[k][ch].to_bits(),
+                                            "{} {label} pair {k}",
+                                            isa.name()
+                                        );
+                                    }
                                 }
                             }
                         }
                     }
                 }
             }
-        }
+        });
+        eprintln!("cook_torrance baseline kernels: worst relative error {worst:e}");
     }
 }
