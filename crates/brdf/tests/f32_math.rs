@@ -2,7 +2,7 @@
 //! exp2 are tested in the module itself).
 
 use brdf::special::f32_math::{
-    erfc, erfc_scaled_tail, erfcx_small, exp, exp_d5, exp_wide, ln, ln_1p, ln_complement,
+    erfc, erfc_scaled_tail, erfcx_small, exp, exp_d5, exp_wide, ln, ln_1p, ln_complement_f64,
 };
 
 fn ulps(got: f32, want: f64) -> f64 {
@@ -128,22 +128,15 @@ fn exp_wide_and_erfc_accuracy() {
     assert!(worst_erfcx < 5e-7, "erfcx {worst_erfcx:e}");
 }
 
-/// ln c from (d, c = 1 − d), each rounded once from f64, against ln(1 − d) in f64: full
-/// relative accuracy from d → 0 (where c rounds to 1) to c → 0 (subnormal c included), and
-/// the same bits as the branchy selection it replaces.
+/// ln c from (d, c = 1 − d) in f64 against libm's ln_1p(−d) and ln(c) in f64: ~1e-11
+/// relative from d → 0 (where c rounds to 1) to c → 0 (the lobes' exponents n·ln c reach
+/// ~100, so 1e-11 leaves their f32 exponential as the only visible error).
 #[test]
-fn ln_complement_accuracy() {
-    // The relative error at one d (0 where c rounds to 0, whose value is unspecified).
-    let err = |d64: f64| -> f64 {
-        let (d, c) = (d64 as f32, (1.0 - d64) as f32);
-        if c <= 0.0 {
-            return 0.0;
-        }
-        let got = ln_complement(d, c);
-        let branchy = if d < 0.5 { ln_1p(-d) } else { ln(c) };
-        assert_eq!(got.to_bits(), branchy.to_bits(), "d = {d64:e}");
-        let want = (-d64).ln_1p();
-        (got as f64 - want).abs() / want.abs()
+fn ln_complement_f64_accuracy() {
+    let err = |d: f64| -> f64 {
+        let c = 1.0 - d;
+        let want = (-d).ln_1p();
+        (ln_complement_f64(d, c) - want).abs() / want.abs()
     };
     let mut worst: f64 = 0.0;
     // d from 1e-30 up to 1/2, log-spaced.
@@ -153,21 +146,19 @@ fn ln_complement_accuracy() {
         d *= 1.0 + 1.7e-3;
     }
     // d from 1/2 to 1.
-    for i in 0..=100_000 {
+    for i in 0..100_000 {
         worst = worst.max(err(0.5 + 0.5 * i as f64 / 100_000.0));
     }
-    // c from 1/2 down into the subnormals (1 − c is not exact in f64 for c < 2^−53, so d = 1
-    // is passed and the reference is ln of the f32 c itself).
+    // c from 1/2 down to 1e-300 (1 − c is not exact for c < 2^−53, so d = 1 is passed and
+    // the reference is ln c).
     let mut c = 0.5f64;
-    while c > 1e-44 {
-        let c32 = c as f32;
-        let want = (c32 as f64).ln();
-        worst = worst.max((ln_complement(1.0, c32) as f64 - want).abs() / want.abs());
+    while c > 1e-300 {
+        worst = worst.max((ln_complement_f64(1.0, c) - c.ln()).abs() / c.ln().abs());
         c *= 0.77;
     }
-    assert_eq!(ln_complement(0.0, 1.0), 0.0);
-    println!("ln_complement worst rel. err {worst:.3e}");
-    assert!(worst < 2.5e-7, "ln_complement: {worst:e}");
+    assert_eq!(ln_complement_f64(0.0, 1.0), 0.0);
+    println!("ln_complement_f64 worst rel. err {worst:.3e}");
+    assert!(worst < 5e-11, "ln_complement_f64: {worst:e}");
 }
 
 #[test]

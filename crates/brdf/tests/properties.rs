@@ -4,7 +4,7 @@
 //! ranges spanning decades), each parameter at its exact min and max, every enum value; random
 //! directions above and below the horizon. Checks: finite and ≥ 0, 0 below the horizon,
 //! reciprocity to 1e-12 where `reciprocal()`, continuity at the grazing floor, and the `fast`
-//! path against `reference` (relative error ≤ 1e-4 where the reference exceeds 1e-30).
+//! path against `reference` (relative error ≤ 1e-5 where the reference exceeds 1e-30).
 
 use brdf::evaluate::above_horizon;
 use brdf::params::{ParamDefault, ParamKind};
@@ -407,7 +407,7 @@ fn every_model_is_finite_nonnegative_reciprocal_and_continuous() {
             "{:<18} {:>9} values checked; fast worst rel. error {:.3e} {}",
             info.name, stats.values, stats.fast_worst, stats.fast_where
         ));
-        if stats.fast_worst > 1e-4 {
+        if stats.fast_worst > 1e-5 {
             failures.push(format!(
                 "{}: fast path relative error {:e} at {}",
                 info.name, stats.fast_worst, stats.fast_where

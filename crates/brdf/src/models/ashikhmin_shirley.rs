@@ -249,16 +249,13 @@ impl FastBrdf for Prepared {
 
 /// The structure-of-arrays buffers of one block of the f32 path.
 struct FastBlock {
-    /// e/2, sin²θh, cos²θh, |H|² and |wi − wo|², formed in f64 and rounded once.
-    half_e: [f32; BLOCK],
-    sin2: [f32; BLOCK],
-    cos2: [f32; BLOCK],
+    /// |H|² and |wi − wo|², formed in f64 and rounded once.
     len2: [f32; BLOCK],
     diff2: [f32; BLOCK],
     cos_i: [f32; BLOCK],
     cos_o: [f32; BLOCK],
-    /// (e/2)·ln cos²θh, the lobe's exponent.
-    x: [f32; BLOCK],
+    /// (e/2)·ln cos²θh, the lobe's exponent, in f64.
+    x: [f64; BLOCK],
     /// The diffuse shape, prefactor·hzᵉ/(k max(cos)) (first hzᵉ alone), and that times
     /// (1 − k)⁵.
     shape: [f32; BLOCK],
@@ -269,9 +266,6 @@ struct FastBlock {
 impl FastBlock {
     fn new() -> FastBlock {
         FastBlock {
-            half_e: [0.0; BLOCK],
-            sin2: [0.0; BLOCK],
-            cos2: [1.0; BLOCK],
             len2: [4.0; BLOCK],
             diff2: [0.0; BLOCK],
             cos_i: [1.0; BLOCK],
@@ -302,9 +296,8 @@ impl FastBlock {
             let inv_len2 = sin2_part.max(1e-200) * inv;
             let half_e = (half_nu * hx2 + half_nv * hy2) * (len2 * inv);
             let (sin2, cos2) = (sin2_part * inv_len2, hz2 * inv_len2);
-            self.half_e[k] = half_e as f32;
-            self.sin2[k] = sin2 as f32;
-            self.cos2[k] = cos2 as f32;
+            // The exponent (e/2) ln cos²θh reaches ~100: formed in f64 (`ln_complement_f64`).
+            self.x[k] = half_e * f32_math::ln_complement_f64(sin2, cos2);
             self.len2[k] = len2 as f32;
             self.diff2[k] = (*a - *b).length_squared() as f32;
             self.cos_i[k] = a.z as f32;
@@ -316,9 +309,6 @@ impl FastBlock {
     /// apart, so that the core overlaps iterations of each one's long dependency chain).
     #[inline(always)]
     fn lobe_terms(&mut self, prefactor: f32) {
-        for k in 0..BLOCK {
-            self.x[k] = self.half_e[k] * f32_math::ln_complement(self.sin2[k], self.cos2[k]);
-        }
         for k in 0..BLOCK {
             self.common[k] = lobe_exp(self.x[k]);
             // The diffuse shape here: independent work beside the exp's chain.

@@ -14,7 +14,6 @@
 //! cached per distinct θ) and a per-request Chebyshev table of it for batches (`eval_batch`,
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
-use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use super::F32_LOBE_BIAS;
 use crate::mapping::Mapping;
@@ -25,6 +24,7 @@ use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::collections::HashMap;
@@ -529,8 +529,8 @@ struct FastTables {
     g1_tables: [Option<G1Table32>; 3],
     /// Smith G1 tables (built only for `shadowing = smith`).
     m_tables: Option<[MTable; 3]>,
-    /// Run the AVX2 build of the loops (set only when the CPU has AVX2).
-    avx2: bool,
+    /// The instruction set the loops run with, chosen once here.
+    isa: Isa,
 }
 
 impl FastTables {
@@ -554,7 +554,7 @@ impl FastTables {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
                 Shadowing::Fitted => None,
             },
-            avx2: avx2_available(),
+            isa: Isa::best(),
         }
     }
 }
@@ -898,39 +898,27 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if self.fast_tables().avx2 {
-            // SAFETY: `avx2` is true only when `is_x86_feature_detected!("avx2")` returned
-            // true, so the CPU executes every instruction of the AVX2 build.
-            unsafe { self.fast_avx2(wi, wo, components, out) };
-            return;
-        }
-        self.fast_baseline(wi, wo, components, out);
+        self.fast_for(self.fast_tables().isa, wi, wo, components, out);
     }
 }
 
 impl Prepared {
-    fn fast_baseline(
+    /// The f32 loops for this request's shadowing, built for `isa`.
+    fn fast_for(
         &self,
+        isa: Isa,
         wi: &[DVec3],
         wo: &[DVec3],
         components: Components,
         out: &mut [[f32; 3]],
     ) {
         match self.shadowing {
-            Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
-            Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
-        }
-    }
-
-    /// The same loops compiled with AVX2 (8 lanes, SSE4.1 floor and blends). Same operations
-    /// in the same order (no FMA contraction), so the values equal the baseline's.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn fast_avx2(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
-        match self.shadowing {
-            Shadowing::Fitted => self.fast_loop::<FastFitted>(wi, wo, components, out),
-            Shadowing::Smith => self.fast_loop::<FastSmith>(wi, wo, components, out),
+            Shadowing::Fitted => simd::dispatch(isa, || {
+                self.fast_loop::<FastFitted>(wi, wo, components, out)
+            }),
+            Shadowing::Smith => {
+                simd::dispatch(isa, || self.fast_loop::<FastSmith>(wi, wo, components, out))
+            }
         }
     }
 }
@@ -948,36 +936,71 @@ mod tests {
         prepare_concrete(&params).expect("valid")
     }
 
+    /// Both shadowings at a gentle, the default and a very steep fitted fall-off, built for
+    /// each instruction set this CPU runs: the baseline build against the f64 reference path
+    /// (`Brdf::eval_batch`, the independent scalar form with its G1 tables) to 1e-5 relative
+    /// wherever the reference exceeds 1e-30, and every other build against the baseline bit
+    /// for bit (same operations in the same order; only the vector width differs).
     #[test]
-    fn avx2_and_baseline_builds_agree() {
-        if !avx2_available() {
-            return;
-        }
+    fn kernels_match_reference_and_each_other() {
         let n = 1000;
         let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for j in 0..n {
             let x = j as f64;
             let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(FRAC_PI_2), x * 0.37);
             let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(FRAC_PI_2), -x * 0.91);
-            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
-            wo.push(DVec3::new(b.x, b.y, b.z.max(1e-6)));
+            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
+            wi.push(a);
+            // Every fifth pair near the mirror direction.
+            wo.push(if j % 5 == 0 {
+                (DVec3::new(-a.x, -a.y, a.z) + 0.01 * b).normalize()
+            } else {
+                DVec3::new(b.x, b.y, b.z.max(1e-6))
+            });
         }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
-        for shadowing in ["fitted", "smith"] {
-            for k in [0.5, 24.0, 900.0] {
-                let p = prepared(shadowing, k);
-                let mut a = vec![[0.0f32; 3]; n];
-                let mut b = vec![[0.0f32; 3]; n];
-                p.fast_baseline(&wi, &wo, comps, &mut a);
-                // SAFETY: guarded by avx2_available() above.
-                unsafe { p.fast_avx2(&wi, &wo, comps, &mut b) };
-                for j in 0..n {
-                    for ch in 0..3 {
-                        assert_eq!(a[j][ch].to_bits(), b[j][ch].to_bits(), "{shadowing} k {k}");
+        let mut worst = 0.0f64;
+        simd::for_each_isa("bagher_sgd kernels", |isa| {
+            for shadowing in ["fitted", "smith"] {
+                for k in [0.5, 24.0, 900.0] {
+                    let p = prepared(shadowing, k);
+                    let mut base = vec![[0.0f32; 3]; n];
+                    p.fast_for(Isa::BASELINE, &wi, &wo, comps, &mut base);
+                    if isa == Isa::BASELINE {
+                        let mut want = vec![[0.0f64; 3]; n];
+                        p.eval_batch(&wi, &wo, comps, &mut want);
+                        for j in 0..n {
+                            for ch in 0..3 {
+                                if want[j][ch] > 1e-30 {
+                                    let got = f64::from(base[j][ch]);
+                                    let rel = (got / want[j][ch] - 1.0).abs();
+                                    worst = worst.max(rel);
+                                    assert!(
+                                        rel <= 1e-5,
+                                        "{shadowing} k {k} pair {j}: {got:e} vs {:e}",
+                                        want[j][ch]
+                                    );
+                                }
+                            }
+                        }
+                        continue;
+                    }
+                    let mut other = vec![[0.0f32; 3]; n];
+                    p.fast_for(isa, &wi, &wo, comps, &mut other);
+                    for j in 0..n {
+                        for ch in 0..3 {
+                            assert_eq!(
+                                base[j][ch].to_bits(),
+                                other[j][ch].to_bits(),
+                                "{} {shadowing} k {k}",
+                                isa.name()
+                            );
+                        }
                     }
                 }
             }
-        }
+        });
+        eprintln!("bagher_sgd baseline kernels: worst relative error {worst:e}");
     }
 
     #[test]

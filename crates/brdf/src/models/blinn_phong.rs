@@ -83,7 +83,6 @@ impl Model for BlinnPhong {
             half_exponent: 0.5 * exponent,
             diffuse,
             specular,
-            half_exponent_f32: (0.5 * exponent) as f32,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
         }))
@@ -97,7 +96,6 @@ struct Prepared {
     diffuse: [f64; 3],
     /// ks·C(n) per channel (the variant lives entirely in this constant).
     specular: [f64; 3],
-    half_exponent_f32: f32,
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
@@ -170,26 +168,20 @@ impl FastBrdf for Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let half_n = self.half_exponent_f32;
+        let half_n = self.half_exponent;
         // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
         // and sharp lobes": the sums cancel near the mirror configuration, the squares do
-        // not), each rounded once to f32; then straight-line f32 loops.
-        let mut sin2 = [0.0f32; BLOCK];
-        let mut cos2 = [1.0f32; BLOCK];
-        let mut x = [0.0f32; BLOCK];
+        // not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
+        // `ln_complement_f64`); then the exponential in f32.
+        let mut x = [0.0f64; BLOCK];
         per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
             for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
                 let big_h = *a + *b;
                 let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
                 let cos2_part = big_h.z * big_h.z;
                 let inv_len2 = 1.0 / (sin2_part + cos2_part);
-                sin2[k] = (sin2_part * inv_len2) as f32;
-                cos2[k] = (cos2_part * inv_len2) as f32;
-            }
-            // The log and the exp in two loops: each body is short enough for the core to
-            // overlap several iterations of its long dependency chain.
-            for k in 0..BLOCK {
-                x[k] = half_n * f32_math::ln_complement(sin2[k], cos2[k]);
+                let (sin2, cos2) = (sin2_part * inv_len2, cos2_part * inv_len2);
+                x[k] = half_n * f32_math::ln_complement_f64(sin2, cos2);
             }
             for k in 0..BLOCK {
                 s[k] = lobe_exp(x[k]);

@@ -1,7 +1,8 @@
 //! Scaffolding shared by the models' f32 fast paths (`docs/models/README.md` §4, "f32 and sharp
 //! lobes"): components turned into per-call constants, the loops over blocks of [`BLOCK`]
 //! pairs (a model fills its structure-of-arrays buffers per block), the rows
-//! diffuse + amplitude·value written into `out`, and the AVX2 detection.
+//! diffuse + amplitude·value written into `out` (the instruction-set dispatch is
+//! [`crate::simd`]).
 //!
 //! Everything here is `#[inline(always)]` and takes the model's per-pair code as a closure by
 //! generic parameter, so each model's inner loop is still monomorphised, straight-line and
@@ -36,11 +37,20 @@ pub(crate) fn row(diffuse: [f32; 3], amp: [f32; 3], s: f32) -> [f32; 3] {
     ]
 }
 
-/// A biased lobe e^(x + F32_LOBE_BIAS) (see [`F32_LOBE_BIAS`]) for x ≥ −104, else 0.
+/// A biased lobe e^(x + F32_LOBE_BIAS) (see [`F32_LOBE_BIAS`]) for an exponent x formed in
+/// f64, x ∈ [−104, 0], else 0 (NaN included). x + bias is split into an f32 head and tail, so
+/// its rounding to f32 (ulp/2 = 3.8e-6 at 100, the whole 1e-5 budget of the lobes) never
+/// enters: the exponential's reduction takes the head exactly (see [`f32_math::exp_split`]).
 #[inline(always)]
-pub(crate) fn lobe_exp(x: f32) -> f32 {
+pub(crate) fn lobe_exp(x: f64) -> f32 {
+    // Clamped (NaN and −∞ too) so that exp_split's integer steps stay in range where the
+    // result is selected away.
+    let biased = (x + f64::from(F32_LOBE_BIAS)).max(-200.0);
+    let hi = biased as f32;
+    let lo = (biased - f64::from(hi)) as f32;
+    let v = f32_math::exp_split(hi, lo);
     if x >= -104.0 {
-        f32_math::exp(x + F32_LOBE_BIAS)
+        v
     } else {
         0.0
     }
@@ -118,19 +128,5 @@ pub(crate) fn write_rows(out: &mut [[f32; 3]], diffuse: [f32; 3], spec: &[[f32; 
             diffuse[1] + spec[1][k],
             diffuse[2] + spec[2][k],
         ];
-    }
-}
-
-/// Whether the AVX2 builds of the models' f32 loops may run on this CPU (runtime detection,
-/// cached by std). The AVX2 builds are the same code compiled with 8-lane vectors and no FMA
-/// contraction, so they give the same bits as the baseline build.
-pub(crate) fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }

@@ -14,16 +14,16 @@
 //!
 //! with T = 1 − F. Not reciprocal: E, θt and α_o depend on wi only.
 
-use super::fast_block::avx2_available;
 use super::fast_block::{self, BLOCK};
 use crate::mapping::Mapping;
-use crate::microfacet::beckmann::Beckmann;
+use crate::microfacet::beckmann::{self, Beckmann};
 use crate::microfacet::corner_cube;
 use crate::microfacet::fresnel::dielectric_f32_parts;
 use crate::microfacet::refraction::Interface;
 use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -286,7 +286,6 @@ impl Prepared {
 const EXP_CUT: f64 = 104.0;
 /// hi part of a cut exponent (any value below −84 − 1 selects 0 in stage 2).
 const CUT_SENTINEL: f32 = -1.0e4;
-const FRAC_1_SQRT_PI_F32: f32 = 0.564_189_6;
 
 /// Per-request constants of the f32 path.
 #[derive(Clone, Copy, Debug)]
@@ -309,6 +308,8 @@ struct FastConstants {
     /// Λ(θt) < 1e-9 and 1 + Λ rounds to 1 in f32, so G1(θt) = 1 is skipped (same bits).
     g1_t_is_one: bool,
     diffuse_scale: [f32; 3],
+    /// The instruction set the loops run with, chosen once here.
+    isa: Isa,
 }
 
 impl FastConstants {
@@ -332,6 +333,7 @@ impl FastConstants {
             retro_k: (unbias / PI) as f32,
             g1_t_is_one: eta2_minus_1.sqrt() >= 4.5 * alpha,
             diffuse_scale: diffuse_scale.map(|v| v as f32),
+            isa: Isa::best(),
         }
     }
 }
@@ -573,16 +575,6 @@ fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const A
     }
 }
 
-/// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) for a = 1/(α tan θ) ≤ 6 (callers clamp:
-/// Λ < 1e-17 beyond), from 1/a and t = 2/(2 + a) (the erfcx variable).
-#[inline(always)]
-fn lambda_f32(a: f32, inv_a: f32, t: f32) -> f32 {
-    let lambda = 0.5
-        * f32_math::exp_split(-(a * a), 0.0)
-        * (FRAC_1_SQRT_PI_F32 * inv_a - f32_math::erfcx_from_t(t));
-    lambda.max(0.0)
-}
-
 /// T(c) = 2cg [1/s² + η²/p²] (s = c + g, p = η² c + g) as a numerator and a denominator, so
 /// that T(ci) T(co) takes one division.
 #[inline(always)]
@@ -634,11 +626,12 @@ fn stage_shadowing_inner<const SPEC: bool, const RETRO: bool, const LAMBDA_T: bo
         let (d_i, d_o, d_t) = (a_i * (2.0 + a_i), a_o * (2.0 + a_o), a_t * (2.0 + a_t));
         let inv = 1.0 / (d_i * d_o * d_t);
         let (inv_di, inv_do, inv_dt) = (d_o * d_t * inv, d_i * d_t * inv, d_i * d_o * inv);
-        let l_i = lambda_f32(a_i, (2.0 + a_i) * inv_di, 2.0 * a_i * inv_di);
-        let l_o = lambda_f32(a_o, (2.0 + a_o) * inv_do, 2.0 * a_o * inv_do);
+        // Beckmann Λ of each (a ≤ 6, where the piece's form holds).
+        let l_i = beckmann::lambda_f32(a_i * a_i, (2.0 + a_i) * inv_di, 2.0 * a_i * inv_di);
+        let l_o = beckmann::lambda_f32(a_o * a_o, (2.0 + a_o) * inv_do, 2.0 * a_o * inv_do);
         let pio = (1.0 + l_i) * (1.0 + l_o);
         let pt = if LAMBDA_T {
-            let l = 1.0 + lambda_f32(a_t, (2.0 + a_t) * inv_dt, 2.0 * a_t * inv_dt);
+            let l = 1.0 + beckmann::lambda_f32(a_t * a_t, (2.0 + a_t) * inv_dt, 2.0 * a_t * inv_dt);
             l * l
         } else {
             1.0
@@ -722,64 +715,37 @@ fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: b
     }
 }
 
-type Kernel = fn(&FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
+type Kernel = fn(Isa, &FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
 
-/// The same loops compiled with AVX2 enabled (8 f32 lanes, 4 f64). The chains of dependent
-/// operations (square roots, divisions, polynomials) are long, so twice the lanes per
-/// instruction pays even on a CPU that splits 256-bit operations. Same operations in the same
-/// order (no FMA contraction), so the values equal the baseline's.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2_inner<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+/// One component set's loop, built for `isa`.
+fn run_for<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+    isa: Isa,
     p: &FastConstants,
     wi: &[DVec3],
     wo: &[DVec3],
     out: &mut [[f32; 3]],
 ) {
-    run::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out);
+    simd::dispatch(isa, || run::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out));
 }
 
-#[cfg(target_arch = "x86_64")]
-fn run_avx2<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
-    p: &FastConstants,
-    wi: &[DVec3],
-    wo: &[DVec3],
-    out: &mut [[f32; 3]],
-) {
-    // SAFETY: `pick` hands out this function only after `avx2_available()` returned true, so
-    // the CPU executes every instruction of `run_avx2_inner`.
-    unsafe { run_avx2_inner::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out) }
-}
-
-/// The kernel for one component set: AVX2 when asked for and available, else baseline.
-fn pick<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
-    avx2: bool,
-) -> Kernel {
-    #[cfg(target_arch = "x86_64")]
-    if avx2 && avx2_available() {
-        return run_avx2::<SPEC, RETRO, DIFF, AS_PORTED>;
-    }
-    let _ = avx2;
-    run::<SPEC, RETRO, DIFF, AS_PORTED>
-}
-
-fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
+fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel {
     match (spec, retro, diff) {
-        (true, true, true) => pick::<true, true, true, AS_PORTED>(avx2),
-        (true, true, false) => pick::<true, true, false, AS_PORTED>(avx2),
-        (true, false, true) => pick::<true, false, true, AS_PORTED>(avx2),
-        (true, false, false) => pick::<true, false, false, AS_PORTED>(avx2),
-        (false, true, true) => pick::<false, true, true, AS_PORTED>(avx2),
-        (false, true, false) => pick::<false, true, false, AS_PORTED>(avx2),
-        (false, false, true) => pick::<false, false, true, AS_PORTED>(avx2),
-        (false, false, false) => |_, _, _, out| out.fill([0.0; 3]),
+        (true, true, true) => run_for::<true, true, true, AS_PORTED>,
+        (true, true, false) => run_for::<true, true, false, AS_PORTED>,
+        (true, false, true) => run_for::<true, false, true, AS_PORTED>,
+        (true, false, false) => run_for::<true, false, false, AS_PORTED>,
+        (false, true, true) => run_for::<false, true, true, AS_PORTED>,
+        (false, true, false) => run_for::<false, true, false, AS_PORTED>,
+        (false, false, true) => run_for::<false, false, true, AS_PORTED>,
+        (false, false, false) => |_, _, _, _, out| out.fill([0.0; 3]),
     }
 }
 
-fn kernel(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool, avx2: bool) -> Kernel {
+/// The loop for one lobe width and component set (chosen once per batch).
+fn kernel(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool) -> Kernel {
     match lobe_width {
-        LobeWidth::Derived => kernel_for::<false>(spec, retro, diff, avx2),
-        LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff, avx2),
+        LobeWidth::Derived => kernel_for::<false>(spec, retro, diff),
+        LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff),
     }
 }
 
@@ -794,9 +760,9 @@ impl FastBrdf for Prepared {
         let spec = components.has(Component::Specular) && self.ks > 0.0;
         let retro = components.has(Component::Retro);
         let diff = components.has(Component::Diffuse);
-        let kernel = kernel(self.lobe_width, spec, retro, diff, true);
+        let kernel = kernel(self.lobe_width, spec, retro, diff);
         let n = wi.len().min(wo.len()).min(out.len());
-        kernel(&self.fast, &wi[..n], &wo[..n], &mut out[..n]);
+        kernel(self.fast.isa, &self.fast, &wi[..n], &wo[..n], &mut out[..n]);
     }
 }
 
@@ -849,13 +815,12 @@ mod tests {
         assert!(worst < 1e-13, "worst relative error {worst:e}");
     }
 
-    /// The AVX2 and baseline builds of every kernel give the same bits (same operations in
-    /// the same order; only the vector width differs).
+    /// Every kernel, built for each instruction set this CPU runs: the baseline build
+    /// against the f64 reference path (`Brdf::eval`, the independent scalar form) to 1e-5
+    /// relative wherever the reference exceeds 1e-30, and every other build against the
+    /// baseline bit for bit (same operations in the same order; only the vector width differs).
     #[test]
-    fn avx2_and_baseline_kernels_agree() {
-        if !avx2_available() {
-            return;
-        }
+    fn kernels_match_reference_and_each_other() {
         let n = 1000;
         let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for k in 0..n {
@@ -868,34 +833,80 @@ mod tests {
                 (x * 0.41421).rem_euclid(std::f64::consts::FRAC_PI_2),
                 -x * 0.91,
             );
-            wi.push(DVec3::new(a.x, a.y, a.z.max(1e-6)));
-            // Every fourth pair near the retro peak.
-            wo.push(if k % 4 == 0 {
-                (a + 0.01 * b).normalize()
-            } else {
-                DVec3::new(b.x, b.y, b.z.max(1e-6))
+            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
+            wi.push(a);
+            // Every fourth pair near the retro peak, every fourth near the mirror.
+            wo.push(match k % 4 {
+                0 => (a + 0.01 * b).normalize(),
+                1 => (DVec3::new(-a.x, -a.y, a.z) + 0.01 * b).normalize(),
+                _ => DVec3::new(b.x, b.y, b.z.max(1e-6)),
             });
         }
-        for lobe_width in [LobeWidth::Derived, LobeWidth::AsPorted] {
-            for (alpha, eta) in [(1e-3, 1.1), (0.1, 1.56), (1.0, 3.0)] {
-                let p = FastConstants::new(alpha, eta, 0.7, lobe_width, [0.1, 0.2, 0.3]);
-                for comps in 1..8u8 {
-                    let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
-                    let mut a = vec![[0.0f32; 3]; n];
-                    let mut b = vec![[0.0f32; 3]; n];
-                    kernel(lobe_width, spec, retro, diff, false)(&p, &wi, &wo, &mut a);
-                    kernel(lobe_width, spec, retro, diff, true)(&p, &wi, &wo, &mut b);
-                    for k in 0..n {
-                        for ch in 0..3 {
-                            assert_eq!(
-                                a[k][ch].to_bits(),
-                                b[k][ch].to_bits(),
-                                "{lobe_width:?} α {alpha} η {eta} {comps} pair {k}"
-                            );
+        let mut worst = 0.0f64;
+        simd::for_each_isa("guo_retro kernels", |isa| {
+            for (lobe_width, name) in [
+                (LobeWidth::Derived, "derived"),
+                (LobeWidth::AsPorted, "as_ported"),
+            ] {
+                for (alpha, eta) in [(1e-3, 1.1), (0.1, 1.56), (1.0, 3.0)] {
+                    let mut params = Params::defaults(INFO.parameters);
+                    params.set("alpha", crate::params::ParamValue::Scalar(alpha));
+                    params.set("eta", crate::params::ParamValue::Scalar(eta));
+                    params.set("ks", crate::params::ParamValue::Scalar(0.7));
+                    params.set("kd", crate::params::ParamValue::Rgb([0.1, 0.2, 0.3]));
+                    params.set("lobe_width", crate::params::ParamValue::Enum(name));
+                    let brdf = prepare_concrete(&params, false);
+                    let p = &brdf.fast;
+                    for comps in 1..8u8 {
+                        let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
+                        let label = format!("{lobe_width:?} α {alpha} η {eta} {comps}");
+                        let kernel = kernel(lobe_width, spec, retro, diff);
+                        let mut base = vec![[0.0f32; 3]; n];
+                        kernel(Isa::BASELINE, p, &wi, &wo, &mut base);
+                        if isa == Isa::BASELINE {
+                            let mut set = Components::NONE;
+                            for (on, c) in [
+                                (spec, Component::Specular),
+                                (retro, Component::Retro),
+                                (diff, Component::Diffuse),
+                            ] {
+                                if on {
+                                    set = set.with(c);
+                                }
+                            }
+                            for k in 0..n {
+                                let want = brdf.eval(wi[k], wo[k], set);
+                                for ch in 0..3 {
+                                    if want[ch] > 1e-30 {
+                                        let got = f64::from(base[k][ch]);
+                                        let rel = (got / want[ch] - 1.0).abs();
+                                        worst = worst.max(rel);
+                                        assert!(
+                                            rel <= 1e-5,
+                                            "{label} pair {k}: {got:e} vs {:e}",
+                                            want[ch]
+                                        );
+                                    }
+                                }
+                            }
+                            continue;
+                        }
+                        let mut other = vec![[0.0f32; 3]; n];
+                        kernel(isa, p, &wi, &wo, &mut other);
+                        for k in 0..n {
+                            for ch in 0..3 {
+                                assert_eq!(
+                                    base[k][ch].to_bits(),
+                                    other[k][ch].to_bits(),
+                                    "{} {label} pair {k}",
+                                    isa.name()
+                                );
+                            }
                         }
                     }
                 }
             }
-        }
+        });
+        eprintln!("guo_retro baseline kernels: worst relative error {worst:e}");
     }
 }

@@ -80,7 +80,6 @@ impl Model for Phong {
             exponent,
             diffuse,
             specular,
-            exponent_f32: exponent as f32,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
         }))
@@ -94,7 +93,6 @@ struct Prepared {
     diffuse: [f64; 3],
     /// ks times the variant's lobe scale, per channel.
     specular: [f64; 3],
-    exponent_f32: f32,
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
@@ -134,27 +132,22 @@ impl Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let n = self.exponent_f32;
-        // Per block: d, c = 1 − d and cos θi in f64 from the f64 directions, rounded once to
-        // f32 (README, "f32 and sharp lobes"); then one straight-line f32 loop.
-        let mut d = [0.0f32; BLOCK];
-        let mut c = [0.0f32; BLOCK];
+        let n = self.exponent;
+        // Per block: d, c = 1 − d, the exponent n ln c (f64: it reaches ~100, see
+        // `ln_complement_f64`) and cos θi in f64 from the f64 directions (README, "f32 and
+        // sharp lobes"); then the exponential and the rest in f32.
+        let mut c = [0.0f64; BLOCK];
         let mut cos_i = [1.0f32; BLOCK];
-        let mut x = [0.0f32; BLOCK];
+        let mut x = [0.0f64; BLOCK];
         per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
             for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let d64 = one_minus_cos_alpha(*a, *b);
-                d[k] = d64 as f32;
+                let d = one_minus_cos_alpha(*a, *b);
                 // Exact in f64 for d ≥ 1/2, where c is the small one.
-                c[k] = (1.0 - d64) as f32;
+                c[k] = 1.0 - d;
+                x[k] = n * f32_math::ln_complement_f64(d, c[k]);
                 if ORIGINAL {
                     cos_i[k] = a.z as f32;
                 }
-            }
-            // The log and the exp in two loops: each body is short enough for the core to
-            // overlap several iterations of its long dependency chain.
-            for k in 0..BLOCK {
-                x[k] = n * f32_math::ln_complement(d[k], c[k]);
             }
             for k in 0..BLOCK {
                 // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).

@@ -20,6 +20,8 @@
 //!   relative accuracy as x → 0, x clamped to [−87, 88].
 //! - [`ln`] (all positive f32, subnormals included) and [`ln_1p`] ([−½, ½], full relative
 //!   accuracy at 0) through 2 atanh(t), t = x/(2 + x), to t¹³; about 1–2 ulp.
+//! - [`ln_complement_f64`]: the lobe models' ln cos, in f64 (their exponents reach ~100, so
+//!   an f32 logarithm's ulp would show in the lobe), with the same reduction.
 //! - [`log2`]: positive normal arguments, 2 atanh(s), s = (m − 1)/(m + 1), to s⁹ (absolute
 //!   error ≲ 2e-6, which is what the Löw exponents need).
 //! - [`erfc`], [`erfc_scaled_tail`]: the Chebyshev-fitted form erfc(z) = t·exp(−z² + P(t)),
@@ -255,28 +257,39 @@ pub fn erfcx_from_t(t: f32) -> f32 {
     t * q
 }
 
-/// ln c for c = 1 − d > 0, given both d and c (each rounded once to f32 from a wider value,
-/// e.g. d = 1 − cos α from the components and c = 1 − d in f64): ln_1p(−d) for d < ½, where
-/// the rounding of c would swamp ln c ≈ −d, else ln c, where c is the small one and carries
-/// full relative accuracy. Branch-free: the two cases share one [`ln_1p`] on a selected
-/// argument (−d, or the mantissa of c minus 1 with c's exponent added), so the result equals
-/// `if d < 0.5 { ln_1p(-d) } else { ln(c) }` and loops calling it still vectorise. The value
-/// for c ≤ 0 is unspecified (callers select it away).
+/// ln c for c = 1 − d > 0 in f64, given both d and c as formed in f64 (e.g. d = 1 − cos α
+/// from the components and c = 1 − d): ln_1p(−d) for d < ½, where c has lost the digits of
+/// ln c ≈ −d, else ln c (c is then the small one and exact). For the lobe models' exponents
+/// n·ln c, which reach ~100: an f32 logarithm's 1–2 ulp (and the rounding of d, c and n to
+/// f32) would move the lobe by up to ~2.5e-5 there, while this form's ~1e-11 relative error
+/// leaves only the f32 exponential's. Branch-free f64 (selects, bit manipulation, one
+/// division, a polynomial), so the loops calling it vectorise: 2 atanh(t), t = y/(2 + y) with
+/// y = −d or the mantissa of c in [√½, √2) minus 1, so |t| ≤ 1/3, and the series to t¹⁹
+/// (truncation ≤ (1/9)¹⁰/21 ≈ 1.4e-11 relative). The exponent of c is read into an f64 by
+/// the 2⁵² trick (no integer conversion, which AVX2 lacks for 64-bit lanes). The value for
+/// c ≤ 0 is unspecified (callers select it away).
 #[inline(always)]
-pub fn ln_complement(d: f32, c: f32) -> f32 {
-    // As in `ln`: subnormal c is scaled by 2^64 first.
-    let tiny = c < f32::MIN_POSITIVE;
-    let scaled = if tiny {
-        c * 18_446_744_073_709_551_616.0
-    } else {
-        c
-    };
-    let (e, m) = split_exponent(scaled);
-    let e = e - if tiny { 64 } else { 0 };
+pub fn ln_complement_f64(d: f64, c: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let bits = c.max(f64::MIN_POSITIVE).to_bits();
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let e = f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - (TWO_52 + 1023.0);
+    let big = m > std::f64::consts::SQRT_2;
+    let (e, m) = if big { (e + 1.0, 0.5 * m) } else { (e, m) };
     let near_one = d < 0.5;
     let y = if near_one { -d } else { m - 1.0 };
-    let ef = if near_one { 0.0 } else { e as f32 };
-    ef * LN2_HI + (ef * LN2_LO + ln_1p(y))
+    let e = if near_one { 0.0 } else { e };
+    let t = y / (2.0 + y);
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
+    // Σ t²ᵏ/(2k + 1) for k = 1 … 9, in Estrin's order (a shorter dependent chain).
+    let p12 = 1.0 / 3.0 + t2 * (1.0 / 5.0);
+    let p34 = 1.0 / 7.0 + t2 * (1.0 / 9.0);
+    let p56 = 1.0 / 11.0 + t2 * (1.0 / 13.0);
+    let p78 = 1.0 / 15.0 + t2 * (1.0 / 17.0);
+    let tail = t2 * ((p12 + t4 * p34) + t8 * ((p56 + t4 * p78) + t8 * (1.0 / 19.0)));
+    e * std::f64::consts::LN_2 + (2.0 * t + 2.0 * t * tail)
 }
 
 /// e^x − 1 for x in [−87, 88] (clamped), keeping its relative digits as x → 0 (about 2 ulp):
