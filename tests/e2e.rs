@@ -230,31 +230,32 @@ fn lambert_closed_form_params_components_and_fast() {
     assert_eq!(v["params"]["albedo"], json!([0.2, 0.4, 0.6]));
     assert_eq!(v["components"], json!(["diffuse"]));
 
-    // precision "fast": answered by models with a fast path, refused with 422 otherwise.
+    // precision "fast": every registered model has a fast path, so every one answers (the
+    // core's refusal for a model without one is tested with a test double in
+    // crates/brdf/tests/fast_refusal.rs).
     for m in brdf::models::MODELS {
         let info = m.info();
         let defaults = Params::defaults(info.parameters);
-        let has_fast = m.prepare(&defaults).unwrap().fast().is_some();
+        assert!(
+            m.prepare(&defaults).unwrap().fast().is_some(),
+            "{}: no fast path",
+            info.name
+        );
         let req = json!({"model": info.name, "precision": "fast",
             "directions": {"angle_pairs": {"theta_i": [0.3], "phi_i": [0], "theta_o": [0.5], "phi_o": [2]}}});
         let r = s.post_json("/v1/evaluate", &req);
-        if has_fast {
-            assert_eq!(r.status, 200);
-            let v = r.json();
-            assert_eq!(v["precision"], "fast");
-            let got: Vec<f64> = serde_json::from_value(v["values"].clone()).unwrap();
-            let (_, want) = reference(&req);
-            for (a, b) in got.iter().zip(&want) {
-                // The fast path's documented bound: 1e-4 relative (values > 1e-30).
-                assert!(
-                    (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30,
-                    "{}: {a} vs {b}",
-                    info.name
-                );
-            }
-        } else {
-            let p = r.problem(422);
-            assert_eq!(p["errors"][0]["pointer"], "/precision");
+        assert_eq!(r.status, 200);
+        let v = r.json();
+        assert_eq!(v["precision"], "fast");
+        let got: Vec<f64> = serde_json::from_value(v["values"].clone()).unwrap();
+        let (_, want) = reference(&req);
+        for (a, b) in got.iter().zip(&want) {
+            // The fast path's documented bound: 1e-4 relative (values > 1e-30).
+            assert!(
+                (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30,
+                "{}: {a} vs {b}",
+                info.name
+            );
         }
     }
 }
