@@ -14,6 +14,7 @@
 use super::fast_block::{blocks, gated, lobe_exp, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -60,6 +61,12 @@ impl Model for AshikhminShirley {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let nu = params.scalar("nu");
         let nv = params.scalar("nv");
         let rs = params.rgb("rs");
@@ -69,7 +76,7 @@ impl Model for AshikhminShirley {
         for ch in 0..3 {
             diffuse[ch] = 28.0 * rd[ch] * (1.0 - rs[ch]) / (23.0 * PI);
         }
-        Ok(Box::new(Prepared {
+        Prepared {
             nu,
             nv,
             prefactor,
@@ -78,7 +85,8 @@ impl Model for AshikhminShirley {
             prefactor_f32: (prefactor * super::f32_lobe_unbias()) as f32,
             rs_f32: rs.map(|v| v as f32),
             diffuse_f32: diffuse.map(|v| v as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -94,6 +102,8 @@ struct Prepared {
     prefactor_f32: f32,
     rs_f32: [f32; 3],
     diffuse_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 /// 1 − (1 − c/2)⁵ as (c/2)(1 + y + y² + y³ + y⁴) with y = 1 − c/2: all terms positive, so
@@ -221,14 +231,9 @@ impl Brdf for Prepared {
     }
 }
 
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+impl Prepared {
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let prefactor = gated(components, Component::Specular, self.prefactor_f32);
         let rs = self.rs_f32;
@@ -247,8 +252,38 @@ impl FastBrdf for Prepared {
     }
 }
 
+impl Prepared {
+    /// The f32 loop built for `isa`.
+    fn fast_for(
+        &self,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
+    }
+}
+
+impl FastBrdf for Prepared {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        self.fast_for(self.isa, wi, wo, components, out);
+    }
+}
+
 /// The structure-of-arrays buffers of one block of the f32 path.
 struct FastBlock {
+    /// e/2, sin²θh and cos²θh in f64 (for the exponent).
+    half_e: [f64; BLOCK],
+    sin2: [f64; BLOCK],
+    cos2: [f64; BLOCK],
     /// |H|² and |wi − wo|², formed in f64 and rounded once.
     len2: [f32; BLOCK],
     diff2: [f32; BLOCK],
@@ -266,6 +301,9 @@ struct FastBlock {
 impl FastBlock {
     fn new() -> FastBlock {
         FastBlock {
+            half_e: [0.0; BLOCK],
+            sin2: [0.0; BLOCK],
+            cos2: [1.0; BLOCK],
             len2: [4.0; BLOCK],
             diff2: [0.0; BLOCK],
             cos_i: [1.0; BLOCK],
@@ -296,8 +334,9 @@ impl FastBlock {
             let inv_len2 = sin2_part.max(1e-200) * inv;
             let half_e = (half_nu * hx2 + half_nv * hy2) * (len2 * inv);
             let (sin2, cos2) = (sin2_part * inv_len2, hz2 * inv_len2);
-            // The exponent (e/2) ln cos²θh reaches ~100: formed in f64 (`ln_complement_f64`).
-            self.x[k] = half_e * f32_math::ln_complement_f64(sin2, cos2);
+            self.half_e[k] = half_e;
+            self.sin2[k] = sin2;
+            self.cos2[k] = cos2;
             self.len2[k] = len2 as f32;
             self.diff2[k] = (*a - *b).length_squared() as f32;
             self.cos_i[k] = a.z as f32;
@@ -309,6 +348,10 @@ impl FastBlock {
     /// apart, so that the core overlaps iterations of each one's long dependency chain).
     #[inline(always)]
     fn lobe_terms(&mut self, prefactor: f32) {
+        // The exponent (e/2) ln cos²θh reaches ~100: formed in f64 (`ln_complement_f64`).
+        for k in 0..BLOCK {
+            self.x[k] = self.half_e[k] * f32_math::ln_complement_f64(self.sin2[k], self.cos2[k]);
+        }
         for k in 0..BLOCK {
             self.common[k] = lobe_exp(self.x[k]);
             // The diffuse shape here: independent work beside the exp's chain.
@@ -331,5 +374,42 @@ impl FastBlock {
             self.common[k] = common;
             self.common_schlick[k] = common * one_minus_k * omk2 * omk2;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// The defaults and extreme exponents, for each instruction set this CPU runs
+    /// (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5, other builds
+    /// against the baseline bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        let mut worst = 0.0f64;
+        simd::for_each_isa("ashikhmin_shirley kernels", |isa| {
+            for (nu, nv) in [
+                (100.0, 100.0),
+                (0.0, 0.0),
+                (1.0, 1e6),
+                (1e6, 1e6),
+                (3e4, 7.0),
+            ] {
+                let mut params = Params::defaults(INFO.parameters);
+                params.set("nu", ParamValue::Scalar(nu));
+                params.set("nv", ParamValue::Scalar(nv));
+                let brdf = prepare_concrete(&params);
+                let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                    brdf.fast_for(isa, wi, wo, comps, out)
+                };
+                let label = format!("nu {nu} nv {nv}");
+                worst = worst.max(super::super::fast_block::check_kernel(
+                    &label, isa, &brdf, comps, &run,
+                ));
+            }
+        });
+        eprintln!("ashikhmin_shirley baseline kernels: worst relative error {worst:e}");
     }
 }

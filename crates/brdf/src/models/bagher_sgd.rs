@@ -936,67 +936,22 @@ mod tests {
         prepare_concrete(&params).expect("valid")
     }
 
-    /// Both shadowings at a gentle, the default and a very steep fitted fall-off, built for
-    /// each instruction set this CPU runs: the baseline build against the f64 reference path
-    /// (`Brdf::eval_batch`, the independent scalar form with its G1 tables) to 1e-5 relative
-    /// wherever the reference exceeds 1e-30, and every other build against the baseline bit
-    /// for bit (same operations in the same order; only the vector width differs).
+    /// Both shadowings at a gentle, the default and a very steep fitted fall-off, for each
+    /// instruction set this CPU runs (`fast_block::check_kernel`: baseline against the f64
+    /// reference, with its G1 tables, to 1e-5; other builds against the baseline bit for bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
-        let n = 1000;
-        let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for j in 0..n {
-            let x = j as f64;
-            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(FRAC_PI_2), x * 0.37);
-            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(FRAC_PI_2), -x * 0.91);
-            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
-            wi.push(a);
-            // Every fifth pair near the mirror direction.
-            wo.push(if j % 5 == 0 {
-                (DVec3::new(-a.x, -a.y, a.z) + 0.01 * b).normalize()
-            } else {
-                DVec3::new(b.x, b.y, b.z.max(1e-6))
-            });
-        }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
         let mut worst = 0.0f64;
         simd::for_each_isa("bagher_sgd kernels", |isa| {
             for shadowing in ["fitted", "smith"] {
                 for k in [0.5, 24.0, 900.0] {
                     let p = prepared(shadowing, k);
-                    let mut base = vec![[0.0f32; 3]; n];
-                    p.fast_for(Isa::BASELINE, &wi, &wo, comps, &mut base);
-                    if isa == Isa::BASELINE {
-                        let mut want = vec![[0.0f64; 3]; n];
-                        p.eval_batch(&wi, &wo, comps, &mut want);
-                        for j in 0..n {
-                            for ch in 0..3 {
-                                if want[j][ch] > 1e-30 {
-                                    let got = f64::from(base[j][ch]);
-                                    let rel = (got / want[j][ch] - 1.0).abs();
-                                    worst = worst.max(rel);
-                                    assert!(
-                                        rel <= 1e-5,
-                                        "{shadowing} k {k} pair {j}: {got:e} vs {:e}",
-                                        want[j][ch]
-                                    );
-                                }
-                            }
-                        }
-                        continue;
-                    }
-                    let mut other = vec![[0.0f32; 3]; n];
-                    p.fast_for(isa, &wi, &wo, comps, &mut other);
-                    for j in 0..n {
-                        for ch in 0..3 {
-                            assert_eq!(
-                                base[j][ch].to_bits(),
-                                other[j][ch].to_bits(),
-                                "{} {shadowing} k {k}",
-                                isa.name()
-                            );
-                        }
-                    }
+                    let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                        p.fast_for(isa, wi, wo, comps, out)
+                    };
+                    let label = format!("{shadowing} k {k}");
+                    worst = worst.max(fast_block::check_kernel(&label, isa, &p, comps, &run));
                 }
             }
         });

@@ -14,6 +14,7 @@
 use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -75,17 +76,24 @@ impl Model for BlinnPhong {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let exponent = params.scalar("exponent");
         let c = scale(params.choice("variant"), exponent);
         let specular = params.rgb("ks").map(|k| k * c);
         let diffuse = super::lambertian(params.rgb("kd"));
-        Ok(Box::new(Prepared {
+        Prepared {
             half_exponent: 0.5 * exponent,
             diffuse,
             specular,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -99,6 +107,8 @@ struct Prepared {
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 impl Prepared {
@@ -158,6 +168,54 @@ impl Brdf for Prepared {
     }
 }
 
+impl Prepared {
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
+        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
+        let specular = gated(components, Component::Specular, self.specular_f32);
+        let half_n = self.half_exponent;
+        // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
+        // and sharp lobes": the sums cancel near the mirror configuration, the squares do
+        // not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
+        // `ln_complement_f64`); then the exponential in f32.
+        let mut sin2 = [0.0f64; BLOCK];
+        let mut cos2 = [1.0f64; BLOCK];
+        let mut x = [0.0f64; BLOCK];
+        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
+            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+                let big_h = *a + *b;
+                let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
+                let cos2_part = big_h.z * big_h.z;
+                let inv_len2 = 1.0 / (sin2_part + cos2_part);
+                sin2[k] = sin2_part * inv_len2;
+                cos2[k] = cos2_part * inv_len2;
+            }
+            // The log and the exp in loops of their own over the whole block: each
+            // vectorises, and the core overlaps iterations of each one's dependency chain.
+            for k in 0..BLOCK {
+                x[k] = half_n * f32_math::ln_complement_f64(sin2[k], cos2[k]);
+            }
+            for k in 0..BLOCK {
+                s[k] = lobe_exp(x[k]);
+            }
+        });
+    }
+}
+
+impl Prepared {
+    /// The f32 loop built for `isa`.
+    fn fast_for(
+        &self,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
+    }
+}
+
 impl FastBrdf for Prepared {
     fn eval_batch_f32(
         &self,
@@ -166,26 +224,45 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
-        let specular = gated(components, Component::Specular, self.specular_f32);
-        let half_n = self.half_exponent;
-        // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
-        // and sharp lobes": the sums cancel near the mirror configuration, the squares do
-        // not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
-        // `ln_complement_f64`); then the exponential in f32.
-        let mut x = [0.0f64; BLOCK];
-        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
-            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let big_h = *a + *b;
-                let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
-                let cos2_part = big_h.z * big_h.z;
-                let inv_len2 = 1.0 / (sin2_part + cos2_part);
-                let (sin2, cos2) = (sin2_part * inv_len2, cos2_part * inv_len2);
-                x[k] = half_n * f32_math::ln_complement_f64(sin2, cos2);
-            }
-            for k in 0..BLOCK {
-                s[k] = lobe_exp(x[k]);
+        self.fast_for(self.isa, wi, wo, components, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// Each variant at its defaults and at extreme exponents, for each instruction set this
+    /// CPU runs (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5,
+    /// other builds against the baseline bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        let mut worst = 0.0f64;
+        simd::for_each_isa("blinn_phong kernels", |isa| {
+            for variant in ["normalized", "approximate", "original"] {
+                for (param, value) in [
+                    ("exponent", 0.0),
+                    ("exponent", 1.0),
+                    ("exponent", 30.0),
+                    ("exponent", 1e4),
+                    ("exponent", 1e6),
+                ] {
+                    let mut params = Params::defaults(INFO.parameters);
+                    params.set("variant", ParamValue::Enum(variant));
+                    params.set(param, ParamValue::Scalar(value));
+                    let brdf = prepare_concrete(&params);
+                    let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                        brdf.fast_for(isa, wi, wo, comps, out)
+                    };
+                    let label = format!("{variant} {param} {value}");
+                    worst = worst.max(super::super::fast_block::check_kernel(
+                        &label, isa, &brdf, comps, &run,
+                    ));
+                }
             }
         });
+        eprintln!("blinn_phong baseline kernels: worst relative error {worst:e}");
     }
 }

@@ -573,29 +573,11 @@ impl FastBrdf for Prepared {
 mod tests {
     use super::*;
 
-    /// Every combination of pieces, built for each instruction set this CPU runs: the
-    /// baseline build against the f64 reference path (`Brdf::eval`, the independent scalar
-    /// form) to 1e-5 relative wherever the reference exceeds 1e-30, and every other build
-    /// against the baseline bit for bit (same operations in the same order; only the vector
-    /// width differs).
+    /// Every combination of pieces, for each instruction set this CPU runs
+    /// (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5, other builds
+    /// against the baseline bit for bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
-        let n = 1000;
-        let mut wi = Vec::with_capacity(n);
-        let mut wo = Vec::with_capacity(n);
-        for k in 0..n {
-            let x = k as f64;
-            let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(1.5), x * 0.37);
-            let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(1.5), -x * 0.91);
-            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
-            wi.push(a);
-            // Every fifth pair near the mirror direction, where the sharp lobes live.
-            wo.push(if k % 5 == 0 {
-                (DVec3::new(-a.x, -a.y, a.z) + 0.003 * b).normalize()
-            } else {
-                DVec3::new(b.x, b.y, b.z.max(1e-6))
-            });
-        }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
         let mut worst = 0.0f64;
         simd::for_each_isa("cook_torrance kernels", |isa| {
@@ -615,38 +597,12 @@ mod tests {
                                 let brdf = prepare_concrete(&params).expect("valid");
                                 let fast = &brdf.fast;
                                 let label = format!("{dist} {geom} {fres} {f0:?} {roughness}");
-                                let mut base = vec![[0.0f32; 3]; n];
-                                fast.eval_specular(Isa::BASELINE, &wi, &wo, fast.kd_pi, &mut base);
-                                if isa == Isa::BASELINE {
-                                    for k in 0..n {
-                                        let want = brdf.eval(wi[k], wo[k], comps);
-                                        for ch in 0..3 {
-                                            if want[ch] > 1e-30 {
-                                                let got = f64::from(base[k][ch]);
-                                                let rel = (got / want[ch] - 1.0).abs();
-                                                assert!(
-                                                    rel <= 1e-5,
-                                                    "{label} pair {k}: {got:e} vs {:e}",
-                                                    want[ch]
-                                                );
-                                                worst = worst.max(rel);
-                                            }
-                                        }
-                                    }
-                                    continue;
-                                }
-                                let mut other = vec![[0.0f32; 3]; n];
-                                fast.eval_specular(isa, &wi, &wo, fast.kd_pi, &mut other);
-                                for k in 0..n {
-                                    for ch in 0..3 {
-                                        assert_eq!(
-                                            base[k][ch].to_bits(),
-                                            other[k][ch].to_bits(),
-                                            "{} {label} pair {k}",
-                                            isa.name()
-                                        );
-                                    }
-                                }
+                                let run =
+                                    |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                                        fast.eval_specular(isa, wi, wo, fast.kd_pi, out)
+                                    };
+                                let w = fast_block::check_kernel(&label, isa, &brdf, comps, &run);
+                                worst = worst.max(w);
                             }
                         }
                     }

@@ -130,3 +130,75 @@ pub(crate) fn write_rows(out: &mut [[f32; 3]], diffuse: [f32; 3], spec: &[[f32; 
         ];
     }
 }
+
+/// For the models' kernel tests: direction pairs (floored at the cosine floor) from normal
+/// incidence to grazing, every fourth near the retro direction and every fourth near the
+/// mirror direction, where the sharp lobes live.
+#[cfg(test)]
+pub(crate) fn test_pairs(n: usize) -> (Vec<DVec3>, Vec<DVec3>) {
+    use std::f64::consts::FRAC_PI_2;
+    let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let x = k as f64;
+        let a = crate::geometry::from_angles((x * 0.61803).rem_euclid(FRAC_PI_2), x * 0.37);
+        let b = crate::geometry::from_angles((x * 0.41421).rem_euclid(FRAC_PI_2), -x * 0.91);
+        let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
+        wi.push(a);
+        wo.push(match k % 4 {
+            0 => (a + 0.01 * b).normalize(),
+            1 => (DVec3::new(-a.x, -a.y, a.z) + 0.003 * b).normalize(),
+            _ => DVec3::new(b.x, b.y, b.z.max(1e-6)),
+        });
+    }
+    (wi, wo)
+}
+
+/// For the models' kernel tests, one request's f32 kernel `run` built for `isa`: the baseline
+/// build against the f64 reference path (`Brdf::eval_batch`, the model's independent scalar
+/// form) to 1e-5 relative wherever the reference exceeds 1e-30; any other build against the
+/// baseline bit for bit (same operations in the same order, only the vector width differs).
+/// Returns the worst relative error of the baseline (0 for other builds).
+#[cfg(test)]
+pub(crate) fn check_kernel(
+    label: &str,
+    isa: crate::simd::Isa,
+    reference: &dyn crate::model::Brdf,
+    components: Components,
+    run: &dyn Fn(crate::simd::Isa, &[DVec3], &[DVec3], &mut [[f32; 3]]),
+) -> f64 {
+    use crate::simd::Isa;
+    let (wi, wo) = test_pairs(1000);
+    let n = wi.len();
+    let mut base = vec![[0.0f32; 3]; n];
+    run(Isa::BASELINE, &wi, &wo, &mut base);
+    if isa == Isa::BASELINE {
+        let mut want = vec![[0.0f64; 3]; n];
+        reference.eval_batch(&wi, &wo, components, &mut want);
+        let mut worst = 0.0f64;
+        for k in 0..n {
+            for ch in 0..3 {
+                let (got, want) = (f64::from(base[k][ch]), want[k][ch]);
+                assert!(got.is_finite(), "{label} pair {k}: {got}");
+                if want > 1e-30 {
+                    let rel = (got / want - 1.0).abs();
+                    assert!(rel <= 1e-5, "{label} pair {k} ch {ch}: {got:e} vs {want:e}");
+                    worst = worst.max(rel);
+                }
+            }
+        }
+        return worst;
+    }
+    let mut other = vec![[0.0f32; 3]; n];
+    run(isa, &wi, &wo, &mut other);
+    for k in 0..n {
+        for ch in 0..3 {
+            assert_eq!(
+                base[k][ch].to_bits(),
+                other[k][ch].to_bits(),
+                "{label} {} pair {k} ch {ch}",
+                isa.name()
+            );
+        }
+    }
+    0.0
+}

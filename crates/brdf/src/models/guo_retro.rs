@@ -815,33 +815,11 @@ mod tests {
         assert!(worst < 1e-13, "worst relative error {worst:e}");
     }
 
-    /// Every kernel, built for each instruction set this CPU runs: the baseline build
-    /// against the f64 reference path (`Brdf::eval`, the independent scalar form) to 1e-5
-    /// relative wherever the reference exceeds 1e-30, and every other build against the
-    /// baseline bit for bit (same operations in the same order; only the vector width differs).
+    /// Every kernel, for each instruction set this CPU runs (`fast_block::check_kernel`:
+    /// baseline against the f64 reference to 1e-5, other builds against the baseline bit for
+    /// bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
-        let n = 1000;
-        let (mut wi, mut wo) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for k in 0..n {
-            let x = k as f64;
-            let a = crate::geometry::from_angles(
-                (x * 0.61803).rem_euclid(std::f64::consts::FRAC_PI_2),
-                x * 0.37,
-            );
-            let b = crate::geometry::from_angles(
-                (x * 0.41421).rem_euclid(std::f64::consts::FRAC_PI_2),
-                -x * 0.91,
-            );
-            let a = DVec3::new(a.x, a.y, a.z.max(1e-6));
-            wi.push(a);
-            // Every fourth pair near the retro peak, every fourth near the mirror.
-            wo.push(match k % 4 {
-                0 => (a + 0.01 * b).normalize(),
-                1 => (DVec3::new(-a.x, -a.y, a.z) + 0.01 * b).normalize(),
-                _ => DVec3::new(b.x, b.y, b.z.max(1e-6)),
-            });
-        }
         let mut worst = 0.0f64;
         simd::for_each_isa("guo_retro kernels", |isa| {
             for (lobe_width, name) in [
@@ -856,53 +834,25 @@ mod tests {
                     params.set("kd", crate::params::ParamValue::Rgb([0.1, 0.2, 0.3]));
                     params.set("lobe_width", crate::params::ParamValue::Enum(name));
                     let brdf = prepare_concrete(&params, false);
-                    let p = &brdf.fast;
                     for comps in 1..8u8 {
                         let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
-                        let label = format!("{lobe_width:?} α {alpha} η {eta} {comps}");
+                        let mut set = Components::NONE;
+                        for (on, c) in [
+                            (spec, Component::Specular),
+                            (retro, Component::Retro),
+                            (diff, Component::Diffuse),
+                        ] {
+                            if on {
+                                set = set.with(c);
+                            }
+                        }
+                        let label = format!("{name} α {alpha} η {eta} {comps}");
                         let kernel = kernel(lobe_width, spec, retro, diff);
-                        let mut base = vec![[0.0f32; 3]; n];
-                        kernel(Isa::BASELINE, p, &wi, &wo, &mut base);
-                        if isa == Isa::BASELINE {
-                            let mut set = Components::NONE;
-                            for (on, c) in [
-                                (spec, Component::Specular),
-                                (retro, Component::Retro),
-                                (diff, Component::Diffuse),
-                            ] {
-                                if on {
-                                    set = set.with(c);
-                                }
-                            }
-                            for k in 0..n {
-                                let want = brdf.eval(wi[k], wo[k], set);
-                                for ch in 0..3 {
-                                    if want[ch] > 1e-30 {
-                                        let got = f64::from(base[k][ch]);
-                                        let rel = (got / want[ch] - 1.0).abs();
-                                        worst = worst.max(rel);
-                                        assert!(
-                                            rel <= 1e-5,
-                                            "{label} pair {k}: {got:e} vs {:e}",
-                                            want[ch]
-                                        );
-                                    }
-                                }
-                            }
-                            continue;
-                        }
-                        let mut other = vec![[0.0f32; 3]; n];
-                        kernel(isa, p, &wi, &wo, &mut other);
-                        for k in 0..n {
-                            for ch in 0..3 {
-                                assert_eq!(
-                                    base[k][ch].to_bits(),
-                                    other[k][ch].to_bits(),
-                                    "{} {label} pair {k}",
-                                    isa.name()
-                                );
-                            }
-                        }
+                        let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                            kernel(isa, &brdf.fast, wi, wo, out)
+                        };
+                        let w = fast_block::check_kernel(&label, isa, &brdf, set, &run);
+                        worst = worst.max(w);
                     }
                 }
             }

@@ -12,6 +12,7 @@
 use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -63,6 +64,12 @@ impl Model for Phong {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let variant = match params.choice("variant") {
             "original" => Variant::Original,
             _ => Variant::Normalized,
@@ -75,14 +82,15 @@ impl Model for Phong {
         };
         let specular = ks.map(|k| k * scale);
         let diffuse = super::lambertian(params.rgb("kd"));
-        Ok(Box::new(Prepared {
+        Prepared {
             variant,
             exponent,
             diffuse,
             specular,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -96,6 +104,8 @@ struct Prepared {
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 /// d = 1 − R(wi)·wo = |R(wi) − wo|²/2, from the components (no cancellation near the peak).
@@ -123,6 +133,7 @@ impl Prepared {
     }
 
     /// The f32 loop, monomorphised per variant so the inner loop has no variant branch.
+    #[inline(always)]
     fn fast_loop<const ORIGINAL: bool>(
         &self,
         wi: &[DVec3],
@@ -136,18 +147,24 @@ impl Prepared {
         // Per block: d, c = 1 − d, the exponent n ln c (f64: it reaches ~100, see
         // `ln_complement_f64`) and cos θi in f64 from the f64 directions (README, "f32 and
         // sharp lobes"); then the exponential and the rest in f32.
+        let mut d = [0.0f64; BLOCK];
         let mut c = [0.0f64; BLOCK];
         let mut cos_i = [1.0f32; BLOCK];
         let mut x = [0.0f64; BLOCK];
         per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
             for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let d = one_minus_cos_alpha(*a, *b);
+                d[k] = one_minus_cos_alpha(*a, *b);
                 // Exact in f64 for d ≥ 1/2, where c is the small one.
-                c[k] = 1.0 - d;
-                x[k] = n * f32_math::ln_complement_f64(d, c[k]);
+                c[k] = 1.0 - d[k];
                 if ORIGINAL {
                     cos_i[k] = a.z as f32;
                 }
+            }
+            // The log and the exp in loops of their own over the whole block (contiguous,
+            // fixed trip count): each vectorises, and the core overlaps several iterations of
+            // each one's long dependency chain.
+            for k in 0..BLOCK {
+                x[k] = n * f32_math::ln_complement_f64(d[k], c[k]);
             }
             for k in 0..BLOCK {
                 // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
@@ -195,6 +212,30 @@ impl Brdf for Prepared {
     }
 }
 
+impl Prepared {
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
+        match self.variant {
+            Variant::Normalized => self.fast_loop::<false>(wi, wo, components, out),
+            Variant::Original => self.fast_loop::<true>(wi, wo, components, out),
+        }
+    }
+}
+
+impl Prepared {
+    /// The f32 loop built for `isa`.
+    fn fast_for(
+        &self,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
+    }
+}
+
 impl FastBrdf for Prepared {
     fn eval_batch_f32(
         &self,
@@ -203,9 +244,45 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        match self.variant {
-            Variant::Normalized => self.fast_loop::<false>(wi, wo, components, out),
-            Variant::Original => self.fast_loop::<true>(wi, wo, components, out),
-        }
+        self.fast_for(self.isa, wi, wo, components, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// Each variant at its defaults and at extreme exponents, for each instruction set this
+    /// CPU runs (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5,
+    /// other builds against the baseline bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        let mut worst = 0.0f64;
+        simd::for_each_isa("phong kernels", |isa| {
+            for variant in ["normalized", "original"] {
+                for (param, value) in [
+                    ("exponent", 0.0),
+                    ("exponent", 1.0),
+                    ("exponent", 30.0),
+                    ("exponent", 1e4),
+                    ("exponent", 1e6),
+                ] {
+                    let mut params = Params::defaults(INFO.parameters);
+                    params.set("variant", ParamValue::Enum(variant));
+                    params.set(param, ParamValue::Scalar(value));
+                    let brdf = prepare_concrete(&params);
+                    let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                        brdf.fast_for(isa, wi, wo, comps, out)
+                    };
+                    let label = format!("{variant} {param} {value}");
+                    worst = worst.max(super::super::fast_block::check_kernel(
+                        &label, isa, &brdf, comps, &run,
+                    ));
+                }
+            }
+        });
+        eprintln!("phong baseline kernels: worst relative error {worst:e}");
     }
 }

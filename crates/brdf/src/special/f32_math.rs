@@ -258,16 +258,16 @@ pub fn erfcx_from_t(t: f32) -> f32 {
 }
 
 /// ln c for c = 1 − d > 0 in f64, given both d and c as formed in f64 (e.g. d = 1 − cos α
-/// from the components and c = 1 − d): ln_1p(−d) for d < ½, where c has lost the digits of
-/// ln c ≈ −d, else ln c (c is then the small one and exact). For the lobe models' exponents
-/// n·ln c, which reach ~100: an f32 logarithm's 1–2 ulp (and the rounding of d, c and n to
-/// f32) would move the lobe by up to ~2.5e-5 there, while this form's ~1e-11 relative error
-/// leaves only the f32 exponential's. Branch-free f64 (selects, bit manipulation, one
-/// division, a polynomial), so the loops calling it vectorise: 2 atanh(t), t = y/(2 + y) with
-/// y = −d or the mantissa of c in [√½, √2) minus 1, so |t| ≤ 1/3, and the series to t¹⁹
-/// (truncation ≤ (1/9)¹⁰/21 ≈ 1.4e-11 relative). The exponent of c is read into an f64 by
-/// the 2⁵² trick (no integer conversion, which AVX2 lacks for 64-bit lanes). The value for
-/// c ≤ 0 is unspecified (callers select it away).
+/// from the components and c = 1 − d): ln_1p(−d) for d < 0.29, where c has lost the relative
+/// digits of ln c ≈ −d, else ln c (c ≤ 0.71 then carries its full digits). For the lobe
+/// models' exponents n·ln c, which reach ~100: an f32 logarithm's 1–2 ulp (and the rounding
+/// of d, c and n to f32) would move the lobe by up to ~2.5e-5 there, while this form's ~1e-12
+/// relative error leaves only the f32 exponential's. Branch-free f64 (selects, bit
+/// manipulation, one division, a polynomial), so the loops calling it vectorise:
+/// 2 atanh(t), t = y/(2 + y) with y = −d or the mantissa of c in [√½, √2) minus 1, so
+/// |t| ≤ 0.1716, and the series to t¹³ (truncation ≤ t¹⁴/15 ≈ 1.3e-12 relative). The
+/// exponent of c is read into an f64 by the 2⁵² trick (no integer conversion, which AVX2
+/// lacks for 64-bit lanes). The value for c ≤ 0 is unspecified (callers select it away).
 #[inline(always)]
 pub fn ln_complement_f64(d: f64, c: f64) -> f64 {
     const TWO_52: f64 = 4_503_599_627_370_496.0;
@@ -276,19 +276,17 @@ pub fn ln_complement_f64(d: f64, c: f64) -> f64 {
     let e = f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - (TWO_52 + 1023.0);
     let big = m > std::f64::consts::SQRT_2;
     let (e, m) = if big { (e + 1.0, 0.5 * m) } else { (e, m) };
-    let near_one = d < 0.5;
+    let near_one = d < 0.29;
     let y = if near_one { -d } else { m - 1.0 };
     let e = if near_one { 0.0 } else { e };
     let t = y / (2.0 + y);
     let t2 = t * t;
     let t4 = t2 * t2;
-    let t8 = t4 * t4;
-    // Σ t²ᵏ/(2k + 1) for k = 1 … 9, in Estrin's order (a shorter dependent chain).
+    // Σ t²ᵏ/(2k + 1) for k = 1 … 6, in Estrin's order (a shorter dependent chain).
     let p12 = 1.0 / 3.0 + t2 * (1.0 / 5.0);
     let p34 = 1.0 / 7.0 + t2 * (1.0 / 9.0);
     let p56 = 1.0 / 11.0 + t2 * (1.0 / 13.0);
-    let p78 = 1.0 / 15.0 + t2 * (1.0 / 17.0);
-    let tail = t2 * ((p12 + t4 * p34) + t8 * ((p56 + t4 * p78) + t8 * (1.0 / 19.0)));
+    let tail = t2 * ((p12 + t4 * p34) + (t4 * t4) * p56);
     e * std::f64::consts::LN_2 + (2.0 * t + 2.0 * t * tail)
 }
 
