@@ -130,3 +130,15 @@ pub trait FastDistribution: Copy + Send + Sync {
     /// Λ of wi and wo from x² + y² and z of each (the pair shares its divisions).
     fn lambda_pair(&self, sin2_i: f32, z_i: f32, sin2_o: f32, z_o: f32) -> (LambdaF32, LambdaF32);
 }
+
+/// The f32 form of a per-direction shadowing term G1 of one channel (the `fast` paths of the
+/// SGD model): G1 of a block of directions at once, each given by the f64 quantity G1 depends
+/// on (θ, μ = cot θ, ...), so that the fill is a few straight-line loops.
+pub trait FastG1: Send + Sync {
+    /// The f64 quantity of a direction that G1 depends on, from x² + y² and z (z ≥ the
+    /// cosine floor).
+    fn direction_quantity(r2: f64, z: f64) -> f64;
+
+    /// G1 for each quantity of `quantity`.
+    fn fill<const N: usize>(&self, quantity: &[f64; N], g1: &mut [f32; N]);
+}

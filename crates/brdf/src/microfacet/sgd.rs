@@ -9,6 +9,8 @@
 //! normalised so that ∫ D cos θh dω = 1. Its slope density is P22(u) = D cos⁴θh with u = tan²θh.
 
 use super::{gauss_legendre, Distribution};
+use crate::models::{f32_lobe_unbias, F32_LOBE_BIAS};
+use crate::special::f32_math;
 use crate::special::gamma::{ln_upper_gamma, upper_gamma, x_pow_s_exp_minus_x};
 use std::f64::consts::PI;
 
@@ -177,5 +179,93 @@ impl Distribution for Sgd {
             return f64::INFINITY;
         }
         self.alpha * self.solve_w(u)
+    }
+}
+
+/// Below this (unbiased) exponent the f32 D is 0 (`docs/models/README.md` §3, rule 3).
+const EXP_MIN_F32: f32 = -104.0;
+
+/// The f32 form of [`Sgd`] (`fast` paths): D·e^bias from ln D + bias =
+/// ln(K/π) + bias − t − p ln t + 2 ln(1 + tan²θh), with t = α + tan²θh/α and ln(K/π) + bias − t
+/// formed in f64 (t reaches 800) and split into an exact f32 head and a tail, the rest in f32.
+/// The bias [`F32_LOBE_BIAS`] keeps D a normal f32 down to the 1e-30 that the other factors
+/// (up to ~1e24) can still lift; a model undoes it with [`SgdF32::amplitude_scale`].
+#[derive(Clone, Copy, Debug)]
+pub struct SgdF32 {
+    alpha: f64,
+    inv_alpha: f64,
+    ln_k_over_pi_biased: f64,
+    p: f32,
+}
+
+impl SgdF32 {
+    pub fn new(sgd: &Sgd) -> Self {
+        SgdF32 {
+            alpha: sgd.alpha,
+            inv_alpha: 1.0 / sgd.alpha,
+            ln_k_over_pi_biased: sgd.ln_k_over_pi + F32_LOBE_BIAS as f64,
+            p: sgd.p as f32,
+        }
+    }
+
+    /// The factor the amplitude takes: e^(−bias).
+    pub fn amplitude_scale(&self) -> f64 {
+        f32_lobe_unbias()
+    }
+
+    /// 2 ln(1 + tan²θh) = −ln cos⁴θh, from the rounded 1 + tan²θh (an absolute 1.2e-7 on
+    /// ln D); the same for every channel, so a model forms it once per pair.
+    #[inline(always)]
+    pub fn ln_sec4(tan2_theta_h: f64) -> f32 {
+        2.0 * f32_math::ln(1.0 + tan2_theta_h as f32)
+    }
+
+    /// D / [`SgdF32::amplitude_scale`], 0 once t > 800 (the reference's cut) or below e^−104.
+    #[inline(always)]
+    pub fn d(&self, tan2_theta_h: f64, ln_sec4: f32) -> f32 {
+        let tt = self.alpha + tan2_theta_h * self.inv_alpha;
+        let head64 = self.ln_k_over_pi_biased - tt;
+        let head = head64 as f32;
+        let tail = (head64 - head as f64) as f32;
+        let tt32 = tt as f32;
+        let lo = tail - self.p * f32_math::ln(tt32) + ln_sec4;
+        let hi = head.max(-150.0);
+        if tt32 <= T_MAX as f32 && hi + lo >= EXP_MIN_F32 + F32_LOBE_BIAS {
+            f32_math::exp_split(hi, lo.clamp(-64.0, 64.0))
+        } else {
+            0.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod f32_tests {
+    use super::*;
+
+    /// The f32 D against the f64 one (the reference) for α from 1e-6 to 2, p from 0 to 1.99
+    /// and tan²θh from 1e-12 to 1e6, wherever the f64 D exceeds 1e-30 and t < 799 (at the cut
+    /// the two roundings of t may disagree): ≤ 4e-6 relative, the f32 terms p·ln t and
+    /// 2 ln(1 + tan²θh) reaching ~30 at the largest tan²θh (1.9e-6 per ulp there).
+    #[test]
+    fn d_f32_matches_f64() {
+        let mut worst = 0.0f64;
+        for i in 0..=24 {
+            let alpha = 1e-6 * (2e6f64).powf(i as f64 / 24.0);
+            for p in [0.0, 0.3, 0.781093, 1.2, 1.99] {
+                let sgd = Sgd::new(alpha, p);
+                let fast = SgdF32::new(&sgd);
+                for j in 0..=600 {
+                    let t = 1e-12 * (1e18f64).powf(j as f64 / 600.0);
+                    let want = sgd.d(t);
+                    let got = f64::from(fast.d(t, SgdF32::ln_sec4(t))) * fast.amplitude_scale();
+                    if want > 1e-30 && alpha + t / alpha < 799.0 {
+                        worst = worst.max((got / want - 1.0).abs());
+                    } else if want == 0.0 {
+                        assert_eq!(got, 0.0, "α {alpha} p {p} t {t}");
+                    }
+                }
+            }
+        }
+        assert!(worst < 4e-6, "worst relative error {worst:e}");
     }
 }

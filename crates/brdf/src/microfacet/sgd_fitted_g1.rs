@@ -3,7 +3,10 @@
 //! with θ the polar angle of wi or wo. The exponent is formed in logs so that neither c nor
 //! (θ − θ0)^k is ever formed alone (c reaches 1.6e109 in the fits).
 
+use super::FastG1;
+use crate::special::f32_math;
 use glam::DVec3;
+use std::f64::consts::FRAC_PI_2;
 
 /// Cap on ln of the inner exponent: e^700 is finite in f64, and expm1 of it is ∞ (so G1 → 0).
 const LN_INNER_MAX: f64 = 700.0;
@@ -45,5 +48,369 @@ impl FittedG1 {
         }
         let ln_inner = (self.ln_c + self.k * (theta - self.theta0).ln()).min(LN_INNER_MAX);
         (1.0 - self.lambda * ln_inner.exp().exp_m1()).clamp(0.0, 1.0)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// f32 form.
+
+/// Where the fitted G1 falls below this, 1 − λ·expm1(·) has cancelled a digit: those
+/// directions take the f64 form (they are the rare near-grazing ones).
+const G1_F64_BELOW: f32 = 0.1;
+/// k from which the fitted G1 is set to 1 below u = −½ (see [`Pivot`]): there
+/// 1 − G1 ≤ 0.9·2^−k ≤ 9e-7.
+const STEEP_K: f64 = 20.0;
+
+/// The fitted G1 of one channel, expanded about a pivot angle θc: with u = (θ − θc)/(θc − θ0),
+/// c (θ − θ0)^k = E_c (1 + u)^k, E_c = c (θc − θ0)^k. θc is where G1 = 0.1 (clamped to the
+/// angles that occur), so where G1 is sensitive k·ln(1 + u) is small and an f32 ln_1p of u
+/// (θ − θc formed in f64) keeps the f64 digits of k (θ − θ0) that a sharp fit (large k) needs;
+/// above θc G1 < 0.1 and the f64 form is used.
+#[derive(Clone, Copy, Debug)]
+struct Pivot {
+    active: bool,
+    steep: bool,
+    theta_c: f64,
+    theta0: f64,
+    inv_w: f32,
+    /// ln E_c as an f32 head (in [−60, 88]: below, G1 = 1 to f32) and tail.
+    ln_e_c_hi: f32,
+    ln_e_c_lo: f32,
+    k: f32,
+    lambda: f32,
+}
+
+impl Pivot {
+    fn new(g: &FittedG1) -> Pivot {
+        let mut pivot = Pivot {
+            active: g.active,
+            steep: g.k >= STEEP_K,
+            theta_c: FRAC_PI_2,
+            theta0: g.theta0,
+            inv_w: 0.0,
+            ln_e_c_hi: -60.0,
+            ln_e_c_lo: 0.0,
+            k: g.k as f32,
+            lambda: g.lambda as f32,
+        };
+        if g.active {
+            // G1 = 0.1 ⇔ c (θ − θ0)^k = ln(1 + 0.9/λ).
+            let ln_target = (0.9 / g.lambda).ln_1p().ln();
+            let theta_star = g.theta0 + ((ln_target - g.ln_c) / g.k).exp();
+            let theta_c = theta_star.clamp(g.theta0.max(0.0), FRAC_PI_2);
+            let w = theta_c - g.theta0;
+            pivot.theta_c = theta_c;
+            pivot.inv_w = (1.0 / w).min(f32::MAX as f64) as f32;
+            let ln_e_c = (g.ln_c + g.k * w.ln()).clamp(-60.0, 88.0);
+            pivot.ln_e_c_hi = ln_e_c as f32;
+            pivot.ln_e_c_lo = (ln_e_c - pivot.ln_e_c_hi as f64) as f32;
+        }
+        pivot
+    }
+}
+
+/// Intervals of [`G1Table32`].
+const G1_TABLE_INTERVALS: usize = 1024;
+/// G1 below 1 − this is tabulated; closer to 1 it is set to 1.
+const G1_TABLE_EPS: f64 = 1e-9;
+/// A table is used only if it holds G1 to this relative error at its interval midpoints.
+const G1_TABLE_TOL: f64 = 2e-7;
+/// 1.5·2^52: adding and subtracting it rounds an f64 of magnitude < 2^51 to an integer.
+const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
+
+/// The fitted G1 of a steep channel (k ≥ [`STEEP_K`]) as a cubic Hermite table in θ over
+/// [θ_lo, θc], where it falls from 1 − [`G1_TABLE_EPS`] to 0.1: in y = k ln(1 + u) that is
+/// y ∈ [ln(ε/0.9)-ish, 0] whatever k is, so a fixed node count holds it (checked when
+/// built). The position is formed in f64 from θ (a sharp fit needs θ's f64 digits).
+#[derive(Clone, Debug)]
+struct G1Table32 {
+    theta_lo: f64,
+    inv_h: f64,
+    /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
+    coeffs: Vec<[f32; 4]>,
+}
+
+impl G1Table32 {
+    /// None where the table would not hold G1 to [`G1_TABLE_TOL`] (the analytic f32 form is
+    /// used then).
+    fn new(g: &FittedG1, pivot: &Pivot) -> Option<G1Table32> {
+        if !g.active || !pivot.steep {
+            return None;
+        }
+        let (theta0, theta_c, k) = (g.theta0, pivot.theta_c, g.k);
+        let w = theta_c - theta0;
+        // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
+        let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
+        let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / k).exp()).max(theta0 + 0.01 * w);
+        if theta_lo.is_nan() || theta_lo >= theta_c || w.is_nan() || w <= 0.0 {
+            return None;
+        }
+        let n = G1_TABLE_INTERVALS;
+        let h = (theta_c - theta_lo) / n as f64;
+        let g1 = |theta: f64| -> (f64, f64) {
+            // G1 and dG1/dθ (unclamped: inside the window G1 ∈ [0.1, 1]).
+            let ln_e = g.ln_c + k * (theta - theta0).ln();
+            let e = ln_e.exp();
+            (
+                1.0 - g.lambda * e.exp_m1(),
+                -g.lambda * e.exp() * e * k / (theta - theta0),
+            )
+        };
+        let nodes: Vec<(f64, f64)> = (0..=n).map(|i| g1(theta_lo + i as f64 * h)).collect();
+        let mut coeffs = Vec::with_capacity(n);
+        for i in 0..n {
+            let (y0, s0) = nodes[i];
+            let (y1, s1) = nodes[i + 1];
+            let (d0, d1) = (s0 * h, s1 * h);
+            let c = [
+                y0,
+                d0,
+                3.0 * (y1 - y0) - 2.0 * d0 - d1,
+                2.0 * (y0 - y1) + d0 + d1,
+            ];
+            let c32 = c.map(|v| v as f32);
+            for tau in [0.25f32, 0.5, 0.75] {
+                let want = g.g1(theta_lo + (i as f64 + tau as f64) * h);
+                let got = c32[0] + tau * (c32[1] + tau * (c32[2] + tau * c32[3]));
+                let err = ((got as f64 - want) / want).abs();
+                if err.is_nan() || err > G1_TABLE_TOL {
+                    return None;
+                }
+            }
+            coeffs.push(c32);
+        }
+        Some(G1Table32 {
+            theta_lo,
+            inv_h: 1.0 / h,
+            coeffs,
+        })
+    }
+}
+
+/// tan(π/8): above it atan(v) is taken as π/4 + atan((v − 1)/(v + 1)).
+const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+/// atan(v) = v + v s P(s), s = v² ≤ tan²(π/8): least-squares fit of this crate on Chebyshev
+/// nodes against 40-digit mpmath atan; relative error of the whole form 2.1e-16.
+const ATAN_P: [f64; 10] = [
+    -0.333_333_333_333_332_5,
+    0.199_999_999_999_012_75,
+    -0.142_857_142_665_395_06,
+    0.111_111_096_629_002_68,
+    -0.090_908_533_441_293_42,
+    0.076_910_683_614_072_45,
+    -0.066_497_438_823_666_85,
+    0.057_370_806_292_899_06,
+    -0.044_856_558_466_269_89,
+    0.022_780_530_526_983_894,
+];
+
+/// atan2(y, x) for y ≥ 0, x > 0 in f64 without a libm call (one division, selects), so the
+/// direction loop vectorises; within a few 1e-16 of atan2.
+#[inline(always)]
+fn atan2_first_quadrant(y: f64, x: f64) -> f64 {
+    let swap = y > x;
+    let (n, d) = if swap { (x, y) } else { (y, x) };
+    let big = n > TAN_PI_8 * d;
+    let v = if big { n - d } else { n } / if big { n + d } else { d };
+    let s = v * v;
+    let mut poly = ATAN_P[9];
+    for c in ATAN_P[..9].iter().rev() {
+        poly = poly * s + c;
+    }
+    let a = v
+        + v * s * poly
+        + if big {
+            std::f64::consts::FRAC_PI_4
+        } else {
+            0.0
+        };
+    if swap {
+        FRAC_PI_2 - a
+    } else {
+        a
+    }
+}
+
+/// The f32 form of [`FittedG1`] (`fast` paths): about a pivot angle (the f32 form's own
+/// expansion, see [`Pivot`]), as a table for steep fits, and the f64 form for the rare
+/// directions where G1 < 0.1 (there 1 − λ·expm1(·) has cancelled digits in f32).
+#[derive(Clone, Debug)]
+pub struct FittedG1F32 {
+    fitted: FittedG1,
+    pivot: Pivot,
+    table: Option<G1Table32>,
+}
+
+impl FittedG1F32 {
+    pub fn new(g: &FittedG1) -> Self {
+        let pivot = Pivot::new(g);
+        FittedG1F32 {
+            fitted: *g,
+            table: G1Table32::new(g, &pivot),
+            pivot,
+        }
+    }
+}
+
+impl FastG1 for FittedG1F32 {
+    /// θ = atan2(√(x² + y²), z) (the reference's form).
+    #[inline(always)]
+    fn direction_quantity(r2: f64, z: f64) -> f64 {
+        atan2_first_quadrant(r2.sqrt(), z)
+    }
+
+    #[inline(always)]
+    fn fill<const N: usize>(&self, a: &[f64; N], g: &mut [f32; N]) {
+        let pivot = &self.pivot;
+        if !pivot.active {
+            g.fill(1.0);
+            return;
+        }
+        if let Some(table) = &self.table {
+            fitted_table(pivot, table, a, g);
+        } else if pivot.steep {
+            fitted_loop::<true, N>(pivot, a, g);
+        } else {
+            fitted_loop::<false, N>(pivot, a, g);
+        }
+        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot.
+        for (gj, theta) in g.iter_mut().zip(a) {
+            if *gj < 0.0 {
+                *gj = self.fitted.g1(*theta) as f32;
+            }
+        }
+    }
+}
+
+/// The tabulated fitted G1 of a steep channel, or −1 where the f64 form must be used (above
+/// θc, where G1 < 0.1).
+#[inline(always)]
+fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: &mut [f32; N]) {
+    let last = table.coeffs.len() - 1;
+    let last_f = last as f64;
+    let mut idx = [0u32; N];
+    let mut tau = [0.0f32; N];
+    // Vectorised: node and τ in f64, floor as round(pos − ½) (at an exact node either
+    // neighbour interval gives the same value).
+    for ((ij, tj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(a) {
+        let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
+        let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
+        let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
+        let node_int = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC_F64.to_bits() as i64);
+        *ij = node_int.clamp(0, last as i64) as u32;
+        *tj = (pos - node) as f32;
+    }
+    // Scalar: the look-up.
+    for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
+        let c = table.coeffs[(ij as usize).min(last)];
+        *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
+    }
+    // Vectorised: 1 below the window, the f64 form above θc.
+    for (gj, &theta) in g.iter_mut().zip(a) {
+        let one = theta <= table.theta_lo;
+        let f64_form = theta > pv.theta_c || gj.is_nan() || *gj < G1_F64_BELOW;
+        *gj = if one {
+            1.0
+        } else if f64_form {
+            -1.0
+        } else {
+            gj.min(1.0)
+        };
+    }
+}
+
+/// The f32 fitted G1 about the pivot, or −1 where the f64 form must be used. STEEP: k ≥
+/// [`STEEP_K`], G1 = 1 below u = −½ (else ln(1 + u) from θ − θ0 there, small k needing its
+/// relative digits as θ → θ0).
+#[inline(always)]
+fn fitted_loop<const STEEP: bool, const N: usize>(pv: &Pivot, a: &[f64; N], g: &mut [f32; N]) {
+    for (gj, &theta) in g.iter_mut().zip(a) {
+        let d1 = (theta - pv.theta_c) as f32;
+        let u = d1 * pv.inv_w;
+        let ln_1pu = if STEEP {
+            f32_math::ln_1p(u.max(-0.5))
+        } else {
+            let d0 = (theta - pv.theta0) as f32;
+            let far = f32_math::ln((d0 * pv.inv_w).max(f32::MIN_POSITIVE));
+            if u >= -0.5 {
+                f32_math::ln_1p(u.min(0.5))
+            } else {
+                far
+            }
+        };
+        // E = E_c (1 + u)^k, kept ≥ e^−60 (normal f32s only: subnormals are slow, and
+        // λ·e^−60 is invisible next to 1).
+        let hi = pv.ln_e_c_hi;
+        let lo = (pv.ln_e_c_lo + pv.k * ln_1pu).clamp(-60.0 - hi, 88.0 - hi);
+        let inner = f32_math::exp_split(hi, lo);
+        let g32 = 1.0 - pv.lambda * f32_math::exp_m1(inner);
+        let one = theta <= pv.theta0 || (STEEP && u < -0.5);
+        let f64_form = d1 > 0.0 || g32.is_nan() || g32 < G1_F64_BELOW;
+        *gj = if one {
+            1.0
+        } else if f64_form {
+            -1.0
+        } else {
+            g32.min(1.0)
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atan2_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=100_000 {
+            let theta = FRAC_PI_2 * i as f64 / 100_000.0;
+            let (y, x) = (theta.sin(), theta.cos().max(1e-6));
+            let want = y.atan2(x);
+            worst = worst.max((atan2_first_quadrant(y, x) - want).abs());
+        }
+        assert!(worst < 1e-15, "atan2 abs error {worst:e}");
+    }
+
+    /// The f32 form against the f64 one (the reference) over θ from 0 to 90° at fine steps
+    /// near θ0, for gentle, published (k ≈ 24) and very steep (table) fits, θ0 at both signs,
+    /// λ from 1e-2 to 1e8 and c from 1e-7 to 1e130: ≤ 1e-6 relative.
+    #[test]
+    fn f32_matches_f64() {
+        let mut worst = 0.0f64;
+        for (lambda, c, k, theta0) in [
+            (2.7548, 9.46481e-08, 23.8811, -0.303345),
+            (2.7548, 9.46481e-08, 0.5, -0.303345),
+            (2.7548, 9.46481e-08, 900.0, 0.2),
+            (1e8, 4.69e130, 53.4, -0.38),
+            (0.0079, 9.5e19, 0.24, 1.4),
+            (3.5, 3.7e10, 0.106, -0.16),
+            (1e-2, 1.0, 3.0, 0.0),
+        ] {
+            let f64_form = FittedG1::new(lambda, c, k, theta0);
+            let fast = FittedG1F32::new(&f64_form);
+            const N: usize = 128;
+            for chunk in 0..200 {
+                let theta: [f64; N] = std::array::from_fn(|j| {
+                    let i = (chunk * N + j) as f64 / (200 * N) as f64;
+                    FRAC_PI_2 * i
+                });
+                let mut g = [0.0f32; N];
+                fast.fill(&theta, &mut g);
+                for (t, got) in theta.iter().zip(g) {
+                    let want = f64_form.g1(*t);
+                    if want > 1e-30 {
+                        worst = worst.max((f64::from(got) / want - 1.0).abs());
+                    } else {
+                        assert!(got <= 1e-30, "θ {t}: {got} vs {want}");
+                    }
+                }
+            }
+            // The direction quantity is θ.
+            let w = DVec3::new(0.6, 0.0, 0.8);
+            let theta = FittedG1F32::direction_quantity(w.x * w.x + w.y * w.y, w.z);
+            assert!((theta - FittedG1::theta_of(w)).abs() < 1e-15);
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
     }
 }

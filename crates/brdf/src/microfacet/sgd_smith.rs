@@ -13,7 +13,8 @@
 //! a piecewise Chebyshev interpolant per request and channel, built from the same quadrature
 //! and checked against it (measured ≤ 2e-14 relative in G1; the contract is 1e-11).
 
-use super::{gauss_legendre, sgd::Sgd};
+use super::{gauss_legendre, sgd::Sgd, FastG1};
+use crate::special::f32_math;
 use glam::DVec3;
 use std::sync::OnceLock;
 
@@ -243,23 +244,56 @@ pub struct MTable {
     pub coeffs: Vec<[f32; 4]>,
 }
 
-impl MTable {
-    /// G1 = μ/(μ + M(μ)) from the table, in f32.
-    #[inline]
-    pub fn g1(&self, mu: f32) -> f32 {
-        let q = (mu * self.inv_alpha).asinh();
-        let pos = (q * self.inv_h).max(0.0);
-        let last = (self.coeffs.len() - 1) as f32;
-        let idx_f = pos.floor().min(last);
-        let tau = pos - idx_f;
-        let c = self.coeffs[idx_f as usize];
-        let m = c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
-        let m = if q < self.q_max { m.max(0.0) } else { 0.0 };
-        let g = mu / (mu + m);
-        if mu.is_finite() {
-            g
-        } else {
-            1.0
+/// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+impl FastG1 for MTable {
+    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0).
+    #[inline(always)]
+    fn direction_quantity(r2: f64, z: f64) -> f64 {
+        z / r2.sqrt()
+    }
+
+    #[inline(always)]
+    /// G1 = μ/(μ + M(μ)) with M from the table.
+    fn fill<const N: usize>(&self, a: &[f64; N], g: &mut [f32; N]) {
+        let table = self;
+        let last = table.coeffs.len() - 1;
+        let last_f = last as f32;
+        let mut idx = [0u32; N];
+        let mut tau = [0.0f32; N];
+        let mut inside = [0.0f32; N];
+        // Vectorised: the node position, floor(pos) as round(pos − ½) by the rounding trick
+        // (at an exact node either neighbour interval gives the same spline value).
+        for (((ij, tj), inj), &mu64) in idx
+            .iter_mut()
+            .zip(tau.iter_mut())
+            .zip(inside.iter_mut())
+            .zip(a)
+        {
+            let x = mu64 as f32 * table.inv_alpha;
+            // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
+            // below the node spacing.
+            let q = f32_math::ln(x + (x * x + 1.0).sqrt());
+            let pos = (q * table.inv_h).clamp(0.0, last_f);
+            let shifted = (pos - 0.5) + ROUND_MAGIC;
+            let node = (shifted - ROUND_MAGIC).max(0.0);
+            let node_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+            *ij = node_int.clamp(0, last as i32) as u32;
+            *tj = pos - node;
+            *inj = if q < table.q_max { 1.0 } else { 0.0 };
+        }
+        // Scalar: the look-up.
+        for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
+            let c = table.coeffs[(ij as usize).min(last)];
+            *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
+        }
+        // Vectorised: G1 = μ/(μ + M); M = 0 beyond the table (M/μ < e^−745 there).
+        for ((gj, &mu64), &inj) in g.iter_mut().zip(a).zip(&inside) {
+            let mu = mu64 as f32;
+            let m = if inj > 0.0 { gj.max(0.0) } else { 0.0 };
+            let g1 = mu / (mu + m);
+            *gj = if mu.is_finite() { g1 } else { 1.0 };
         }
     }
 }
@@ -455,4 +489,50 @@ fn clenshaw(c: &[f64; CHEB_NODES], tau: f64) -> f64 {
         b1 = b0;
     }
     tau * b1 - b2 + c[0]
+}
+
+#[cfg(test)]
+mod f32_tests {
+    use super::*;
+
+    /// The f32 table form of G1 against the direct f64 quadrature (the reference), for α
+    /// from 1e-6 to 2 and p from 0 to 1.99, μ = cot θ from the cosine floor (θ = 90° − 1e-6)
+    /// to the normal (μ = ∞): ≤ 2e-6 relative.
+    #[test]
+    fn table_g1_matches_quadrature() {
+        let mut worst = 0.0f64;
+        for (alpha, p) in [
+            (1e-6, 0.0),
+            (1e-3, 1.99),
+            (0.127954, 0.781093),
+            (0.7, 0.3),
+            (2.0, 1.0),
+        ] {
+            let smith = SgdSmith::new(&Sgd::new(alpha, p));
+            let table = smith.table();
+            const N: usize = 64;
+            for chunk in 0..8 {
+                let mu: [f64; N] = std::array::from_fn(|j| {
+                    let i = (chunk * N + j) as f64 / (8 * N - 1) as f64;
+                    if i >= 1.0 {
+                        f64::INFINITY
+                    } else {
+                        // θ from 90° − 1e-6 rad towards 0, geometric in 90° − θ.
+                        let theta = std::f64::consts::FRAC_PI_2 - 1e-6 * (1.5e6f64).powf(i);
+                        1.0 / theta.max(1e-300).tan()
+                    }
+                });
+                let mut g = [0.0f32; N];
+                table.fill(&mu, &mut g);
+                for (m, got) in mu.iter().zip(g) {
+                    let want = smith.g1_mu(*m);
+                    worst = worst.max((f64::from(got) / want - 1.0).abs());
+                }
+            }
+            let w = DVec3::new(0.6, 0.0, 0.8);
+            let mu = MTable::direction_quantity(w.x * w.x + w.y * w.y, w.z);
+            assert!((mu - mu_of(w)).abs() < 1e-15);
+        }
+        assert!(worst < 2e-6, "worst relative error {worst:e}");
+    }
 }

@@ -15,17 +15,15 @@
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
 use super::fast_block::{self, BLOCK};
-use super::F32_LOBE_BIAS;
 use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
-use crate::microfacet::sgd::Sgd;
-use crate::microfacet::sgd_fitted_g1::FittedG1;
+use crate::microfacet::sgd::{Sgd, SgdF32};
+use crate::microfacet::sgd_fitted_g1::{FittedG1, FittedG1F32};
 use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
-use crate::microfacet::{Distribution, HalfVector};
+use crate::microfacet::{Distribution, FastG1, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
 use crate::simd::{self, Isa};
-use crate::special::f32_math;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
@@ -373,162 +371,17 @@ impl Brdf for Prepared {
 // only where it forms a difference: F, the D exponent, θ − θ0); (3) the rows. The variant is a
 // type parameter and the fitted G1's branch a const generic, chosen outside the loops.
 
-/// Below this exponent the f32 D is 0 (`docs/models/README.md` §3, rule 3).
-const EXP_MIN_F32: f32 = -104.0;
-/// D = 0 once t > 800 (the reference's cut).
-const T_MAX_F32: f32 = 800.0;
-/// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
-const ROUND_MAGIC: f32 = 12_582_912.0;
-/// Where the fitted G1 falls below this, 1 − λ·expm1(·) has cancelled a digit: those
-/// directions take the f64 form (they are the rare near-grazing ones).
-const G1_F64_BELOW: f32 = 0.1;
-/// k from which the fitted G1 is set to 1 below u = −½ (see [`Pivot`]): there
-/// 1 − G1 ≤ 0.9·2^−k ≤ 9e-7.
-const STEEP_K: f64 = 20.0;
-
-/// The fitted G1 of one channel, expanded about a pivot angle θc: with u = (θ − θc)/(θc − θ0),
-/// c (θ − θ0)^k = E_c (1 + u)^k, E_c = c (θc − θ0)^k. θc is where G1 = 0.1 (clamped to the
-/// angles that occur), so where G1 is sensitive k·ln(1 + u) is small and an f32 ln_1p of u
-/// (θ − θc formed in f64) keeps the f64 digits of k (θ − θ0) that a sharp fit (large k) needs;
-/// above θc G1 < 0.1 and the f64 form is used.
-#[derive(Clone, Copy, Debug)]
-struct Pivot {
-    active: bool,
-    steep: bool,
-    theta_c: f64,
-    theta0: f64,
-    inv_w: f32,
-    /// ln E_c as an f32 head (in [−60, 88]: below, G1 = 1 to f32) and tail.
-    ln_e_c_hi: f32,
-    ln_e_c_lo: f32,
-    k: f32,
-    lambda: f32,
-}
-
-impl Pivot {
-    fn new(g: &FittedG1) -> Pivot {
-        let mut pivot = Pivot {
-            active: g.active,
-            steep: g.k >= STEEP_K,
-            theta_c: FRAC_PI_2,
-            theta0: g.theta0,
-            inv_w: 0.0,
-            ln_e_c_hi: -60.0,
-            ln_e_c_lo: 0.0,
-            k: g.k as f32,
-            lambda: g.lambda as f32,
-        };
-        if g.active {
-            // G1 = 0.1 ⇔ c (θ − θ0)^k = ln(1 + 0.9/λ).
-            let ln_target = (0.9 / g.lambda).ln_1p().ln();
-            let theta_star = g.theta0 + ((ln_target - g.ln_c) / g.k).exp();
-            let theta_c = theta_star.clamp(g.theta0.max(0.0), FRAC_PI_2);
-            let w = theta_c - g.theta0;
-            pivot.theta_c = theta_c;
-            pivot.inv_w = (1.0 / w).min(f32::MAX as f64) as f32;
-            let ln_e_c = (g.ln_c + g.k * w.ln()).clamp(-60.0, 88.0);
-            pivot.ln_e_c_hi = ln_e_c as f32;
-            pivot.ln_e_c_lo = (ln_e_c - pivot.ln_e_c_hi as f64) as f32;
-        }
-        pivot
-    }
-}
-
-/// Intervals of [`G1Table32`].
-const G1_TABLE_INTERVALS: usize = 1024;
-/// G1 below 1 − this is tabulated; closer to 1 it is set to 1.
-const G1_TABLE_EPS: f64 = 1e-9;
-/// A table is used only if it holds G1 to this relative error at its interval midpoints.
-const G1_TABLE_TOL: f64 = 2e-7;
-/// 1.5·2^52: adding and subtracting it rounds an f64 of magnitude < 2^51 to an integer.
-const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
-
-/// The fitted G1 of a steep channel (k ≥ [`STEEP_K`]) as a cubic Hermite table in θ over
-/// [θ_lo, θc], where it falls from 1 − [`G1_TABLE_EPS`] to 0.1: in y = k ln(1 + u) that is
-/// y ∈ [ln(ε/0.9)-ish, 0] whatever k is, so a fixed node count holds it (checked when
-/// built). The position is formed in f64 from θ (a sharp fit needs θ's f64 digits).
-#[derive(Clone, Debug)]
-struct G1Table32 {
-    theta_lo: f64,
-    inv_h: f64,
-    /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
-    coeffs: Vec<[f32; 4]>,
-}
-
-impl G1Table32 {
-    /// None where the table would not hold G1 to [`G1_TABLE_TOL`] (the analytic f32 form is
-    /// used then).
-    fn new(g: &FittedG1, pivot: &Pivot) -> Option<G1Table32> {
-        if !g.active || !pivot.steep {
-            return None;
-        }
-        let (theta0, theta_c, k) = (g.theta0, pivot.theta_c, g.k);
-        let w = theta_c - theta0;
-        // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
-        let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
-        let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / k).exp()).max(theta0 + 0.01 * w);
-        if theta_lo.is_nan() || theta_lo >= theta_c || w.is_nan() || w <= 0.0 {
-            return None;
-        }
-        let n = G1_TABLE_INTERVALS;
-        let h = (theta_c - theta_lo) / n as f64;
-        let g1 = |theta: f64| -> (f64, f64) {
-            // G1 and dG1/dθ (unclamped: inside the window G1 ∈ [0.1, 1]).
-            let ln_e = g.ln_c + k * (theta - theta0).ln();
-            let e = ln_e.exp();
-            (
-                1.0 - g.lambda * e.exp_m1(),
-                -g.lambda * e.exp() * e * k / (theta - theta0),
-            )
-        };
-        let nodes: Vec<(f64, f64)> = (0..=n).map(|i| g1(theta_lo + i as f64 * h)).collect();
-        let mut coeffs = Vec::with_capacity(n);
-        for i in 0..n {
-            let (y0, s0) = nodes[i];
-            let (y1, s1) = nodes[i + 1];
-            let (d0, d1) = (s0 * h, s1 * h);
-            let c = [
-                y0,
-                d0,
-                3.0 * (y1 - y0) - 2.0 * d0 - d1,
-                2.0 * (y0 - y1) + d0 + d1,
-            ];
-            let c32 = c.map(|v| v as f32);
-            for tau in [0.25f32, 0.5, 0.75] {
-                let want = g.g1(theta_lo + (i as f64 + tau as f64) * h);
-                let got = c32[0] + tau * (c32[1] + tau * (c32[2] + tau * c32[3]));
-                let err = ((got as f64 - want) / want).abs();
-                if err.is_nan() || err > G1_TABLE_TOL {
-                    return None;
-                }
-            }
-            coeffs.push(c32);
-        }
-        Some(G1Table32 {
-            theta_lo,
-            inv_h: 1.0 / h,
-            coeffs,
-        })
-    }
-}
-
 /// Per-channel constants of the fast path, built in f64 once per request.
 struct FastTables {
     diffuse: [f32; 3],
-    /// ρs·e^−bias: D is formed as e^(ln D + [`F32_LOBE_BIAS`]), so it stays a normal f32
-    /// down to the 1e-30 that the other factors (up to ~1e24) can still lift.
+    /// ρs times the SGD's amplitude scale (its D is evaluated biased).
     rho_s: [f32; 3],
-    alpha: [f64; 3],
-    inv_alpha: [f64; 3],
-    ln_k_over_pi: [f64; 3],
-    p: [f32; 3],
+    sgd: [SgdF32; 3],
     fresnel: [BagherFresnel; 3],
-    fitted: [FittedG1; 3],
-    pivots: [Pivot; 3],
-    /// Tabulated fitted G1 of the steep channels (`shadowing = fitted`).
-    g1_tables: [Option<G1Table32>; 3],
-    /// Smith G1 tables (built only for `shadowing = smith`).
-    m_tables: Option<[MTable; 3]>,
+    /// The f32 G1 of each channel: fitted (`shadowing = fitted`) or the exact Smith G1 from
+    /// its M table (`shadowing = smith`); only the one asked for is built.
+    fitted_g1: Option<[FittedG1F32; 3]>,
+    smith_g1: Option<[MTable; 3]>,
     /// The instruction set the loops run with, chosen once here.
     isa: Isa,
 }
@@ -536,21 +389,17 @@ struct FastTables {
 impl FastTables {
     fn new(p: &Prepared) -> Self {
         let ch = &p.channels;
+        let sgd = ch.map(|c| SgdF32::new(&c.sgd));
         FastTables {
             diffuse: p.diffuse.map(|v| v as f32),
-            rho_s: ch.map(|c| (c.rho_s * super::f32_lobe_unbias()) as f32),
-            alpha: ch.map(|c| c.sgd.alpha),
-            inv_alpha: ch.map(|c| 1.0 / c.sgd.alpha),
-            ln_k_over_pi: ch.map(|c| c.sgd.ln_k_over_pi()),
-            p: ch.map(|c| c.sgd.p as f32),
+            rho_s: std::array::from_fn(|i| (ch[i].rho_s * sgd[i].amplitude_scale()) as f32),
+            sgd,
             fresnel: ch.map(|c| c.fresnel),
-            fitted: ch.map(|c| c.fitted),
-            pivots: ch.map(|c| Pivot::new(&c.fitted)),
-            g1_tables: std::array::from_fn(|i| match p.shadowing {
-                Shadowing::Fitted => G1Table32::new(&ch[i].fitted, &Pivot::new(&ch[i].fitted)),
+            fitted_g1: match p.shadowing {
+                Shadowing::Fitted => Some(std::array::from_fn(|i| FittedG1F32::new(&ch[i].fitted))),
                 Shadowing::Smith => None,
-            }),
-            m_tables: match p.shadowing {
+            },
+            smith_g1: match p.shadowing {
                 Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
                 Shadowing::Fitted => None,
             },
@@ -575,224 +424,11 @@ struct Block {
     spec: [[f32; BLOCK]; 3],
 }
 
-/// The G1 flavour of the fast loop, chosen once outside it (monomorphised).
-trait FastShadow {
-    /// The f64 quantity of a direction that G1 depends on (θ or μ), from x² + y² and z.
-    fn direction_quantity(r2: f64, z: f64) -> f64;
-    /// G1 of one channel for each quantity of a block.
-    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]);
-}
-
-struct FastFitted;
-struct FastSmith;
-
-/// tan(π/8): above it atan(v) is taken as π/4 + atan((v − 1)/(v + 1)).
-const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
-/// atan(v) = v + v s P(s), s = v² ≤ tan²(π/8): least-squares fit of this crate on Chebyshev
-/// nodes against 40-digit mpmath atan; relative error of the whole form 2.1e-16.
-const ATAN_P: [f64; 10] = [
-    -0.333_333_333_333_332_5,
-    0.199_999_999_999_012_75,
-    -0.142_857_142_665_395_06,
-    0.111_111_096_629_002_68,
-    -0.090_908_533_441_293_42,
-    0.076_910_683_614_072_45,
-    -0.066_497_438_823_666_85,
-    0.057_370_806_292_899_06,
-    -0.044_856_558_466_269_89,
-    0.022_780_530_526_983_894,
-];
-
-/// atan2(y, x) for y ≥ 0, x > 0 in f64 without a libm call (one division, selects), so the
-/// direction loop vectorises; within a few 1e-16 of atan2.
-#[inline(always)]
-fn atan2_first_quadrant(y: f64, x: f64) -> f64 {
-    let swap = y > x;
-    let (n, d) = if swap { (x, y) } else { (y, x) };
-    let big = n > TAN_PI_8 * d;
-    let v = if big { n - d } else { n } / if big { n + d } else { d };
-    let s = v * v;
-    let mut poly = ATAN_P[9];
-    for c in ATAN_P[..9].iter().rev() {
-        poly = poly * s + c;
-    }
-    let a = v
-        + v * s * poly
-        + if big {
-            std::f64::consts::FRAC_PI_4
-        } else {
-            0.0
-        };
-    if swap {
-        FRAC_PI_2 - a
-    } else {
-        a
-    }
-}
-
-impl FastShadow for FastFitted {
-    /// θ = atan2(√(x² + y²), z) (the reference's form; z ≥ the cosine floor).
-    #[inline(always)]
-    fn direction_quantity(r2: f64, z: f64) -> f64 {
-        atan2_first_quadrant(r2.sqrt(), z)
-    }
-
-    #[inline(always)]
-    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
-        let pivot = &t.pivots[ch];
-        if !pivot.active {
-            g.fill(1.0);
-            return;
-        }
-        if let Some(table) = &t.g1_tables[ch] {
-            fitted_table(pivot, table, a, g);
-        } else if pivot.steep {
-            fitted_loop::<true>(pivot, a, g);
-        } else {
-            fitted_loop::<false>(pivot, a, g);
-        }
-        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot.
-        let fitted = &t.fitted[ch];
-        for (gj, theta) in g.iter_mut().zip(a) {
-            if *gj < 0.0 {
-                *gj = fitted.g1(*theta) as f32;
-            }
-        }
-    }
-}
-
-/// The tabulated fitted G1 of a steep channel, or −1 where the f64 form must be used (above
-/// θc, where G1 < 0.1).
-#[inline(always)]
-fn fitted_table(pv: &Pivot, table: &G1Table32, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
-    let last = table.coeffs.len() - 1;
-    let last_f = last as f64;
-    let mut idx = [0u32; 2 * BLOCK];
-    let mut tau = [0.0f32; 2 * BLOCK];
-    // Vectorised: node and τ in f64, floor as round(pos − ½) (at an exact node either
-    // neighbour interval gives the same value).
-    for ((ij, tj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(a) {
-        let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
-        let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
-        let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
-        let node_int = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC_F64.to_bits() as i64);
-        *ij = node_int.clamp(0, last as i64) as u32;
-        *tj = (pos - node) as f32;
-    }
-    // Scalar: the look-up.
-    for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
-        let c = table.coeffs[(ij as usize).min(last)];
-        *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
-    }
-    // Vectorised: 1 below the window, the f64 form above θc.
-    for (gj, &theta) in g.iter_mut().zip(a) {
-        let one = theta <= table.theta_lo;
-        let f64_form = theta > pv.theta_c || gj.is_nan() || *gj < G1_F64_BELOW;
-        *gj = if one {
-            1.0
-        } else if f64_form {
-            -1.0
-        } else {
-            gj.min(1.0)
-        };
-    }
-}
-
-/// The f32 fitted G1 about the pivot, or −1 where the f64 form must be used. STEEP: k ≥
-/// [`STEEP_K`], G1 = 1 below u = −½ (else ln(1 + u) from θ − θ0 there, small k needing its
-/// relative digits as θ → θ0).
-#[inline(always)]
-fn fitted_loop<const STEEP: bool>(pv: &Pivot, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
-    for (gj, &theta) in g.iter_mut().zip(a) {
-        let d1 = (theta - pv.theta_c) as f32;
-        let u = d1 * pv.inv_w;
-        let ln_1pu = if STEEP {
-            f32_math::ln_1p(u.max(-0.5))
-        } else {
-            let d0 = (theta - pv.theta0) as f32;
-            let far = f32_math::ln((d0 * pv.inv_w).max(f32::MIN_POSITIVE));
-            if u >= -0.5 {
-                f32_math::ln_1p(u.min(0.5))
-            } else {
-                far
-            }
-        };
-        // E = E_c (1 + u)^k, kept ≥ e^−60 (normal f32s only: subnormals are slow, and
-        // λ·e^−60 is invisible next to 1).
-        let hi = pv.ln_e_c_hi;
-        let lo = (pv.ln_e_c_lo + pv.k * ln_1pu).clamp(-60.0 - hi, 88.0 - hi);
-        let inner = f32_math::exp_split(hi, lo);
-        let g32 = 1.0 - pv.lambda * f32_math::exp_m1(inner);
-        let one = theta <= pv.theta0 || (STEEP && u < -0.5);
-        let f64_form = d1 > 0.0 || g32.is_nan() || g32 < G1_F64_BELOW;
-        *gj = if one {
-            1.0
-        } else if f64_form {
-            -1.0
-        } else {
-            g32.min(1.0)
-        };
-    }
-}
-
-impl FastShadow for FastSmith {
-    #[inline(always)]
-    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0).
-    fn direction_quantity(r2: f64, z: f64) -> f64 {
-        z / r2.sqrt()
-    }
-
-    #[inline(always)]
-    fn fill(t: &FastTables, ch: usize, a: &[f64; 2 * BLOCK], g: &mut [f32; 2 * BLOCK]) {
-        let Some(tables) = &t.m_tables else {
-            g.fill(1.0);
-            return;
-        };
-        let table = &tables[ch];
-        let last = table.coeffs.len() - 1;
-        let last_f = last as f32;
-        let mut idx = [0u32; 2 * BLOCK];
-        let mut tau = [0.0f32; 2 * BLOCK];
-        let mut inside = [0.0f32; 2 * BLOCK];
-        // Vectorised: the node position, floor(pos) as round(pos − ½) by the rounding trick
-        // (at an exact node either neighbour interval gives the same spline value).
-        for (((ij, tj), inj), &mu64) in idx
-            .iter_mut()
-            .zip(tau.iter_mut())
-            .zip(inside.iter_mut())
-            .zip(a)
-        {
-            let x = mu64 as f32 * table.inv_alpha;
-            // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
-            // below the node spacing.
-            let q = f32_math::ln(x + (x * x + 1.0).sqrt());
-            let pos = (q * table.inv_h).clamp(0.0, last_f);
-            let shifted = (pos - 0.5) + ROUND_MAGIC;
-            let node = (shifted - ROUND_MAGIC).max(0.0);
-            let node_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
-            *ij = node_int.clamp(0, last as i32) as u32;
-            *tj = pos - node;
-            *inj = if q < table.q_max { 1.0 } else { 0.0 };
-        }
-        // Scalar: the look-up.
-        for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
-            let c = table.coeffs[(ij as usize).min(last)];
-            *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
-        }
-        // Vectorised: G1 = μ/(μ + M); M = 0 beyond the table (M/μ < e^−745 there).
-        for ((gj, &mu64), &inj) in g.iter_mut().zip(a).zip(&inside) {
-            let mu = mu64 as f32;
-            let m = if inj > 0.0 { gj.max(0.0) } else { 0.0 };
-            let g1 = mu / (mu + m);
-            *gj = if mu.is_finite() { g1 } else { 1.0 };
-        }
-    }
-}
-
 impl Prepared {
     #[inline(always)]
-    fn fast_loop<S: FastShadow>(
+    fn fast_loop<S: FastG1>(
         &self,
+        shadowing: &[S; 3],
         wi: &[DVec3],
         wo: &[DVec3],
         components: Components,
@@ -842,8 +478,7 @@ impl Prepared {
             for j in 0..BLOCK {
                 let (z_i, z_o) = (block.z[j], block.z[BLOCK + j]);
                 block.inv_norm[j] = (FRAC_1_PI / (z_i * z_o)) as f32;
-                // From the rounded 1 + tan²θh: an absolute 1.2e-7 on ln D.
-                block.ln_sec4[j] = 2.0 * f32_math::ln(1.0 + block.tan2[j] as f32);
+                block.ln_sec4[j] = SgdF32::ln_sec4(block.tan2[j]);
             }
             for (d, &z) in block.dir.iter_mut().zip(&block.z) {
                 *d = S::direction_quantity(*d, z);
@@ -853,7 +488,7 @@ impl Prepared {
                     block.spec[ch] = [0.0; BLOCK];
                     continue;
                 }
-                S::fill(t, ch, &block.dir, &mut block.g);
+                shadowing[ch].fill(&block.dir, &mut block.g);
                 specular_channel(t, ch, &mut block);
             }
             fast_block::write_rows(out, diffuse, &block.spec);
@@ -861,30 +496,14 @@ impl Prepared {
     }
 }
 
-/// The straight-line specular loop of one channel over a block: F and the D exponent formed
-/// in f64 (F cancels near its zero; t reaches 800, so −t is split into an exact f32 head and
-/// a tail), the rest in f32.
+/// The straight-line specular loop of one channel over a block: F formed in f64 (it cancels
+/// near its zero), D by the SGD's f32 form, the rest in f32.
 #[inline(always)]
 fn specular_channel(t: &FastTables, ch: usize, block: &mut Block) {
-    let (alpha, inv_alpha) = (t.alpha[ch], t.inv_alpha[ch]);
-    let ln_k_over_pi_biased = t.ln_k_over_pi[ch] + F32_LOBE_BIAS as f64;
-    let (p, rho_s, fresnel) = (t.p[ch], t.rho_s[ch], t.fresnel[ch]);
+    let (sgd, rho_s, fresnel) = (t.sgd[ch], t.rho_s[ch], t.fresnel[ch]);
     let (g_i, g_o) = block.g.split_at(BLOCK);
     for j in 0..BLOCK {
-        let tan2 = block.tan2[j];
-        let tt = alpha + tan2 * inv_alpha;
-        let head64 = ln_k_over_pi_biased - tt;
-        let head = head64 as f32;
-        let tail = (head64 - head as f64) as f32;
-        let tt32 = tt as f32;
-        // ln D + bias = ln K − ln π + bias − t − p ln t + 2 ln(1 + tan²θh).
-        let lo = tail - p * f32_math::ln(tt32) + block.ln_sec4[j];
-        let hi = head.max(-150.0);
-        let d = if tt32 <= T_MAX_F32 && hi + lo >= EXP_MIN_F32 + F32_LOBE_BIAS {
-            f32_math::exp_split(hi, lo.clamp(-64.0, 64.0))
-        } else {
-            0.0
-        };
+        let d = sgd.d(block.tan2[j], block.ln_sec4[j]);
         let f = fresnel.eval(block.cos_d[j]) as f32;
         block.spec[ch][j] = rho_s * f * d * g_i[j] * g_o[j] * block.inv_norm[j];
     }
@@ -912,13 +531,11 @@ impl Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        match self.shadowing {
-            Shadowing::Fitted => simd::dispatch(isa, || {
-                self.fast_loop::<FastFitted>(wi, wo, components, out)
-            }),
-            Shadowing::Smith => {
-                simd::dispatch(isa, || self.fast_loop::<FastSmith>(wi, wo, components, out))
-            }
+        let t = self.fast_tables();
+        match (&t.fitted_g1, &t.smith_g1) {
+            (Some(g1), _) => simd::dispatch(isa, || self.fast_loop(g1, wi, wo, components, out)),
+            (None, Some(g1)) => simd::dispatch(isa, || self.fast_loop(g1, wi, wo, components, out)),
+            (None, None) => unreachable!("FastTables builds the G1 of its shadowing"),
         }
     }
 }
@@ -956,17 +573,5 @@ mod tests {
             }
         });
         eprintln!("bagher_sgd baseline kernels: worst relative error {worst:e}");
-    }
-
-    #[test]
-    fn atan2_matches_libm() {
-        let mut worst: f64 = 0.0;
-        for i in 0..=100_000 {
-            let theta = std::f64::consts::FRAC_PI_2 * i as f64 / 100_000.0;
-            let (y, x) = (theta.sin(), theta.cos().max(1e-6));
-            let want = y.atan2(x);
-            worst = worst.max((atan2_first_quadrant(y, x) - want).abs());
-        }
-        assert!(worst < 1e-15, "atan2 abs error {worst:e}");
     }
 }
