@@ -11,7 +11,7 @@
 //! The lobe is exp((n/2)·log(cos²θh)) with cos²θh and sin²θh taken from the components of the
 //! unnormalised H = wi + wo, never pow(h_z, n).
 
-use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
+use super::fast_block::{gated, lobe_exp, per_block_lobe, LobeBlock, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::simd::{self, Isa};
@@ -173,32 +173,46 @@ impl Prepared {
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let half_n = self.half_exponent;
-        // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
-        // and sharp lobes": the sums cancel near the mirror configuration, the squares do
-        // not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
-        // `ln_complement_f64`); then the exponential in f32.
-        let mut sin2 = [0.0f64; BLOCK];
-        let mut cos2 = [1.0f64; BLOCK];
-        let mut x = [0.0f64; BLOCK];
-        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
-            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let big_h = *a + *b;
-                let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
-                let cos2_part = big_h.z * big_h.z;
-                let inv_len2 = 1.0 / (sin2_part + cos2_part);
-                sin2[k] = sin2_part * inv_len2;
-                cos2[k] = cos2_part * inv_len2;
-            }
-            // The log and the exp in loops of their own over the whole block: each
-            // vectorises, and the core overlaps iterations of each one's dependency chain.
-            for k in 0..BLOCK {
-                x[k] = half_n * f32_math::ln_complement_f64(sin2[k], cos2[k]);
-            }
-            for k in 0..BLOCK {
-                s[k] = lobe_exp(x[k]);
-            }
-        });
+        let lobe = BlinnLobe {
+            half_n: self.half_exponent,
+            sin2: [0.0; BLOCK],
+            cos2: [1.0; BLOCK],
+            x: [0.0; BLOCK],
+        };
+        per_block_lobe(wi, wo, out, diffuse, specular, lobe);
+    }
+}
+
+/// The f32 path's lobe per block: sin²θh and cos²θh from the components of H = wi + wo in
+/// f64 (README, "f32 and sharp lobes": the sums cancel near the mirror configuration, the
+/// squares do not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
+/// `ln_complement_f64`); then the exponential in f32.
+struct BlinnLobe {
+    half_n: f64,
+    sin2: [f64; BLOCK],
+    cos2: [f64; BLOCK],
+    x: [f64; BLOCK],
+}
+
+impl LobeBlock for BlinnLobe {
+    #[inline(always)]
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]) {
+        for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+            let big_h = *a + *b;
+            let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
+            let cos2_part = big_h.z * big_h.z;
+            let inv_len2 = 1.0 / (sin2_part + cos2_part);
+            self.sin2[k] = sin2_part * inv_len2;
+            self.cos2[k] = cos2_part * inv_len2;
+        }
+        // The log and the exp in loops of their own over the whole block: each vectorises,
+        // and the core overlaps iterations of each one's dependency chain.
+        for k in 0..BLOCK {
+            self.x[k] = self.half_n * f32_math::ln_complement_f64(self.sin2[k], self.cos2[k]);
+        }
+        for k in 0..BLOCK {
+            s[k] = lobe_exp(self.x[k]);
+        }
     }
 }
 

@@ -91,10 +91,50 @@ pub(crate) fn blocks<'a>(
         .map(|((wi, wo), out)| (wi, wo, out))
 }
 
-/// Blocks of pairs for a value diffuse + amp·s with one scalar s per pair: `block` gets a
-/// block's directions and fills `s` (it may compute all [`BLOCK`] slots, a constant trip
-/// count; only the block's own pairs are written out). The channels are applied last, while
-/// copying out.
+/// A model's per-block lobe for [`per_block_lobe`]: a type rather than a closure where the
+/// model's loop runs through [`crate::simd::dispatch`]. `#[inline(always)]` applies to a
+/// method but not to a closure, and only code inlined into the dispatch takes its instruction
+/// set (a closure left out of line is compiled for the baseline).
+pub(crate) trait LobeBlock {
+    /// Fills `s` for a block's directions (it may compute all [`BLOCK`] slots, a constant
+    /// trip count; only the block's own pairs are written out).
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]);
+}
+
+/// A closure as a [`LobeBlock`].
+struct ClosureLobe<F>(F);
+
+impl<F: FnMut(&[DVec3], &[DVec3], &mut [f32; BLOCK])> LobeBlock for ClosureLobe<F> {
+    #[inline(always)]
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]) {
+        (self.0)(wi, wo, s)
+    }
+}
+
+/// Blocks of pairs for a value diffuse + amp·s with one scalar s per pair, s from `block`.
+/// The channels are applied last, while copying out.
+#[inline(always)]
+pub(crate) fn per_block_lobe(
+    wi: &[DVec3],
+    wo: &[DVec3],
+    out: &mut [[f32; 3]],
+    diffuse: [f32; 3],
+    amp: [f32; 3],
+    mut block: impl LobeBlock,
+) {
+    if diffuse_only(wi, wo, out, diffuse, amp) {
+        return;
+    }
+    let mut s = [0.0f32; BLOCK];
+    for (wi, wo, out) in blocks(wi, wo, out) {
+        block.fill(wi, wo, &mut s);
+        for (o, s) in out.iter_mut().zip(&s) {
+            *o = row(diffuse, amp, *s);
+        }
+    }
+}
+
+/// [`per_block_lobe`] with the lobe as a closure (for loops that are not dispatched).
 #[inline(always)]
 pub(crate) fn per_block<F>(
     wi: &[DVec3],
@@ -102,20 +142,11 @@ pub(crate) fn per_block<F>(
     out: &mut [[f32; 3]],
     diffuse: [f32; 3],
     amp: [f32; 3],
-    mut block: F,
+    block: F,
 ) where
     F: FnMut(&[DVec3], &[DVec3], &mut [f32; BLOCK]),
 {
-    if diffuse_only(wi, wo, out, diffuse, amp) {
-        return;
-    }
-    let mut s = [0.0f32; BLOCK];
-    for (wi, wo, out) in blocks(wi, wo, out) {
-        block(wi, wo, &mut s);
-        for (o, s) in out.iter_mut().zip(&s) {
-            *o = row(diffuse, amp, *s);
-        }
-    }
+    per_block_lobe(wi, wo, out, diffuse, amp, ClosureLobe(block));
 }
 
 /// Writes diffuse + spec[ch][k] into the rows of one block (a model with per-channel SoA

@@ -9,7 +9,7 @@
 //! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
 //! to 1e6 keep their digits near the peak.
 
-use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
+use super::fast_block::{gated, lobe_exp, per_block_lobe, LobeBlock, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::simd::{self, Isa};
@@ -143,35 +143,54 @@ impl Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let n = self.exponent;
-        // Per block: d, c = 1 − d, the exponent n ln c (f64: it reaches ~100, see
-        // `ln_complement_f64`) and cos θi in f64 from the f64 directions (README, "f32 and
-        // sharp lobes"); then the exponential and the rest in f32.
-        let mut d = [0.0f64; BLOCK];
-        let mut c = [0.0f64; BLOCK];
-        let mut cos_i = [1.0f32; BLOCK];
-        let mut x = [0.0f64; BLOCK];
-        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
-            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                d[k] = one_minus_cos_alpha(*a, *b);
-                // Exact in f64 for d ≥ 1/2, where c is the small one.
-                c[k] = 1.0 - d[k];
-                if ORIGINAL {
-                    cos_i[k] = a.z as f32;
-                }
+        let lobe = PhongLobe::<ORIGINAL> {
+            n: self.exponent,
+            d: [0.0; BLOCK],
+            c: [0.0; BLOCK],
+            cos_i: [1.0; BLOCK],
+            x: [0.0; BLOCK],
+        };
+        per_block_lobe(wi, wo, out, diffuse, specular, lobe);
+    }
+}
+
+/// The f32 path's lobe per block: d, c = 1 − d, the exponent n ln c (f64: it reaches ~100,
+/// see `ln_complement_f64`) and cos θi in f64 from the f64 directions (README, "f32 and sharp
+/// lobes"); then the exponential and the rest in f32.
+struct PhongLobe<const ORIGINAL: bool> {
+    n: f64,
+    d: [f64; BLOCK],
+    c: [f64; BLOCK],
+    cos_i: [f32; BLOCK],
+    x: [f64; BLOCK],
+}
+
+impl<const ORIGINAL: bool> LobeBlock for PhongLobe<ORIGINAL> {
+    #[inline(always)]
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]) {
+        for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+            self.d[k] = one_minus_cos_alpha(*a, *b);
+            // Exact in f64 for d ≥ 1/2, where c is the small one.
+            self.c[k] = 1.0 - self.d[k];
+            if ORIGINAL {
+                self.cos_i[k] = a.z as f32;
             }
-            // The log and the exp in loops of their own over the whole block (contiguous,
-            // fixed trip count): each vectorises, and the core overlaps several iterations of
-            // each one's long dependency chain.
-            for k in 0..BLOCK {
-                x[k] = n * f32_math::ln_complement_f64(d[k], c[k]);
-            }
-            for k in 0..BLOCK {
-                // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
-                let lobe = if c[k] > 0.0 { lobe_exp(x[k]) } else { 0.0 };
-                s[k] = if ORIGINAL { lobe / cos_i[k] } else { lobe };
-            }
-        });
+        }
+        // The log and the exp in loops of their own over the whole block (contiguous, fixed
+        // trip count): each vectorises, and the core overlaps several iterations of each
+        // one's long dependency chain.
+        for k in 0..BLOCK {
+            self.x[k] = self.n * f32_math::ln_complement_f64(self.d[k], self.c[k]);
+        }
+        for k in 0..BLOCK {
+            // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
+            let lobe = if self.c[k] > 0.0 {
+                lobe_exp(self.x[k])
+            } else {
+                0.0
+            };
+            s[k] = if ORIGINAL { lobe / self.cos_i[k] } else { lobe };
+        }
     }
 }
 
