@@ -90,6 +90,8 @@ impl BeckmannF32 {
 }
 
 impl FastDistribution for BeckmannF32 {
+    const STAGED: bool = true;
+
     fn amplitude_scale(&self) -> f64 {
         f32_lobe_unbias()
     }

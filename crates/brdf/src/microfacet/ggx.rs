@@ -77,6 +77,8 @@ impl GgxF32 {
 }
 
 impl FastDistribution for GgxF32 {
+    const STAGED: bool = false;
+
     fn amplitude_scale(&self) -> f64 {
         1.0
     }

@@ -114,6 +114,9 @@ pub struct PairF32 {
 /// The f32 form of an isotropic distribution with its Smith Λ (the `fast` paths): a value
 /// holding the per-request constants, used as a type parameter of the models' f32 loops.
 pub trait FastDistribution: Copy + Send + Sync {
+    /// Whether [`FastDistribution::d`] reads the staged value (else a model need not store it).
+    const STAGED: bool;
+
     /// The factor a model folds into its amplitude (in f64, before rounding): e^(−bias) for a
     /// distribution whose [`FastDistribution::d`] is evaluated biased by
     /// [`crate::models::F32_LOBE_BIAS`] so that it stays a normal f32, else 1.

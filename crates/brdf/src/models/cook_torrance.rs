@@ -394,7 +394,11 @@ fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
         let hz = a.z + c.z;
         let s2 = hx * hx + hy * hy;
         let hz2 = hz * hz;
-        (b.t[k], b.staged[k]) = dist.stage(s2, hz2);
+        let (t, staged) = dist.stage(s2, hz2);
+        b.t[k] = t;
+        if D::STAGED {
+            b.staged[k] = staged;
+        }
         b.len2[k] = (s2 + hz2) as f32;
         if F::USES_ONE_MINUS_C {
             // 1 − |H|/2 = (4 − |H|²)/(4 + 2|H|) with 4 − |H|² = |wi − wo|² + 2(2 − |wi|² − |wo|²),
