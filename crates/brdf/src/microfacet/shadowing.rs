@@ -180,7 +180,11 @@ mod tests {
                 worst::<SmithSeparable, _>(&g32, |a, c| ss(&g, a, c)),
             ));
         }
-        let bad: Vec<_> = report.iter().filter(|(_, _, e)| !(*e < 2e-6)).collect();
+        // NaN counts as bad.
+        let bad: Vec<_> = report
+            .iter()
+            .filter(|(_, _, e)| e.is_nan() || *e >= 2e-6)
+            .collect();
         assert!(bad.is_empty(), "{bad:?}");
     }
 }

@@ -210,8 +210,8 @@ impl LobeBlock for BlinnLobe {
         for k in 0..BLOCK {
             self.x[k] = self.half_n * f32_math::ln_complement_f64(self.sin2[k], self.cos2[k]);
         }
-        for k in 0..BLOCK {
-            s[k] = lobe_exp(self.x[k]);
+        for (s, x) in s.iter_mut().zip(&self.x) {
+            *s = lobe_exp(*x);
         }
     }
 }

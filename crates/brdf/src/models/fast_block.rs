@@ -184,6 +184,10 @@ pub(crate) fn test_pairs(n: usize) -> (Vec<DVec3>, Vec<DVec3>) {
     (wi, wo)
 }
 
+/// One request's f32 kernel built for an instruction set (for [`check_kernel`]).
+#[cfg(test)]
+pub(crate) type KernelRun<'a> = dyn Fn(crate::simd::Isa, &[DVec3], &[DVec3], &mut [[f32; 3]]) + 'a;
+
 /// For the models' kernel tests, one request's f32 kernel `run` built for `isa`: the baseline
 /// build against the f64 reference path (`Brdf::eval_batch`, the model's independent scalar
 /// form) to 1e-5 relative wherever the reference exceeds 1e-30; any other build against the
@@ -195,7 +199,7 @@ pub(crate) fn check_kernel(
     isa: crate::simd::Isa,
     reference: &dyn crate::model::Brdf,
     components: Components,
-    run: &dyn Fn(crate::simd::Isa, &[DVec3], &[DVec3], &mut [[f32; 3]]),
+    run: &KernelRun,
 ) -> f64 {
     use crate::simd::Isa;
     let (wi, wo) = test_pairs(1000);

@@ -182,14 +182,14 @@ impl<const ORIGINAL: bool> LobeBlock for PhongLobe<ORIGINAL> {
         for k in 0..BLOCK {
             self.x[k] = self.n * f32_math::ln_complement_f64(self.d[k], self.c[k]);
         }
-        for k in 0..BLOCK {
+        for (k, s) in s.iter_mut().enumerate() {
             // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
             let lobe = if self.c[k] > 0.0 {
                 lobe_exp(self.x[k])
             } else {
                 0.0
             };
-            s[k] = if ORIGINAL { lobe / self.cos_i[k] } else { lobe };
+            *s = if ORIGINAL { lobe / self.cos_i[k] } else { lobe };
         }
     }
 }
