@@ -11,10 +11,10 @@
 //! e and hzᵉ come from the components of the unnormalised H, so exponents up to 1e6 keep
 //! their digits and h = n needs no special angle.
 
-use super::fast_block::{blocks, gated, lobe_exp, BLOCK};
+use super::fast_block::{blocks, gated, lobe_exp, DispatchedFast, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::simd::{self, Isa};
+use crate::simd::Isa;
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -231,7 +231,11 @@ impl Brdf for Prepared {
     }
 }
 
-impl Prepared {
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.isa
+    }
+
     #[inline(always)]
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
@@ -249,32 +253,6 @@ impl Prepared {
                 }
             }
         }
-    }
-}
-
-impl Prepared {
-    /// The f32 loop built for `isa`.
-    fn fast_for(
-        &self,
-        isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
-    }
-}
-
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        self.fast_for(self.isa, wi, wo, components, out);
     }
 }
 
@@ -382,34 +360,24 @@ mod tests {
     use super::*;
     use crate::params::ParamValue;
 
-    /// The defaults and extreme exponents, for each instruction set this CPU runs
-    /// (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5, other builds
-    /// against the baseline bit for bit).
+    /// The defaults and extreme exponents (`fast_block::check_dispatched`: baseline against
+    /// the f64 reference to 1e-5, other builds against it bit for bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
+        let mut sets = Vec::new();
+        for (nu, nv) in [
+            (100.0, 100.0),
+            (0.0, 0.0),
+            (1.0, 1e6),
+            (1e6, 1e6),
+            (3e4, 7.0),
+        ] {
+            let mut params = Params::defaults(INFO.parameters);
+            params.set("nu", ParamValue::Scalar(nu));
+            params.set("nv", ParamValue::Scalar(nv));
+            sets.push((format!("nu {nu} nv {nv}"), prepare_concrete(&params)));
+        }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
-        let mut worst = 0.0f64;
-        simd::for_each_isa("ashikhmin_shirley kernels", |isa| {
-            for (nu, nv) in [
-                (100.0, 100.0),
-                (0.0, 0.0),
-                (1.0, 1e6),
-                (1e6, 1e6),
-                (3e4, 7.0),
-            ] {
-                let mut params = Params::defaults(INFO.parameters);
-                params.set("nu", ParamValue::Scalar(nu));
-                params.set("nv", ParamValue::Scalar(nv));
-                let brdf = prepare_concrete(&params);
-                let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                    brdf.fast_for(isa, wi, wo, comps, out)
-                };
-                let label = format!("nu {nu} nv {nv}");
-                worst = worst.max(super::super::fast_block::check_kernel(
-                    &label, isa, &brdf, comps, &run,
-                ));
-            }
-        });
-        eprintln!("ashikhmin_shirley baseline kernels: worst relative error {worst:e}");
+        super::super::fast_block::check_dispatched("ashikhmin_shirley kernels", comps, &sets);
     }
 }

@@ -9,7 +9,9 @@
 //! vectorisable (no trait objects, no per-pair branch on a variant or component set).
 
 use super::F32_LOBE_BIAS;
+use crate::model::FastBrdf;
 use crate::model::{Component, Components};
+use crate::simd::{self, Isa};
 use crate::special::f32_math;
 use glam::DVec3;
 
@@ -160,6 +162,60 @@ pub(crate) fn write_rows(out: &mut [[f32; 3]], diffuse: [f32; 3], spec: &[[f32; 
             diffuse[2] + spec[2][k],
         ];
     }
+}
+
+/// A model whose whole f32 path is one body run through [`simd::dispatch`] with the
+/// instruction set it chose at `prepare`; it gets its [`FastBrdf`] from this. `fast_body` must
+/// be `#[inline(always)]` (and reach its loops only through inlined code, no closures), so
+/// that the dispatch's instruction set reaches them.
+pub(crate) trait DispatchedFast: Send + Sync {
+    fn isa(&self) -> Isa;
+
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]);
+
+    /// The body built for `isa`.
+    fn fast_for(
+        &self,
+        isa: Isa,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
+    }
+}
+
+impl<T: DispatchedFast> FastBrdf for T {
+    fn eval_batch_f32(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        self.fast_for(self.isa(), wi, wo, components, out);
+    }
+}
+
+/// For the kernel tests of a [`DispatchedFast`] model: [`check_kernel`] over labelled prepared
+/// parameter sets, for each instruction set this CPU runs.
+#[cfg(test)]
+pub(crate) fn check_dispatched<P: DispatchedFast + crate::model::Brdf>(
+    name: &str,
+    components: Components,
+    sets: &[(String, P)],
+) {
+    let mut worst = 0.0f64;
+    simd::for_each_isa(name, |isa| {
+        for (label, brdf) in sets {
+            let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
+                brdf.fast_for(isa, wi, wo, components, out)
+            };
+            worst = worst.max(check_kernel(label, isa, brdf, components, &run));
+        }
+    });
+    eprintln!("{name}: baseline worst relative error {worst:e}");
 }
 
 /// For the models' kernel tests: direction pairs (floored at the cosine floor) from normal

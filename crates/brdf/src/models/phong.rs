@@ -9,10 +9,10 @@
 //! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
 //! to 1e6 keep their digits near the peak.
 
-use super::fast_block::{gated, lobe_exp, per_block_lobe, LobeBlock, BLOCK};
+use super::fast_block::{gated, lobe_exp, per_block_lobe, DispatchedFast, LobeBlock, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
-use crate::simd::{self, Isa};
+use crate::simd::Isa;
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -231,7 +231,11 @@ impl Brdf for Prepared {
     }
 }
 
-impl Prepared {
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.isa
+    }
+
     #[inline(always)]
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         match self.variant {
@@ -241,67 +245,25 @@ impl Prepared {
     }
 }
 
-impl Prepared {
-    /// The f32 loop built for `isa`.
-    fn fast_for(
-        &self,
-        isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
-    }
-}
-
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        self.fast_for(self.isa, wi, wo, components, out);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::params::ParamValue;
 
-    /// Each variant at its defaults and at extreme exponents, for each instruction set this
-    /// CPU runs (`fast_block::check_kernel`: baseline against the f64 reference to 1e-5,
-    /// other builds against the baseline bit for bit).
+    /// Each variant at extreme and ordinary exponents (`fast_block::check_dispatched`:
+    /// baseline against the f64 reference to 1e-5, other builds against it bit for bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
-        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
-        let mut worst = 0.0f64;
-        simd::for_each_isa("phong kernels", |isa| {
-            for variant in ["normalized", "original"] {
-                for (param, value) in [
-                    ("exponent", 0.0),
-                    ("exponent", 1.0),
-                    ("exponent", 30.0),
-                    ("exponent", 1e4),
-                    ("exponent", 1e6),
-                ] {
-                    let mut params = Params::defaults(INFO.parameters);
-                    params.set("variant", ParamValue::Enum(variant));
-                    params.set(param, ParamValue::Scalar(value));
-                    let brdf = prepare_concrete(&params);
-                    let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                        brdf.fast_for(isa, wi, wo, comps, out)
-                    };
-                    let label = format!("{variant} {param} {value}");
-                    worst = worst.max(super::super::fast_block::check_kernel(
-                        &label, isa, &brdf, comps, &run,
-                    ));
-                }
+        let mut sets = Vec::new();
+        for variant in ["normalized", "original"] {
+            for exponent in [0.0, 1.0, 30.0, 1e4, 1e6] {
+                let mut params = Params::defaults(INFO.parameters);
+                params.set("variant", ParamValue::Enum(variant));
+                params.set("exponent", ParamValue::Scalar(exponent));
+                sets.push((format!("{variant} n {exponent}"), prepare_concrete(&params)));
             }
-        });
-        eprintln!("phong baseline kernels: worst relative error {worst:e}");
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        super::super::fast_block::check_dispatched("phong kernels", comps, &sets);
     }
 }
