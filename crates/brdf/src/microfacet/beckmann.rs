@@ -149,21 +149,13 @@ pub fn lambda_f32(a2: f32, inv_a: f32, t: f32) -> f32 {
 mod tests {
     use super::*;
 
-    /// Sweep of roughness (1e-4 to 2) and tan²θh (0 to grazing) in geometric steps.
-    fn sweep() -> impl Iterator<Item = (f64, f64)> {
-        (0..=40).flat_map(|i| {
-            let r = 1e-4 * (2e4f64).powf(i as f64 / 40.0);
-            (0..=400).map(move |j| (r, 1e-12 * (1e24f64).powf(j as f64 / 400.0)))
-        })
-    }
-
     /// The f32 D against the f64 one (the reference), wherever the f64 D exceeds 1e-30 and
     /// the f32 one has not cut it (below e^−104 relative to its peak): ≤ 5e-6 relative, the
     /// rounding of an exponent of magnitude up to 84 to f32 (ulp/2 = 3.8e-6) plus exp_d5's.
     #[test]
     fn d_f32_matches_f64() {
         let mut worst = 0.0f64;
-        for (r, t) in sweep() {
+        for (r, t) in super::super::roughness_tan2_sweep() {
             let want = Beckmann::new(r).d(t);
             let fast = BeckmannF32::new(r);
             let (t32, x) = fast.stage(t, 1.0);
@@ -183,10 +175,9 @@ mod tests {
     #[test]
     fn lambda_f32_matches_f64() {
         let (mut worst_g1, mut worst_lambda) = (0.0f64, 0.0f64);
-        for (r, t) in sweep() {
+        for (r, t) in super::super::roughness_tan2_sweep() {
             // A direction with tan²θ = t: z = 1/√(1 + t), x² + y² = t z².
-            let z = 1.0 / (1.0 + t).sqrt();
-            let s = t * z * z;
+            let (s, z) = super::super::direction_of_tan2(t);
             if z < 1e-6 {
                 continue;
             }

@@ -113,19 +113,12 @@ impl FastDistribution for GgxF32 {
 mod tests {
     use super::*;
 
-    fn sweep() -> impl Iterator<Item = (f64, f64)> {
-        (0..=40).flat_map(|i| {
-            let r = 1e-4 * (2e4f64).powf(i as f64 / 40.0);
-            (0..=400).map(move |j| (r, 1e-12 * (1e24f64).powf(j as f64 / 400.0)))
-        })
-    }
-
     /// The f32 D against the f64 one (the reference) from roughness 1e-4 to 2 and tan²θh
     /// from 1e-12 to 1e12: a few ulp (≤ 1e-6 relative).
     #[test]
     fn d_f32_matches_f64() {
         let mut worst = 0.0f64;
-        for (r, t) in sweep() {
+        for (r, t) in super::super::roughness_tan2_sweep() {
             let want = Ggx::new(r).d(t);
             let fast = GgxF32::new(r);
             let (t32, staged) = fast.stage(t, 1.0);
@@ -139,9 +132,8 @@ mod tests {
     #[test]
     fn lambda_f32_matches_f64() {
         let mut worst = 0.0f64;
-        for (r, t) in sweep() {
-            let z = 1.0 / (1.0 + t).sqrt();
-            let s = t * z * z;
+        for (r, t) in super::super::roughness_tan2_sweep() {
+            let (s, z) = super::super::direction_of_tan2(t);
             let want = Ggx::new(r).lambda(t);
             let (li, lo) = GgxF32::new(r).lambda_pair(s as f32, z as f32, 0.5, 0.5f32.sqrt());
             let got = f64::from(li.num / li.den);

@@ -145,3 +145,20 @@ pub trait FastG1: Send + Sync {
     /// G1 for each quantity of `quantity`.
     fn fill<const N: usize>(&self, quantity: &[f64; N], g1: &mut [f32; N]);
 }
+
+/// For the pieces' tests: roughness from 1e-4 to 2 (the catalogues' widest range) × tan²θ from
+/// 1e-12 to 1e12 (normal incidence to the cosine floor), in geometric steps.
+#[cfg(test)]
+pub(crate) fn roughness_tan2_sweep() -> impl Iterator<Item = (f64, f64)> {
+    (0..=40).flat_map(|i| {
+        let r = 1e-4 * (2e4f64).powf(i as f64 / 40.0);
+        (0..=400).map(move |j| (r, 1e-12 * (1e24f64).powf(j as f64 / 400.0)))
+    })
+}
+
+/// For the pieces' tests: x² + y² and z of a unit direction with this tan²θ.
+#[cfg(test)]
+pub(crate) fn direction_of_tan2(tan2: f64) -> (f64, f64) {
+    let z = 1.0 / (1.0 + tan2).sqrt();
+    (tan2 * z * z, z)
+}

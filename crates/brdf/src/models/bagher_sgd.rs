@@ -14,7 +14,7 @@
 //! cached per distinct θ) and a per-request Chebyshev table of it for batches (`eval_batch`,
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
-use super::fast_block::{self, BLOCK};
+use super::fast_block::{self, DispatchedFast, BLOCK};
 use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::{Sgd, SgdF32};
@@ -23,7 +23,7 @@ use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, FastG1, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
-use crate::simd::{self, Isa};
+use crate::simd::Isa;
 use glam::DVec3;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
@@ -371,6 +371,15 @@ impl Brdf for Prepared {
 // only where it forms a difference: F, the D exponent, θ − θ0); (3) the rows. The variant is a
 // type parameter and the fitted G1's branch a const generic, chosen outside the loops.
 
+/// The f32 G1 of the three channels: the published fit (`shadowing = fitted`) or the exact
+/// Smith G1 from its M table (`shadowing = smith`). One per request, read in place by the
+/// loops, so the size difference of the variants costs nothing.
+#[allow(clippy::large_enum_variant)]
+enum FastG1s {
+    Fitted([FittedG1F32; 3]),
+    Smith([MTable; 3]),
+}
+
 /// Per-channel constants of the fast path, built in f64 once per request.
 struct FastTables {
     diffuse: [f32; 3],
@@ -378,10 +387,8 @@ struct FastTables {
     rho_s: [f32; 3],
     sgd: [SgdF32; 3],
     fresnel: [BagherFresnel; 3],
-    /// The f32 G1 of each channel: fitted (`shadowing = fitted`) or the exact Smith G1 from
-    /// its M table (`shadowing = smith`); only the one asked for is built.
-    fitted_g1: Option<[FittedG1F32; 3]>,
-    smith_g1: Option<[MTable; 3]>,
+    /// The f32 G1 of each channel.
+    g1: FastG1s,
     /// The instruction set the loops run with, chosen once here.
     isa: Isa,
 }
@@ -395,13 +402,11 @@ impl FastTables {
             rho_s: std::array::from_fn(|i| (ch[i].rho_s * sgd[i].amplitude_scale()) as f32),
             sgd,
             fresnel: ch.map(|c| c.fresnel),
-            fitted_g1: match p.shadowing {
-                Shadowing::Fitted => Some(std::array::from_fn(|i| FittedG1F32::new(&ch[i].fitted))),
-                Shadowing::Smith => None,
-            },
-            smith_g1: match p.shadowing {
-                Shadowing::Smith => Some(ch.map(|c| c.smith.table())),
-                Shadowing::Fitted => None,
+            g1: match p.shadowing {
+                Shadowing::Fitted => {
+                    FastG1s::Fitted(std::array::from_fn(|i| FittedG1F32::new(&ch[i].fitted)))
+                }
+                Shadowing::Smith => FastG1s::Smith(ch.map(|c| c.smith.table())),
             },
             isa: Isa::best(),
         }
@@ -509,33 +514,17 @@ fn specular_channel(t: &FastTables, ch: usize, block: &mut Block) {
     }
 }
 
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        self.fast_for(self.fast_tables().isa, wi, wo, components, out);
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.fast_tables().isa
     }
-}
 
-impl Prepared {
-    /// The f32 loops for this request's shadowing, built for `isa`.
-    fn fast_for(
-        &self,
-        isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        let t = self.fast_tables();
-        match (&t.fitted_g1, &t.smith_g1) {
-            (Some(g1), _) => simd::dispatch(isa, || self.fast_loop(g1, wi, wo, components, out)),
-            (None, Some(g1)) => simd::dispatch(isa, || self.fast_loop(g1, wi, wo, components, out)),
-            (None, None) => unreachable!("FastTables builds the G1 of its shadowing"),
+    /// The f32 loops of this request's shadowing.
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
+        match &self.fast_tables().g1 {
+            FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, out),
+            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, out),
         }
     }
 }
@@ -553,25 +542,18 @@ mod tests {
         prepare_concrete(&params).expect("valid")
     }
 
-    /// Both shadowings at a gentle, the default and a very steep fitted fall-off, for each
-    /// instruction set this CPU runs (`fast_block::check_kernel`: baseline against the f64
-    /// reference, with its G1 tables, to 1e-5; other builds against the baseline bit for bit).
+    /// Both shadowings at a gentle, the default and a very steep fitted fall-off
+    /// (`fast_block::check_dispatched`: baseline against the f64 reference, with its G1
+    /// tables, to 1e-5; other builds against it bit for bit).
     #[test]
     fn kernels_match_reference_and_each_other() {
-        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
-        let mut worst = 0.0f64;
-        simd::for_each_isa("bagher_sgd kernels", |isa| {
-            for shadowing in ["fitted", "smith"] {
-                for k in [0.5, 24.0, 900.0] {
-                    let p = prepared(shadowing, k);
-                    let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                        p.fast_for(isa, wi, wo, comps, out)
-                    };
-                    let label = format!("{shadowing} k {k}");
-                    worst = worst.max(fast_block::check_kernel(&label, isa, &p, comps, &run));
-                }
+        let mut sets = Vec::new();
+        for shadowing in ["fitted", "smith"] {
+            for k in [0.5, 24.0, 900.0] {
+                sets.push((format!("{shadowing} k {k}"), prepared(shadowing, k)));
             }
-        });
-        eprintln!("bagher_sgd baseline kernels: worst relative error {worst:e}");
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        fast_block::check_dispatched("bagher_sgd kernels", comps, &sets);
     }
 }
