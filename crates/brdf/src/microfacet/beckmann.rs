@@ -136,6 +136,15 @@ impl FastDistribution for BeckmannF32 {
     }
 }
 
+/// Beckmann's D in f32 without its constant 1/(π r²) (for models that fold the constant, and
+/// the bias, into their own): e^(bias − tan²θh/r²)(1 + tan²θh)², from the exponent as an f32
+/// head and tail formed in f64 by the caller (so its rounding never enters; head clamped at
+/// −84, where the biased value is still a normal f32) and 1 + tan²θh.
+#[inline(always)]
+pub fn shape_f32_split(head: f32, tail: f32, one_plus_tan2: f32) -> f32 {
+    f32_math::exp_split(head.max(-84.0), tail) * (one_plus_tan2 * one_plus_tan2)
+}
+
 /// Beckmann Λ = ½ e^(−a²) (1/(a√π) − e^(a²) erfc(a)) in f32 for a = 1/(r tan θ) ≤ 6 (callers
 /// cap a: Λ < 1e-17 beyond), from a², 1/a and t = 2/(2 + a) (the erfcx variable), which a
 /// caller forms with divisions shared between directions.
@@ -167,6 +176,27 @@ mod tests {
             }
         }
         assert!(worst < 5e-6, "worst relative error {worst:e}");
+    }
+
+    /// The split-exponent shape against the f64 D (the reference) over the same sweep, with
+    /// the constant 1/(π r²) and the bias applied in f64 as a model does: ≤ 1e-6 relative
+    /// (the exponent's rounding never enters), down to e^−104.
+    #[test]
+    fn shape_f32_split_matches_f64() {
+        let mut worst = 0.0f64;
+        for (r, t) in super::super::roughness_tan2_sweep() {
+            let e = t / (r * r);
+            if e > 104.0 {
+                continue;
+            }
+            let x = f64::from(F32_LOBE_BIAS) - e;
+            let (head, tail) = (x as f32, (x - f64::from(x as f32)) as f32);
+            let shape = shape_f32_split(head, tail, (1.0 + t) as f32);
+            let got = f64::from(shape) * f32_lobe_unbias() / (PI * r * r);
+            let want = Beckmann::new(r).d(t);
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
     }
 
     /// The f32 Λ against the f64 one over the same sweep (each direction's tan²θ), through

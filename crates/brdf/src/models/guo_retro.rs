@@ -24,7 +24,6 @@ use crate::microfacet::{tan2_theta, Distribution, HalfVector, SmithLambda};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::simd::{self, Isa};
-use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -672,18 +671,14 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
         let mut surface = 0.0f32;
         if SPEC {
             let hi = b.eh_hi[k];
-            let x = f32_math::exp_split(hi.max(-84.0), b.eh_lo[k]);
-            let one_t = b.one_th[k];
-            let v = (x * (one_t * one_t)) * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
+            let shape = beckmann::shape_f32_split(hi, b.eh_lo[k], b.one_th[k]);
+            let v = shape * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
         if RETRO {
             let hi = b.ep_hi[k];
-            let x = f32_math::exp_split(hi.max(-84.0), b.ep_lo[k]);
-            let one_t = b.one_tp[k];
-            let v = (x * (one_t * one_t))
-                * (b.inv_alpha_o2[k] * p.retro_k)
-                * (b.era[k] * t_num * ci * (f_den * d));
+            let shape = beckmann::shape_f32_split(hi, b.ep_lo[k], b.one_tp[k]);
+            let v = shape * (b.inv_alpha_o2[k] * p.retro_k) * (b.era[k] * t_num * ci * (f_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
         if DIFF {
