@@ -8,7 +8,7 @@
 //! - E. Heitz, JCGT 3(2), 2014: height-correlated Smith G2 (eq. 99) for `geometry = smith`.
 //! - C. Schlick, CGF 13(3), 1994: `fresnel = schlick`.
 //!
-//! The pieces live in [`crate::microfacet`]; this file combines them and owns the f32 path.
+//! The pieces, f64 and f32 forms, live in [`crate::microfacet`]; this file combines them.
 
 use super::fast_block::{self, BLOCK};
 use crate::mapping::Mapping;
