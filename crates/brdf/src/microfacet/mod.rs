@@ -3,6 +3,12 @@
 //! Fresnel term F, each in its own file. A better distribution is one new piece.
 //!
 //! The common form (Walter et al. 2007, eq. 20) is f = F·D·G / (4 cos θi cos θo).
+//!
+//! Each piece also has an f32 form for the `fast` paths, in the same file as its f64 form:
+//! a type holding the per-request f32 constants that implements [`FastDistribution`],
+//! [`shadowing::FastShadowing`] or [`fresnel::FastFresnel`]. The models' f32 loops are
+//! generic over these types (monomorphised, so the inner loops stay branch-free), much as
+//! pbrt-v4 and Mitsuba 3 bundle D and Λ in one distribution type that the Smith forms take.
 
 pub mod abc;
 pub mod beckmann;
@@ -80,4 +86,79 @@ pub trait Distribution: Send + Sync {
 pub trait SmithLambda: Send + Sync {
     /// Λ of a direction with this tan²θ (0 at the normal).
     fn lambda(&self, tan2_theta: f64) -> f64;
+}
+
+/// Smith's Λ of one direction in f32 as a quotient `num / den`, so that a Smith form can
+/// combine the two directions' Λ with a single division.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LambdaF32 {
+    pub num: f32,
+    pub den: f32,
+}
+
+/// The f32 quantities of one direction pair that the f32 shadowing forms read, each rounded
+/// once from f64 (`docs/models/README.md` §4, "f32 and sharp lobes").
+#[derive(Clone, Copy, Debug)]
+pub struct PairF32 {
+    /// cos θi, cos θo (≥ the cosine floor).
+    pub cos_i: f32,
+    pub cos_o: f32,
+    /// x² + y² of wi and wo (read only by the Smith forms).
+    pub sin2_i: f32,
+    pub sin2_o: f32,
+    /// Hz and |H|² of the unnormalised half vector H = wi + wo (read by the V-cavity form).
+    pub hz: f32,
+    pub len2: f32,
+}
+
+/// The f32 form of an isotropic distribution with its Smith Λ (the `fast` paths): a value
+/// holding the per-request constants, used as a type parameter of the models' f32 loops.
+pub trait FastDistribution: Copy + Send + Sync {
+    /// Whether [`FastDistribution::d`] reads the staged value (else a model need not store it).
+    const STAGED: bool;
+
+    /// The factor a model folds into its amplitude (in f64, before rounding): e^(−bias) for a
+    /// distribution whose [`FastDistribution::d`] is evaluated biased by
+    /// [`crate::models::F32_LOBE_BIAS`] so that it stays a normal f32, else 1.
+    fn amplitude_scale(&self) -> f64;
+
+    /// Stage 1, in f64 from the unnormalised H: tan²θh = s2/hz2 rounded to f32, and a second
+    /// f32 that [`FastDistribution::d`] reads (a distribution that needs a difference formed
+    /// in f64, such as an exponent, puts it there; else 0).
+    fn stage(&self, s2: f64, hz2: f64) -> (f32, f32);
+
+    /// D / [`FastDistribution::amplitude_scale`] from the two values of [`FastDistribution::stage`].
+    fn d(&self, tan2_theta_h: f32, staged: f32) -> f32;
+
+    /// Λ of wi and wo from x² + y² and z of each (the pair shares its divisions).
+    fn lambda_pair(&self, sin2_i: f32, z_i: f32, sin2_o: f32, z_o: f32) -> (LambdaF32, LambdaF32);
+}
+
+/// The f32 form of a per-direction shadowing term G1 of one channel (the `fast` paths of the
+/// SGD model): G1 of a block of directions at once, each given by the f64 quantity G1 depends
+/// on (θ, μ = cot θ, ...), so that the fill is a few straight-line loops.
+pub trait FastG1: Send + Sync {
+    /// The f64 quantity of a direction that G1 depends on, from x² + y² and z (z ≥ the
+    /// cosine floor).
+    fn direction_quantity(r2: f64, z: f64) -> f64;
+
+    /// G1 for each quantity of `quantity`.
+    fn fill<const N: usize>(&self, quantity: &[f64; N], g1: &mut [f32; N]);
+}
+
+/// For the pieces' tests: roughness from 1e-4 to 2 (the catalogues' widest range) × tan²θ from
+/// 1e-12 to 1e12 (normal incidence to the cosine floor), in geometric steps.
+#[cfg(test)]
+pub(crate) fn roughness_tan2_sweep() -> impl Iterator<Item = (f64, f64)> {
+    (0..=40).flat_map(|i| {
+        let r = 1e-4 * (2e4f64).powf(i as f64 / 40.0);
+        (0..=400).map(move |j| (r, 1e-12 * (1e24f64).powf(j as f64 / 400.0)))
+    })
+}
+
+/// For the pieces' tests: x² + y² and z of a unit direction with this tan²θ.
+#[cfg(test)]
+pub(crate) fn direction_of_tan2(tan2: f64) -> (f64, f64) {
+    let z = 1.0 / (1.0 + tan2).sqrt();
+    (tan2 * z * z, z)
 }

@@ -11,9 +11,10 @@
 //! e and hzᵉ come from the components of the unnormalised H, so exponents up to 1e6 keep
 //! their digits and h = n needs no special angle.
 
-use super::fast_block::{blocks, gated, lobe_exp, BLOCK};
+use super::fast_block::{blocks, gated, lobe_exp, DispatchedFast, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::Isa;
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -60,6 +61,12 @@ impl Model for AshikhminShirley {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let nu = params.scalar("nu");
         let nv = params.scalar("nv");
         let rs = params.rgb("rs");
@@ -69,7 +76,7 @@ impl Model for AshikhminShirley {
         for ch in 0..3 {
             diffuse[ch] = 28.0 * rd[ch] * (1.0 - rs[ch]) / (23.0 * PI);
         }
-        Ok(Box::new(Prepared {
+        Prepared {
             nu,
             nv,
             prefactor,
@@ -78,7 +85,8 @@ impl Model for AshikhminShirley {
             prefactor_f32: (prefactor * super::f32_lobe_unbias()) as f32,
             rs_f32: rs.map(|v| v as f32),
             diffuse_f32: diffuse.map(|v| v as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -94,6 +102,8 @@ struct Prepared {
     prefactor_f32: f32,
     rs_f32: [f32; 3],
     diffuse_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 /// 1 − (1 − c/2)⁵ as (c/2)(1 + y + y² + y³ + y⁴) with y = 1 − c/2: all terms positive, so
@@ -221,14 +231,13 @@ impl Brdf for Prepared {
     }
 }
 
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let prefactor = gated(components, Component::Specular, self.prefactor_f32);
         let rs = self.rs_f32;
@@ -249,16 +258,17 @@ impl FastBrdf for Prepared {
 
 /// The structure-of-arrays buffers of one block of the f32 path.
 struct FastBlock {
-    /// e/2, sin²θh, cos²θh, |H|² and |wi − wo|², formed in f64 and rounded once.
-    half_e: [f32; BLOCK],
-    sin2: [f32; BLOCK],
-    cos2: [f32; BLOCK],
+    /// e/2, sin²θh and cos²θh in f64 (for the exponent).
+    half_e: [f64; BLOCK],
+    sin2: [f64; BLOCK],
+    cos2: [f64; BLOCK],
+    /// |H|² and |wi − wo|², formed in f64 and rounded once.
     len2: [f32; BLOCK],
     diff2: [f32; BLOCK],
     cos_i: [f32; BLOCK],
     cos_o: [f32; BLOCK],
-    /// (e/2)·ln cos²θh, the lobe's exponent.
-    x: [f32; BLOCK],
+    /// (e/2)·ln cos²θh, the lobe's exponent, in f64.
+    x: [f64; BLOCK],
     /// The diffuse shape, prefactor·hzᵉ/(k max(cos)) (first hzᵉ alone), and that times
     /// (1 − k)⁵.
     shape: [f32; BLOCK],
@@ -302,9 +312,9 @@ impl FastBlock {
             let inv_len2 = sin2_part.max(1e-200) * inv;
             let half_e = (half_nu * hx2 + half_nv * hy2) * (len2 * inv);
             let (sin2, cos2) = (sin2_part * inv_len2, hz2 * inv_len2);
-            self.half_e[k] = half_e as f32;
-            self.sin2[k] = sin2 as f32;
-            self.cos2[k] = cos2 as f32;
+            self.half_e[k] = half_e;
+            self.sin2[k] = sin2;
+            self.cos2[k] = cos2;
             self.len2[k] = len2 as f32;
             self.diff2[k] = (*a - *b).length_squared() as f32;
             self.cos_i[k] = a.z as f32;
@@ -316,8 +326,9 @@ impl FastBlock {
     /// apart, so that the core overlaps iterations of each one's long dependency chain).
     #[inline(always)]
     fn lobe_terms(&mut self, prefactor: f32) {
+        // The exponent (e/2) ln cos²θh reaches ~100: formed in f64 (`ln_complement_f64`).
         for k in 0..BLOCK {
-            self.x[k] = self.half_e[k] * f32_math::ln_complement(self.sin2[k], self.cos2[k]);
+            self.x[k] = self.half_e[k] * f32_math::ln_complement_f64(self.sin2[k], self.cos2[k]);
         }
         for k in 0..BLOCK {
             self.common[k] = lobe_exp(self.x[k]);
@@ -341,5 +352,32 @@ impl FastBlock {
             self.common[k] = common;
             self.common_schlick[k] = common * one_minus_k * omk2 * omk2;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// The defaults and extreme exponents (`fast_block::check_dispatched`: baseline against
+    /// the f64 reference to 1e-5, other builds against it bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let mut sets = Vec::new();
+        for (nu, nv) in [
+            (100.0, 100.0),
+            (0.0, 0.0),
+            (1.0, 1e6),
+            (1e6, 1e6),
+            (3e4, 7.0),
+        ] {
+            let mut params = Params::defaults(INFO.parameters);
+            params.set("nu", ParamValue::Scalar(nu));
+            params.set("nv", ParamValue::Scalar(nv));
+            sets.push((format!("nu {nu} nv {nv}"), prepare_concrete(&params)));
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        super::super::fast_block::check_dispatched("ashikhmin_shirley kernels", comps, &sets);
     }
 }

@@ -11,9 +11,10 @@
 //! The lobe is exp((n/2)·log(cos²θh)) with cos²θh and sin²θh taken from the components of the
 //! unnormalised H = wi + wo, never pow(h_z, n).
 
-use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
+use super::fast_block::{gated, lobe_exp, per_block_lobe, DispatchedFast, LobeBlock, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::Isa;
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -75,18 +76,24 @@ impl Model for BlinnPhong {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let exponent = params.scalar("exponent");
         let c = scale(params.choice("variant"), exponent);
         let specular = params.rgb("ks").map(|k| k * c);
         let diffuse = super::lambertian(params.rgb("kd"));
-        Ok(Box::new(Prepared {
+        Prepared {
             half_exponent: 0.5 * exponent,
             diffuse,
             specular,
-            half_exponent_f32: (0.5 * exponent) as f32,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -97,10 +104,11 @@ struct Prepared {
     diffuse: [f64; 3],
     /// ks·C(n) per channel (the variant lives entirely in this constant).
     specular: [f64; 3],
-    half_exponent_f32: f32,
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 impl Prepared {
@@ -160,40 +168,77 @@ impl Brdf for Prepared {
     }
 }
 
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let half_n = self.half_exponent_f32;
-        // Per block: sin²θh and cos²θh from the components of H = wi + wo in f64 (README, "f32
-        // and sharp lobes": the sums cancel near the mirror configuration, the squares do
-        // not), each rounded once to f32; then straight-line f32 loops.
-        let mut sin2 = [0.0f32; BLOCK];
-        let mut cos2 = [1.0f32; BLOCK];
-        let mut x = [0.0f32; BLOCK];
-        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
-            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let big_h = *a + *b;
-                let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
-                let cos2_part = big_h.z * big_h.z;
-                let inv_len2 = 1.0 / (sin2_part + cos2_part);
-                sin2[k] = (sin2_part * inv_len2) as f32;
-                cos2[k] = (cos2_part * inv_len2) as f32;
+        let lobe = BlinnLobe {
+            half_n: self.half_exponent,
+            sin2: [0.0; BLOCK],
+            cos2: [1.0; BLOCK],
+            x: [0.0; BLOCK],
+        };
+        per_block_lobe(wi, wo, out, diffuse, specular, lobe);
+    }
+}
+
+/// The f32 path's lobe per block: sin²θh and cos²θh from the components of H = wi + wo in
+/// f64 (README, "f32 and sharp lobes": the sums cancel near the mirror configuration, the
+/// squares do not), and the exponent (n/2) ln cos²θh in f64 (it reaches ~100, see
+/// `ln_complement_f64`); then the exponential in f32.
+struct BlinnLobe {
+    half_n: f64,
+    sin2: [f64; BLOCK],
+    cos2: [f64; BLOCK],
+    x: [f64; BLOCK],
+}
+
+impl LobeBlock for BlinnLobe {
+    #[inline(always)]
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]) {
+        for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+            let big_h = *a + *b;
+            let sin2_part = big_h.x * big_h.x + big_h.y * big_h.y;
+            let cos2_part = big_h.z * big_h.z;
+            let inv_len2 = 1.0 / (sin2_part + cos2_part);
+            self.sin2[k] = sin2_part * inv_len2;
+            self.cos2[k] = cos2_part * inv_len2;
+        }
+        // The log and the exp in loops of their own over the whole block: each vectorises,
+        // and the core overlaps iterations of each one's dependency chain.
+        for k in 0..BLOCK {
+            self.x[k] = self.half_n * f32_math::ln_complement_f64(self.sin2[k], self.cos2[k]);
+        }
+        for (s, x) in s.iter_mut().zip(&self.x) {
+            *s = lobe_exp(*x);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// Each variant at extreme and ordinary exponents (`fast_block::check_dispatched`:
+    /// baseline against the f64 reference to 1e-5, other builds against it bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let mut sets = Vec::new();
+        for variant in ["normalized", "approximate", "original"] {
+            for exponent in [0.0, 1.0, 30.0, 1e4, 1e6] {
+                let mut params = Params::defaults(INFO.parameters);
+                params.set("variant", ParamValue::Enum(variant));
+                params.set("exponent", ParamValue::Scalar(exponent));
+                sets.push((format!("{variant} n {exponent}"), prepare_concrete(&params)));
             }
-            // The log and the exp in two loops: each body is short enough for the core to
-            // overlap several iterations of its long dependency chain.
-            for k in 0..BLOCK {
-                x[k] = half_n * f32_math::ln_complement(sin2[k], cos2[k]);
-            }
-            for k in 0..BLOCK {
-                s[k] = lobe_exp(x[k]);
-            }
-        });
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        super::super::fast_block::check_dispatched("blinn_phong kernels", comps, &sets);
     }
 }

@@ -9,9 +9,10 @@
 //! exp(n·log1p(−d)) with d = 1 − c = |R(wi) − wo|²/2 formed from components, so exponents up
 //! to 1e6 keep their digits near the peak.
 
-use super::fast_block::{gated, lobe_exp, per_block, BLOCK};
+use super::fast_block::{gated, lobe_exp, per_block_lobe, DispatchedFast, LobeBlock, BLOCK};
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
+use crate::simd::Isa;
 use crate::special::f32_math;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -63,6 +64,12 @@ impl Model for Phong {
     }
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
+        Ok(Box::new(prepare_concrete(params)))
+    }
+}
+
+fn prepare_concrete(params: &Params) -> Prepared {
+    {
         let variant = match params.choice("variant") {
             "original" => Variant::Original,
             _ => Variant::Normalized,
@@ -75,15 +82,15 @@ impl Model for Phong {
         };
         let specular = ks.map(|k| k * scale);
         let diffuse = super::lambertian(params.rgb("kd"));
-        Ok(Box::new(Prepared {
+        Prepared {
             variant,
             exponent,
             diffuse,
             specular,
-            exponent_f32: exponent as f32,
             diffuse_f32: diffuse.map(|v| v as f32),
             specular_f32: specular.map(|v| (v * super::f32_lobe_unbias()) as f32),
-        }))
+            isa: Isa::best(),
+        }
     }
 }
 
@@ -94,10 +101,11 @@ struct Prepared {
     diffuse: [f64; 3],
     /// ks times the variant's lobe scale, per channel.
     specular: [f64; 3],
-    exponent_f32: f32,
     diffuse_f32: [f32; 3],
     /// `specular` times e^(−F32_LOBE_BIAS).
     specular_f32: [f32; 3],
+    /// The instruction set of the f32 loop, chosen once per request.
+    isa: Isa,
 }
 
 /// d = 1 − R(wi)·wo = |R(wi) − wo|²/2, from the components (no cancellation near the peak).
@@ -125,6 +133,7 @@ impl Prepared {
     }
 
     /// The f32 loop, monomorphised per variant so the inner loop has no variant branch.
+    #[inline(always)]
     fn fast_loop<const ORIGINAL: bool>(
         &self,
         wi: &[DVec3],
@@ -134,34 +143,54 @@ impl Prepared {
     ) {
         let diffuse = gated(components, Component::Diffuse, self.diffuse_f32);
         let specular = gated(components, Component::Specular, self.specular_f32);
-        let n = self.exponent_f32;
-        // Per block: d, c = 1 − d and cos θi in f64 from the f64 directions, rounded once to
-        // f32 (README, "f32 and sharp lobes"); then one straight-line f32 loop.
-        let mut d = [0.0f32; BLOCK];
-        let mut c = [0.0f32; BLOCK];
-        let mut cos_i = [1.0f32; BLOCK];
-        let mut x = [0.0f32; BLOCK];
-        per_block(wi, wo, out, diffuse, specular, |wi, wo, s| {
-            for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
-                let d64 = one_minus_cos_alpha(*a, *b);
-                d[k] = d64 as f32;
-                // Exact in f64 for d ≥ 1/2, where c is the small one.
-                c[k] = (1.0 - d64) as f32;
-                if ORIGINAL {
-                    cos_i[k] = a.z as f32;
-                }
+        let lobe = PhongLobe::<ORIGINAL> {
+            n: self.exponent,
+            d: [0.0; BLOCK],
+            c: [0.0; BLOCK],
+            cos_i: [1.0; BLOCK],
+            x: [0.0; BLOCK],
+        };
+        per_block_lobe(wi, wo, out, diffuse, specular, lobe);
+    }
+}
+
+/// The f32 path's lobe per block: d, c = 1 − d, the exponent n ln c (f64: it reaches ~100,
+/// see `ln_complement_f64`) and cos θi in f64 from the f64 directions (README, "f32 and sharp
+/// lobes"); then the exponential and the rest in f32.
+struct PhongLobe<const ORIGINAL: bool> {
+    n: f64,
+    d: [f64; BLOCK],
+    c: [f64; BLOCK],
+    cos_i: [f32; BLOCK],
+    x: [f64; BLOCK],
+}
+
+impl<const ORIGINAL: bool> LobeBlock for PhongLobe<ORIGINAL> {
+    #[inline(always)]
+    fn fill(&mut self, wi: &[DVec3], wo: &[DVec3], s: &mut [f32; BLOCK]) {
+        for (k, (a, b)) in wi.iter().zip(wo).enumerate() {
+            self.d[k] = one_minus_cos_alpha(*a, *b);
+            // Exact in f64 for d ≥ 1/2, where c is the small one.
+            self.c[k] = 1.0 - self.d[k];
+            if ORIGINAL {
+                self.cos_i[k] = a.z as f32;
             }
-            // The log and the exp in two loops: each body is short enough for the core to
-            // overlap several iterations of its long dependency chain.
-            for k in 0..BLOCK {
-                x[k] = n * f32_math::ln_complement(d[k], c[k]);
-            }
-            for k in 0..BLOCK {
-                // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
-                let lobe = if c[k] > 0.0 { lobe_exp(x[k]) } else { 0.0 };
-                s[k] = if ORIGINAL { lobe / cos_i[k] } else { lobe };
-            }
-        });
+        }
+        // The log and the exp in loops of their own over the whole block (contiguous, fixed
+        // trip count): each vectorises, and the core overlaps several iterations of each
+        // one's long dependency chain.
+        for k in 0..BLOCK {
+            self.x[k] = self.n * f32_math::ln_complement_f64(self.d[k], self.c[k]);
+        }
+        for (k, s) in s.iter_mut().enumerate() {
+            // c ≤ 0 selects 0 (also for n = 0: no pow(0, 0) = 1 past the clamp).
+            let lobe = if self.c[k] > 0.0 {
+                lobe_exp(self.x[k])
+            } else {
+                0.0
+            };
+            *s = if ORIGINAL { lobe / self.cos_i[k] } else { lobe };
+        }
     }
 }
 
@@ -202,17 +231,39 @@ impl Brdf for Prepared {
     }
 }
 
-impl FastBrdf for Prepared {
-    fn eval_batch_f32(
-        &self,
-        wi: &[DVec3],
-        wo: &[DVec3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+impl DispatchedFast for Prepared {
+    fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    #[inline(always)]
+    fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         match self.variant {
             Variant::Normalized => self.fast_loop::<false>(wi, wo, components, out),
             Variant::Original => self.fast_loop::<true>(wi, wo, components, out),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    /// Each variant at extreme and ordinary exponents (`fast_block::check_dispatched`:
+    /// baseline against the f64 reference to 1e-5, other builds against it bit for bit).
+    #[test]
+    fn kernels_match_reference_and_each_other() {
+        let mut sets = Vec::new();
+        for variant in ["normalized", "original"] {
+            for exponent in [0.0, 1.0, 30.0, 1e4, 1e6] {
+                let mut params = Params::defaults(INFO.parameters);
+                params.set("variant", ParamValue::Enum(variant));
+                params.set("exponent", ParamValue::Scalar(exponent));
+                sets.push((format!("{variant} n {exponent}"), prepare_concrete(&params)));
+            }
+        }
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        super::super::fast_block::check_dispatched("phong kernels", comps, &sets);
     }
 }
