@@ -48,6 +48,7 @@ ROOT = os.path.dirname(HERE)
 os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
 
 ALPHA = 0.3
+PAUSE_S = 0.3
 REQUEST = {
     "model": "cook_torrance",
     "params": {
@@ -167,7 +168,11 @@ def main():
             t0 = time.perf_counter()
             mitsuba_eval()
             theirs_ms.append((time.perf_counter() - t0) * 1e3)
+            # Dr.Jit's workers spin a while after a kernel; let them sleep before our request
+            # (and our pool before the next round), so neither run shares the cores.
+            time.sleep(PAUSE_S)
             status, hdrs, payload = request(port, body, headers)
+            time.sleep(PAUSE_S)
             if status != 200:
                 raise RuntimeError(f"service answered {status}: {payload[:300]!r}")
             ours_ms.append(server_eval_ms(hdrs))

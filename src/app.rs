@@ -6,7 +6,7 @@ use crate::routes::{albedo, evaluate, fit, lut, meta, plot};
 use crate::state::SharedState;
 use axum::body::{Body, HttpBody};
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
-use axum::http::{header, HeaderValue, StatusCode};
+use axum::http::{header, HeaderName, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, MethodRouter};
@@ -167,40 +167,36 @@ fn is_clean_request_id(id: &str) -> bool {
             .all(|b| b.is_ascii_alphanumeric() || b"-_.:".contains(&b))
 }
 
-/// Request id, one log line and the metrics of every request.
+/// Request id, one log line and the metrics of every request. Nothing here is allocated
+/// per request but the id the server makes (route, path and id are shared, not copied).
 async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) -> Response {
     let start = Instant::now();
-    let id = req
+    let client_id = req
         .headers()
-        .get("x-request-id")
-        .and_then(|v| v.to_str().ok())
-        .filter(|v| is_clean_request_id(v))
-        .map(str::to_string)
-        .unwrap_or_else(|| st.next_request_id());
+        .get(REQUEST_ID)
+        .filter(|v| v.to_str().is_ok_and(is_clean_request_id))
+        .cloned();
+    let id = client_id.unwrap_or_else(|| {
+        HeaderValue::try_from(st.next_request_id())
+            .unwrap_or_else(|_| HeaderValue::from_static("invalid"))
+    });
     // Only matched route templates become labels, so unknown paths cannot grow the registry.
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map(|p| p.as_str().to_string())
-        .unwrap_or_else(|| "unmatched".to_string());
+    let matched = req.extensions().get::<MatchedPath>().cloned();
+    let route = matched.as_ref().map_or("unmatched", MatchedPath::as_str);
     let method = req.method().clone();
-    let path = req.uri().path().to_string();
-    if let Ok(v) = HeaderValue::from_str(&id) {
-        req.headers_mut().insert("x-request-id", v);
-    }
+    let uri = req.uri().clone();
+    req.headers_mut().insert(REQUEST_ID, id.clone());
     let mut resp = next.run(req).await;
     let status = resp.status().as_u16();
     let latency = start.elapsed().as_secs_f64();
     let bytes = resp.body().size_hint().exact().unwrap_or(0);
-    st.metrics.observe(&route, status, latency, bytes);
-    if let Ok(v) = HeaderValue::from_str(&id) {
-        resp.headers_mut().insert("x-request-id", v);
-    }
+    st.metrics.observe(route, status, latency, bytes);
+    resp.headers_mut().insert(REQUEST_ID, id.clone());
     tracing::info!(
-        request_id = %id,
+        request_id = %id.to_str().unwrap_or(""),
         method = %method,
         route = %route,
-        path = %path,
+        path = %uri.path(),
         status,
         latency_ms = latency * 1e3,
         bytes,
@@ -208,6 +204,8 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
     );
     resp
 }
+
+const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
 #[cfg(test)]
 mod tests {

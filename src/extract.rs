@@ -7,7 +7,7 @@ use crate::format::{self, Format};
 use crate::pool;
 use crate::problem::Problem;
 use crate::state::SharedState;
-use axum::body::Body;
+use axum::body::{Body, HttpBody as _};
 use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap};
 use brdf::request::escape_token;
@@ -114,6 +114,14 @@ async fn extract<T: Endpoint>(req: Request, st: &SharedState) -> Result<TableReq
 /// The boundary of a `multipart/form-data` request.
 fn multipart_boundary(headers: &HeaderMap) -> Option<String> {
     let ct = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    // Most bodies are JSON: no media-type parse for them.
+    let multipart = ct
+        .trim_start()
+        .get(..10)
+        .is_some_and(|p| p.eq_ignore_ascii_case("multipart/"));
+    if !multipart {
+        return None;
+    }
     multer::parse_boundary(ct).ok()
 }
 
@@ -181,7 +189,9 @@ async fn read_body(
     flag: &str,
     stall: Duration,
 ) -> Result<Vec<u8>, Problem> {
-    let mut out = Vec::new();
+    // A declared length (already checked against the limit) sizes the buffer once.
+    let hint = body.size_hint().exact().unwrap_or(0).min(limit as u64) as usize;
+    let mut out = Vec::with_capacity(hint);
     loop {
         let frame = match tokio::time::timeout(stall, body.frame()).await {
             Err(_) => {
@@ -221,14 +231,21 @@ fn check_content_type(headers: &HeaderMap, uploads: bool) -> Result<(), Problem>
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
         .unwrap_or("");
-    let essence = ct
-        .split(';')
-        .next()
-        .unwrap_or("")
-        .trim()
-        .to_ascii_lowercase();
-    if essence == "application/json"
-        || (essence.starts_with("application/") && essence.ends_with("+json"))
+    let essence = ct.split(';').next().unwrap_or("").trim();
+    let has_prefix = |p: &str| {
+        essence
+            .get(..p.len())
+            .is_some_and(|e| e.eq_ignore_ascii_case(p))
+    };
+    let has_suffix = |p: &str| {
+        essence
+            .len()
+            .checked_sub(p.len())
+            .and_then(|i| essence.get(i..))
+            .is_some_and(|e| e.eq_ignore_ascii_case(p))
+    };
+    if essence.eq_ignore_ascii_case("application/json")
+        || (has_prefix("application/") && has_suffix("+json"))
     {
         Ok(())
     } else if ct.is_empty() {
@@ -246,6 +263,11 @@ fn check_content_type(headers: &HeaderMap, uploads: bool) -> Result<(), Problem>
 
 /// Parses a request body; syntax errors are 400, shape errors 422 with a pointer.
 pub fn parse_json_body<T: DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
+    // A body that parses needs no path tracking: only a refused one is parsed again, with
+    // the tracker, for the pointer of its error (the same deserializer, so the same verdict).
+    if let Ok(value) = serde_json::from_slice(body) {
+        return Ok(value);
+    }
     let mut de = serde_json::Deserializer::from_slice(body);
     let parsed: Result<T, _> = serde_path_to_error::deserialize(&mut de);
     let value = match parsed {

@@ -12,6 +12,7 @@ pub mod encode;
 pub mod extract;
 pub mod format;
 pub mod listener;
+pub mod log_writer;
 pub mod metrics;
 pub mod openapi;
 pub mod pool;

@@ -18,10 +18,17 @@ struct Histogram {
     sum: f64,
 }
 
+/// One route's figures: answers by status, and the latency histogram.
+#[derive(Default)]
+struct RouteStats {
+    by_status: BTreeMap<u16, u64>,
+    latency: Histogram,
+}
+
 #[derive(Default)]
 pub struct Metrics {
-    requests: Mutex<BTreeMap<(String, u16), u64>>,
-    latency: Mutex<BTreeMap<String, Histogram>>,
+    /// By route template; looked up by `&str`, so a known route costs no allocation.
+    routes: Mutex<BTreeMap<String, RouteStats>>,
     /// Values computed (pairs × 3 channels).
     pub evaluations: AtomicU64,
     /// Values of `/v1/albedo` and `/v1/lut` answers (table entries).
@@ -41,11 +48,15 @@ pub struct Metrics {
 impl Metrics {
     /// Records one finished request.
     pub fn observe(&self, route: &str, status: u16, seconds: f64, bytes: u64) {
-        if let Ok(mut m) = self.requests.lock() {
-            *m.entry((route.to_string(), status)).or_insert(0) += 1;
-        }
-        if let Ok(mut m) = self.latency.lock() {
-            let h = m.entry(route.to_string()).or_default();
+        if let Ok(mut m) = self.routes.lock() {
+            if !m.contains_key(route) {
+                m.insert(route.to_string(), RouteStats::default());
+            }
+            let Some(stats) = m.get_mut(route) else {
+                return;
+            };
+            *stats.by_status.entry(status).or_insert(0) += 1;
+            let h = &mut stats.latency;
             for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
                 if seconds <= *le {
                     h.counts[i] += 1;
@@ -64,22 +75,24 @@ impl Metrics {
             "# HELP reflectance_http_requests_total HTTP requests answered, by route and status.\n\
              # TYPE reflectance_http_requests_total counter\n",
         );
-        if let Ok(m) = self.requests.lock() {
-            for ((route, status), n) in m.iter() {
-                let _ = writeln!(
-                    out,
-                    "reflectance_http_requests_total{{route=\"{}\",status=\"{status}\"}} {n}",
-                    label(route)
-                );
+        if let Ok(m) = self.routes.lock() {
+            for (route, stats) in m.iter() {
+                for (status, n) in &stats.by_status {
+                    let _ = writeln!(
+                        out,
+                        "reflectance_http_requests_total{{route=\"{}\",status=\"{status}\"}} {n}",
+                        label(route)
+                    );
+                }
             }
         }
         out.push_str(
             "# HELP reflectance_http_request_duration_seconds Time from request to response head.\n\
              # TYPE reflectance_http_request_duration_seconds histogram\n",
         );
-        if let Ok(m) = self.latency.lock() {
-            for (route, h) in m.iter() {
-                let r = label(route);
+        if let Ok(m) = self.routes.lock() {
+            for (route, stats) in m.iter() {
+                let (r, h) = (label(route), &stats.latency);
                 for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
                     let _ = writeln!(
                         out,

@@ -11,16 +11,14 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 use tracing_subscriber::EnvFilter;
 
-/// Logs go to stdout through a background writer thread: a request formats its line and
-/// hands it over a channel, and the thread writes whole batches (one `write` per batch, not
-/// one per line). The channel is not lossy: when it is full, logging waits. The returned guard
-/// flushes what is left when dropped, so it must live until the process ends.
-fn init_logging(format: LogFormat) -> tracing_appender::non_blocking::WorkerGuard {
+/// Logs go to stdout in batches ([`crate::log_writer`]): a request appends its line to a
+/// buffer that a background thread writes every few milliseconds (one `write` per batch, not
+/// one per line, and no wake-up per line). Not lossy: a full buffer is written by the request
+/// that filled it. The returned guard flushes what is left when dropped, so it must live
+/// until the process ends.
+fn init_logging(format: LogFormat) -> crate::log_writer::FlushGuard {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let (writer, guard) = tracing_appender::non_blocking::NonBlockingBuilder::default()
-        .lossy(false)
-        .thread_name("log-writer")
-        .finish(std::io::BufWriter::new(std::io::stdout()));
+    let (writer, guard) = crate::log_writer::batch_writer(Box::new(std::io::stdout()));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::stdout().is_terminal())

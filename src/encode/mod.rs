@@ -53,34 +53,26 @@ impl Serialize for JsonValues<'_, f16> {
     }
 }
 
-/// An element type of tables: how the core writes it, how it is sent, and its dtype.
+/// An element type of tables: how the core writes it (and checks it finite), how it is sent,
+/// and its dtype.
 pub trait TableElement: brdf::evaluate::Element + bytemuck::Pod + Send + Sync + 'static {
     const DTYPE: Dtype;
-    /// The core guarantees finite values; the server still checks before sending any.
-    fn is_finite(self) -> bool;
 }
 
 impl TableElement for f64 {
     const DTYPE: Dtype = Dtype::F64;
-    fn is_finite(self) -> bool {
-        f64::is_finite(self)
-    }
 }
 
 impl TableElement for f32 {
     const DTYPE: Dtype = Dtype::F32;
-    fn is_finite(self) -> bool {
-        f32::is_finite(self)
-    }
 }
 
 impl TableElement for f16 {
     const DTYPE: Dtype = Dtype::F16;
-    fn is_finite(self) -> bool {
-        f16::is_finite(self)
-    }
 }
 
+/// The core guarantees finite values; the server still checks before sending any (the
+/// evaluate driver checks as it stores, see [`brdf::Written`]; this is for other tables).
 pub fn all_finite<E: TableElement>(v: &[E]) -> bool {
     // Branch-free within a block, so that the check vectorises (an early exit per element
     // does not, and cost 3 ms on a MERL table); blocks still stop at the first bad one.

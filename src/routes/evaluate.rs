@@ -8,7 +8,7 @@
 //! deadline (503 past it, with the core's work cancelled).
 
 use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
-use crate::encode::{self, all_finite, merl, npy, JsonValues, PodBytes, TableElement};
+use crate::encode::{self, merl, npy, JsonValues, PodBytes, TableElement};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
 use crate::pool::{self, Failure, Lane, Placement};
@@ -158,29 +158,44 @@ fn eval_error(e: EvalError) -> Failure {
     }
 }
 
-/// Evaluates into a fresh buffer with `pre` leading elements left for a preamble.
+/// Evaluates into a fresh buffer with `pre` leading elements left for a preamble. The table
+/// is written into the buffer's spare capacity (no zeroing pass first), and its values are
+/// checked for finiteness as the driver stores them.
 fn eval_buffer<E: TableElement>(
     job: &EvaluateJob,
     pre: usize,
     cancel: &AtomicBool,
 ) -> Result<Vec<E>, Failure> {
     let n = 3 * job.directions.len();
-    let mut buf = vec![E::default(); pre + n];
-    brdf::evaluate_into(
+    let mut buf = Vec::with_capacity(pre + n);
+    buf.resize(pre, E::default());
+    let written = brdf::evaluate_uninit(
         job.brdf.as_ref(),
         &job.directions,
         &job.options,
-        &mut buf[pre..],
+        &mut buf.spare_capacity_mut()[..n],
         cancel,
     )
     .map_err(eval_error)?;
-    if !all_finite(&buf[pre..]) {
+    // SAFETY: on `Ok`, `evaluate_uninit` has written all `n` elements after the first `pre`.
+    unsafe { buf.set_len(pre + n) };
+    if !written.all_finite {
         return Err(encode::non_finite(job.model, &params_json(job)));
     }
     Ok(buf)
 }
 
-/// The resolved parameters (every one, defaults included) as the answer echoes them.
+/// The resolved parameters (every one, defaults included) as the JSON answer echoes them,
+/// serialised in place (the same text as [`params_json`], without building a `Value`).
+struct ParamsJson<'a>(&'a brdf::Params);
+
+impl Serialize for ParamsJson<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(self.0.iter())
+    }
+}
+
+/// The resolved parameters as a `Value`, for the log line of a refused table.
 fn params_json(job: &EvaluateJob) -> serde_json::Value {
     serde_json::Value::Object(
         job.params
@@ -312,7 +327,7 @@ struct JsonAnswer<'a, V: Serialize> {
     components: Vec<&'static str>,
     cosine_weighted: bool,
     reciprocal: bool,
-    params: &'a serde_json::Value,
+    params: ParamsJson<'a>,
     directions: &'a str,
     #[serde(skip_serializing_if = "Option::is_none")]
     sampling: Option<&'a str>,
@@ -335,14 +350,13 @@ where
         start: Instant::now(),
         measured: Cell::new(0.0),
     };
-    let params = params_json(&job);
     let answer = JsonAnswer {
         model: job.model,
         precision: job.options.precision.name(),
         components: component_names(job.components),
         cosine_weighted: job.options.cosine_weighted,
         reciprocal: job.brdf.reciprocal(),
-        params: &params,
+        params: ParamsJson(&job.params),
         directions: job.kind,
         sampling: is_merl(&job).then_some("bin_lower_edge"),
         shape: table_shape(&job),

@@ -399,12 +399,26 @@ impl Directions {
 
     /// Fills `wi`/`wo` with the pairs starting at `start`.
     pub fn fill(&self, start: usize, wi: &mut [DVec3], wo: &mut [DVec3]) {
+        let n = wi.len().min(wo.len());
+        let (wi, wo) = (&mut wi[..n], &mut wo[..n]);
+        self.visit(start, n, |k, a, b| (wi[k], wo[k]) = (a, b));
+    }
+
+    /// Calls `visit(k, wi, wo)` for the `n` pairs from `start` (k counts from 0), the pairs
+    /// of [`Directions::pair`]: the batch driver keeps the ones above the horizon as they come,
+    /// without writing the others first.
+    #[inline(always)]
+    pub fn visit(&self, start: usize, n: usize, mut visit: impl FnMut(usize, DVec3, DVec3)) {
         if let Directions::Merl = self {
             // Same pairs as `pair`, from per-axis sin/cos tables (no trigonometry per bin).
-            return merl::fill_bins(start, wi, wo, (BELOW, BELOW));
+            return merl::visit_bins(start, n, |k, pair| {
+                let (a, b) = pair.unwrap_or((BELOW, BELOW));
+                visit(k, a, b)
+            });
         }
-        for (k, (a, b)) in wi.iter_mut().zip(wo.iter_mut()).enumerate() {
-            (*a, *b) = self.pair(start + k);
+        for k in 0..n {
+            let (a, b) = self.pair(start + k);
+            visit(k, a, b);
         }
     }
 }

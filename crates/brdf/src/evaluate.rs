@@ -6,9 +6,10 @@
 
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;
-use crate::model::{Brdf, Components};
+use crate::model::{Brdf, Components, FastBrdf};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// `reference` (f64 throughout) or `fast` (f32 arithmetic).
@@ -65,6 +66,8 @@ impl std::error::Error for EvalError {}
 pub trait Element: Copy + Send + Sync + Default {
     fn from_f64(x: f64) -> Self;
     fn from_f32(x: f32) -> Self;
+    /// Finite after the conversion (an f32 value above 65504 is an infinite f16).
+    fn is_finite(self) -> bool;
 }
 
 impl Element for f64 {
@@ -73,6 +76,9 @@ impl Element for f64 {
     }
     fn from_f32(x: f32) -> Self {
         x as f64
+    }
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
     }
 }
 
@@ -83,6 +89,9 @@ impl Element for f32 {
     fn from_f32(x: f32) -> Self {
         x
     }
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
 }
 
 impl Element for half::f16 {
@@ -91,6 +100,9 @@ impl Element for half::f16 {
     }
     fn from_f32(x: f32) -> Self {
         half::f16::from_f32(x)
+    }
+    fn is_finite(self) -> bool {
+        half::f16::is_finite(self)
     }
 }
 
@@ -103,7 +115,10 @@ pub const CHUNK: usize = 2048;
 struct Scratch {
     wi: Vec<DVec3>,
     wo: Vec<DVec3>,
+    /// Of the pairs kept (above the horizon), packed to the front.
     weight: Vec<f64>,
+    /// Where each kept pair lies in the chunk.
+    slot: Vec<u32>,
     vals64: Vec<[f64; 3]>,
     vals32: Vec<[f32; 3]>,
 }
@@ -114,6 +129,7 @@ impl Scratch {
             self.wi.resize(len, DVec3::Z);
             self.wo.resize(len, DVec3::Z);
             self.weight.resize(len, 0.0);
+            self.slot.resize(len, 0);
             self.vals64.resize(len, [0.0; 3]);
             self.vals32.resize(len, [0.0; 3]);
         }
@@ -146,6 +162,13 @@ pub fn eval_pair(brdf: &dyn Brdf, wi: DVec3, wo: DVec3, components: Components) 
     }
 }
 
+/// What the driver found while writing a table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Written {
+    /// Every value is finite in the output type (checked as it was stored, while in cache).
+    pub all_finite: bool,
+}
+
 /// Evaluates a whole direction set into `out` (length `3 · directions.len()`, channels last).
 /// Large tables are split across rayon's pool; `cancel` is polled between chunks.
 pub fn evaluate_into<E: Element>(
@@ -155,6 +178,22 @@ pub fn evaluate_into<E: Element>(
     out: &mut [E],
     cancel: &AtomicBool,
 ) -> Result<(), EvalError> {
+    // SAFETY: `MaybeUninit<E>` has the layout of `E`, and the driver only ever writes
+    // initialised values through this view, so `out` stays initialised.
+    let out = unsafe { &mut *(out as *mut [E] as *mut [MaybeUninit<E>]) };
+    evaluate_uninit(brdf, directions, options, out, cancel).map(|_| ())
+}
+
+/// [`evaluate_into`] into memory that need not be initialised (a response buffer's spare
+/// capacity: no zeroing pass over a table that is about to be overwritten). On `Ok`, every
+/// element of `out` has been written; on `Err`, any may not have been.
+pub fn evaluate_uninit<E: Element>(
+    brdf: &dyn Brdf,
+    directions: &Directions,
+    options: &EvalOptions,
+    out: &mut [MaybeUninit<E>],
+    cancel: &AtomicBool,
+) -> Result<Written, EvalError> {
     let n = directions.len();
     if out.len() != 3 * n {
         return Err(EvalError::OutputSize {
@@ -166,72 +205,113 @@ pub fn evaluate_into<E: Element>(
         Precision::Reference => None,
         Precision::Fast => Some(brdf.fast().ok_or(EvalError::FastUnsupported)?),
     };
-    let run = |(c, chunk): (usize, &mut [E])| -> Result<(), EvalError> {
+    let run = |(c, chunk): (usize, &mut [MaybeUninit<E>])| -> Result<bool, EvalError> {
         if cancel.load(Ordering::Relaxed) {
             return Err(EvalError::Cancelled);
         }
-        let start = c * CHUNK;
-        let len = chunk.len() / 3;
-        SCRATCH.with_borrow_mut(|scratch| {
-            scratch.resize(len);
-            let Scratch {
-                wi,
-                wo,
-                weight,
-                vals64,
-                vals32,
-            } = scratch;
-            let (wi, wo, weight) = (&mut wi[..len], &mut wo[..len], &mut weight[..len]);
-            directions.fill(start, wi, wo);
-            // True cos θi for cosine weighting, before the floor; 0 marks a pair below the horizon.
-            for k in 0..len {
-                match above_horizon(wi[k], wo[k]) {
-                    Some((a, b)) => {
-                        weight[k] = if options.cosine_weighted {
-                            wi[k].z
-                        } else {
-                            1.0
-                        };
-                        wi[k] = a;
-                        wo[k] = b;
-                    }
-                    None => {
-                        // Keep the batch contiguous with a harmless pair; its value is discarded.
-                        weight[k] = 0.0;
-                        wi[k] = DVec3::Z;
-                        wo[k] = DVec3::Z;
-                    }
-                }
-            }
-            match fast {
-                None => {
-                    let vals = &mut vals64[..len];
-                    brdf.eval_batch(wi, wo, options.components, vals);
-                    for k in 0..len {
-                        for ch in 0..3 {
-                            chunk[3 * k + ch] = E::from_f64(vals[k][ch] * weight[k]);
-                        }
-                    }
-                }
-                Some(f) => {
-                    let vals = &mut vals32[..len];
-                    f.eval_batch_f32(wi, wo, options.components, vals);
-                    for k in 0..len {
-                        let w = weight[k] as f32;
-                        for ch in 0..3 {
-                            chunk[3 * k + ch] = E::from_f32(vals[k][ch] * w);
-                        }
-                    }
-                }
-            }
-        });
-        Ok(())
+        Ok(SCRATCH.with_borrow_mut(|scratch| {
+            eval_chunk(brdf, fast, directions, options, c * CHUNK, chunk, scratch)
+        }))
     };
-    if n <= CHUNK {
-        run((0, out))
+    let all_finite = if n <= CHUNK {
+        run((0, out))?
     } else {
-        out.par_chunks_mut(3 * CHUNK).enumerate().try_for_each(run)
+        out.par_chunks_mut(3 * CHUNK)
+            .enumerate()
+            .map(run)
+            .try_reduce(|| true, |a, b| Ok(a & b))?
+    };
+    Ok(Written { all_finite })
+}
+
+/// One chunk: its directions, the pairs above the horizon packed to the front (the model
+/// never sees a pair whose value would be discarded), the model, and one store pass that
+/// weights, converts, checks finiteness and writes zeros below the horizon.
+fn eval_chunk<E: Element>(
+    brdf: &dyn Brdf,
+    fast: Option<&dyn FastBrdf>,
+    directions: &Directions,
+    options: &EvalOptions,
+    start: usize,
+    chunk: &mut [MaybeUninit<E>],
+    scratch: &mut Scratch,
+) -> bool {
+    let len = chunk.len() / 3;
+    scratch.resize(len);
+    let Scratch {
+        wi,
+        wo,
+        weight,
+        slot,
+        vals64,
+        vals32,
+    } = scratch;
+    // Slices bound once, so the loop keeps their pointers in registers.
+    let (wi, wo) = (&mut wi[..len], &mut wo[..len]);
+    let (weight, slot) = (&mut weight[..len], &mut slot[..len]);
+    let mut kept = 0;
+    directions.visit(start, len, |k, a, b| {
+        if let Some((fa, fb)) = above_horizon(a, b) {
+            // True cos θi for cosine weighting, before the floor.
+            weight[kept] = if options.cosine_weighted { a.z } else { 1.0 };
+            wi[kept] = fa;
+            wo[kept] = fb;
+            slot[kept] = k as u32;
+            kept += 1;
+        }
+    });
+    let (wi, wo, weight, slot) = (&wi[..kept], &wo[..kept], &weight[..kept], &slot[..kept]);
+    match fast {
+        None => {
+            let vals = &mut vals64[..kept];
+            brdf.eval_batch(wi, wo, options.components, vals);
+            store(chunk, slot, |j| vals[j].map(|v| E::from_f64(v * weight[j])))
+        }
+        Some(f) => {
+            let vals = &mut vals32[..kept];
+            f.eval_batch_f32(wi, wo, options.components, vals);
+            store(chunk, slot, |j| {
+                let w = weight[j] as f32;
+                vals[j].map(|v| E::from_f32(v * w))
+            })
+        }
     }
+}
+
+/// Writes every pixel of `chunk`: `value(j)` at `slot[j]` (increasing), zeros elsewhere.
+/// Returns whether every value written is finite.
+#[inline(always)]
+fn store<E: Element>(
+    chunk: &mut [MaybeUninit<E>],
+    slot: &[u32],
+    value: impl Fn(usize) -> [E; 3],
+) -> bool {
+    let mut finite = true;
+    let mut put = |px: &mut [MaybeUninit<E>], v: [E; 3]| {
+        finite &= v[0].is_finite() & v[1].is_finite() & v[2].is_finite();
+        for (o, v) in px.iter_mut().zip(v) {
+            o.write(v);
+        }
+    };
+    let pixels = chunk.chunks_exact_mut(3);
+    if slot.len() == pixels.len() {
+        // Every pair above the horizon: no look-up of slots.
+        for (j, px) in pixels.enumerate() {
+            put(px, value(j));
+        }
+    } else {
+        let zero = [E::from_f64(0.0); 3];
+        let mut next = 0;
+        for (k, px) in pixels.enumerate() {
+            if slot.get(next).is_some_and(|&s| s as usize == k) {
+                put(px, value(next));
+                next += 1;
+            } else {
+                put(px, zero);
+            }
+        }
+    }
+    finite
 }
 
 /// Convenience: a freshly allocated f64 table.

@@ -199,29 +199,34 @@ pub mod merl {
     /// [`bin_directions`] (the same operations, with sines and cosines from per-axis tables);
     /// an invalid bin gets `invalid`.
     pub fn fill_bins(start: usize, wi: &mut [DVec3], wo: &mut [DVec3], invalid: (DVec3, DVec3)) {
-        let t = edge_trig();
         let n = wi.len().min(wo.len());
-        let (mut wi, mut wo) = (&mut wi[..n], &mut wo[..n]);
-        let mut ind = start;
+        let (wi, wo) = (&mut wi[..n], &mut wo[..n]);
+        visit_bins(start, n, |k, pair| (wi[k], wo[k]) = pair.unwrap_or(invalid));
+    }
+
+    /// Calls `visit(k, pair)` for the `n` consecutive bins from `start` (k counts from 0),
+    /// with the pair of [`bin_directions`] bit for bit, or `None` for an invalid bin. Callers
+    /// that keep only some pairs use it to write nothing they will not use.
+    #[inline(always)]
+    pub fn visit_bins(
+        start: usize,
+        n: usize,
+        mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
+    ) {
+        let t = edge_trig();
+        let (mut k, mut ind) = (0, start);
         // One run of consecutive φd bins per (θh, θd): the θ terms are loop constants and the
         // φd table is walked as a slice (no index arithmetic or bounds checks per bin).
-        while !wi.is_empty() {
+        while k < n {
             let (i_h, i_d, i_phi) = unflat(ind);
-            let run = (N_PHI_D - i_phi).min(wi.len());
+            let run = (N_PHI_D - i_phi).min(n - k);
             let (trig_h, trig_d) = (t.theta_h[i_h], t.theta_d[i_d]);
-            let (wi_run, wi_rest) = std::mem::take(&mut wi).split_at_mut(run);
-            let (wo_run, wo_rest) = std::mem::take(&mut wo).split_at_mut(run);
-            for ((a, b), &trig_phi) in wi_run
-                .iter_mut()
-                .zip(wo_run.iter_mut())
-                .zip(&t.phi_d[i_phi..i_phi + run])
-            {
+            for &trig_phi in &t.phi_d[i_phi..i_phi + run] {
                 let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi);
                 let valid = w_i.z >= INVALID_Z && w_o.z >= INVALID_Z;
-                *a = if valid { w_i } else { invalid.0 };
-                *b = if valid { w_o } else { invalid.1 };
+                visit(k, valid.then_some((w_i, w_o)));
+                k += 1;
             }
-            (wi, wo) = (wi_rest, wo_rest);
             ind += run;
         }
     }
