@@ -122,12 +122,50 @@ def start_server(binary):
     raise RuntimeError("server did not write its address within 60 s")
 
 
+def model_ratios(port, headers, case_body, rounds):
+    """Every model's fast MERL table (its defaults) against the case above, interleaved."""
+    if rounds <= 0:
+        return []
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    conn.request("GET", "/v1/models")
+    names = [m["name"] for m in json.loads(conn.getresponse().read())["models"]]
+    conn.close()
+    times = {name: [] for name in ["case"] + names}
+    for _ in range(rounds):
+        for name in ["case"] + names:
+            if name == "case":
+                body = case_body
+            else:
+                body = json.dumps({"model": name, "directions": {"merl": {}}, "precision": "fast"}).encode()
+            status, hdrs, payload = request(port, body, headers)
+            if status != 200:
+                raise RuntimeError(f"{name}: {status} {payload[:200]!r}")
+            times[name].append(server_eval_ms(hdrs))
+            time.sleep(PAUSE_S)
+    case = statistics.median(times["case"])
+    out = [
+        f"## Every model's `fast` MERL table against the case above ({rounds} interleaved rounds, medians of the eval figure, defaults)",
+        "",
+        "| model | eval ms | × the case above |",
+        "|---|---|---|",
+        f"| cook_torrance ggx / smith_separable / F = 1 (the case) | {case:.1f} | 1.00 |",
+    ]
+    for name in names:
+        m = statistics.median(times[name])
+        out.append(f"| {name} | {m:.1f} | {m / case:.2f} |")
+    worst = max(names, key=lambda n: statistics.median(times[n]))
+    out += ["", f"Slowest: {worst}, {statistics.median(times[worst]) / case:.2f}× (target ≤ 4).", ""]
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--url", help="a running server (default: start target/release/reflectance)")
     ap.add_argument("--binary", default=os.path.join(ROOT, "target", "release", "reflectance"))
     ap.add_argument("--out", default=os.path.join(HERE, "results", "mitsuba_eval.md"))
+    ap.add_argument("--model-rounds", type=int, default=3,
+                    help="rounds of every model's fast MERL table (defaults) against the case above; 0 skips")
     args = ap.parse_args()
 
     import drjit as dr
@@ -217,6 +255,7 @@ def main():
             f"Mitsuba's). Invalid bins are 0 in our table: {invalid_zero}.",
             "",
         ]
+        lines += model_ratios(port, headers, body, args.model_rounds)
         text = "\n".join(lines)
         print(text)
         with open(args.out, "w") as f:

@@ -2,7 +2,10 @@
 //! selection, cosine weighting and the split of large tables across threads.
 //!
 //! Output goes straight into a caller-provided slice of the final element type (f64, f32 or
-//! f16), channels last, so a response buffer is written once and never copied.
+//! f16), channels last, so a response buffer is written once and never copied (nor zeroed
+//! first: [`evaluate_uninit`]). Per chunk, the pairs above the horizon are packed as the
+//! direction set hands them out, only they reach the model, and one store pass weights,
+//! converts, checks finiteness and writes zeros below the horizon.
 
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;
@@ -323,4 +326,157 @@ pub fn evaluate(
     let mut out = vec![0.0; 3 * directions.len()];
     evaluate_into(brdf, directions, options, &mut out, &AtomicBool::new(false))?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::directions::AnglePairsInput;
+    use crate::params::Params;
+
+    /// Pairs above, at and below the horizon, grazing and at the cosine floor, in a set longer
+    /// than a chunk (so that chunks are split across threads and the packing of kept pairs
+    /// crosses chunk boundaries).
+    fn mixed_pairs() -> Directions {
+        let n = 2 * CHUNK + 77;
+        let theta = |k: usize, m: usize| -> f64 {
+            // k % 7 == 3: exactly at the horizon; k % 11 == 5: below it.
+            match (k % 7, k % 11) {
+                (3, _) => std::f64::consts::FRAC_PI_2,
+                (_, 5) => 1.9,
+                _ => (k * m % 157) as f64 / 100.0,
+            }
+        };
+        Directions::AnglePairs(AnglePairsInput {
+            theta_i: (0..n).map(|k| theta(k, 13)).collect(),
+            phi_i: (0..n).map(|k| (k % 29) as f64 * 0.2).collect(),
+            theta_o: (0..n).map(|k| theta(k / 2, 17)).collect(),
+            phi_o: (0..n).map(|k| (k % 31) as f64 * 0.21).collect(),
+        })
+    }
+
+    /// The driver's table equals, bit for bit, the pair-by-pair rule it implements
+    /// ([`eval_pair`] times the true cos θi), for every model, with zeros below the horizon.
+    #[test]
+    fn the_table_is_the_pair_rule_bit_for_bit() {
+        let dirs = mixed_pairs();
+        for model in crate::models::MODELS {
+            let params = Params::defaults(model.info().parameters);
+            let brdf = model.prepare(&params).unwrap();
+            let all = model.info().all_components();
+            for cosine_weighted in [false, true] {
+                let options = EvalOptions {
+                    components: all,
+                    cosine_weighted,
+                    precision: Precision::Reference,
+                };
+                let table = evaluate(brdf.as_ref(), &dirs, &options).unwrap();
+                for k in 0..dirs.len() {
+                    let (wi, wo) = dirs.pair(k);
+                    let w = if cosine_weighted { wi.z } else { 1.0 };
+                    let want = match above_horizon(wi, wo) {
+                        Some(_) => eval_pair(brdf.as_ref(), wi, wo, all).map(|v| v * w),
+                        None => [0.0; 3],
+                    };
+                    let got = [table[3 * k], table[3 * k + 1], table[3 * k + 2]];
+                    assert_eq!(
+                        got.map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "{} pair {k} cosine_weighted {cosine_weighted}",
+                        model.info().name
+                    );
+                }
+            }
+        }
+    }
+
+    /// The fast path through the driver equals the model's fast kernel on each kept pair
+    /// alone (packing puts every value in its own slot), and is 0 below the horizon.
+    #[test]
+    fn fast_tables_equal_the_kernel_pair_by_pair() {
+        let dirs = mixed_pairs();
+        for model in crate::models::MODELS {
+            let params = Params::defaults(model.info().parameters);
+            let brdf = model.prepare(&params).unwrap();
+            let Some(fast) = brdf.fast() else { continue };
+            let all = model.info().all_components();
+            let options = EvalOptions {
+                components: all,
+                cosine_weighted: true,
+                precision: Precision::Fast,
+            };
+            let mut table = vec![0.0f32; 3 * dirs.len()];
+            evaluate_into(
+                brdf.as_ref(),
+                &dirs,
+                &options,
+                &mut table,
+                &AtomicBool::new(false),
+            )
+            .unwrap();
+            for k in 0..dirs.len() {
+                let (wi, wo) = dirs.pair(k);
+                let want = match above_horizon(wi, wo) {
+                    Some((a, b)) => {
+                        let mut v = [[0.0f32; 3]];
+                        fast.eval_batch_f32(&[a], &[b], all, &mut v);
+                        v[0].map(|x| x * wi.z as f32)
+                    }
+                    None => [0.0; 3],
+                };
+                let got = [table[3 * k], table[3 * k + 1], table[3 * k + 2]];
+                // A kernel's SIMD lanes and its scalar tail may round differently, so a
+                // pair evaluated alone is compared within f32 rounding, not bit for bit; a
+                // value in the wrong slot would be far off.
+                let close = got
+                    .iter()
+                    .zip(&want)
+                    .all(|(g, w)| (g - w).abs() <= 1e-6 * w.abs() + f32::MIN_POSITIVE);
+                assert!(
+                    close,
+                    "{} pair {k}: {got:?} against {want:?}",
+                    model.info().name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_non_finite_value_is_reported() {
+        // f16 overflows above 65504: a sharp lobe at the mirror direction goes past it.
+        let model = crate::models::find("cook_torrance").unwrap();
+        let mut params = Params::defaults(model.info().parameters);
+        params.set("roughness", crate::params::ParamValue::Scalar(1e-4));
+        let brdf = model.prepare(&params).unwrap();
+        let dirs = Directions::Pairs {
+            wi: vec![DVec3::Z],
+            wo: vec![DVec3::Z],
+        };
+        let options = EvalOptions {
+            components: model.info().all_components(),
+            cosine_weighted: false,
+            precision: Precision::Reference,
+        };
+        let mut out = vec![MaybeUninit::<half::f16>::uninit(); 3];
+        let written = evaluate_uninit(
+            brdf.as_ref(),
+            &dirs,
+            &options,
+            &mut out,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        assert!(!written.all_finite);
+        // The same pair in f32 is finite, and said to be.
+        let mut out = vec![MaybeUninit::<f32>::uninit(); 3];
+        let written = evaluate_uninit(
+            brdf.as_ref(),
+            &dirs,
+            &options,
+            &mut out,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        assert!(written.all_finite);
+    }
 }

@@ -214,20 +214,70 @@ pub mod merl {
         mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
     ) {
         let t = edge_trig();
+        let mut run_pairs = RunPairs::default();
         let (mut k, mut ind) = (0, start);
-        // One run of consecutive φd bins per (θh, θd): the θ terms are loop constants and the
-        // φd table is walked as a slice (no index arithmetic or bounds checks per bin).
+        // One run of consecutive φd bins per (θh, θd): the θ terms are loop constants, the
+        // run's pairs are computed first as separate coordinate arrays (element-wise, so the
+        // compiler vectorises it; the same operations per bin, so the same bits), then handed
+        // out one by one.
         while k < n {
             let (i_h, i_d, i_phi) = unflat(ind);
             let run = (N_PHI_D - i_phi).min(n - k);
-            let (trig_h, trig_d) = (t.theta_h[i_h], t.theta_d[i_d]);
-            for &trig_phi in &t.phi_d[i_phi..i_phi + run] {
-                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi);
+            run_pairs.compute(t.theta_h[i_h], t.theta_d[i_d], &t.phi_d[i_phi..i_phi + run]);
+            for j in 0..run {
+                let (w_i, w_o) = run_pairs.pair(j);
                 let valid = w_i.z >= INVALID_Z && w_o.z >= INVALID_Z;
-                visit(k, valid.then_some((w_i, w_o)));
-                k += 1;
+                visit(k + j, valid.then_some((w_i, w_o)));
             }
+            k += run;
             ind += run;
+        }
+    }
+
+    /// The pairs of one run of φd bins, coordinate by coordinate (wo.y is −wi.y).
+    struct RunPairs {
+        wi_x: [f64; N_PHI_D],
+        wi_y: [f64; N_PHI_D],
+        wi_z: [f64; N_PHI_D],
+        wo_x: [f64; N_PHI_D],
+        wo_z: [f64; N_PHI_D],
+    }
+
+    impl Default for RunPairs {
+        fn default() -> Self {
+            RunPairs {
+                wi_x: [0.0; N_PHI_D],
+                wi_y: [0.0; N_PHI_D],
+                wi_z: [0.0; N_PHI_D],
+                wo_x: [0.0; N_PHI_D],
+                wo_z: [0.0; N_PHI_D],
+            }
+        }
+    }
+
+    impl RunPairs {
+        #[inline(always)]
+        fn compute(&mut self, trig_h: (f64, f64), trig_d: (f64, f64), trig_phi: &[(f64, f64)]) {
+            let n = trig_phi.len().min(N_PHI_D);
+            let (wi_x, wi_y, wi_z) = (
+                &mut self.wi_x[..n],
+                &mut self.wi_y[..n],
+                &mut self.wi_z[..n],
+            );
+            let (wo_x, wo_z) = (&mut self.wo_x[..n], &mut self.wo_z[..n]);
+            for j in 0..n {
+                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi[j]);
+                (wi_x[j], wi_y[j], wi_z[j]) = (w_i.x, w_i.y, w_i.z);
+                (wo_x[j], wo_z[j]) = (w_o.x, w_o.z);
+            }
+        }
+
+        #[inline(always)]
+        fn pair(&self, j: usize) -> (DVec3, DVec3) {
+            (
+                DVec3::new(self.wi_x[j], self.wi_y[j], self.wi_z[j]),
+                DVec3::new(self.wo_x[j], -self.wi_y[j], self.wo_z[j]),
+            )
         }
     }
 
