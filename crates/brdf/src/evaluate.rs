@@ -111,7 +111,7 @@ impl Element for half::f16 {
 
 /// Pairs per work unit: large enough to amortise scheduling, small enough that a chunk's
 /// direction buffers stay in L1/L2 and that cancellation is prompt.
-pub const CHUNK: usize = 512;
+pub const CHUNK: usize = 2048;
 
 /// Per-thread buffers of one chunk, reused so that a table costs no allocation per chunk.
 #[derive(Default)]
