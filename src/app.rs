@@ -95,19 +95,27 @@ pub fn router(state: SharedState) -> Router {
 
 /// The fallback and the layers every route gets (separate so that tests can wrap routes of
 /// their own, e.g. one that panics).
+///
+/// Each layer costs every request a boxed clone of the service inside it and a boxed future,
+/// so there are few: the token check only when tokens are configured (they are fixed before
+/// the router is built), and the problem bodies for bare errors inside [`observe`].
 fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
     let body_limit = state.config.max_body_bytes;
-    routes
+    let routes = routes
         .fallback(not_found)
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(
             panic_to_problem,
-        ))
-        .layer(middleware::map_response(problem_for_bare_errors))
-        .layer(middleware::from_fn_with_state(
+        ));
+    let routes = if state.config.auth_tokens.is_empty() {
+        routes
+    } else {
+        routes.layer(middleware::from_fn_with_state(
             state.clone(),
             crate::auth::require_token,
         ))
+    };
+    routes
         .layer(middleware::from_fn_with_state(state.clone(), observe))
         .with_state(state)
 }
@@ -167,7 +175,8 @@ fn is_clean_request_id(id: &str) -> bool {
             .all(|b| b.is_ascii_alphanumeric() || b"-_.:".contains(&b))
 }
 
-/// Request id, one log line and the metrics of every request. Nothing here is allocated
+/// Request id, problem bodies for bare error statuses ([`problem_for_bare_errors`]), one log
+/// line and the metrics of every request. Nothing here is allocated
 /// per request but the id the server makes (route, path and id are shared, not copied).
 async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) -> Response {
     let start = Instant::now();
@@ -186,7 +195,7 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
     let method = req.method().clone();
     let uri = req.uri().clone();
     req.headers_mut().insert(REQUEST_ID, id.clone());
-    let mut resp = next.run(req).await;
+    let mut resp = problem_for_bare_errors(next.run(req).await).await;
     let status = resp.status().as_u16();
     let latency = start.elapsed().as_secs_f64();
     let bytes = resp.body().size_hint().exact().unwrap_or(0);
