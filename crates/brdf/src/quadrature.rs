@@ -434,31 +434,15 @@ fn arc(a: f64, b: f64, c: f64, symmetric: bool) -> Option<(f64, f64)> {
     }
 }
 
-/// ∫ g(v) v_z dωv over the upper hemisphere with one rule (no error estimate).
-/// `fixed` is u, the direction held fixed. `symmetric` may be set when u_y = 0 and g is even
-/// in v_y: the azimuth then runs over half the circle, doubled.
-fn integrate_once<G>(
-    lobe: &Lobe<'_>,
-    fixed: DVec3,
-    symmetric: bool,
-    rule: Rule,
-    g: &G,
-    cancel: Option<&AtomicBool>,
-) -> Option<[f64; 3]>
-where
-    G: Fn(DVec3) -> [f64; 3] + ?Sized,
-{
-    // Polled once per ring (at most `rule.azimuthal` evaluations apart).
-    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
-    let u = fixed;
-    let (space, radial) = match *lobe {
+/// The geometry and outer rule of a lobe seen from u; None for [`Lobe::Slopes`] near the
+/// normal, which has a rule of its own ([`slopes_nodes`]).
+fn layout<'a>(lobe: &Lobe<'a>, u: DVec3) -> Option<(Space, Radial<'a>)> {
+    let layout = match *lobe {
         // The star-shaped slope domain grows a sharp feature in ψ towards grazing u, where
         // the polar rule about n with horizon arcs is both more accurate and more honest
         // (measured on anisotropic Ward and Ashikhmin–Shirley lobes); below 30° the stretched
         // rule wins by orders of magnitude.
-        Lobe::Slopes { width_x, width_y } if u.z >= SLOPES_MIN_COS => {
-            return integrate_slopes(u, width_x, width_y, symmetric, rule, g, cancel);
-        }
+        Lobe::Slopes { .. } if u.z >= SLOPES_MIN_COS => return None,
         Lobe::Slopes { width_x, width_y } => (
             Space::Half,
             Radial::Graded {
@@ -490,9 +474,63 @@ where
             ),
         },
     };
+    Some(layout)
+}
+
+/// Polar angles of the outer variable where rings start to be cut by the horizon (`partial`)
+/// and where they have left it (`end`).
+fn horizon_edges(space: Space, u: DVec3) -> (f64, f64) {
+    match space {
+        Space::Direct { axis } => {
+            let theta_a = axis.x.hypot(axis.y).atan2(axis.z);
+            (FRAC_PI_2 - theta_a, FRAC_PI_2 + theta_a)
+        }
+        Space::Half => {
+            let theta_u = u.x.hypot(u.y).atan2(u.z);
+            (
+                0.25 * PI - 0.5 * theta_u,
+                (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2),
+            )
+        }
+    }
+}
+
+/// An upper bound of the nodes [`rule_nodes`] visits for this lobe, u and rule: its rings
+/// (placed, not evaluated) times the azimuthal nodes; for [`Lobe::Slopes`] near the normal
+/// None (that rule's rays have no fixed bound).
+pub fn node_count_bound(lobe: &Lobe<'_>, fixed: DVec3, rule: Rule) -> Option<u64> {
+    let (space, radial) = layout(lobe, fixed)?;
+    let (partial, end) = horizon_edges(space, fixed);
+    Some((rings(radial, rule.radial, partial, end).len() * rule.azimuthal) as u64)
+}
+
+/// Every node of one rule for ∫ g(v) v_z dωv over the upper hemisphere, as `visit(v, weight)`
+/// with the integral ≈ Σ weight·g(v) (the weight holds v_z, the Jacobian and the symmetry
+/// factor; v_z > 0 always). `fixed` is u, the direction held fixed. `symmetric` may be set when
+/// u_y = 0 and g is even in v_y: the azimuth then runs over half the circle, doubled. None once
+/// `cancel` is raised (polled once per ring, at most `rule.azimuthal` nodes apart).
+fn visit_nodes<V>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    cancel: Option<&AtomicBool>,
+    visit: &mut V,
+) -> Option<()>
+where
+    V: FnMut(DVec3, f64),
+{
+    // Polled once per ring (at most `rule.azimuthal` evaluations apart).
+    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let u = fixed;
+    let Some((space, radial)) = layout(lobe, u) else {
+        let Lobe::Slopes { width_x, width_y } = *lobe else {
+            return Some(());
+        };
+        return slopes_nodes(u, width_x, width_y, symmetric, rule, cancel, visit);
+    };
     let symmetry_factor = if symmetric { 2.0 } else { 1.0 };
     let gl_phi = GaussLegendre::get(rule.azimuthal);
-    let mut sum = [0.0f64; 3];
     match space {
         Space::Direct { axis } => {
             // t2 ⟂ the plane of axis and y-ish so that t2 = +y when the axis is in the x–z
@@ -504,9 +542,7 @@ where
             let t1 = t1.normalize();
             let t2 = axis.cross(t1);
             // Rings about the axis are whole up to π/2 − θa and gone beyond π/2 + θa.
-            let theta_a = axis.x.hypot(axis.y).atan2(axis.z);
-            let partial = FRAC_PI_2 - theta_a;
-            let end = FRAC_PI_2 + theta_a;
+            let (partial, end) = horizon_edges(space, u);
             for ring in rings(radial, rule.radial, partial, end) {
                 if cancelled() {
                     return None;
@@ -518,29 +554,21 @@ where
                 let Some((start, len)) = arc(a, b, c, symmetric) else {
                     continue;
                 };
-                let mut ring_sum = [0.0f64; 3];
+                let ring_weight = ring.weight * symmetry_factor;
                 for (psi, w) in gl_phi.on(start, start + len) {
                     let (sp, cp) = psi.sin_cos();
                     let v = axis * ring.cos + (t1 * cp + t2 * sp) * ring.sin;
                     if v.z <= 0.0 {
                         continue;
                     }
-                    let val = g(v);
-                    let wz = w * v.z;
-                    for ch in 0..3 {
-                        ring_sum[ch] += val[ch] * wz;
-                    }
-                }
-                for ch in 0..3 {
-                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                    visit(v, w * v.z * ring_weight);
                 }
             }
         }
         Space::Half => {
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
-            let theta_u = u.x.hypot(u.y).atan2(u.z);
-            let partial = 0.25 * PI - 0.5 * theta_u;
-            let end = (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2);
+            let (partial, end) = horizon_edges(space, u);
+            let half_circle = half_circle_sin_cos(rule.azimuthal);
             for ring in rings(radial, rule.radial, partial, end) {
                 if cancelled() {
                     return None;
@@ -554,9 +582,16 @@ where
                 let Some((start, len)) = arc(a, b, c, symmetric) else {
                     continue;
                 };
-                let mut ring_sum = [0.0f64; 3];
-                for (phi, w) in gl_phi.on(start, start + len) {
-                    let (sp, cp) = phi.sin_cos();
+                let ring_weight = ring.weight * symmetry_factor;
+                // A whole half circle (the common case near the normal) reuses the rule's
+                // cached sines and cosines.
+                let whole = symmetric && start == 0.0 && len == PI;
+                for (k, (phi, w)) in gl_phi.on(start, start + len).enumerate() {
+                    let (sp, cp) = if whole {
+                        half_circle[k]
+                    } else {
+                        phi.sin_cos()
+                    };
                     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
                     let u_dot_h = u.dot(h);
                     if u_dot_h <= 0.0 {
@@ -566,19 +601,83 @@ where
                     if v.z <= 0.0 {
                         continue;
                     }
-                    let val = g(v);
-                    let wz = w * v.z * 4.0 * u_dot_h;
-                    for ch in 0..3 {
-                        ring_sum[ch] += val[ch] * wz;
-                    }
-                }
-                for ch in 0..3 {
-                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                    visit(v, w * v.z * 4.0 * u_dot_h * ring_weight);
                 }
             }
         }
     }
+    Some(())
+}
+
+/// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π], computed once per n.
+fn half_circle_sin_cos(n: usize) -> Arc<Vec<(f64, f64)>> {
+    let compute = || -> Arc<Vec<(f64, f64)>> {
+        Arc::new(
+            GaussLegendre::get(n)
+                .on(0.0, PI)
+                .map(|(phi, _)| phi.sin_cos())
+                .collect(),
+        )
+    };
+    // Lock-free for the rules tables use, as in `GaussLegendre::get`.
+    const SMALL: usize = 1025;
+    static SMALL_TABLES: [OnceLock<Arc<Vec<(f64, f64)>>>; SMALL] =
+        [const { OnceLock::new() }; SMALL];
+    if n < SMALL {
+        return SMALL_TABLES[n].get_or_init(compute).clone();
+    }
+    compute()
+}
+
+/// ∫ g(v) v_z dωv with one rule (no error estimate), through [`visit_nodes`].
+fn integrate_once<G>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+    cancel: Option<&AtomicBool>,
+) -> Option<[f64; 3]>
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let mut sum = [0.0f64; 3];
+    visit_nodes(lobe, fixed, symmetric, rule, cancel, &mut |v, w| {
+        let val = g(v);
+        for ch in 0..3 {
+            sum[ch] += val[ch] * w;
+        }
+    })?;
     Some(sum)
+}
+
+/// The nodes of [`integrate_rule`]'s rule, for callers that evaluate them in batches:
+/// `visit(v, weight)` with ∫ g(v) cos θv dωv ≈ Σ weight·g(v). Same arguments and cancellation
+/// as [`integrate_rule`].
+pub fn rule_nodes<V>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    cancel: &AtomicBool,
+    visit: &mut V,
+) -> Option<()>
+where
+    V: FnMut(DVec3, f64),
+{
+    let symmetric = symmetric && fixed.y == 0.0;
+    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), visit)
+}
+
+/// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the
+/// lobes tables integrate ([`Lobe::Microfacet`], [`Lobe::Diffuse`]) and graded ones: an
+/// inverse-CDF rule has at most 11 panels (0, two horizon edges, 9 tail edges), each with
+/// its share of the nodes rounded up or its floor (n/8 with 3 or more panels, n/4 with 2);
+/// a graded rule at most 33 panels of at least 2 nodes.
+pub fn max_rings(radial: usize) -> usize {
+    let inverse_cdf = radial + 11 + (11 * radial).div_ceil(8);
+    let graded = (radial + 33).max(66);
+    inverse_cdf.max(graded)
 }
 
 /// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
@@ -590,17 +689,17 @@ const SLOPES_MIN_COS: f64 = 0.866_025_403_784_438_6;
 /// direction v = 2(u·h)h − u is above the horizon exactly for s in the disk
 /// |s − (u_x, u_y)/u_z| < 1/u_z, which contains s = 0, so every ray ψ runs from ρ = 0 to its
 /// exit ρ_max(ψ), on panels [0, ½], [½, 1], [1, 2], … (the lobe's scale is ρ = 1).
-fn integrate_slopes<G>(
+fn slopes_nodes<V>(
     u: DVec3,
     width_x: f64,
     width_y: f64,
     symmetric: bool,
     rule: Rule,
-    g: &G,
     cancel: Option<&AtomicBool>,
-) -> Option<[f64; 3]>
+    visit: &mut V,
+) -> Option<()>
 where
-    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+    V: FnMut(DVec3, f64),
 {
     let (wx, wy) = (width_x.clamp(1e-9, 1e3), width_y.clamp(1e-9, 1e3));
     let center = (u.x / u.z, u.y / u.z);
@@ -613,7 +712,6 @@ where
     };
     let gl_psi = GaussLegendre::get(rule.azimuthal);
     let gl_rho = GaussLegendre::get(rule.radial.div_ceil(8).max(1));
-    let mut sum = [0.0f64; 3];
     for (psi, w_psi) in gl_psi.on(0.0, psi_end) {
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             return None;
@@ -625,7 +723,6 @@ where
         let rho_max = (ec + (ec * ec - ee * c2_minus_r2).max(0.0).sqrt()) / ee;
         let mut lo = 0.0;
         let mut hi = 0.5f64.min(rho_max);
-        let mut ray = [0.0f64; 3];
         while lo < rho_max {
             for (rho, w_rho) in gl_rho.on(lo, hi) {
                 let s = (rho * e.0, rho * e.1);
@@ -640,20 +737,14 @@ where
                 if v.z <= 0.0 {
                     continue;
                 }
-                let val = g(v);
                 let w = w_rho * v.z * 4.0 * u_dot_h * wx * wy * rho * inv_n * inv_n * inv_n;
-                for ch in 0..3 {
-                    ray[ch] += val[ch] * w;
-                }
+                visit(v, w * w_psi * factor);
             }
             lo = hi;
             hi = (hi * 2.0).min(rho_max);
         }
-        for ch in 0..3 {
-            sum[ch] += ray[ch] * w_psi * factor;
-        }
     }
-    Some(sum)
+    Some(())
 }
 
 /// ∫ g(v) cos θv dωv over the upper hemisphere of v, with u = `fixed` held fixed, nodes placed

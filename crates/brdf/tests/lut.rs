@@ -266,6 +266,9 @@ fn base(kind: LutKind, model: &str) -> LutRequest {
 fn guo_retro_tables_through_the_request() {
     let mut req = base(LutKind::Dfg, "guo_retro");
     req.diffuse = true;
+    // One fixed rule for every table below, so that they are sums of the same integrals (a
+    // tolerance lets each texel pick its rule for the channels it stores).
+    req.accuracy = nodes(Rule::new(32, 16));
     let t = request(req.clone());
     assert_eq!(t.shape, vec![6, 8, 3]);
     assert_eq!(t.channels, vec!["scale", "bias", "diffuse"]);
@@ -283,6 +286,7 @@ fn guo_retro_tables_through_the_request() {
     // The albedo table is A + B of the DFG table.
     let mut alb = base(LutKind::Albedo, "guo_retro");
     alb.size = Some(vec![8, 6]);
+    alb.accuracy = req.accuracy.clone();
     let e = request(alb);
     for k in 0..48 {
         let sum = t.values[3 * k] + t.values[3 * k + 1];
@@ -597,14 +601,15 @@ fn row_bands_concatenate_to_the_whole_table() {
     assert_eq!(errs[0].pointer, "/rows/start");
 }
 
-/// Issue 13: a request for the tolerance of its dtype (f16: 2.4e-4, f32: 1e-5; not yet the
-/// default, which stays the fixed rule for its speed) gets values that agree with the fine-rule table within that
-/// tolerance, for every LUT model (fine rule 256 × 128 or four times the row's rule: V-cavity
-/// tables converge slowly, and 128 × 64 is itself 1e-5 off there), except `low_microfacet`'s
-/// broadest lobes, which report that they did not converge; every row reports its rule and estimate, and the estimate
-/// meets the tolerance.
+/// Issue 13: a default request (no `accuracy`) gets the tolerance of its dtype (f16: 2.4e-4,
+/// f32: 1e-5) and values that agree with the fine-rule table within it, for every LUT model
+/// (fine rule 256 × 128, or four times the row's largest rule in each dimension where that is
+/// more: V-cavity tables converge slowly, and 128 × 64 is itself 1e-5 off there), except
+/// `low_microfacet`'s broadest lobes and some V-cavity rows at f32, which report that they did
+/// not converge (and whose estimates must still hold); every row
+/// reports its rule and estimate, and the estimate meets the tolerance.
 #[test]
-fn dtype_tolerance_tables_agree_with_the_fine_rule_within_their_tolerance() {
+fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
     let cancel = AtomicBool::new(false);
     for model in brdf::lut::lut_models() {
         for (dtype, tolerance) in [(Dtype::F16, 2.4e-4), (Dtype::F32, 1e-5)] {
@@ -612,23 +617,19 @@ fn dtype_tolerance_tables_agree_with_the_fine_rule_within_their_tolerance() {
             req.size = Some(vec![8, 5]);
             req.diffuse = true;
             req.dtype = dtype;
-            req.accuracy = Some(brdf::albedo::AccuracyInput {
-                tolerance: Some(brdf::lut::default_tolerance(dtype)),
-                ..Default::default()
-            });
+            req.accuracy = None;
             let job = req.validate().expect("valid");
             let t = job.run(&cancel).expect("runs");
             assert_eq!(t.tolerance, Some(tolerance));
             assert_eq!(t.row_info.len(), 5);
             let mut worst: f64 = 0.0;
             for info in &t.row_info {
-                // The fine rule: 256 × 128, or four times the row's rule where it used more
-                // (`low_microfacet`'s broadest lobes, b ≈ 40, need 512 × 256).
-                let fine_rule = if info.rule.radial >= 64 {
-                    Rule::new(info.rule.radial * 4, info.rule.azimuthal * 4)
-                } else {
-                    Rule::new(256, 128)
-                };
+                // The fine rule: 256 × 128, or four times the row's rule in a dimension where
+                // it used more (`low_microfacet`'s broadest lobes, b ≈ 40, need 512 × 256).
+                let fine_rule = Rule::new(
+                    (info.rule.radial * 4).max(256),
+                    (info.rule.azimuthal * 4).max(128),
+                );
                 let fine = job
                     .row_with_rule(info.row, fine_rule, &cancel)
                     .expect("runs");
@@ -649,8 +650,12 @@ fn dtype_tolerance_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     // log axis) converge slowly (7.4e-4 at b ≈ 40 and 1.1e-5 at b = 1e4 with
                     // 256 × 128 nodes), so they can miss the tolerance at the largest rule and
                     // say so; their estimate must still hold.
+                    // And `cook_torrance`'s default V-cavity shadowing at the f32 tolerance:
+                    // the kink of its min converges slowly in azimuth, and 1e-5 needs more
+                    // than the work budget (`lut::texel::TEXEL_BUDGET`) on some rows.
                     assert!(
-                        model == "low_microfacet" && info.param_value <= 1e4,
+                        (model == "low_microfacet" && info.param_value <= 1e4)
+                            || (model == "cook_torrance" && dtype == Dtype::F32),
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);
@@ -716,16 +721,19 @@ fn cancelled_tables_stop_promptly() {
     assert!(stopped.1 < Duration::from_millis(1000), "{:?}", stopped.1);
 }
 
-/// `max_cost()` counts every texel at its rule and the check rule (twice the nodes) and
-/// weights the count by the model's cost per evaluation: 1 for `cook_torrance` at its
-/// defaults (the unit), 7.8 for `bagher_sgd` with exact Smith G1 (`examples/eval_cost.rs`).
+/// `max_cost()` counts every texel at its rule and its two check rules (twice the radial,
+/// twice the azimuthal nodes), each at its bound of rings (`quadrature::max_rings`) times its
+/// azimuthal nodes, and weights the count by the model's cost per evaluation: 1 for
+/// `cook_torrance` at its defaults (the unit), 7.8 for `bagher_sgd` with exact Smith G1
+/// (`examples/eval_cost.rs`).
 #[test]
 fn max_cost_weights_evaluations_by_the_model() {
     let mut ct = base(LutKind::Dfg, "cook_torrance");
     ct.size = Some(vec![4, 3]);
     ct.accuracy = nodes(Rule::new(16, 8));
-    // 12 texels × (16·8 + 32·16) evaluations.
-    let count = 12.0 * (16.0 * 8.0 + 32.0 * 16.0);
+    // The ring bound max(n + 11 + ⌈11n/8⌉, n + 33, 66): 66 rings for n = 16, 87 for n = 32;
+    // 12 texels × (66·8 + 87·8 + 66·16) evaluations.
+    let count = 12.0 * (66.0 * 8.0 + 87.0 * 8.0 + 66.0 * 16.0);
     assert_eq!(ct.validate().expect("valid").max_cost(), count);
     let mut sgd = ct.clone();
     sgd.model = "bagher_sgd".into();

@@ -7,22 +7,27 @@
 //!   A = ∫ f_s (1 − Fc) cos θi dωi,  B = ∫ f_s Fc cos θi dωi,  E = A + B,
 //!   E_avg = 2 ∫₀¹ E(μ) μ dμ,  E_d = ∫ f_d cos θi dωi.
 //! Every texel is a fixed Gauss–Legendre product rule over h (the model's own inverse CDF of
-//! D cos θh), so tables are deterministic; rows are computed in parallel.
+//! D cos θh), evaluated in batches ([`texel`]), so tables are deterministic; rows and texels
+//! are computed in parallel.
 //!
 //! Accuracy: a tolerance (by default the one the storage dtype can show, [`default_tolerance`])
-//! picks the rule per row, doubling it from [`LADDER_START`] until the row's error estimate
-//! meets it; `nodes` fixes the rule. Every row's values are checked against the rule with
-//! twice the nodes ([`LutJob::row`]), which makes the estimate close to the true error. Which model a table can be
-//! made of, and how, each model declares itself ([`crate::model::LutSupport`]).
+//! picks the rule per texel, refining from [`LADDER_START`] the dimension (radial or
+//! azimuthal) that limits until the texel's estimate meets it; `nodes` fixes the rule. Every
+//! value is checked against the rules that double one dimension each ([`texel::texel_lobe`]),
+//! which makes the estimate close to the true error. Tolerances of at least
+//! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
+//! f64). Which model a table can be made of, and how, each model declares itself
+//! ([`crate::model::LutSupport`]).
+
+pub mod texel;
 
 use crate::albedo::{Accuracy, AccuracyInput, MAX_NODES};
 use crate::directions::FieldError;
 pub use crate::dtype::Dtype;
-use crate::evaluate::eval_pair;
 use crate::microfacet::{tan2_theta, Distribution, SmithLambda};
-use crate::model::{Brdf, Component, Components, LutSupport};
+use crate::model::{Brdf, Component, LutSupport};
 use crate::params::{ParamInput, ParamKind, ParamValue, Params};
-use crate::quadrature::{integrate_rule, Estimate, GaussLegendre, Rule};
+use crate::quadrature::{Estimate, GaussLegendre, Rule};
 use crate::request::{resolve_model, Resolved};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -160,16 +165,15 @@ pub struct RowRange {
 
 /// The largest table side.
 pub const MAX_SIZE: u64 = 1024;
-/// The rule of `dfg_point`'s callers that give none: 64 × 32 nodes over h.
+/// The rule of `dfg_point`'s callers that give none, and of `nodes` without
+/// `azimuthal_nodes`' default: 64 × 32 nodes over h.
 pub const DEFAULT_RULE: Rule = Rule::new(64, 32);
 pub const DEFAULT_MU_NODES: usize = 32;
-/// The first rule of the per-row ladder of a tolerance (checked against 16 × 8).
-pub const LADDER_START: Rule = Rule::new(8, 4);
-/// The last rule of the ladder (checked against twice its nodes): a row that has not met its
-/// tolerance there is reported with `converged: false` and its estimate. With it the work
-/// bound of a default 128 × 128 DFG table with the diffuse channel, 2 · 16384 · 174,752
-/// evaluations, stays under the server's default work limit (6e9).
-pub const LADDER_MAX: Rule = Rule::new(256, 128);
+/// The first rule of every texel's ladder under a tolerance (checked against 32 × 8 and
+/// 16 × 16). The ladder ends where the texel's work would pass [`texel::TEXEL_BUDGET`].
+/// Not fewer than 8 azimuthal nodes: with 4, the kink of V-cavity shadowing let 64 × 4 and
+/// 64 × 8 agree by chance on a texel 3.3e-4 off (Beckmann, roughness 0.9, μ = 0.81).
+pub const LADDER_START: Rule = Rule::new(16, 8);
 
 /// The tolerance of a request that gives no `accuracy`: what its storage can show. f16: half
 /// the f16 step just below 1 (2⁻¹¹/2 ≈ 2.4e-4), so integration error never moves a value by
@@ -181,10 +185,6 @@ pub fn default_tolerance(dtype: Dtype) -> f64 {
         Dtype::F32 | Dtype::F64 => 1e-5,
     }
 }
-
-/// The rule of a request without `accuracy`, checked against half its nodes (cheap, and
-/// never below the true error, but loose: see [`LutJob::row`]).
-pub const DEFAULT_FIXED_RULE: Rule = DEFAULT_RULE;
 
 /// The models a LUT can be made of: those that declare [`LutSupport`], in registry order.
 pub fn lut_models() -> Vec<&'static str> {
@@ -232,7 +232,8 @@ pub fn view(mu: f64) -> DVec3 {
     DVec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu)
 }
 
-/// [A, B, E_d] at μ with one rule (E_d = 0 without `diffuse`); None once `cancel` is raised.
+/// [A, B, E_d] at μ with one rule (E_d = 0 without `diffuse`), in f64; None once `cancel`
+/// is raised.
 pub fn dfg_rule(
     specular: &dyn Brdf,
     diffuse: Option<&dyn Brdf>,
@@ -241,27 +242,20 @@ pub fn dfg_rule(
     rule: Rule,
     cancel: &AtomicBool,
 ) -> Option<[f64; 3]> {
+    use texel::{lobe_sums, Integrand, LobeEval};
     let wo = view(mu);
-    let spec = Components::of(&[Component::Specular]);
-    let lobe = specular.integration_lobe(Component::Specular, channel);
-    let g = |wi: DVec3| -> [f64; 3] {
-        let f = eval_pair(specular, wi, wo, spec)[channel];
-        if f == 0.0 {
-            return [0.0; 3];
-        }
-        // Fc = (1 − wo·h)⁵ with wo·h = |wi + wo|/2 for unit vectors.
-        let c = (0.5 * (wi + wo).length()).min(1.0);
-        let m = 1.0 - c;
-        let fc = m * m * m * m * m;
-        [f * (1.0 - fc), f * fc, 0.0]
-    };
-    let ab = integrate_rule(&lobe, wo, true, rule, &g, cancel)?;
+    let spec = LobeEval::new(
+        specular,
+        Component::Specular,
+        channel,
+        Integrand::SplitFresnel,
+        false,
+    );
+    let ab = lobe_sums(&spec, wo, rule, cancel)?.value;
     let mut out = [ab[0], ab[1], 0.0];
     if let Some(d) = diffuse {
-        let only = Components::of(&[Component::Diffuse]);
-        let lobe = d.integration_lobe(Component::Diffuse, channel);
-        let gd = |wi: DVec3| -> [f64; 3] { [eval_pair(d, wi, wo, only)[channel], 0.0, 0.0] };
-        out[2] = integrate_rule(&lobe, wo, true, rule, &gd, cancel)?[0];
+        let eval = LobeEval::new(d, Component::Diffuse, channel, Integrand::Plain, false);
+        out[2] = lobe_sums(&eval, wo, rule, cancel)?.value[0];
     }
     Some(out)
 }
@@ -341,10 +335,9 @@ pub struct LutJob {
     pub param_bounds: [f64; 2],
     pub channel: usize,
     pub dtype: Dtype,
-    /// A fixed rule (`nodes`) or a tolerance.
+    /// A fixed rule (`nodes`) or a tolerance (by default the dtype's, [`default_tolerance`]).
     pub accuracy: Accuracy,
-    /// The request gave no `accuracy`: [`DEFAULT_FIXED_RULE`], its estimate from half the
-    /// nodes (the cost of the default stays what it was).
+    /// The request gave no `accuracy`.
     pub default_accuracy: bool,
     pub mu_nodes: usize,
 }
@@ -376,13 +369,16 @@ pub struct RowInfo {
     pub row: usize,
     /// The roughness parameter's value (clamped).
     pub param_value: f64,
-    /// The rule that produced the row's values.
+    /// The largest rule (most nodes) of the row's texels (each texel picks its own under a
+    /// tolerance).
     pub rule: Rule,
     /// The estimated largest integration error of the row's stored values (before rounding to
     /// the storage dtype).
     pub max_error: f64,
-    /// False when a tolerance was asked for and the largest rule did not meet it.
+    /// False when a tolerance was asked for and a texel did not meet it within its budget.
     pub converged: bool,
+    /// Integrand evaluations the row spent (every rule tried and its checks).
+    pub evaluations: u64,
 }
 
 /// A computed table and everything a consumer needs to use it.
@@ -430,16 +426,14 @@ pub struct LutTable {
 const ROW_ORDER: &str = "row 0 holds the smallest roughness coordinate and comes first in memory \
      (GL/Vulkan t = 0; EXR line 0)";
 const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector through the inverse \
-     CDF of D cos(theta_h), azimuth on the arc above the horizon; per row the rule doubles from \
-     8x4 until the row's estimate meets the tolerance (or is fixed by `nodes`)";
-const ERROR_ESTIMATE: &str = "per row and stored channel, 2 max |I(2n) - I(n)| over the row's \
-     texels, I(n) the values given and I(2n) the rule with twice the nodes in each dimension; \
-     of the values before rounding to the dtype (which adds at most half its step)";
-const ERROR_ESTIMATE_DEFAULT: &str = "per row and stored channel, max |I(n) - I(n/2)| over the \
-     row's texels, I(n) the values given (the default rule, no `accuracy` in the request) and \
-     I(n/2) the rule with half the nodes in each dimension: never below the true error, often \
-     far above it (ask for a `tolerance` for a tight estimate); of the values before rounding \
-     to the dtype";
+     CDF of D cos(theta_h), azimuth on the arc above the horizon (half the plane of incidence, \
+     doubled); per texel the radial or the azimuthal nodes double from 16x8, whichever limits, \
+     until the texel's estimate meets the tolerance (or the rule is fixed by `nodes`)";
+const ERROR_ESTIMATE: &str = "per texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
+     4 |I(n, 2m) - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), plus 2e-5 \
+     times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \
+     and over the table; of the values before rounding to the dtype (which adds at most half \
+     its step)";
 const FRESNEL: &str = "the model's Fresnel factor replaced by 1; scale/bias split with \
      Fc = (1 - wo.h)^5";
 
@@ -646,13 +640,11 @@ impl LutRequest {
         })
     }
 
-    /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per row), or
-    /// [`DEFAULT_FIXED_RULE`] when absent. (The dtype's [`default_tolerance`] is what a request
-    /// asks for with `{"tolerance": ...}`; as the default it made tables several times slower
-    /// than the rule below, past the deadline under load, so it is not the default yet.)
+    /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per texel), or the
+    /// dtype's [`default_tolerance`] when absent.
     fn accuracy_or_default(&self, errors: &mut Vec<FieldError>) -> Accuracy {
         match &self.accuracy {
-            None => Accuracy::Nodes(DEFAULT_FIXED_RULE),
+            None => Accuracy::Tolerance(default_tolerance(self.dtype)),
             Some(a) => AccuracyInput::resolve(Some(a), DEFAULT_RULE, "/accuracy", errors),
         }
     }
@@ -673,13 +665,8 @@ impl LutRequest {
             Some(r) if r.stop > r.start => (r.stop - r.start).min(h),
             _ => h,
         };
-        let per = match self.accuracy {
-            None => {
-                let count = |r: Rule| (r.radial * r.azimuthal) as u64;
-                count(DEFAULT_FIXED_RULE) + count(DEFAULT_FIXED_RULE.halved())
-            }
-            Some(_) => ladder_evaluations(self.accuracy_or_default(&mut Vec::new())),
-        } * if self.diffuse { 2 } else { 1 };
+        let lobes = if self.diffuse { 2 } else { 1 };
+        let per = ladder_evaluations(self.accuracy_or_default(&mut Vec::new()), lobes);
         match self.kind {
             LutKind::AlbedoAverage => {
                 let mu = self.mu_nodes.unwrap_or(DEFAULT_MU_NODES as u64);
@@ -690,20 +677,14 @@ impl LutRequest {
     }
 }
 
-/// The most integrand evaluations one texel (one lobe) can cost under `accuracy`: the rule
-/// and its check (twice the nodes), or the whole ladder of a tolerance.
-fn ladder_evaluations(accuracy: Accuracy) -> u64 {
-    let count = |r: Rule| (r.radial * r.azimuthal) as u64;
+/// The most integrand evaluations one texel of `lobes` lobes can cost under `accuracy`: each
+/// lobe's rule and its two checks (each doubling one dimension), or a tolerance's budget
+/// (shared by the lobes; each lobe's first rule and checks always run).
+fn ladder_evaluations(accuracy: Accuracy, lobes: u64) -> u64 {
     match accuracy {
-        Accuracy::Nodes(rule) => count(rule) + count(rule.doubled()),
+        Accuracy::Nodes(rule) => lobes * texel::fixed_bound(rule),
         Accuracy::Tolerance(_) => {
-            let mut rule = LADDER_START;
-            let mut total = count(rule);
-            while rule.radial < LADDER_MAX.radial {
-                rule = rule.doubled();
-                total += count(rule);
-            }
-            total + count(rule.doubled())
+            texel::TEXEL_BUDGET.max(lobes * texel::fixed_bound(LADDER_START))
         }
     }
 }
@@ -753,20 +734,19 @@ impl LutJob {
     /// at its defaults ([`crate::Model::evaluation_cost`]). For admission: compare it with a
     /// budget calibrated in the same unit.
     pub fn max_cost(&self) -> f64 {
-        let per_texel = ladder_evaluations(self.accuracy) as f64;
-        let spec = self.resolved.model.evaluation_cost(&self.resolved.params);
-        let lobes = if self.diffuse { 2.0 * spec } else { spec };
+        let lobes = if self.diffuse { 2 } else { 1 };
+        let per_texel = ladder_evaluations(self.accuracy, lobes) as f64;
+        let cost = self.resolved.model.evaluation_cost(&self.resolved.params);
         let rows = (self.rows[1] - self.rows[0]) as f64;
         let texels = match self.kind {
             LutKind::AlbedoAverage => (self.mu_nodes + (self.mu_nodes / 2).max(1)) as f64,
             _ => self.width as f64,
         };
-        rows * texels * per_texel * lobes
+        rows * texels * per_texel * cost
     }
 
-    /// Computes the table (rows in parallel); `cancel` is polled once per ring of every
-    /// texel's rule (at most 256 evaluations apart, the check of [`LADDER_MAX`], or the
-    /// requested azimuthal nodes).
+    /// Computes the table (rows and texels in parallel); `cancel` is polled once per ring of
+    /// every texel's rule (at most the rule's azimuthal nodes apart).
     pub fn run(&self, cancel: &AtomicBool) -> Result<LutTable, LutError> {
         self.run_with_progress(cancel, &AtomicUsize::new(0))
     }
@@ -807,7 +787,7 @@ impl LutJob {
         let rule = row_info
             .iter()
             .map(|r| r.rule)
-            .max_by_key(|r| (r.radial, r.azimuthal))
+            .reduce(larger)
             .unwrap_or(LADDER_START);
         let r = &self.resolved;
         let mut axes = Vec::new();
@@ -862,13 +842,13 @@ impl LutJob {
                 Accuracy::Nodes(_) => None,
             },
             mu_nodes: (self.kind == LutKind::AlbedoAverage).then_some(self.mu_nodes),
-            precision: "reference",
-            fresnel: FRESNEL,
-            error_estimate: if self.default_accuracy {
-                ERROR_ESTIMATE_DEFAULT
+            precision: if self.uses_fast()? {
+                "fast"
             } else {
-                ERROR_ESTIMATE
+                "reference"
             },
+            fresnel: FRESNEL,
+            error_estimate: ERROR_ESTIMATE,
             max_error,
             converged: row_info.iter().all(|r| r.converged),
             row_info,
@@ -958,7 +938,7 @@ impl LutJob {
         }
     }
 
-    /// The stored quantities of row j at one rule (texels in parallel).
+    /// The stored quantities of row j at one rule (texels in parallel), in f64.
     fn row_at(
         &self,
         brdfs: &RowBrdfs,
@@ -1000,74 +980,119 @@ impl LutJob {
         Ok(info)
     }
 
+    /// Whether the texels integrate with the model's f32 `fast` evaluation: under a tolerance
+    /// of at least [`texel::FAST_MIN_TOLERANCE`], when the model has one.
+    fn uses_fast(&self) -> Result<bool, LutError> {
+        let tolerant = matches!(self.accuracy, Accuracy::Tolerance(t) if t >= texel::FAST_MIN_TOLERANCE);
+        if !tolerant {
+            return Ok(false);
+        }
+        let (spec, diffuse) = self.row_brdfs(self.rows[0])?;
+        Ok(spec.fast().is_some() && diffuse.is_none_or(|d| d.fast().is_some()))
+    }
+
+    /// How every texel picks its rule.
+    fn plan(&self) -> texel::Plan {
+        match self.accuracy {
+            Accuracy::Nodes(rule) => texel::Plan {
+                start: rule,
+                tolerance: None,
+                budget: u64::MAX,
+            },
+            Accuracy::Tolerance(t) => texel::Plan {
+                start: LADDER_START,
+                tolerance: Some(t),
+                budget: texel::TEXEL_BUDGET,
+            },
+        }
+    }
+
+    /// The stored channels the specular parts [A, B] make, up to two (the second 0 for a
+    /// single channel): the ones whose errors the estimate bounds.
+    fn stored_specular(&self, ab: [f64; 2]) -> [f64; 2] {
+        match (self.kind, self.layout) {
+            (LutKind::Dfg, Layout::ScaleBias) => ab,
+            (LutKind::Dfg, Layout::FilamentMultiscatter) => [ab[1], ab[0] + ab[1]],
+            _ => [ab[0] + ab[1], 0.0],
+        }
+    }
+
     /// Row j (of the whole table) in f64 before storage rounding: the row's stored quantities
     /// (for `albedo_average`, [E_avg]) and what the rule selection did.
     ///
-    /// The values come from a rule R and are checked against 2R (twice the nodes in each
-    /// dimension): the estimate is [`ESTIMATE_FACTOR`]·max |I(2R) − I(R)| over the row, per
-    /// stored channel. Gauss–Legendre converges fast enough here that I(2R) is far closer to
-    /// the integral than I(R) is, so this is within a small factor of I(R)'s true error (where
-    /// |I(R) − I(R/2)| would be I(R/2)'s, tens to hundreds of times too large). A fixed rule
-    /// gives R; a tolerance doubles R from [`LADDER_START`] until the estimate meets it.
+    /// Every texel's lobes (the specular, and the diffuse for its channel) pick their rules
+    /// and estimates on their own ([`texel::texel_lobe`]); the row reports the largest
+    /// estimate and rule. For `albedo_average` the estimate is the μ-weighted sum of the
+    /// texels' plus the μ rule's |E_avg(n) − E_avg(n/2)|.
     pub fn row(&self, j: usize, cancel: &AtomicBool) -> Result<(Vec<f64>, RowInfo), LutError> {
-        let brdfs = self.row_brdfs(j)?;
+        use texel::{Integrand, LobeEval};
+        let (spec, diffuse) = self.row_brdfs(j)?;
         let mus = self.row_mus();
-        let mut rule = match self.accuracy {
-            Accuracy::Nodes(rule) => rule,
-            Accuracy::Tolerance(_) => LADDER_START,
-        };
-        let mut value = self.row_at(&brdfs, &mus, rule, cancel)?;
-        let (mut error, mut converged);
-        if self.default_accuracy {
-            // The rule with half the nodes: |I(R) − I(R/2)| bounds I(R)'s error from above.
-            let half = self.row_at(&brdfs, &mus, rule.halved(), cancel)?;
-            let stride = self.channel_names().len();
-            error = if self.kind == LutKind::AlbedoAverage {
-                (half[0] - value[0]).abs() + (value[0] - value[1]).abs()
-            } else {
-                row_estimate(&value, &half, stride, false) / ESTIMATE_FACTOR
-            };
-            value.truncate(if self.kind == LutKind::AlbedoAverage {
-                1
-            } else {
-                value.len()
-            });
-            let info = RowInfo {
-                row: j,
-                param_value: self.row_parameter(j),
-                rule,
-                max_error: error,
-                converged: true,
-            };
-            return Ok((value, info));
+        let plan = self.plan();
+        let fast = self.uses_fast()?;
+        let spec_eval = LobeEval::new(
+            spec.as_ref(),
+            Component::Specular,
+            self.channel,
+            Integrand::SplitFresnel,
+            fast,
+        );
+        let diffuse_eval = diffuse.as_deref().map(|d| {
+            LobeEval::new(d, Component::Diffuse, self.channel, Integrand::Plain, fast)
+        });
+        let stored_spec = |ab: [f64; 2]| self.stored_specular(ab);
+        let stored_diffuse = |e: [f64; 2]| [e[0], 0.0];
+        let wos: Vec<DVec3> = mus.iter().map(|&mu| view(mu)).collect();
+        let mut lobes: Vec<texel::RowLobe> = vec![(&spec_eval, &stored_spec)];
+        if let Some(eval) = &diffuse_eval {
+            lobes.push((eval, &stored_diffuse));
         }
-        loop {
-            let check = self.row_at(&brdfs, &mus, rule.doubled(), cancel)?;
-            error = row_estimate(
-                &value,
-                &check,
-                self.channel_names().len(),
-                self.kind == LutKind::AlbedoAverage,
-            );
-            converged = match self.accuracy {
-                Accuracy::Nodes(_) => true,
-                Accuracy::Tolerance(t) => error <= t,
-            };
-            if converged || rule.radial >= LADDER_MAX.radial {
-                break;
+        let solved = texel::row_lobes(&lobes, &wos, plan, cancel).ok_or(LutError::Cancelled)?;
+        let mut texels: Vec<TexelParts> = solved[0]
+            .iter()
+            .map(|s| TexelParts {
+                parts: [s.value[0], s.value[1], 0.0],
+                error: s.error,
+                rule: s.rule,
+                converged: s.converged,
+                evaluations: s.evaluations,
+            })
+            .collect();
+        if let Some(diffuse) = solved.get(1) {
+            for (t, d) in texels.iter_mut().zip(diffuse) {
+                t.parts[2] = d.value[0];
+                t.error = t.error.max(d.error);
+                t.rule = larger(t.rule, d.rule);
+                t.converged &= d.converged;
+                t.evaluations += d.evaluations;
             }
-            rule = rule.doubled();
-            value = check;
         }
-        if self.kind == LutKind::AlbedoAverage {
+        let parts: Vec<[f64; 3]> = texels.iter().map(|t| t.parts).collect();
+        let mut value = self.stored(&parts);
+        let error = if self.kind == LutKind::AlbedoAverage {
+            let gl = GaussLegendre::get(self.mu_nodes);
+            let weighted: f64 = gl
+                .on(0.0, 1.0)
+                .zip(&texels)
+                .map(|((mu, w), t)| 2.0 * w * mu * t.error)
+                .sum();
+            let e = weighted + (value[0] - value[1]).abs();
             value.truncate(1);
-        }
+            e
+        } else {
+            texels.iter().fold(0.0f64, |m, t| m.max(t.error))
+        };
         let info = RowInfo {
             row: j,
             param_value: self.row_parameter(j),
-            rule,
+            rule: texels
+                .iter()
+                .map(|t| t.rule)
+                .reduce(larger)
+                .unwrap_or(plan.start),
             max_error: error,
-            converged,
+            converged: texels.iter().all(|t| t.converged),
+            evaluations: texels.iter().map(|t| t.evaluations).sum(),
         };
         Ok((value, info))
     }
@@ -1088,28 +1113,23 @@ impl LutJob {
     }
 }
 
-/// The factor of the row estimate ESTIMATE_FACTOR·max |I(2R) − I(R)|: the true error of I(R)
-/// is at most |I(2R) − I(R)| plus I(2R)'s own, which the factor covers while I(2R) is at
-/// least twice as accurate as I(R).
-pub const ESTIMATE_FACTOR: f64 = 2.0;
+/// One texel of a row: [A, B, E_d] and, over its lobes, the larger estimate and rule.
+struct TexelParts {
+    parts: [f64; 3],
+    error: f64,
+    rule: Rule,
+    converged: bool,
+    evaluations: u64,
+}
 
-/// A row's error estimate from its stored quantities at R (`value`) and 2R (`check`): per
-/// stored channel (positions k mod `stride`) the largest difference over the row, times
-/// [`ESTIMATE_FACTOR`]; the largest over the channels. For `albedo_average` the quantities
-/// are [E_avg, E_avg with half the μ nodes], and the μ rule's difference is added.
-fn row_estimate(value: &[f64], check: &[f64], stride: usize, average: bool) -> f64 {
-    if average {
-        return ESTIMATE_FACTOR * (check[0] - value[0]).abs() + (value[0] - value[1]).abs();
+/// The rule with more nodes (the radial count breaks ties).
+fn larger(a: Rule, b: Rule) -> Rule {
+    let key = |r: Rule| (r.radial * r.azimuthal, r.radial);
+    if key(b) > key(a) {
+        b
+    } else {
+        a
     }
-    let mut worst: f64 = 0.0;
-    for q in 0..stride {
-        let mut d: f64 = 0.0;
-        for k in (q..value.len()).step_by(stride) {
-            d = d.max((check[k] - value[k]).abs());
-        }
-        worst = worst.max(ESTIMATE_FACTOR * d);
-    }
-    worst
 }
 
 impl LutTable {

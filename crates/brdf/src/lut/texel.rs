@@ -1,0 +1,388 @@
+//! One texel of a table: a lobe's integrals at one rule, evaluated in batches (the model's
+//! `eval_batch`, or its f32 `fast` path where the tolerance allows), and the per-texel rule
+//! selection with its error estimate.
+//!
+//! The estimate of a rule R = n × m (radial × azimuthal) compares it with the rules that double
+//! one dimension each: e = [`RADIAL_FACTOR`]·|I(2n, m) − I(R)| + [`AZIMUTHAL_FACTOR`]·|I(n, 2m)
+//! − I(R)| per stored channel. A product rule's error is close to the sum of its two
+//! one-dimensional errors, and each doubled rule is more accurate than R in the dimension it
+//! doubles, so each difference is close to that dimension's error of R: the estimate is tight,
+//! and the factors cover what the doubled rules still miss. A tolerance refines the dimension whose
+//! difference is larger (GGX lobes need radial nodes, V-cavity shadowing azimuthal ones), so
+//! each texel gets the shape of rule its integrand asks for.
+
+use crate::evaluate::above_horizon;
+use crate::geometry::COS_MIN;
+use crate::model::{Brdf, Component, Components, FastBrdf};
+use crate::quadrature::{max_rings, node_count_bound, rule_nodes, Lobe, Rule};
+use glam::DVec3;
+use std::cell::RefCell;
+use std::sync::atomic::AtomicBool;
+
+/// The factor of the radial difference: after the inverse CDF the radial integrand is smooth
+/// and Gauss–Legendre converges fast, so I(2n, m) is far closer than I(n, m).
+pub const RADIAL_FACTOR: f64 = 2.0;
+/// The factor of the azimuthal difference: V-cavity shadowing has a kink on each ring (its
+/// min), where the error falls only algebraically and unevenly with the nodes; with 2 a
+/// texel of the default `cook_torrance` table was 1.6× under its true error.
+pub const AZIMUTHAL_FACTOR: f64 = 4.0;
+
+/// Relative accuracy assumed for the f32 `fast` evaluation, per node (`docs/formats.md` §3:
+/// about 1e-5; twice that here): the estimate adds this times ∫ |f| cos θi dωi when the
+/// fast path is used.
+pub const FAST_RELATIVE_ERROR: f64 = 2e-5;
+
+/// The smallest tolerance integrated with the f32 `fast` evaluation: ten times its rounding,
+/// so that it stays a small part of the error budget.
+pub const FAST_MIN_TOLERANCE: f64 = 1e-4;
+
+/// The integrand evaluations a row may spend per texel on a tolerance, over all its lobes and
+/// on average (every rule its texels try and their checks): each lobe of each texel first
+/// gets a quarter of it, and the lobes that have not met the tolerance then share what the
+/// others left ([`row_lobes`]). A texel that has not met it even then reports
+/// `converged: false` with its estimate. With it a default 128 × 128 DFG table stays under
+/// the server's default work limit (16384 · 360,000 = 5.9e9 < 6e9).
+pub const TEXEL_BUDGET: u64 = 360_000;
+
+/// Nodes per batch call: large enough for the vector loops, small enough for the cache and
+/// for prompt cancellation.
+const CHUNK: usize = 1024;
+
+/// The most radial or azimuthal nodes a tolerance refines to.
+const MAX_SIDE: usize = 8192;
+
+/// What a lobe contributes to a texel: the unit-Fresnel specular split by
+/// Fc = (1 − wo·h)⁵ into [∫ f(1 − Fc), ∫ f Fc] (Karis 2013), or a plain [∫ f, 0].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrand {
+    SplitFresnel,
+    Plain,
+}
+
+/// One lobe of a texel: which BRDF, component and colour channel, and how it is evaluated.
+pub struct LobeEval<'a> {
+    brdf: &'a dyn Brdf,
+    fast: Option<&'a dyn FastBrdf>,
+    component: Component,
+    channel: usize,
+    integrand: Integrand,
+}
+
+impl<'a> LobeEval<'a> {
+    /// `fast`: evaluate with the model's f32 path if it has one.
+    pub fn new(
+        brdf: &'a dyn Brdf,
+        component: Component,
+        channel: usize,
+        integrand: Integrand,
+        fast: bool,
+    ) -> LobeEval<'a> {
+        LobeEval {
+            brdf,
+            fast: if fast { brdf.fast() } else { None },
+            component,
+            channel,
+            integrand,
+        }
+    }
+
+    /// Whether the f32 path is in use (the table says `precision: "fast"`).
+    pub fn is_fast(&self) -> bool {
+        self.fast.is_some()
+    }
+
+    fn lobe(&self) -> Lobe<'a> {
+        self.brdf.integration_lobe(self.component, self.channel)
+    }
+}
+
+/// One rule's sums: the integrand's two parts, ∫ |f| cos θi dωi (for the f32 rounding bound)
+/// and the evaluations spent.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Sums {
+    pub value: [f64; 2],
+    pub magnitude: f64,
+    pub evaluations: u64,
+}
+
+/// Per-thread buffers of one batch.
+#[derive(Default)]
+struct Scratch {
+    wi: Vec<DVec3>,
+    wo: Vec<DVec3>,
+    weight: Vec<f64>,
+    out64: Vec<[f64; 3]>,
+    out32: Vec<[f32; 3]>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+impl Scratch {
+    /// Evaluates the buffered nodes (light directions, all seen from `wo`) and adds them to
+    /// `sums`.
+    fn flush(&mut self, eval: &LobeEval<'_>, wo: DVec3, sums: &mut Sums) {
+        let n = self.wi.len();
+        if n == 0 {
+            return;
+        }
+        self.wo.clear();
+        self.wo.resize(n, wo);
+        let only = Components::of(&[eval.component]);
+        let ch = eval.channel;
+        let split = eval.integrand == Integrand::SplitFresnel;
+        let (wi, weight) = (&self.wi, &self.weight);
+        let mut add = |k: usize, f: f64| {
+            let wf = weight[k] * f;
+            if split {
+                // Fc = (1 − wo·h)⁵ with wo·h = |wi + wo|/2 for unit vectors.
+                let c = (0.5 * (wi[k] + wo).length()).min(1.0);
+                let m = 1.0 - c;
+                let fc = m * m * m * m * m;
+                sums.value[0] += wf * (1.0 - fc);
+                sums.value[1] += wf * fc;
+            } else {
+                sums.value[0] += wf;
+            }
+            sums.magnitude += wf.abs();
+        };
+        match eval.fast {
+            Some(fast) => {
+                self.out32.resize(n, [0.0; 3]);
+                fast.eval_batch_f32(&self.wi, &self.wo, only, &mut self.out32);
+                for k in 0..n {
+                    add(k, f64::from(self.out32[k][ch]));
+                }
+            }
+            None => {
+                self.out64.resize(n, [0.0; 3]);
+                eval.brdf.eval_batch(&self.wi, &self.wo, only, &mut self.out64);
+                for k in 0..n {
+                    add(k, self.out64[k][ch]);
+                }
+            }
+        }
+        sums.evaluations += n as u64;
+        self.wi.clear();
+        self.weight.clear();
+    }
+}
+
+/// The lobe's integrals at view direction `wo` with one rule; None once `cancel` is raised.
+pub fn lobe_sums(eval: &LobeEval<'_>, wo: DVec3, rule: Rule, cancel: &AtomicBool) -> Option<Sums> {
+    let lobe = eval.lobe();
+    // The driver's horizon rule and cosine floor (as `eval_pair` applies them); the nodes
+    // are above the horizon already.
+    let Some((_, wo_floored)) = above_horizon(DVec3::Z, wo) else {
+        return Some(Sums::default());
+    };
+    SCRATCH.with_borrow_mut(|scratch| {
+        scratch.wi.clear();
+        scratch.weight.clear();
+        let mut sums = Sums::default();
+        rule_nodes(&lobe, wo, true, rule, cancel, &mut |wi, weight| {
+            scratch.wi.push(DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN)));
+            scratch.weight.push(weight);
+            if scratch.wi.len() == CHUNK {
+                scratch.flush(eval, wo_floored, &mut sums);
+            }
+        })?;
+        scratch.flush(eval, wo_floored, &mut sums);
+        Some(sums)
+    })
+}
+
+/// An upper bound of the evaluations of one rule ([`max_rings`] rings of `azimuthal` nodes).
+pub fn rule_bound(rule: Rule) -> u64 {
+    (max_rings(rule.radial) * rule.azimuthal) as u64
+}
+
+/// The rule with twice the radial nodes.
+fn radial_doubled(r: Rule) -> Rule {
+    Rule::new(r.radial * 2, r.azimuthal)
+}
+
+/// The rule with twice the azimuthal nodes.
+fn azimuthal_doubled(r: Rule) -> Rule {
+    Rule::new(r.radial, r.azimuthal * 2)
+}
+
+/// An upper bound of the evaluations of a fixed rule with its estimate.
+pub fn fixed_bound(rule: Rule) -> u64 {
+    rule_bound(rule) + rule_bound(radial_doubled(rule)) + rule_bound(azimuthal_doubled(rule))
+}
+
+/// A texel's lobe after rule selection.
+#[derive(Clone, Copy, Debug)]
+pub struct TexelLobe {
+    /// The lobe's two parts at `rule`.
+    pub value: [f64; 2],
+    /// The estimate of the largest error of the stored channels.
+    pub error: f64,
+    pub rule: Rule,
+    pub converged: bool,
+    pub evaluations: u64,
+}
+
+/// How a texel's rule is chosen.
+#[derive(Clone, Copy, Debug)]
+pub struct Plan {
+    /// The rule (fixed) or the first rule of the ladder (tolerance).
+    pub start: Rule,
+    /// None: `start` is the rule.
+    pub tolerance: Option<f64>,
+    /// The most evaluations the ladder may spend (not checked for `start` and its checks).
+    pub budget: u64,
+}
+
+/// The texel's lobe at the rule `plan` picks, with its estimate. `stored` maps the lobe's two
+/// parts to the stored channels they make (e.g. [A, B] → [B, A + B]), whose errors are
+/// estimated.
+pub fn texel_lobe(
+    eval: &LobeEval<'_>,
+    wo: DVec3,
+    plan: Plan,
+    stored: &dyn Fn([f64; 2]) -> [f64; 2],
+    cancel: &AtomicBool,
+) -> Option<TexelLobe> {
+    // Every rule computed once: the ladder revisits checks as values.
+    let mut done: Vec<(Rule, Sums)> = Vec::new();
+    let mut spent = 0u64;
+    let at = |rule: Rule, done: &mut Vec<(Rule, Sums)>, spent: &mut u64| -> Option<Sums> {
+        if let Some((_, s)) = done.iter().find(|(r, _)| *r == rule) {
+            return Some(*s);
+        }
+        let s = lobe_sums(eval, wo, rule, cancel)?;
+        *spent += s.evaluations;
+        done.push((rule, s));
+        Some(s)
+    };
+    let fast_term = |s: &Sums| {
+        if eval.is_fast() {
+            FAST_RELATIVE_ERROR * s.magnitude
+        } else {
+            0.0
+        }
+    };
+    let mut rule = plan.start;
+    loop {
+        let value = at(rule, &mut done, &mut spent)?;
+        let radial = at(radial_doubled(rule), &mut done, &mut spent)?;
+        let azimuthal = at(azimuthal_doubled(rule), &mut done, &mut spent)?;
+        let (v, r, a) = (
+            stored(value.value),
+            stored(radial.value),
+            stored(azimuthal.value),
+        );
+        let mut diff_r: f64 = 0.0;
+        let mut diff_a: f64 = 0.0;
+        let mut error: f64 = 0.0;
+        for c in 0..2 {
+            let dr = (r[c] - v[c]).abs();
+            let da = (a[c] - v[c]).abs();
+            diff_r = diff_r.max(dr);
+            diff_a = diff_a.max(da);
+            error = error.max(RADIAL_FACTOR * dr + AZIMUTHAL_FACTOR * da);
+        }
+        error += fast_term(&value);
+        let finish = |converged| TexelLobe {
+            value: value.value,
+            error,
+            rule,
+            converged,
+            evaluations: spent,
+        };
+        let Some(tolerance) = plan.tolerance else {
+            return Some(finish(true));
+        };
+        if error <= tolerance {
+            return Some(finish(true));
+        }
+        // Refine the dimension that limits; its doubled rule is already computed, so the
+        // step costs the two new checks.
+        let next = if (diff_r >= diff_a && rule.radial < MAX_SIDE) || rule.azimuthal >= MAX_SIDE
+        {
+            radial_doubled(rule)
+        } else {
+            azimuthal_doubled(rule)
+        };
+        // The rings of the next checks, placed but not evaluated, bound their work exactly
+        // enough to use the budget well.
+        let lobe = eval.lobe();
+        let bound = |r: Rule| node_count_bound(&lobe, wo, r).unwrap_or_else(|| rule_bound(r));
+        let step = bound(radial_doubled(next)) + bound(azimuthal_doubled(next));
+        if next.radial > MAX_SIDE || spent + step > plan.budget {
+            return Some(finish(false));
+        }
+        rule = next;
+    }
+}
+
+/// A lobe of a row's texels and the stored channels its two parts make.
+pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
+
+/// Each lobe at every texel of a row (views `wos`), in parallel. Under a tolerance the row's
+/// work is at most `wos.len()` · [`TEXEL_BUDGET`]: every lobe of every texel first climbs
+/// with a quarter of it; then those that have not converged start again, each with an equal
+/// share of what is left. Both passes are deterministic, so a band of rows gives the same
+/// values as the whole table. None once `cancel` is raised.
+pub fn row_lobes(
+    lobes: &[RowLobe<'_, '_>],
+    wos: &[DVec3],
+    plan: Plan,
+    cancel: &AtomicBool,
+) -> Option<Vec<Vec<TexelLobe>>> {
+    use rayon::prelude::*;
+    let solve = |lobe: usize, wo: DVec3, plan: Plan| -> Option<TexelLobe> {
+        if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            return None;
+        }
+        let (eval, stored) = lobes[lobe];
+        texel_lobe(eval, wo, plan, stored, cancel)
+    };
+    let first_plan = match plan.tolerance {
+        Some(_) => Plan {
+            budget: TEXEL_BUDGET / 4,
+            ..plan
+        },
+        None => plan,
+    };
+    let mut out: Vec<Vec<TexelLobe>> = Vec::with_capacity(lobes.len());
+    for lobe in 0..lobes.len() {
+        out.push(
+            wos.par_iter()
+                .map(|&wo| solve(lobe, wo, first_plan))
+                .collect::<Option<_>>()?,
+        );
+    }
+    if plan.tolerance.is_none() {
+        return Some(out);
+    }
+    let failed: Vec<(usize, usize)> = (0..lobes.len())
+        .flat_map(|l| (0..wos.len()).map(move |i| (l, i)))
+        .filter(|&(l, i)| !out[l][i].converged)
+        .collect();
+    if failed.is_empty() {
+        return Some(out);
+    }
+    let spent: u64 = out.iter().flatten().map(|t| t.evaluations).sum();
+    let left = (wos.len() as u64 * TEXEL_BUDGET).saturating_sub(spent);
+    let share = left / failed.len() as u64;
+    if share <= first_plan.budget {
+        return Some(out);
+    }
+    let second_plan = Plan {
+        budget: share,
+        ..plan
+    };
+    let again: Vec<TexelLobe> = failed
+        .par_iter()
+        .map(|&(l, i)| solve(l, wos[i], second_plan))
+        .collect::<Option<_>>()?;
+    for (&(l, i), mut t) in failed.iter().zip(again) {
+        t.evaluations += out[l][i].evaluations;
+        out[l][i] = t;
+    }
+    Some(out)
+}
