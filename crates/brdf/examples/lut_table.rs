@@ -100,6 +100,8 @@ fn main() {
                 "row_rules": rules,
                 "shape": table.shape,
                 "max_cost": job.max_cost(),
+                "evaluations": table.row_info.iter().map(|r| r.evaluations).sum::<u64>(),
+                "precision": table.precision,
             })
         );
         if round + 1 == rounds {

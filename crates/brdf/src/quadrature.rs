@@ -272,7 +272,7 @@ struct Ring {
 /// The outer rule's rings. `partial` and `end` are polar angles of the outer variable: rings
 /// beyond `partial` are only partly above the horizon and rings beyond `end` not at all. The
 /// ring integral has an algebraic kink at each, so both are panel edges.
-fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
+fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMemo) -> Vec<Ring> {
     let mut out = Vec::new();
     match radial {
         Radial::CosSquared => {
@@ -288,8 +288,9 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
         }
         Radial::InverseCdf(d) => {
             let area = d.projected_area();
-            let u_partial = cdf_at(d, partial);
-            let u_end = cdf_at(d, end);
+            let [u_partial, u_end] = *memo
+                .cdf_edges
+                .get_or_insert_with(|| [cdf_at(d, partial), cdf_at(d, end)]);
             // Breakpoints: the horizon transitions, and a geometric grading of the tail in
             // 1 − u (factors of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the
             // lobe, where grazing light enters, in a sliver of u next to 1.
@@ -495,28 +496,22 @@ fn horizon_edges(space: Space, u: DVec3) -> (f64, f64) {
     }
 }
 
-/// An upper bound of the nodes [`rule_nodes`] visits for this lobe, u and rule: its rings
-/// (placed, not evaluated) times the azimuthal nodes; for [`Lobe::Slopes`] near the normal
-/// None (that rule's rays have no fixed bound).
-pub fn node_count_bound(lobe: &Lobe<'_>, fixed: DVec3, rule: Rule) -> Option<u64> {
-    let (space, radial) = layout(lobe, fixed)?;
-    let (partial, end) = horizon_edges(space, fixed);
-    Some((rings(radial, rule.radial, partial, end).len() * rule.azimuthal) as u64)
-}
-
 /// Every node of one rule for ∫ g(v) v_z dωv over the upper hemisphere, as `visit(v, weight)`
 /// with the integral ≈ Σ weight·g(v) (the weight holds v_z, the Jacobian and the symmetry
 /// factor; v_z > 0 always). `fixed` is u, the direction held fixed. `symmetric` may be set when
 /// u_y = 0 and g is even in v_y: the azimuth then runs over half the circle, doubled. None once
-/// `cancel` is raised (polled once per ring, at most `rule.azimuthal` nodes apart).
+/// `cancel` is raised (polled once per ring, at most `rule.azimuthal` nodes apart); else the
+/// rings placed (each visits at most `rule.azimuthal` nodes), or [`NO_RINGS`] for the slope
+/// rule of [`Lobe::Slopes`].
 fn visit_nodes<V>(
     lobe: &Lobe<'_>,
     fixed: DVec3,
     symmetric: bool,
     rule: Rule,
     cancel: Option<&AtomicBool>,
+    memo: &mut RingMemo,
     visit: &mut V,
-) -> Option<()>
+) -> Option<usize>
 where
     V: FnMut(DVec3, f64),
 {
@@ -525,12 +520,14 @@ where
     let u = fixed;
     let Some((space, radial)) = layout(lobe, u) else {
         let Lobe::Slopes { width_x, width_y } = *lobe else {
-            return Some(());
+            return Some(0);
         };
-        return slopes_nodes(u, width_x, width_y, symmetric, rule, cancel, visit);
+        slopes_nodes(u, width_x, width_y, symmetric, rule, cancel, visit)?;
+        return Some(NO_RINGS);
     };
     let symmetry_factor = if symmetric { 2.0 } else { 1.0 };
     let gl_phi = GaussLegendre::get(rule.azimuthal);
+    let placed;
     match space {
         Space::Direct { axis } => {
             // t2 ⟂ the plane of axis and y-ish so that t2 = +y when the axis is in the x–z
@@ -543,7 +540,9 @@ where
             let t2 = axis.cross(t1);
             // Rings about the axis are whole up to π/2 − θa and gone beyond π/2 + θa.
             let (partial, end) = horizon_edges(space, u);
-            for ring in rings(radial, rule.radial, partial, end) {
+            let rings = rings(radial, rule.radial, partial, end, memo);
+            placed = rings.len();
+            for ring in rings {
                 if cancelled() {
                     return None;
                 }
@@ -569,7 +568,9 @@ where
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
-            for ring in rings(radial, rule.radial, partial, end) {
+            let rings = rings(radial, rule.radial, partial, end, memo);
+            placed = rings.len();
+            for ring in rings {
                 if cancelled() {
                     return None;
                 }
@@ -606,7 +607,7 @@ where
             }
         }
     }
-    Some(())
+    Some(placed)
 }
 
 /// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π], computed once per n.
@@ -642,7 +643,7 @@ where
     G: Fn(DVec3) -> [f64; 3] + ?Sized,
 {
     let mut sum = [0.0f64; 3];
-    visit_nodes(lobe, fixed, symmetric, rule, cancel, &mut |v, w| {
+    visit_nodes(lobe, fixed, symmetric, rule, cancel, &mut RingMemo::default(), &mut |v, w| {
         let val = g(v);
         for ch in 0..3 {
             sum[ch] += val[ch] * w;
@@ -653,32 +654,50 @@ where
 
 /// The nodes of [`integrate_rule`]'s rule, for callers that evaluate them in batches:
 /// `visit(v, weight)` with ∫ g(v) cos θv dωv ≈ Σ weight·g(v). Same arguments and cancellation
-/// as [`integrate_rule`].
+/// as [`integrate_rule`]; returns the rings placed ([`NO_RINGS`] for the slope rule). With
+/// twice the radial nodes a rule places at most twice the rings plus one per panel
+/// ([`MAX_PANELS`]): every panel's share and floor at most double, rounded up.
 pub fn rule_nodes<V>(
     lobe: &Lobe<'_>,
     fixed: DVec3,
     symmetric: bool,
     rule: Rule,
     cancel: &AtomicBool,
+    memo: &mut RingMemo,
     visit: &mut V,
-) -> Option<()>
+) -> Option<usize>
 where
     V: FnMut(DVec3, f64),
 {
     let symmetric = symmetric && fixed.y == 0.0;
-    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), visit)
+    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), memo, visit)
+}
+
+/// What the rules of one lobe seen from one fixed direction share, kept between calls of
+/// [`rule_nodes`] with the same lobe and direction: the CDF of the horizon edges (a bisection
+/// on the sampler for distributions without a closed-form CDF). Start each lobe and direction
+/// with a new one.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RingMemo {
+    cdf_edges: Option<[f64; 2]>,
 }
 
 /// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the
 /// lobes tables integrate ([`Lobe::Microfacet`], [`Lobe::Diffuse`]) and graded ones: an
 /// inverse-CDF rule has at most 11 panels (0, two horizon edges, 9 tail edges), each with
 /// its share of the nodes rounded up or its floor (n/8 with 3 or more panels, n/4 with 2);
-/// a graded rule at most 33 panels of at least 2 nodes.
+/// a graded rule at most [`MAX_PANELS`] panels of at least 2 nodes.
 pub fn max_rings(radial: usize) -> usize {
     let inverse_cdf = radial + 11 + (11 * radial).div_ceil(8);
     let graded = (radial + 33).max(66);
     inverse_cdf.max(graded)
 }
+
+/// The slope rule of [`Lobe::Slopes`] has rays, not rings ([`rule_nodes`]).
+pub const NO_RINGS: usize = usize::MAX;
+
+/// The most panels of an outer rule (a graded one; an inverse-CDF rule has at most 11).
+pub const MAX_PANELS: usize = 33;
 
 /// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
 /// slope rule.
@@ -809,7 +828,13 @@ pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
         let gl_phi = GaussLegendre::get(rule.azimuthal);
         let phi_sum: f64 = gl_phi.on(0.0, 2.0 * PI).map(|(_, w)| w).sum();
         // Rings from the sampler: weight = dωh/(dt dφ); the integrand is D cos θh.
-        for ring in rings(Radial::InverseCdf(d), rule.radial, FRAC_PI_2, FRAC_PI_2) {
+        for ring in rings(
+            Radial::InverseCdf(d),
+            rule.radial,
+            FRAC_PI_2,
+            FRAC_PI_2,
+            &mut RingMemo::default(),
+        ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             sum += d.d(tan2) * ring.cos * ring.weight * phi_sum;
         }
@@ -843,6 +868,7 @@ pub fn projected_area_direct(
             rule.radial,
             theta_max,
             theta_max,
+            &mut RingMemo::default(),
         ) {
             if ring.cos <= 0.0 {
                 continue;
@@ -875,6 +901,7 @@ pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Est
             rule.radial,
             FRAC_PI_2 - theta_u,
             FRAC_PI_2,
+            &mut RingMemo::default(),
         ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             let dval = d.d(tan2);

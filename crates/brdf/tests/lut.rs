@@ -621,6 +621,7 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
             let job = req.validate().expect("valid");
             let t = job.run(&cancel).expect("runs");
             assert_eq!(t.tolerance, Some(tolerance));
+            assert!(t.tolerance_scaled);
             assert_eq!(t.row_info.len(), 5);
             let mut worst: f64 = 0.0;
             for info in &t.row_info {
@@ -634,16 +635,23 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     .row_with_rule(info.row, fine_rule, &cancel)
                     .expect("runs");
                 let got = &t.values[info.row * 24..(info.row + 1) * 24];
+                // The default tolerance scales with values above 1 (as the dtype's step does):
+                // deviations and estimates are compared in units of max(1, |value|).
                 let mut row_worst: f64 = 0.0;
+                let mut row_worst_absolute: f64 = 0.0;
+                let mut row_scale: f64 = 1.0;
                 for (a, b) in got.iter().zip(&fine) {
-                    row_worst = row_worst.max((*a as f64 - b).abs());
+                    let d = (*a as f64 - b).abs();
+                    row_worst = row_worst.max(d / b.abs().max(1.0));
+                    row_worst_absolute = row_worst_absolute.max(d);
+                    row_scale = row_scale.max(b.abs());
                 }
                 println!(
                     "  row {} (p = {:.4e}): rule {:?}, estimate {:.2e}, deviation {row_worst:.2e}",
                     info.row, info.param_value, info.rule, info.max_error
                 );
                 if info.converged {
-                    assert!(info.max_error <= tolerance, "{model}: {info:?}");
+                    assert!(info.max_error <= tolerance * row_scale, "{model}: {info:?}");
                     worst = worst.max(row_worst);
                 } else {
                     // Known limit: `low_microfacet`'s lobes up to b ≈ 1e4 (the first rows of the
@@ -659,7 +667,10 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);
-                    assert!(row_worst <= info.max_error + 1e-7, "{model}: {info:?}");
+                    assert!(
+                        row_worst_absolute <= info.max_error + 1e-7,
+                        "{model}: {info:?}"
+                    );
                 }
             }
             // f32 storage adds its rounding (below 6e-8 for these values).

@@ -242,6 +242,7 @@ pub fn dfg_rule(
     rule: Rule,
     cancel: &AtomicBool,
 ) -> Option<[f64; 3]> {
+    use crate::quadrature::RingMemo;
     use texel::{lobe_sums, Integrand, LobeEval};
     let wo = view(mu);
     let spec = LobeEval::new(
@@ -251,11 +252,11 @@ pub fn dfg_rule(
         Integrand::SplitFresnel,
         false,
     );
-    let ab = lobe_sums(&spec, wo, rule, cancel)?.value;
+    let ab = lobe_sums(&spec, wo, rule, &mut RingMemo::default(), cancel)?.value;
     let mut out = [ab[0], ab[1], 0.0];
     if let Some(d) = diffuse {
         let eval = LobeEval::new(d, Component::Diffuse, channel, Integrand::Plain, false);
-        out[2] = lobe_sums(&eval, wo, rule, cancel)?.value[0];
+        out[2] = lobe_sums(&eval, wo, rule, &mut RingMemo::default(), cancel)?.value[0];
     }
     Some(out)
 }
@@ -407,6 +408,10 @@ pub struct LutTable {
     /// The tolerance the rules were chosen for (None with fixed `nodes`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
+    /// True for the default tolerance (no `accuracy` in the request): it holds for values up
+    /// to 1 and is relative above (times max(1, |value|) per texel), as the dtype's step is;
+    /// a requested tolerance is absolute.
+    pub tolerance_scaled: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mu_nodes: Option<usize>,
     pub precision: &'static str,
@@ -641,7 +646,8 @@ impl LutRequest {
     }
 
     /// `accuracy` as given (`nodes` fixes the rule, `tolerance` picks it per texel), or the
-    /// dtype's [`default_tolerance`] when absent.
+    /// dtype's [`default_tolerance`] when absent (scaled with values above 1:
+    /// [`texel::Plan::scaled`]).
     fn accuracy_or_default(&self, errors: &mut Vec<FieldError>) -> Accuracy {
         match &self.accuracy {
             None => Accuracy::Tolerance(default_tolerance(self.dtype)),
@@ -841,6 +847,7 @@ impl LutJob {
                 Accuracy::Tolerance(t) => Some(t),
                 Accuracy::Nodes(_) => None,
             },
+            tolerance_scaled: self.default_accuracy,
             mu_nodes: (self.kind == LutKind::AlbedoAverage).then_some(self.mu_nodes),
             precision: if self.uses_fast()? {
                 "fast"
@@ -998,11 +1005,13 @@ impl LutJob {
                 start: rule,
                 tolerance: None,
                 budget: u64::MAX,
+                scaled: false,
             },
             Accuracy::Tolerance(t) => texel::Plan {
                 start: LADDER_START,
                 tolerance: Some(t),
                 budget: texel::TEXEL_BUDGET,
+                scaled: self.default_accuracy,
             },
         }
     }

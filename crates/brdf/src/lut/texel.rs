@@ -14,7 +14,7 @@
 use crate::evaluate::above_horizon;
 use crate::geometry::COS_MIN;
 use crate::model::{Brdf, Component, Components, FastBrdf};
-use crate::quadrature::{max_rings, node_count_bound, rule_nodes, Lobe, Rule};
+use crate::quadrature::{max_rings, rule_nodes, Lobe, RingMemo, Rule, MAX_PANELS, NO_RINGS};
 use glam::DVec3;
 use std::cell::RefCell;
 use std::sync::atomic::AtomicBool;
@@ -96,13 +96,14 @@ impl<'a> LobeEval<'a> {
     }
 }
 
-/// One rule's sums: the integrand's two parts, ∫ |f| cos θi dωi (for the f32 rounding bound)
-/// and the evaluations spent.
+/// One rule's sums: the integrand's two parts, ∫ |f| cos θi dωi (for the f32 rounding bound),
+/// the evaluations spent and the rings placed ([`rule_nodes`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Sums {
     pub value: [f64; 2],
     pub magnitude: f64,
     pub evaluations: u64,
+    pub rings: usize,
 }
 
 /// Per-thread buffers of one batch.
@@ -170,7 +171,14 @@ impl Scratch {
 }
 
 /// The lobe's integrals at view direction `wo` with one rule; None once `cancel` is raised.
-pub fn lobe_sums(eval: &LobeEval<'_>, wo: DVec3, rule: Rule, cancel: &AtomicBool) -> Option<Sums> {
+/// `memo` is shared by the rules of one lobe and `wo` ([`RingMemo`]).
+pub fn lobe_sums(
+    eval: &LobeEval<'_>,
+    wo: DVec3,
+    rule: Rule,
+    memo: &mut RingMemo,
+    cancel: &AtomicBool,
+) -> Option<Sums> {
     let lobe = eval.lobe();
     // The driver's horizon rule and cosine floor (as `eval_pair` applies them); the nodes
     // are above the horizon already.
@@ -181,7 +189,7 @@ pub fn lobe_sums(eval: &LobeEval<'_>, wo: DVec3, rule: Rule, cancel: &AtomicBool
         scratch.wi.clear();
         scratch.weight.clear();
         let mut sums = Sums::default();
-        rule_nodes(&lobe, wo, true, rule, cancel, &mut |wi, weight| {
+        sums.rings = rule_nodes(&lobe, wo, true, rule, cancel, memo, &mut |wi, weight| {
             scratch.wi.push(DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN)));
             scratch.weight.push(weight);
             if scratch.wi.len() == CHUNK {
@@ -234,6 +242,10 @@ pub struct Plan {
     pub tolerance: Option<f64>,
     /// The most evaluations the ladder may spend (not checked for `start` and its checks).
     pub budget: u64,
+    /// The tolerance holds for stored values up to 1 in magnitude and scales with them above
+    /// (times max(1, |value|)): a dtype's step grows with the value, and the default
+    /// tolerance is half the f16 step at 1.
+    pub scaled: bool,
 }
 
 /// The texel's lobe at the rule `plan` picks, with its estimate. `stored` maps the lobe's two
@@ -249,11 +261,12 @@ pub fn texel_lobe(
     // Every rule computed once: the ladder revisits checks as values.
     let mut done: Vec<(Rule, Sums)> = Vec::new();
     let mut spent = 0u64;
-    let at = |rule: Rule, done: &mut Vec<(Rule, Sums)>, spent: &mut u64| -> Option<Sums> {
+    let mut memo = RingMemo::default();
+    let mut at = |rule: Rule, done: &mut Vec<(Rule, Sums)>, spent: &mut u64| -> Option<Sums> {
         if let Some((_, s)) = done.iter().find(|(r, _)| *r == rule) {
             return Some(*s);
         }
-        let s = lobe_sums(eval, wo, rule, cancel)?;
+        let s = lobe_sums(eval, wo, rule, &mut memo, cancel)?;
         *spent += s.evaluations;
         done.push((rule, s));
         Some(s)
@@ -296,22 +309,30 @@ pub fn texel_lobe(
         let Some(tolerance) = plan.tolerance else {
             return Some(finish(true));
         };
-        if error <= tolerance {
+        let scale = if plan.scaled {
+            v.iter().fold(1.0f64, |m, x| m.max(x.abs()))
+        } else {
+            1.0
+        };
+        if error <= tolerance * scale {
             return Some(finish(true));
         }
         // Refine the dimension that limits; its doubled rule is already computed, so the
         // step costs the two new checks.
-        let next = if (diff_r >= diff_a && rule.radial < MAX_SIDE) || rule.azimuthal >= MAX_SIDE
-        {
-            radial_doubled(rule)
+        let (next, next_sums) =
+            if (diff_r >= diff_a && rule.radial < MAX_SIDE) || rule.azimuthal >= MAX_SIDE {
+                (radial_doubled(rule), radial)
+            } else {
+                (azimuthal_doubled(rule), azimuthal)
+            };
+        // The work of the next checks, bounded from the rings `next` placed (twice the radial
+        // nodes place at most twice the rings plus one per panel).
+        let rings = next_sums.rings;
+        let step = if rings == NO_RINGS {
+            rule_bound(radial_doubled(next)) + rule_bound(azimuthal_doubled(next))
         } else {
-            azimuthal_doubled(rule)
+            ((2 * rings + MAX_PANELS) * next.azimuthal + rings * 2 * next.azimuthal) as u64
         };
-        // The rings of the next checks, placed but not evaluated, bound their work exactly
-        // enough to use the budget well.
-        let lobe = eval.lobe();
-        let bound = |r: Rule| node_count_bound(&lobe, wo, r).unwrap_or_else(|| rule_bound(r));
-        let step = bound(radial_doubled(next)) + bound(azimuthal_doubled(next));
         if next.radial > MAX_SIDE || spent + step > plan.budget {
             return Some(finish(false));
         }
@@ -350,11 +371,24 @@ pub fn row_lobes(
     };
     let mut out: Vec<Vec<TexelLobe>> = Vec::with_capacity(lobes.len());
     for lobe in 0..lobes.len() {
-        out.push(
-            wos.par_iter()
-                .map(|&wo| solve(lobe, wo, first_plan))
-                .collect::<Option<_>>()?,
-        );
+        if plan.tolerance.is_none() {
+            out.push(
+                wos.par_iter()
+                    .map(|&wo| solve(lobe, wo, first_plan))
+                    .collect::<Option<_>>()?,
+            );
+            continue;
+        }
+        // Along the row, in order: each texel starts from the rule its neighbour converged
+        // at (neighbouring μ need similar rules), which skips most of the climb.
+        let mut texels: Vec<TexelLobe> = Vec::with_capacity(wos.len());
+        let mut start = plan.start;
+        for &wo in wos {
+            let t = solve(lobe, wo, Plan { start, ..first_plan })?;
+            start = if t.converged { t.rule } else { plan.start };
+            texels.push(t);
+        }
+        out.push(texels);
     }
     if plan.tolerance.is_none() {
         return Some(out);
