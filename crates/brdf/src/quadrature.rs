@@ -263,6 +263,7 @@ enum Radial<'a> {
 
 /// One ring of the outer rule: the polar angle (as cos, sin) and the weight of the ring
 /// including the Jacobian dω/(d(outer) dψ).
+#[derive(Clone, Copy, Debug)]
 struct Ring {
     cos: f64,
     sin: f64,
@@ -540,9 +541,9 @@ where
             let t2 = axis.cross(t1);
             // Rings about the axis are whole up to π/2 − θa and gone beyond π/2 + θa.
             let (partial, end) = horizon_edges(space, u);
-            let rings = rings(radial, rule.radial, partial, end, memo);
+            let rings = memo.rings(radial, rule.radial, partial, end);
             placed = rings.len();
-            for ring in rings {
+            for ring in rings.iter() {
                 if cancelled() {
                     return None;
                 }
@@ -568,9 +569,9 @@ where
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
-            let rings = rings(radial, rule.radial, partial, end, memo);
+            let rings = memo.rings(radial, rule.radial, partial, end);
             placed = rings.len();
-            for ring in rings {
+            for ring in rings.iter() {
                 if cancelled() {
                     return None;
                 }
@@ -588,11 +589,7 @@ where
                 // cached sines and cosines.
                 let whole = symmetric && start == 0.0 && len == PI;
                 for (k, (phi, w)) in gl_phi.on(start, start + len).enumerate() {
-                    let (sp, cp) = if whole {
-                        half_circle[k]
-                    } else {
-                        phi.sin_cos()
-                    };
+                    let (sp, cp) = if whole { half_circle[k] } else { phi.sin_cos() };
                     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
                     let u_dot_h = u.dot(h);
                     if u_dot_h <= 0.0 {
@@ -610,9 +607,12 @@ where
     Some(placed)
 }
 
+/// (sin φ, cos φ) per node of a rule.
+type SinCosTable = Arc<Vec<(f64, f64)>>;
+
 /// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π], computed once per n.
-fn half_circle_sin_cos(n: usize) -> Arc<Vec<(f64, f64)>> {
-    let compute = || -> Arc<Vec<(f64, f64)>> {
+fn half_circle_sin_cos(n: usize) -> SinCosTable {
+    let compute = || -> SinCosTable {
         Arc::new(
             GaussLegendre::get(n)
                 .on(0.0, PI)
@@ -622,8 +622,7 @@ fn half_circle_sin_cos(n: usize) -> Arc<Vec<(f64, f64)>> {
     };
     // Lock-free for the rules tables use, as in `GaussLegendre::get`.
     const SMALL: usize = 1025;
-    static SMALL_TABLES: [OnceLock<Arc<Vec<(f64, f64)>>>; SMALL] =
-        [const { OnceLock::new() }; SMALL];
+    static SMALL_TABLES: [OnceLock<SinCosTable>; SMALL] = [const { OnceLock::new() }; SMALL];
     if n < SMALL {
         return SMALL_TABLES[n].get_or_init(compute).clone();
     }
@@ -643,12 +642,20 @@ where
     G: Fn(DVec3) -> [f64; 3] + ?Sized,
 {
     let mut sum = [0.0f64; 3];
-    visit_nodes(lobe, fixed, symmetric, rule, cancel, &mut RingMemo::default(), &mut |v, w| {
-        let val = g(v);
-        for ch in 0..3 {
-            sum[ch] += val[ch] * w;
-        }
-    })?;
+    visit_nodes(
+        lobe,
+        fixed,
+        symmetric,
+        rule,
+        cancel,
+        &mut RingMemo::default(),
+        &mut |v, w| {
+            let val = g(v);
+            for ch in 0..3 {
+                sum[ch] += val[ch] * w;
+            }
+        },
+    )?;
     Some(sum)
 }
 
@@ -677,9 +684,24 @@ where
 /// [`rule_nodes`] with the same lobe and direction: the CDF of the horizon edges (a bisection
 /// on the sampler for distributions without a closed-form CDF). Start each lobe and direction
 /// with a new one.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct RingMemo {
     cdf_edges: Option<[f64; 2]>,
+    /// The rings placed so far, by radial node count (a rule and its azimuthal check share
+    /// them).
+    rings: Vec<(usize, Arc<Vec<Ring>>)>,
+}
+
+impl RingMemo {
+    /// The rings of `n` radial nodes, placed once.
+    fn rings(&mut self, radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Arc<Vec<Ring>> {
+        if let Some((_, r)) = self.rings.iter().find(|(m, _)| *m == n) {
+            return r.clone();
+        }
+        let placed = Arc::new(rings(radial, n, partial, end, self));
+        self.rings.push((n, placed.clone()));
+        placed
+    }
 }
 
 /// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the

@@ -689,9 +689,7 @@ impl LutRequest {
 fn ladder_evaluations(accuracy: Accuracy, lobes: u64) -> u64 {
     match accuracy {
         Accuracy::Nodes(rule) => lobes * texel::fixed_bound(rule),
-        Accuracy::Tolerance(_) => {
-            texel::TEXEL_BUDGET.max(lobes * texel::fixed_bound(LADDER_START))
-        }
+        Accuracy::Tolerance(_) => texel::TEXEL_BUDGET.max(lobes * texel::fixed_bound(LADDER_START)),
     }
 }
 
@@ -990,7 +988,8 @@ impl LutJob {
     /// Whether the texels integrate with the model's f32 `fast` evaluation: under a tolerance
     /// of at least [`texel::FAST_MIN_TOLERANCE`], when the model has one.
     fn uses_fast(&self) -> Result<bool, LutError> {
-        let tolerant = matches!(self.accuracy, Accuracy::Tolerance(t) if t >= texel::FAST_MIN_TOLERANCE);
+        let tolerant =
+            matches!(self.accuracy, Accuracy::Tolerance(t) if t >= texel::FAST_MIN_TOLERANCE);
         if !tolerant {
             return Ok(false);
         }
@@ -1046,9 +1045,9 @@ impl LutJob {
             Integrand::SplitFresnel,
             fast,
         );
-        let diffuse_eval = diffuse.as_deref().map(|d| {
-            LobeEval::new(d, Component::Diffuse, self.channel, Integrand::Plain, fast)
-        });
+        let diffuse_eval = diffuse
+            .as_deref()
+            .map(|d| LobeEval::new(d, Component::Diffuse, self.channel, Integrand::Plain, fast));
         let stored_spec = |ab: [f64; 2]| self.stored_specular(ab);
         let stored_diffuse = |e: [f64; 2]| [e[0], 0.0];
         let wos: Vec<DVec3> = mus.iter().map(|&mu| view(mu)).collect();

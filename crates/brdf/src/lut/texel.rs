@@ -158,7 +158,8 @@ impl Scratch {
             }
             None => {
                 self.out64.resize(n, [0.0; 3]);
-                eval.brdf.eval_batch(&self.wi, &self.wo, only, &mut self.out64);
+                eval.brdf
+                    .eval_batch(&self.wi, &self.wo, only, &mut self.out64);
                 for k in 0..n {
                     add(k, self.out64[k][ch]);
                 }
@@ -384,7 +385,14 @@ pub fn row_lobes(
         let mut texels: Vec<TexelLobe> = Vec::with_capacity(wos.len());
         let mut start = plan.start;
         for &wo in wos {
-            let t = solve(lobe, wo, Plan { start, ..first_plan })?;
+            let t = solve(
+                lobe,
+                wo,
+                Plan {
+                    start,
+                    ..first_plan
+                },
+            )?;
             start = if t.converged { t.rule } else { plan.start };
             texels.push(t);
         }
