@@ -129,7 +129,7 @@ def main():
         err_quad = np.abs(stored(values, "f32") - truth).max()
         if karis_err is None:
             karis_err = np.abs(karis_table[TRUTH_ROWS] - truth[:, :, :2]).max()
-        fine_time, fine_max, fine_rules, fine_vals = 0.0, 0.0, [], []
+        fine_time, fine_max, fine_rules, fine_vals, fine_conv = 0.0, 0.0, [], [], True
         for j in TRUTH_ROWS:
             fine_req = dict(req, dtype="f32", accuracy={"tolerance": FINE_TOLERANCE},
                             rows={"start": j, "stop": j + 1})
@@ -137,6 +137,7 @@ def main():
             fine_time += fl[-1]["seconds"]
             fine_max = max(fine_max, fl[-1]["max_error"])
             fine_rules.append(fl[-1]["rule"])
+            fine_conv = fine_conv and fl[-1]["converged"]
             fine_vals.append(fv.reshape(SIZE, -1))
         fine_err = np.abs(np.array(fine_vals, dtype=np.float64) - truth).max()
         rows.append(
@@ -148,8 +149,8 @@ def main():
                 err_stored=err_stored,
                 err_quad=err_quad,
                 fine_time=fine_time * SIZE / len(TRUTH_ROWS),
-                fine_info={"max_error": fine_max,
-                           "rule": max(fine_rules, key=lambda r: int(r.split("x")[0]))},
+                fine_info={"max_error": fine_max, "converged": fine_conv,
+                           "rule": max(fine_rules, key=lambda r: int(r.split("x")[0]) * int(r.split("x")[1]))},
                 fine_err=fine_err,
             )
         )
@@ -164,10 +165,11 @@ def main():
                "compared with that run. Service times are compute only (validation and rows, rayon "
                "on all cores), from the `lut_table` example; the generator is NumPy in this process.")
     out.append(f"- Errors: max |value - fine rule| over every 16th row ({len(TRUTH_ROWS)} rows x "
-               f"{SIZE} columns x channels), fine rule = 256 x 128 nodes. \"stored\" = after "
+               f"{SIZE} columns x channels), fine rule = 256 x 128 nodes in f64. \"stored\" = after "
                "rounding to the table's dtype (f16 for the defaults); \"before rounding\" = the "
                "f32 values; the estimate is the table's own `max_error` (of the values before "
-               "rounding).\n")
+               "rounding). Default = no `accuracy` (f16: tolerance 2.4e-4, scaled by max(1, |value|)); "
+               "fine = `{\"tolerance\": 1e-5}` (absolute), f32, as one-row tiles of the same rows.\n")
     g = rows[0]
     out.append("## The pipeline table (Filament/UE4 GGX DFG, 128 x 128, f16, default accuracy)\n")
     out.append("| | time (s, median) | worst error |")
@@ -177,14 +179,15 @@ def main():
     out.append(f"\nSpeed-up: **{karis_med / g['time']:.1f}x** (target: at least 10x); "
                f"error: {g['err_stored']:.2e} against the generator's {karis_err:.2e}.\n")
     out.append(f"## Every LUT model: default (f16, tolerance 2.4e-4) and fine (f32, tolerance {FINE_TOLERANCE:g})\n")
-    out.append("| table | default time (s) | / generator time (its run just before) | true error, stored f16 | before rounding | estimate | largest row rule | fine time (s, est. full table) | fine true error | fine estimate | fine largest rule |")
-    out.append("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---|")
+    out.append("| table | default time (s) | / generator time (its run just before) | evaluations per texel | precision | true error, stored f16 | before rounding | estimate | converged | largest texel rule | fine time (s, est. full table) | fine true error | fine estimate | fine converged | fine largest rule |")
+    out.append("|---|---:|---:|---:|---|---:|---:|---:|---|---|---:|---:|---:|---|---|")
     for r in rows:
         out.append(
-            f"| {r['name']} | {r['time']:.3f} | {r['time'] / r['karis_pair']:.2f} | {r['err_stored']:.2e} | "
-            f"{r['err_quad']:.2e} | {r['info']['max_error']:.2e} | {r['info']['rule']} | "
+            f"| {r['name']} | {r['time']:.3f} | {r['time'] / r['karis_pair']:.2f} | "
+            f"{r['info']['evaluations'] / (SIZE * SIZE):,.0f} | {r['info']['precision']} | {r['err_stored']:.2e} | "
+            f"{r['err_quad']:.2e} | {r['info']['max_error']:.2e} | {r['info']['converged']} | {r['info']['rule']} | "
             f"{r['fine_time']:.3f} | {r['fine_err']:.2e} | {r['fine_info']['max_error']:.2e} | "
-            f"{r['fine_info']['rule']} |"
+            f"{r['fine_info']['converged']} | {r['fine_info']['rule']} |"
         )
     out.append(f"\nTarget: every default table within 2x of the generator's time ({karis_med:.3f} s).")
     out.append(f"\nAll generator times (s): {', '.join(f'{t:.3f}' for t in karis_times)}")
