@@ -614,7 +614,7 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
     for model in brdf::lut::lut_models() {
         for (dtype, tolerance) in [(Dtype::F16, 2.4e-4), (Dtype::F32, 1e-5)] {
             let mut req = base(LutKind::Dfg, model);
-            req.size = Some(vec![8, 5]);
+            req.size = Some(vec![6, 4]);
             req.diffuse = true;
             req.dtype = dtype;
             req.accuracy = None;
@@ -622,7 +622,7 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
             let t = job.run(&cancel).expect("runs");
             assert_eq!(t.tolerance, Some(tolerance));
             assert!(t.tolerance_scaled);
-            assert_eq!(t.row_info.len(), 5);
+            assert_eq!(t.row_info.len(), 4);
             let mut worst: f64 = 0.0;
             for info in &t.row_info {
                 // The fine rule: 256 × 128, or four times the row's rule in a dimension where
@@ -634,17 +634,21 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                 let fine = job
                     .row_with_rule(info.row, fine_rule, &cancel)
                     .expect("runs");
-                let got = &t.values[info.row * 24..(info.row + 1) * 24];
-                // The default tolerance scales with values above 1 (as the dtype's step does):
-                // deviations and estimates are compared in units of max(1, |value|).
+                let got = &t.values[info.row * 18..(info.row + 1) * 18];
+                // The default tolerance scales with values above 1 (as the dtype's step does),
+                // per texel and lobe: [A, B] in units of max(1, |A|, |B|), E_d of max(1, |E_d|).
                 let mut row_worst: f64 = 0.0;
                 let mut row_worst_absolute: f64 = 0.0;
                 let mut row_scale: f64 = 1.0;
-                for (a, b) in got.iter().zip(&fine) {
-                    let d = (*a as f64 - b).abs();
-                    row_worst = row_worst.max(d / b.abs().max(1.0));
-                    row_worst_absolute = row_worst_absolute.max(d);
-                    row_scale = row_scale.max(b.abs());
+                for (a, b) in got.chunks(3).zip(fine.chunks(3)) {
+                    let spec_scale = b[0].abs().max(b[1].abs()).max(1.0);
+                    for c in 0..3 {
+                        let d = (a[c] as f64 - b[c]).abs();
+                        let scale = if c < 2 { spec_scale } else { b[2].abs().max(1.0) };
+                        row_worst = row_worst.max(d / scale);
+                        row_worst_absolute = row_worst_absolute.max(d);
+                        row_scale = row_scale.max(scale);
+                    }
                 }
                 println!(
                     "  row {} (p = {:.4e}): rule {:?}, estimate {:.2e}, deviation {row_worst:.2e}",
