@@ -644,7 +644,11 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     let spec_scale = b[0].abs().max(b[1].abs()).max(1.0);
                     for c in 0..3 {
                         let d = (a[c] as f64 - b[c]).abs();
-                        let scale = if c < 2 { spec_scale } else { b[2].abs().max(1.0) };
+                        let scale = if c < 2 {
+                            spec_scale
+                        } else {
+                            b[2].abs().max(1.0)
+                        };
                         row_worst = row_worst.max(d / scale);
                         row_worst_absolute = row_worst_absolute.max(d);
                         row_scale = row_scale.max(scale);

@@ -432,8 +432,9 @@ const ROW_ORDER: &str = "row 0 holds the smallest roughness coordinate and comes
      (GL/Vulkan t = 0; EXR line 0)";
 const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector through the inverse \
      CDF of D cos(theta_h), azimuth on the arc above the horizon (half the plane of incidence, \
-     doubled); per texel the radial or the azimuthal nodes double from 16x8, whichever limits, \
-     until the texel's estimate meets the tolerance (or the rule is fixed by `nodes`)";
+     doubled); per texel the radial or the azimuthal nodes, whichever limits, grow from 16x8 \
+     (or the neighbouring texel's rule) through 16, 24, 32, 48, 64, ... until the texel's \
+     estimate meets the tolerance (or the rule is fixed by `nodes`)";
 const ERROR_ESTIMATE: &str = "per texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
      4 |I(n, 2m) - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), plus 2e-5 \
      times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \

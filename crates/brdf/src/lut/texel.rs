@@ -207,6 +207,16 @@ pub fn rule_bound(rule: Rule) -> u64 {
     (max_rings(rule.radial) * rule.azimuthal) as u64
 }
 
+/// The next node count of a ladder: half as many again from a power of two (16 → 24), else
+/// the next power of two (24 → 32).
+fn grow(n: usize) -> usize {
+    if n.is_power_of_two() {
+        n + (n / 2).max(1)
+    } else {
+        n.next_power_of_two()
+    }
+}
+
 /// The rule with twice the radial nodes.
 fn radial_doubled(r: Rule) -> Rule {
     Rule::new(r.radial * 2, r.azimuthal)
@@ -318,21 +328,27 @@ pub fn texel_lobe(
         if error <= tolerance * scale {
             return Some(finish(true));
         }
-        // Refine the dimension that limits; its doubled rule is already computed, so the
-        // step costs the two new checks.
-        let (next, next_sums) =
-            if (diff_r >= diff_a && rule.radial < MAX_SIDE) || rule.azimuthal >= MAX_SIDE {
-                (radial_doubled(rule), radial)
-            } else {
-                (azimuthal_doubled(rule), azimuthal)
-            };
-        // The work of the next checks, bounded from the rings `next` placed (twice the radial
-        // nodes place at most twice the rings plus one per panel).
-        let rings = next_sums.rings;
-        let step = if rings == NO_RINGS {
-            rule_bound(radial_doubled(next)) + rule_bound(azimuthal_doubled(next))
+        // Refine the dimension that limits, by half or a third of its nodes (16, 24, 32, 48,
+        // …: doubling overshoots a tolerance by up to the rule's whole convergence factor).
+        let radial_limits =
+            (diff_r >= diff_a && rule.radial < MAX_SIDE) || rule.azimuthal >= MAX_SIDE;
+        let next = if radial_limits {
+            Rule::new(grow(rule.radial), rule.azimuthal)
         } else {
-            ((2 * rings + MAX_PANELS) * next.azimuthal + rings * 2 * next.azimuthal) as u64
+            Rule::new(rule.radial, grow(rule.azimuthal))
+        };
+        // The step's work (the new rule and its two checks), bounded from the rings `rule`
+        // placed: k times the radial nodes place at most k times the rings plus two per panel
+        // (every panel's share and floor scale by k, each rounded up).
+        let step = if value.rings == NO_RINGS {
+            rule_bound(next)
+                + rule_bound(radial_doubled(next))
+                + rule_bound(azimuthal_doubled(next))
+        } else {
+            let k = next.radial as f64 / rule.radial as f64;
+            let rings = (k * value.rings as f64).ceil() as usize + 2 * MAX_PANELS;
+            let m = next.azimuthal;
+            (rings * m + (2 * rings + 2 * MAX_PANELS) * m + rings * 2 * m) as u64
         };
         if next.radial > MAX_SIDE || spent + step > plan.budget {
             return Some(finish(false));
