@@ -556,7 +556,7 @@ where
                 };
                 let ring_weight = ring.weight * symmetry_factor;
                 for (psi, w) in gl_phi.on(start, start + len) {
-                    let (sp, cp) = psi.sin_cos();
+                    let (sp, cp) = sin_cos(psi);
                     let v = axis * ring.cos + (t1 * cp + t2 * sp) * ring.sin;
                     if v.z <= 0.0 {
                         continue;
@@ -589,7 +589,7 @@ where
                 // cached sines and cosines.
                 let whole = symmetric && start == 0.0 && len == PI;
                 for (k, (phi, w)) in gl_phi.on(start, start + len).enumerate() {
-                    let (sp, cp) = if whole { half_circle[k] } else { phi.sin_cos() };
+                    let (sp, cp) = if whole { half_circle[k] } else { sin_cos(phi) };
                     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
                     let u_dot_h = u.dot(h);
                     if u_dot_h <= 0.0 {
@@ -605,6 +605,58 @@ where
         }
     }
     Some(placed)
+}
+
+/// (sin x, cos x) for |x| ≤ 4π (the azimuths of the rules), within about 1 ulp: x is reduced
+/// by the nearest multiple k of π/2 (π/2 in two parts, Cody–Waite, so the reduction adds
+/// below 1e-20 here), and the Taylor series of sin and cos on |r| ≤ π/4 stop at r¹⁷ and r¹⁸,
+/// whose next terms are below 1e-19. Several times faster than the library's, which
+/// dominated node placement.
+#[inline]
+fn sin_cos(x: f64) -> (f64, f64) {
+    const PIO2_HI: f64 = 1.570_796_326_794_896_6; // π/2 rounded to f64
+    const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
+                                                    // 1/3!, 1/5!, …, 1/17! and 1/2!, 1/4!, …, 1/18!.
+    const SIN: [f64; 8] = [
+        1.0 / 6.0,
+        1.0 / 120.0,
+        1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        1.0 / 1_307_674_368_000.0,
+        1.0 / 355_687_428_096_000.0,
+    ];
+    const COS: [f64; 9] = [
+        1.0 / 2.0,
+        1.0 / 24.0,
+        1.0 / 720.0,
+        1.0 / 40_320.0,
+        1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 87_178_291_200.0,
+        1.0 / 20_922_789_888_000.0,
+        1.0 / 6_402_373_705_728_000.0,
+    ];
+    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let r2 = r * r;
+    let mut s = 0.0;
+    for coefficient in SIN.iter().rev() {
+        s = coefficient - r2 * s;
+    }
+    let mut c = 0.0;
+    for coefficient in COS.iter().rev() {
+        c = coefficient - r2 * c;
+    }
+    let sin_r = r - r * r2 * s;
+    let cos_r = 1.0 - r2 * c;
+    match (k as i64).rem_euclid(4) {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
 }
 
 /// (sin φ, cos φ) per node of a rule.
@@ -998,6 +1050,19 @@ mod tests {
                 "n = {n}: {approx} vs {exact}"
             );
         }
+    }
+
+    /// Against the library's sin_cos over the range the rules use.
+    #[test]
+    fn sin_cos_matches_the_library() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = -4.0 * PI + 8.0 * PI * i as f64 / 200_000.0 + 1e-7 * (i % 7) as f64;
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 4e-16, "{worst:e}");
     }
 
     #[test]
