@@ -614,7 +614,7 @@ where
 /// dominated node placement.
 #[inline]
 fn sin_cos(x: f64) -> (f64, f64) {
-    const PIO2_HI: f64 = 1.570_796_326_794_896_6; // π/2 rounded to f64
+    const PIO2_HI: f64 = FRAC_PI_2; // π/2 rounded to f64
     const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
                                                     // 1/3!, 1/5!, …, 1/17! and 1/2!, 1/4!, …, 1/18!.
     const SIN: [f64; 8] = [
