@@ -170,7 +170,8 @@ pub const MAX_SIZE: u64 = 1024;
 pub const DEFAULT_RULE: Rule = Rule::new(64, 32);
 pub const DEFAULT_MU_NODES: usize = 32;
 /// The first rule of every texel's ladder under a tolerance (checked against 32 × 8 and
-/// 16 × 16). The ladder ends where the texel's work would pass [`texel::TEXEL_BUDGET`].
+/// 16 × 16). The ladder ends where the texel's work would pass its budget
+/// ([`texel::TEXEL_BUDGET`], [`texel::DEFAULT_TEXEL_BUDGET`] for the default tolerance).
 /// Not fewer than 8 azimuthal nodes: with 4, the kink of V-cavity shadowing let 64 × 4 and
 /// 64 × 8 agree by chance on a texel 3.3e-4 off (Beckmann, roughness 0.9, μ = 0.81).
 pub const LADDER_START: Rule = Rule::new(16, 8);
@@ -673,7 +674,11 @@ impl LutRequest {
             _ => h,
         };
         let lobes = if self.diffuse { 2 } else { 1 };
-        let per = ladder_evaluations(self.accuracy_or_default(&mut Vec::new()), lobes);
+        let per = ladder_evaluations(
+            self.accuracy_or_default(&mut Vec::new()),
+            lobes,
+            self.accuracy.is_none(),
+        );
         match self.kind {
             LutKind::AlbedoAverage => {
                 let mu = self.mu_nodes.unwrap_or(DEFAULT_MU_NODES as u64);
@@ -687,10 +692,21 @@ impl LutRequest {
 /// The most integrand evaluations one texel of `lobes` lobes can cost under `accuracy`: each
 /// lobe's rule and its two checks (each doubling one dimension), or a tolerance's budget
 /// (shared by the lobes; each lobe's first rule and checks always run).
-fn ladder_evaluations(accuracy: Accuracy, lobes: u64) -> u64 {
+fn ladder_evaluations(accuracy: Accuracy, lobes: u64, default_accuracy: bool) -> u64 {
     match accuracy {
         Accuracy::Nodes(rule) => lobes * texel::fixed_bound(rule),
-        Accuracy::Tolerance(_) => texel::TEXEL_BUDGET.max(lobes * texel::fixed_bound(LADDER_START)),
+        Accuracy::Tolerance(_) => {
+            texel_budget(default_accuracy).max(lobes * texel::fixed_bound(LADDER_START))
+        }
+    }
+}
+
+/// The per-texel budget of a tolerance: the default's, or a requested one's.
+fn texel_budget(default_accuracy: bool) -> u64 {
+    if default_accuracy {
+        texel::DEFAULT_TEXEL_BUDGET
+    } else {
+        texel::TEXEL_BUDGET
     }
 }
 
@@ -740,7 +756,7 @@ impl LutJob {
     /// budget calibrated in the same unit.
     pub fn max_cost(&self) -> f64 {
         let lobes = if self.diffuse { 2 } else { 1 };
-        let per_texel = ladder_evaluations(self.accuracy, lobes) as f64;
+        let per_texel = ladder_evaluations(self.accuracy, lobes, self.default_accuracy) as f64;
         let cost = self.resolved.model.evaluation_cost(&self.resolved.params);
         let rows = (self.rows[1] - self.rows[0]) as f64;
         let texels = match self.kind {
@@ -1010,7 +1026,7 @@ impl LutJob {
             Accuracy::Tolerance(t) => texel::Plan {
                 start: LADDER_START,
                 tolerance: Some(t),
-                budget: texel::TEXEL_BUDGET,
+                budget: texel_budget(self.default_accuracy),
                 scaled: self.default_accuracy,
             },
         }

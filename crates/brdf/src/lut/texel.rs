@@ -36,13 +36,19 @@ pub const FAST_RELATIVE_ERROR: f64 = 2e-5;
 /// so that it stays a small part of the error budget.
 pub const FAST_MIN_TOLERANCE: f64 = 1e-4;
 
-/// The integrand evaluations a row may spend per texel on a tolerance, over all its lobes and
-/// on average (every rule its texels try and their checks): each lobe of each texel first
-/// gets a quarter of it, and the lobes that have not met the tolerance then share what the
-/// others left ([`row_lobes`]). A texel that has not met it even then reports
-/// `converged: false` with its estimate. With it a default 128 × 128 DFG table stays under
-/// the server's default work limit (16384 · 360,000 = 5.9e9 < 6e9).
+/// The integrand evaluations a row may spend per texel on a requested tolerance, over all its
+/// lobes and on average (every rule its texels try and their checks): each lobe of each
+/// texel first gets half of it divided by the lobes, and the lobes that have not met the
+/// tolerance then share what the others left ([`row_lobes`]). A texel that has not met it
+/// even then reports `converged: false` with its estimate. With it a 128 × 128 DFG table
+/// stays under the server's default work limit (16384 · 360,000 = 5.9e9 < 6e9).
 pub const TEXEL_BUDGET: u64 = 360_000;
+
+/// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): small enough that a default
+/// 128 × 128 table whose texels cannot all meet the dtype's tolerance (V-cavity shadowing at
+/// f32's 1e-5) still ends within seconds, with `converged: false` and its estimate; the
+/// f16 defaults of every LUT model need less than a third of it on average.
+pub const DEFAULT_TEXEL_BUDGET: u64 = 80_000;
 
 /// Nodes per batch call: large enough for the vector loops, small enough for the cache and
 /// for prompt cancellation.
@@ -360,10 +366,11 @@ pub fn texel_lobe(
 /// A lobe of a row's texels and the stored channels its two parts make.
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
-/// Each lobe at every texel of a row (views `wos`), in parallel. Under a tolerance the row's
-/// work is at most `wos.len()` · [`TEXEL_BUDGET`]: every lobe of every texel first climbs
-/// with a quarter of it; then those that have not converged start again, each with an equal
-/// share of what is left. Both passes are deterministic, so a band of rows gives the same
+/// Each lobe at every texel of a row (views `wos`). Under a tolerance the row's work is at
+/// most `wos.len()` · `plan.budget`: every lobe of every texel first climbs with half of it
+/// divided by the lobes (the texels in order, each from its neighbour's rule); then those
+/// that have not converged start again, in parallel, each with an equal share of what is
+/// left. Both passes are deterministic, so a band of rows gives the same
 /// values as the whole table. None once `cancel` is raised.
 pub fn row_lobes(
     lobes: &[RowLobe<'_, '_>],
@@ -381,7 +388,7 @@ pub fn row_lobes(
     };
     let first_plan = match plan.tolerance {
         Some(_) => Plan {
-            budget: TEXEL_BUDGET / 4,
+            budget: plan.budget / (2 * lobes.len() as u64).max(1),
             ..plan
         },
         None => plan,
@@ -425,7 +432,7 @@ pub fn row_lobes(
         return Some(out);
     }
     let spent: u64 = out.iter().flatten().map(|t| t.evaluations).sum();
-    let left = (wos.len() as u64 * TEXEL_BUDGET).saturating_sub(spent);
+    let left = (wos.len() as u64 * plan.budget).saturating_sub(spent);
     let share = left / failed.len() as u64;
     if share <= first_plan.budget {
         return Some(out);
