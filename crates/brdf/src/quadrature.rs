@@ -263,6 +263,7 @@ enum Radial<'a> {
 
 /// One ring of the outer rule: the polar angle (as cos, sin) and the weight of the ring
 /// including the Jacobian dω/(d(outer) dψ).
+#[derive(Clone, Copy, Debug)]
 struct Ring {
     cos: f64,
     sin: f64,
@@ -272,7 +273,7 @@ struct Ring {
 /// The outer rule's rings. `partial` and `end` are polar angles of the outer variable: rings
 /// beyond `partial` are only partly above the horizon and rings beyond `end` not at all. The
 /// ring integral has an algebraic kink at each, so both are panel edges.
-fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
+fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMemo) -> Vec<Ring> {
     let mut out = Vec::new();
     match radial {
         Radial::CosSquared => {
@@ -288,8 +289,9 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Vec<Ring> {
         }
         Radial::InverseCdf(d) => {
             let area = d.projected_area();
-            let u_partial = cdf_at(d, partial);
-            let u_end = cdf_at(d, end);
+            let [u_partial, u_end] = *memo
+                .cdf_edges
+                .get_or_insert_with(|| [cdf_at(d, partial), cdf_at(d, end)]);
             // Breakpoints: the horizon transitions, and a geometric grading of the tail in
             // 1 − u (factors of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the
             // lobe, where grazing light enters, in a sliver of u next to 1.
@@ -434,31 +436,15 @@ fn arc(a: f64, b: f64, c: f64, symmetric: bool) -> Option<(f64, f64)> {
     }
 }
 
-/// ∫ g(v) v_z dωv over the upper hemisphere with one rule (no error estimate).
-/// `fixed` is u, the direction held fixed. `symmetric` may be set when u_y = 0 and g is even
-/// in v_y: the azimuth then runs over half the circle, doubled.
-fn integrate_once<G>(
-    lobe: &Lobe<'_>,
-    fixed: DVec3,
-    symmetric: bool,
-    rule: Rule,
-    g: &G,
-    cancel: Option<&AtomicBool>,
-) -> Option<[f64; 3]>
-where
-    G: Fn(DVec3) -> [f64; 3] + ?Sized,
-{
-    // Polled once per ring (at most `rule.azimuthal` evaluations apart).
-    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
-    let u = fixed;
-    let (space, radial) = match *lobe {
+/// The geometry and outer rule of a lobe seen from u; None for [`Lobe::Slopes`] near the
+/// normal, which has a rule of its own ([`slopes_nodes`]).
+fn layout<'a>(lobe: &Lobe<'a>, u: DVec3) -> Option<(Space, Radial<'a>)> {
+    let layout = match *lobe {
         // The star-shaped slope domain grows a sharp feature in ψ towards grazing u, where
         // the polar rule about n with horizon arcs is both more accurate and more honest
         // (measured on anisotropic Ward and Ashikhmin–Shirley lobes); below 30° the stretched
         // rule wins by orders of magnitude.
-        Lobe::Slopes { width_x, width_y } if u.z >= SLOPES_MIN_COS => {
-            return integrate_slopes(u, width_x, width_y, symmetric, rule, g, cancel);
-        }
+        Lobe::Slopes { .. } if u.z >= SLOPES_MIN_COS => return None,
         Lobe::Slopes { width_x, width_y } => (
             Space::Half,
             Radial::Graded {
@@ -490,9 +476,59 @@ where
             ),
         },
     };
+    Some(layout)
+}
+
+/// Polar angles of the outer variable where rings start to be cut by the horizon (`partial`)
+/// and where they have left it (`end`).
+fn horizon_edges(space: Space, u: DVec3) -> (f64, f64) {
+    match space {
+        Space::Direct { axis } => {
+            let theta_a = axis.x.hypot(axis.y).atan2(axis.z);
+            (FRAC_PI_2 - theta_a, FRAC_PI_2 + theta_a)
+        }
+        Space::Half => {
+            let theta_u = u.x.hypot(u.y).atan2(u.z);
+            (
+                0.25 * PI - 0.5 * theta_u,
+                (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2),
+            )
+        }
+    }
+}
+
+/// Every node of one rule for ∫ g(v) v_z dωv over the upper hemisphere, as `visit(v, weight)`
+/// with the integral ≈ Σ weight·g(v) (the weight holds v_z, the Jacobian and the symmetry
+/// factor; v_z > 0 always). `fixed` is u, the direction held fixed. `symmetric` may be set when
+/// u_y = 0 and g is even in v_y: the azimuth then runs over half the circle, doubled. None once
+/// `cancel` is raised (polled once per ring, at most `rule.azimuthal` nodes apart); else the
+/// rings placed (each visits at most `rule.azimuthal` nodes), or [`NO_RINGS`] for the slope
+/// rule of [`Lobe::Slopes`].
+fn visit_nodes<V>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    cancel: Option<&AtomicBool>,
+    memo: &mut RingMemo,
+    visit: &mut V,
+) -> Option<usize>
+where
+    V: FnMut(DVec3, f64),
+{
+    // Polled once per ring (at most `rule.azimuthal` evaluations apart).
+    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let u = fixed;
+    let Some((space, radial)) = layout(lobe, u) else {
+        let Lobe::Slopes { width_x, width_y } = *lobe else {
+            return Some(0);
+        };
+        slopes_nodes(u, width_x, width_y, symmetric, rule, cancel, visit)?;
+        return Some(NO_RINGS);
+    };
     let symmetry_factor = if symmetric { 2.0 } else { 1.0 };
     let gl_phi = GaussLegendre::get(rule.azimuthal);
-    let mut sum = [0.0f64; 3];
+    let placed;
     match space {
         Space::Direct { axis } => {
             // t2 ⟂ the plane of axis and y-ish so that t2 = +y when the axis is in the x–z
@@ -504,10 +540,10 @@ where
             let t1 = t1.normalize();
             let t2 = axis.cross(t1);
             // Rings about the axis are whole up to π/2 − θa and gone beyond π/2 + θa.
-            let theta_a = axis.x.hypot(axis.y).atan2(axis.z);
-            let partial = FRAC_PI_2 - theta_a;
-            let end = FRAC_PI_2 + theta_a;
-            for ring in rings(radial, rule.radial, partial, end) {
+            let (partial, end) = horizon_edges(space, u);
+            let rings = memo.rings(radial, rule.radial, partial, end);
+            placed = rings.len();
+            for ring in rings.iter() {
                 if cancelled() {
                     return None;
                 }
@@ -518,30 +554,24 @@ where
                 let Some((start, len)) = arc(a, b, c, symmetric) else {
                     continue;
                 };
-                let mut ring_sum = [0.0f64; 3];
+                let ring_weight = ring.weight * symmetry_factor;
                 for (psi, w) in gl_phi.on(start, start + len) {
-                    let (sp, cp) = psi.sin_cos();
+                    let (sp, cp) = sin_cos(psi);
                     let v = axis * ring.cos + (t1 * cp + t2 * sp) * ring.sin;
                     if v.z <= 0.0 {
                         continue;
                     }
-                    let val = g(v);
-                    let wz = w * v.z;
-                    for ch in 0..3 {
-                        ring_sum[ch] += val[ch] * wz;
-                    }
-                }
-                for ch in 0..3 {
-                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                    visit(v, w * v.z * ring_weight);
                 }
             }
         }
         Space::Half => {
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
-            let theta_u = u.x.hypot(u.y).atan2(u.z);
-            let partial = 0.25 * PI - 0.5 * theta_u;
-            let end = (0.25 * PI + 0.5 * theta_u).min(FRAC_PI_2);
-            for ring in rings(radial, rule.radial, partial, end) {
+            let (partial, end) = horizon_edges(space, u);
+            let half_circle = half_circle_sin_cos(rule.azimuthal);
+            let rings = memo.rings(radial, rule.radial, partial, end);
+            placed = rings.len();
+            for ring in rings.iter() {
                 if cancelled() {
                     return None;
                 }
@@ -554,9 +584,12 @@ where
                 let Some((start, len)) = arc(a, b, c, symmetric) else {
                     continue;
                 };
-                let mut ring_sum = [0.0f64; 3];
-                for (phi, w) in gl_phi.on(start, start + len) {
-                    let (sp, cp) = phi.sin_cos();
+                let ring_weight = ring.weight * symmetry_factor;
+                // A whole half circle (the common case near the normal) reuses the rule's
+                // cached sines and cosines.
+                let whole = symmetric && start == 0.0 && len == PI;
+                for (k, (phi, w)) in gl_phi.on(start, start + len).enumerate() {
+                    let (sp, cp) = if whole { half_circle[k] } else { sin_cos(phi) };
                     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
                     let u_dot_h = u.dot(h);
                     if u_dot_h <= 0.0 {
@@ -566,20 +599,179 @@ where
                     if v.z <= 0.0 {
                         continue;
                     }
-                    let val = g(v);
-                    let wz = w * v.z * 4.0 * u_dot_h;
-                    for ch in 0..3 {
-                        ring_sum[ch] += val[ch] * wz;
-                    }
-                }
-                for ch in 0..3 {
-                    sum[ch] += ring_sum[ch] * ring.weight * symmetry_factor;
+                    visit(v, w * v.z * 4.0 * u_dot_h * ring_weight);
                 }
             }
         }
     }
+    Some(placed)
+}
+
+/// (sin x, cos x) for |x| ≤ 4π (the azimuths of the rules), within about 1 ulp: x is reduced
+/// by the nearest multiple k of π/2 (π/2 in two parts, Cody–Waite, so the reduction adds
+/// below 1e-20 here), and the Taylor series of sin and cos on |r| ≤ π/4 stop at r¹⁷ and r¹⁸,
+/// whose next terms are below 1e-19. Several times faster than the library's, which
+/// dominated node placement.
+#[inline]
+fn sin_cos(x: f64) -> (f64, f64) {
+    const PIO2_HI: f64 = FRAC_PI_2; // π/2 rounded to f64
+    const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
+                                                    // 1/3!, 1/5!, …, 1/17! and 1/2!, 1/4!, …, 1/18!.
+    const SIN: [f64; 8] = [
+        1.0 / 6.0,
+        1.0 / 120.0,
+        1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        1.0 / 1_307_674_368_000.0,
+        1.0 / 355_687_428_096_000.0,
+    ];
+    const COS: [f64; 9] = [
+        1.0 / 2.0,
+        1.0 / 24.0,
+        1.0 / 720.0,
+        1.0 / 40_320.0,
+        1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 87_178_291_200.0,
+        1.0 / 20_922_789_888_000.0,
+        1.0 / 6_402_373_705_728_000.0,
+    ];
+    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let r2 = r * r;
+    let mut s = 0.0;
+    for coefficient in SIN.iter().rev() {
+        s = coefficient - r2 * s;
+    }
+    let mut c = 0.0;
+    for coefficient in COS.iter().rev() {
+        c = coefficient - r2 * c;
+    }
+    let sin_r = r - r * r2 * s;
+    let cos_r = 1.0 - r2 * c;
+    match (k as i64).rem_euclid(4) {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
+}
+
+/// (sin φ, cos φ) per node of a rule.
+type SinCosTable = Arc<Vec<(f64, f64)>>;
+
+/// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π], computed once per n.
+fn half_circle_sin_cos(n: usize) -> SinCosTable {
+    let compute = || -> SinCosTable {
+        Arc::new(
+            GaussLegendre::get(n)
+                .on(0.0, PI)
+                .map(|(phi, _)| phi.sin_cos())
+                .collect(),
+        )
+    };
+    // Lock-free for the rules tables use, as in `GaussLegendre::get`.
+    const SMALL: usize = 1025;
+    static SMALL_TABLES: [OnceLock<SinCosTable>; SMALL] = [const { OnceLock::new() }; SMALL];
+    if n < SMALL {
+        return SMALL_TABLES[n].get_or_init(compute).clone();
+    }
+    compute()
+}
+
+/// ∫ g(v) v_z dωv with one rule (no error estimate), through [`visit_nodes`].
+fn integrate_once<G>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    g: &G,
+    cancel: Option<&AtomicBool>,
+) -> Option<[f64; 3]>
+where
+    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+{
+    let mut sum = [0.0f64; 3];
+    visit_nodes(
+        lobe,
+        fixed,
+        symmetric,
+        rule,
+        cancel,
+        &mut RingMemo::default(),
+        &mut |v, w| {
+            let val = g(v);
+            for ch in 0..3 {
+                sum[ch] += val[ch] * w;
+            }
+        },
+    )?;
     Some(sum)
 }
+
+/// The nodes of [`integrate_rule`]'s rule, for callers that evaluate them in batches:
+/// `visit(v, weight)` with ∫ g(v) cos θv dωv ≈ Σ weight·g(v). Same arguments and cancellation
+/// as [`integrate_rule`]; returns the rings placed ([`NO_RINGS`] for the slope rule). With
+/// twice the radial nodes a rule places at most twice the rings plus one per panel
+/// ([`MAX_PANELS`]): every panel's share and floor at most double, rounded up.
+pub fn rule_nodes<V>(
+    lobe: &Lobe<'_>,
+    fixed: DVec3,
+    symmetric: bool,
+    rule: Rule,
+    cancel: &AtomicBool,
+    memo: &mut RingMemo,
+    visit: &mut V,
+) -> Option<usize>
+where
+    V: FnMut(DVec3, f64),
+{
+    let symmetric = symmetric && fixed.y == 0.0;
+    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), memo, visit)
+}
+
+/// What the rules of one lobe seen from one fixed direction share, kept between calls of
+/// [`rule_nodes`] with the same lobe and direction: the CDF of the horizon edges (a bisection
+/// on the sampler for distributions without a closed-form CDF). Start each lobe and direction
+/// with a new one.
+#[derive(Clone, Debug, Default)]
+pub struct RingMemo {
+    cdf_edges: Option<[f64; 2]>,
+    /// The rings placed so far, by radial node count (a rule and its azimuthal check share
+    /// them).
+    rings: Vec<(usize, Arc<Vec<Ring>>)>,
+}
+
+impl RingMemo {
+    /// The rings of `n` radial nodes, placed once.
+    fn rings(&mut self, radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Arc<Vec<Ring>> {
+        if let Some((_, r)) = self.rings.iter().find(|(m, _)| *m == n) {
+            return r.clone();
+        }
+        let placed = Arc::new(rings(radial, n, partial, end, self));
+        self.rings.push((n, placed.clone()));
+        placed
+    }
+}
+
+/// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the
+/// lobes tables integrate ([`Lobe::Microfacet`], [`Lobe::Diffuse`]) and graded ones: an
+/// inverse-CDF rule has at most 11 panels (0, two horizon edges, 9 tail edges), each with
+/// its share of the nodes rounded up or its floor (n/8 with 3 or more panels, n/4 with 2);
+/// a graded rule at most [`MAX_PANELS`] panels of at least 2 nodes.
+pub fn max_rings(radial: usize) -> usize {
+    let inverse_cdf = radial + 11 + (11 * radial).div_ceil(8);
+    let graded = (radial + 33).max(66);
+    inverse_cdf.max(graded)
+}
+
+/// The slope rule of [`Lobe::Slopes`] has rays, not rings ([`rule_nodes`]).
+pub const NO_RINGS: usize = usize::MAX;
+
+/// The most panels of an outer rule (a graded one; an inverse-CDF rule has at most 11).
+pub const MAX_PANELS: usize = 33;
 
 /// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
 /// slope rule.
@@ -590,17 +782,17 @@ const SLOPES_MIN_COS: f64 = 0.866_025_403_784_438_6;
 /// direction v = 2(u·h)h − u is above the horizon exactly for s in the disk
 /// |s − (u_x, u_y)/u_z| < 1/u_z, which contains s = 0, so every ray ψ runs from ρ = 0 to its
 /// exit ρ_max(ψ), on panels [0, ½], [½, 1], [1, 2], … (the lobe's scale is ρ = 1).
-fn integrate_slopes<G>(
+fn slopes_nodes<V>(
     u: DVec3,
     width_x: f64,
     width_y: f64,
     symmetric: bool,
     rule: Rule,
-    g: &G,
     cancel: Option<&AtomicBool>,
-) -> Option<[f64; 3]>
+    visit: &mut V,
+) -> Option<()>
 where
-    G: Fn(DVec3) -> [f64; 3] + ?Sized,
+    V: FnMut(DVec3, f64),
 {
     let (wx, wy) = (width_x.clamp(1e-9, 1e3), width_y.clamp(1e-9, 1e3));
     let center = (u.x / u.z, u.y / u.z);
@@ -613,7 +805,6 @@ where
     };
     let gl_psi = GaussLegendre::get(rule.azimuthal);
     let gl_rho = GaussLegendre::get(rule.radial.div_ceil(8).max(1));
-    let mut sum = [0.0f64; 3];
     for (psi, w_psi) in gl_psi.on(0.0, psi_end) {
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             return None;
@@ -625,7 +816,6 @@ where
         let rho_max = (ec + (ec * ec - ee * c2_minus_r2).max(0.0).sqrt()) / ee;
         let mut lo = 0.0;
         let mut hi = 0.5f64.min(rho_max);
-        let mut ray = [0.0f64; 3];
         while lo < rho_max {
             for (rho, w_rho) in gl_rho.on(lo, hi) {
                 let s = (rho * e.0, rho * e.1);
@@ -640,20 +830,14 @@ where
                 if v.z <= 0.0 {
                     continue;
                 }
-                let val = g(v);
                 let w = w_rho * v.z * 4.0 * u_dot_h * wx * wy * rho * inv_n * inv_n * inv_n;
-                for ch in 0..3 {
-                    ray[ch] += val[ch] * w;
-                }
+                visit(v, w * w_psi * factor);
             }
             lo = hi;
             hi = (hi * 2.0).min(rho_max);
         }
-        for ch in 0..3 {
-            sum[ch] += ray[ch] * w_psi * factor;
-        }
     }
-    Some(sum)
+    Some(())
 }
 
 /// ∫ g(v) cos θv dωv over the upper hemisphere of v, with u = `fixed` held fixed, nodes placed
@@ -718,7 +902,13 @@ pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
         let gl_phi = GaussLegendre::get(rule.azimuthal);
         let phi_sum: f64 = gl_phi.on(0.0, 2.0 * PI).map(|(_, w)| w).sum();
         // Rings from the sampler: weight = dωh/(dt dφ); the integrand is D cos θh.
-        for ring in rings(Radial::InverseCdf(d), rule.radial, FRAC_PI_2, FRAC_PI_2) {
+        for ring in rings(
+            Radial::InverseCdf(d),
+            rule.radial,
+            FRAC_PI_2,
+            FRAC_PI_2,
+            &mut RingMemo::default(),
+        ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             sum += d.d(tan2) * ring.cos * ring.weight * phi_sum;
         }
@@ -752,6 +942,7 @@ pub fn projected_area_direct(
             rule.radial,
             theta_max,
             theta_max,
+            &mut RingMemo::default(),
         ) {
             if ring.cos <= 0.0 {
                 continue;
@@ -784,6 +975,7 @@ pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Est
             rule.radial,
             FRAC_PI_2 - theta_u,
             FRAC_PI_2,
+            &mut RingMemo::default(),
         ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             let dval = d.d(tan2);
@@ -858,6 +1050,19 @@ mod tests {
                 "n = {n}: {approx} vs {exact}"
             );
         }
+    }
+
+    /// Against the library's sin_cos over the range the rules use.
+    #[test]
+    fn sin_cos_matches_the_library() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = -4.0 * PI + 8.0 * PI * i as f64 / 200_000.0 + 1e-7 * (i % 7) as f64;
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 4e-16, "{worst:e}");
     }
 
     #[test]
