@@ -667,14 +667,14 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     // log axis) converge slowly (7.4e-4 at b ≈ 40 and 1.1e-5 at b = 1e4 with
                     // 256 × 128 nodes), so they can miss the tolerance at the largest rule and
                     // say so; their estimate must still hold.
-                    // And at the f32 tolerance `cook_torrance`'s default V-cavity shadowing
-                    // (the kink of its min converges slowly in azimuth) and `low_microfacet`
-                    // need more than the default's work budget
-                    // (`lut::texel::DEFAULT_TEXEL_BUDGET`) on some rows.
+                    // And `cook_torrance`'s default V-cavity shadowing (the kink of its min
+                    // converges slowly in azimuth; at small roughness even the f16 tolerance)
+                    // and, at the f32 tolerance, `low_microfacet` need more than the default's
+                    // work budget (`lut::texel::DEFAULT_TEXEL_BUDGET`) on some rows.
                     assert!(
                         (model == "low_microfacet" && info.param_value <= 1e4)
-                            || (matches!(model, "cook_torrance" | "low_microfacet")
-                                && dtype == Dtype::F32),
+                            || model == "cook_torrance"
+                            || (model == "low_microfacet" && dtype == Dtype::F32),
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);

@@ -44,11 +44,13 @@ pub const FAST_MIN_TOLERANCE: f64 = 1e-4;
 /// stays under the server's default work limit (16384 · 360,000 = 5.9e9 < 6e9).
 pub const TEXEL_BUDGET: u64 = 360_000;
 
-/// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): small enough that a default
-/// 128 × 128 table whose texels cannot all meet the dtype's tolerance (V-cavity shadowing at
-/// f32's 1e-5) still ends within seconds, with `converged: false` and its estimate; the
-/// f16 defaults of every LUT model need less than a third of it on average.
-pub const DEFAULT_TEXEL_BUDGET: u64 = 80_000;
+/// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): what a default table may spend,
+/// so that it ends well inside the server's 30 s deadline on two cores (measured for 128 × 128:
+/// the f16 GGX pipeline table converges in about 1 s, `bagher_sgd` and `guo_retro` in about
+/// 9 s; Beckmann V-cavity at f32 stops after about 11 s at an honest 4.5e-3 and
+/// `low_microfacet` after 16–23 s, both with `converged: false`). A request that wants the
+/// dtype's tolerance met there asks for it (`accuracy.tolerance`, [`TEXEL_BUDGET`]).
+pub const DEFAULT_TEXEL_BUDGET: u64 = 24_000;
 
 /// Nodes per batch call: large enough for the vector loops, small enough for the cache and
 /// for prompt cancellation.
