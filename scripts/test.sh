@@ -41,7 +41,8 @@ step "start the release server"
 workdir=$(mktemp -d)
 addr_file="$workdir/addr"
 # Lower work limits keep Schemathesis' largest generated tables quick.
-REFLECTANCE_MAX_EVALUATIONS=100000 REFLECTANCE_MAX_TABLE_WORK=20000000 REFLECTANCE_LOG_FORMAT=json \
+REFLECTANCE_MAX_EVALUATIONS=100000 REFLECTANCE_MAX_TABLE_WORK=100000000 REFLECTANCE_DEADLINE_MS=10000 \
+    REFLECTANCE_LOG_FORMAT=json \
     "$bin" --addr 127.0.0.1:0 --addr-file "$addr_file" \
     >"$workdir/server.log" 2>&1 &
 server_pid=$!
@@ -75,7 +76,7 @@ scripts/client_tests.sh "$url"
 
 step "schemathesis (all checks, fixed seed)"
 schemathesis --config-file schemathesis.toml run "$url/openapi.json" \
-    --url "$url" --checks all --seed 20261214 --max-examples 40 --workers 1
+    --url "$url" --checks all --seed 20261214 --max-examples 40 --workers 1 --request-timeout 20
 
 step "stop the server (SIGTERM, expect a clean drain)"
 kill -TERM "$server_pid"

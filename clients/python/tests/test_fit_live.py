@@ -104,10 +104,13 @@ def test_a_bad_fit_request_names_its_field(client: Client) -> None:
 
 
 def test_a_measured_material_is_evaluated_and_integrated(client: Client) -> None:
-    # A Lambertian material written by the service: f = ρ/π in every bin (closed form), so
-    # its albedo is ρ at every view angle, up to the few horizon bins the file leaves
-    # unmeasured; the answer says how much weight those were.
-    material = client.merl_file("lambert", {"albedo": ALBEDO})
+    # A Lambertian material written in NumPy (merl_reference): f = ρ/π in every valid bin
+    # (closed form), so its albedo is ρ at every view angle, up to the horizon bins the file
+    # leaves unmeasured; the answer says how much weight those were.
+    wi, wo, valid = merl_reference.directions()
+    material = merl_reference.binary(
+        np.broadcast_to(np.array(ALBEDO) / math.pi, (len(valid), 3)), valid
+    )
     table = client.evaluate(
         "measured", wi=[[0.0, 0.0, 1.0]], wo=[[0.6, 0.0, 0.8]], material=material, dtype="float64"
     )
