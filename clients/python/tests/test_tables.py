@@ -62,11 +62,26 @@ def test_albedo_lut_matches_the_published_table(client: Client) -> None:
     # Node texels on a 5 × 5 table: μ = 0 (floor), 0.25, ..., 1 and r = 0, 0.25, ..., 1 with
     # the direct mapping, so rows 1-4 and columns 1-4 are the published points.
     for params, table in ((GGX, GGX_SMITH), ({}, BECKMANN_V_CAVITY)):
-        lut = client.lut("albedo", "cook_torrance", params, size=[5, 5], texel="node")
+        # The default's work budget leaves V-cavity tables short of f32's 1e-5 at grazing μ
+        # (README, "Lookup tables"): the default table must own up to its deviation, and one
+        # asked for 1e-5 (which V-cavity's kink keeps from converging everywhere even then)
+        # must meet the published values.
+        default = client.lut("albedo", "cook_torrance", params, size=[5, 5], texel="node")
+        lut = client.lut(
+            "albedo",
+            "cook_torrance",
+            params,
+            size=[5, 5],
+            texel="node",
+            accuracy={"tolerance": 1e-5},
+        )
         assert lut.shape == (5, 5, 1) and lut.transfer == "npy"
         for r, want in table.items():
             row = lut.values[int(r * 4), :, 0]
             np.testing.assert_allclose(row[[4, 3, 2, 1]], want, atol=TABLE_TOLERANCE)
+            # Published to 4 digits: within half a unit of the last one, plus the estimate.
+            got = default.values[int(r * 4), [4, 3, 2, 1], 0]
+            assert np.all(np.abs(got - want) <= default.max_error + 5e-5), (r, got, want)
 
 
 def test_dfg_scale_plus_bias_is_the_albedo(client: Client) -> None:
