@@ -46,9 +46,9 @@ pub const TEXEL_BUDGET: u64 = 360_000;
 
 /// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): what a default table may spend,
 /// so that it ends well inside the server's 30 s deadline on two cores (measured for 128 × 128:
-/// the f16 GGX pipeline table converges in about 1 s, `bagher_sgd` and `guo_retro` in about
-/// 9 s; Beckmann V-cavity at f32 stops after about 11 s at an honest 4.5e-3 and
-/// `low_microfacet` after 16–23 s, both with `converged: false`). A request that wants the
+/// at f16 the GGX pipeline table converges in 0.9 s, `bagher_sgd` in 8 s, `guo_retro` in 3 s;
+/// Beckmann V-cavity stops after 5 s (11 s at f32) at an honest 4.5e-3 and `low_microfacet`
+/// after 14 s (about 23 s at f32), both with `converged: false`; `bench/results/lut_speed.md`). A request that wants the
 /// dtype's tolerance met there asks for it (`accuracy.tolerance`, [`TEXEL_BUDGET`]).
 pub const DEFAULT_TEXEL_BUDGET: u64 = 24_000;
 
