@@ -12,9 +12,9 @@ Smith G1(wi) G1(wo). The service fits `cook_torrance` with `distribution` as Mit
 `roughness` (α: GGX α or Beckmann RMS slope, both as Mitsuba defines them) and `ks` free, on
 its default subsample and the E2 metric.
 
-The MERL pairs (bin lower edges, `docs/formats.md` §1) are generated here in NumPy, an
-implementation of the layout independent of the service's; bins whose sample directions lie
-below the horizon are written as −1 (unmeasured), as the MERL files mark them.
+The MERL pairs (bin lower edges, `docs/formats.md` §1) come from `mitsuba_eval.merl_pairs`, a
+NumPy implementation of the layout independent of the service's; bins whose sample directions
+lie at or below the horizon are written as −1 (unmeasured), as the MERL files mark them.
 
 Needs Mitsuba 3 in the Python that runs this (`pip install mitsuba numpy`, e.g. in a venv) and,
 on Debian 12, LLVM 19 (`apt-get install -y libllvm19`; `DRJIT_LIBLLVM_PATH` defaults to
@@ -32,13 +32,13 @@ import json
 import os
 import platform
 import struct
-import subprocess
 import sys
-import tempfile
 import time
 import urllib.parse
 
 import numpy as np
+
+from mitsuba_eval import merl_pairs, start_server  # the same layout and server start
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -48,22 +48,6 @@ os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.s
 MERL_SCALE = (1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0)
 BOUNDARY = "mitsuba-fit-7f3a"
 TOLERANCE = 0.02
-
-
-def merl_pairs():
-    """(wi, wo, valid) of every bin at its lower edge, φd fastest, θh slowest."""
-    theta_h = (np.arange(90.0) / 90.0) ** 2 * (np.pi / 2)
-    theta_d = np.arange(90.0) / 90.0 * (np.pi / 2)
-    phi_d = np.arange(180.0) / 180.0 * np.pi
-    th, td, pd = (a.ravel() for a in np.meshgrid(theta_h, theta_d, phi_d, indexing="ij"))
-    d = np.stack([np.sin(td) * np.cos(pd), np.sin(td) * np.sin(pd), np.cos(td)], axis=1)
-    s, c = np.sin(th), np.cos(th)
-    # d is the incident direction in the half-vector frame; rotate by θh about y.
-    wi = np.stack([d[:, 0] * c + d[:, 2] * s, d[:, 1], d[:, 2] * c - d[:, 0] * s], axis=1)
-    h = np.stack([s, np.zeros_like(s), c], axis=1)
-    wo = 2.0 * np.sum(wi * h, axis=1, keepdims=True) * h - wi
-    valid = (wi[:, 2] > 0.0) & (wo[:, 2] > 0.0)
-    return wi, wo, valid
 
 
 def merl_file(values, valid):
@@ -102,28 +86,6 @@ def fit(port, request, data):
     if resp.status != 200:
         raise RuntimeError(f"/v1/fit answered {resp.status}: {payload[:500]!r}")
     return json.loads(payload)
-
-
-def start_server(binary):
-    addr_file = tempfile.NamedTemporaryFile(delete=False).name
-    os.unlink(addr_file)
-    log = open(os.path.join(tempfile.gettempdir(), "mitsuba_fit_server.log"), "w")
-    proc = subprocess.Popen(
-        [binary, "--addr", "127.0.0.1:0", "--addr-file", addr_file],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"server exited with {proc.returncode}; see {log.name}")
-        if os.path.exists(addr_file):
-            port = int(open(addr_file).read().rsplit(":", 1)[1])
-            os.unlink(addr_file)
-            return proc, port
-        time.sleep(0.1)
-    proc.terminate()
-    raise RuntimeError("server did not write its address within 60 s")
 
 
 def scalar(v):

@@ -2,12 +2,12 @@
 //! and the numbers are the core's (`brdf::albedo`); here are the work limit and the
 //! encoders: JSON (values, errors and metadata), `.npy` and raw bytes (metadata in headers).
 
-use super::{admit_table_work, count_table_values};
+use super::{admit_table_work, cached_table, count_table_values};
 use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, npy};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
-use crate::pool::{self, Failure, Lane, Placement};
+use crate::pool::Failure;
 use crate::problem::Problem;
 use crate::progress::Progress;
 use crate::state::SharedState;
@@ -47,11 +47,7 @@ pub async fn albedo(
         return Ok(encoded.into_response());
     }
     if data.is_some() {
-        return Err(Problem::field(
-            "/model",
-            "a `data` part was sent: it is the material of `\"model\": \"measured\"`",
-        )
-        .timed(0.0));
+        return Err(Problem::field("/model", brdf::measured::DATA_WITHOUT_MEASURED).timed(0.0));
     }
     let Extension(progress) = progress.unwrap_or_default();
     admit_table_work(
@@ -62,17 +58,15 @@ pub async fn albedo(
     )?;
     let dtype = body.dtype;
     let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
-    if let Some(answer) = key.and_then(|k| st.cache.answer(&k, &headers)) {
-        return Ok(answer);
-    }
-    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/theta_o")
-        .map_err(|p| p.timed(0.0))?;
     progress.total.store(job.points(), Ordering::Relaxed);
-    let started = Instant::now();
-    let encoded = pool::run(
+    let bytes = answer_bytes(&body, format);
+    cached_table(
         &st,
         AlbedoRequest::PATH,
-        Placement::Pool(Lane::Batch),
+        key,
+        &headers,
+        bytes,
+        "/theta_o",
         move |cancel| {
             let t0 = Instant::now();
             let table = job
@@ -85,9 +79,6 @@ pub async fn albedo(
         },
     )
     .await
-    .map_err(|p| p.timed(ms_since(started)))?;
-    count_table_values(&st, &encoded);
-    Ok(st.cache.keep(key, encoded, memory))
 }
 
 /// The most bytes the answer holds: values, errors and the axes, and their text for JSON.

@@ -43,11 +43,7 @@ pub async fn evaluate(
         return super::measured::evaluate(&st, format, body, data).await;
     }
     if data.is_some() {
-        return Err(Problem::field(
-            "/model",
-            "a `data` part was sent: it is the material of `\"model\": \"measured\"`",
-        )
-        .timed(0.0));
+        return Err(Problem::field("/model", brdf::measured::DATA_WITHOUT_MEASURED).timed(0.0));
     }
     admit_pairs(&st, body.pairs()).map_err(|p| p.timed(0.0))?;
     let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")

@@ -2,12 +2,12 @@
 //! are the core's (`brdf::lut`); here are the work limit and the encoders: JSON (values and
 //! metadata), `.npy`, raw bytes (metadata in headers) and OpenEXR (metadata as attributes).
 
-use super::{admit_table_work, count_table_values};
+use super::{admit_table_work, cached_table};
 use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, exr, npy, JsonValues};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
-use crate::pool::{self, Failure, Lane, Placement};
+use crate::pool::Failure;
 use crate::problem::Problem;
 use crate::progress::Progress;
 use crate::state::SharedState;
@@ -44,17 +44,15 @@ pub async fn lut(
         "a table of this size and accuracy",
     )?;
     let job = body.validate().map_err(|e| Problem::from(e).timed(0.0))?;
-    if let Some(answer) = key.and_then(|k| st.cache.answer(&k, &headers)) {
-        return Ok(answer);
-    }
-    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/size")
-        .map_err(|p| p.timed(0.0))?;
     progress.total.store(job.rows(), Ordering::Relaxed);
-    let started = Instant::now();
-    let encoded = pool::run(
+    let bytes = answer_bytes(&body, format);
+    cached_table(
         &st,
         LutRequest::PATH,
-        Placement::Pool(Lane::Batch),
+        key,
+        &headers,
+        bytes,
+        "/size",
         move |cancel| {
             let t0 = Instant::now();
             let table = job
@@ -67,9 +65,6 @@ pub async fn lut(
         },
     )
     .await
-    .map_err(|p| p.timed(ms_since(started)))?;
-    count_table_values(&st, &encoded);
-    Ok(st.cache.keep(key, encoded, memory))
 }
 
 /// The most bytes the answer holds: the f32 table, its copy in the file's form, the text of

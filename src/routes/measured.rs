@@ -12,13 +12,12 @@ use crate::pool::{self, Failure, Lane, Placement};
 use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use axum::body::Bytes;
-use brdf::measured::{read_merl, Interpolation};
+use brdf::measured::{measured_options, read_merl, Interpolation, NEEDS_MATERIAL};
 use brdf::{Dtype, EvaluateRequest};
 use serde::Serialize;
 use std::time::Instant;
 
-/// The model name that selects a measured material.
-pub const MEASURED: &str = "measured";
+pub use brdf::measured::MEASURED;
 
 pub async fn evaluate(
     st: &SharedState,
@@ -38,26 +37,9 @@ pub async fn evaluate(
     .map_err(|p| p.timed(0.0))?;
     let mut errors = Vec::new();
     let Some(data) = data else {
-        return Err(Problem::field(
-            "/model",
-            "the measured model needs its material: send multipart/form-data with a `request` part (this JSON) and a `data` part (a MERL .binary)",
-        )
-        .timed(0.0));
+        return Err(Problem::field("/model", NEEDS_MATERIAL).timed(0.0));
     };
-    let interpolation =
-        match Interpolation::from_params(req.params.iter().map(|(k, v)| (k.as_str(), v))) {
-            Ok(i) => i,
-            Err(es) => {
-                errors.extend(es);
-                Interpolation::Nearest
-            }
-        };
-    if req.components.is_some() {
-        errors.push(FieldError::new(
-            "/components",
-            "a measured material has no components; leave it out",
-        ));
-    }
+    let interpolation = measured_options("", &req.params, req.components.is_some(), &mut errors);
     if req.precision.as_deref().is_some_and(|p| p != "reference") {
         errors.push(FieldError::new(
             "/precision",
@@ -165,13 +147,6 @@ struct JsonAnswer<'a> {
     timing: Timing,
 }
 
-pub(super) fn interpolation_name(i: Interpolation) -> &'static str {
-    match i {
-        Interpolation::Nearest => "nearest",
-        Interpolation::Linear => "linear",
-    }
-}
-
 fn encode_answer(
     a: Answer,
     format: Format,
@@ -186,10 +161,7 @@ fn encode_answer(
         ("x-directions", a.kind.to_string()),
         ("x-shape", encode::join(&a.shape)),
         ("x-channels", "r,g,b".to_string()),
-        (
-            "x-interpolation",
-            interpolation_name(a.interpolation).to_string(),
-        ),
+        ("x-interpolation", a.interpolation.name().to_string()),
         ("x-unmeasured", a.unmeasured.len().to_string()),
     ];
     let values = a.values.len() as u64;
@@ -208,7 +180,7 @@ fn encode_answer(
                 model: MEASURED,
                 precision: "reference",
                 cosine_weighted: a.cosine_weighted,
-                params: serde_json::json!({"interpolation": interpolation_name(a.interpolation)}),
+                params: serde_json::json!({"interpolation": a.interpolation.name()}),
                 directions: a.kind,
                 shape: &a.shape,
                 channels: ["r", "g", "b"],

@@ -3,7 +3,6 @@
 //! measured bins only). Each point reports the share of the integration weight that fell in
 //! unmeasured bins, so a value is never silently made of invented data.
 
-use super::measured::{interpolation_name, MEASURED};
 use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, npy};
 use crate::extract::Upload;
@@ -14,7 +13,9 @@ use crate::state::SharedState;
 use axum::body::Bytes;
 use brdf::albedo::{AlbedoRequest, Over};
 use brdf::measured::albedo::{ALBEDO_NODES_COS, ALBEDO_NODES_PHI};
-use brdf::measured::{read_merl, Integrate, Interpolation, MeasuredAlbedo};
+use brdf::measured::{
+    measured_options, read_merl, Integrate, MeasuredAlbedo, MEASURED, NEEDS_MATERIAL,
+};
 use brdf::Dtype;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -58,27 +59,10 @@ pub async fn albedo(
     )
     .map_err(|p| p.timed(0.0))?;
     let Some(data) = data else {
-        return Err(Problem::field(
-            "/model",
-            "the measured model needs its material: send multipart/form-data with a `request` part (this JSON) and a `data` part (a MERL .binary)",
-        )
-        .timed(0.0));
+        return Err(Problem::field("/model", NEEDS_MATERIAL).timed(0.0));
     };
     let mut errors = Vec::new();
-    let interpolation =
-        match Interpolation::from_params(req.params.iter().map(|(k, v)| (k.as_str(), v))) {
-            Ok(i) => i,
-            Err(es) => {
-                errors.extend(es);
-                Interpolation::Nearest
-            }
-        };
-    if req.components.is_some() {
-        errors.push(FieldError::new(
-            "/components",
-            "a measured material has no components; leave it out",
-        ));
-    }
+    let interpolation = measured_options("", &req.params, req.components.is_some(), &mut errors);
     if req.accuracy.is_some() {
         errors.push(FieldError::new(
             "/accuracy",
@@ -102,7 +86,7 @@ pub async fn albedo(
     };
     let answer = Meta {
         model: MEASURED,
-        params: serde_json::json!({"interpolation": interpolation_name(interpolation)}),
+        params: serde_json::json!({"interpolation": interpolation.name()}),
         integrate_over: req.integrate_over,
         shape: if req.phi_o.is_some() {
             vec![theta_o.len(), phi_o.len(), 3]

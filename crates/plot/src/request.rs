@@ -4,7 +4,7 @@
 use crate::text;
 use brdf::directions::{Axis, DirectionsInput, IsotropicGridInput, RusinkiewiczInput};
 use brdf::lut::{LutJob, LutKind, LutRequest};
-use brdf::measured::{Interpolation, MeasuredMaterial};
+use brdf::measured::{measured_options, Interpolation, MeasuredMaterial, MEASURED, NEEDS_MATERIAL};
 use brdf::request::{resolve_model, Resolved};
 use brdf::{FieldError, ParamInput};
 use serde::Deserialize;
@@ -175,9 +175,6 @@ pub enum LayerSource {
         interpolation: Interpolation,
     },
 }
-
-/// The name of the measured layer's model.
-pub const MEASURED: &str = "measured";
 
 /// A validated layer.
 pub struct Layer {
@@ -350,32 +347,14 @@ fn measured_layer(
     material: Option<&Arc<MeasuredMaterial>>,
     errors: &mut Vec<FieldError>,
 ) -> Option<Layer> {
-    let interpolation =
-        match Interpolation::from_params(params.iter().map(|(k, v)| (k.as_str(), v))) {
-            Ok(i) => Some(i),
-            Err(own) => {
-                rebase(prefix, own, errors);
-                None
-            }
-        };
-    if components.is_some() {
-        errors.push(FieldError::new(
-            format!("{prefix}/components"),
-            "a measured material has no components; leave it out",
-        ));
-    }
+    // With refused params the whole request is refused; the layer is still built so that
+    // the other checks run.
+    let interpolation = measured_options(prefix, params, components.is_some(), errors);
     let Some(material) = material else {
-        errors.push(FieldError::new(
-            format!("{prefix}/model"),
-            "the measured model needs its material: send multipart/form-data with a `request` part (this JSON) and a `data` part (a MERL .binary)",
-        ));
+        errors.push(FieldError::new(format!("{prefix}/model"), NEEDS_MATERIAL));
         return None;
     };
-    let interpolation = interpolation?;
-    let how = match interpolation {
-        Interpolation::Nearest => "nearest",
-        Interpolation::Linear => "linear",
-    };
+    let how = interpolation.name();
     Some(Layer {
         source: LayerSource::Measured {
             material: Arc::clone(material),

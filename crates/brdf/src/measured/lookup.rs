@@ -28,6 +28,14 @@ pub enum Interpolation {
 }
 
 impl Interpolation {
+    /// The name requests and answers use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Interpolation::Nearest => "nearest",
+            Interpolation::Linear => "linear",
+        }
+    }
+
     /// The `params` of `"model": "measured"` (`docs/api.md`): only `interpolation`, `"nearest"`
     /// (the default) or `"linear"`. Pointers are relative to the request (`/params/...`).
     pub fn from_params<'a, I>(params: I) -> Result<Interpolation, Vec<FieldError>>

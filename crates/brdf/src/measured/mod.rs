@@ -5,9 +5,11 @@ pub mod albedo;
 pub mod data;
 pub mod lookup;
 pub mod merl_file;
+pub mod request;
 pub mod weights;
 
 pub use albedo::{Integrate, MeasuredAlbedo};
 pub use data::{MeasuredData, Measurement};
 pub use lookup::Interpolation;
 pub use merl_file::{read_merl, write_merl, MeasuredMaterial, MerlError};
+pub use request::{measured_options, DATA_WITHOUT_MEASURED, MEASURED, NEEDS_MATERIAL};
