@@ -569,6 +569,7 @@ where
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
+            let mut arc_sin_cos = vec![(0.0, 0.0); rule.azimuthal];
             let rings = memo.rings(radial, rule.radial, partial, end);
             placed = rings.len();
             for ring in rings.iter() {
@@ -586,10 +587,19 @@ where
                 };
                 let ring_weight = ring.weight * symmetry_factor;
                 // A whole half circle (the common case near the normal) reuses the rule's
-                // cached sines and cosines.
+                // cached sines and cosines; an arc's are computed for all its nodes in one
+                // loop, apart from the visits, so that it vectorises.
                 let whole = symmetric && start == 0.0 && len == PI;
-                for (k, (phi, w)) in gl_phi.on(start, start + len).enumerate() {
-                    let (sp, cp) = if whole { half_circle[k] } else { sin_cos(phi) };
+                let (mid, half) = (start + 0.5 * len, 0.5 * len);
+                let sin_cos_phi: &[(f64, f64)] = if whole {
+                    &half_circle
+                } else {
+                    for (slot, x) in arc_sin_cos.iter_mut().zip(&gl_phi.nodes) {
+                        *slot = sin_cos(mid + half * x);
+                    }
+                    &arc_sin_cos
+                };
+                for (&(sp, cp), w) in sin_cos_phi.iter().zip(&gl_phi.weights) {
                     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
                     let u_dot_h = u.dot(h);
                     if u_dot_h <= 0.0 {
@@ -599,7 +609,7 @@ where
                     if v.z <= 0.0 {
                         continue;
                     }
-                    visit(v, w * v.z * 4.0 * u_dot_h * ring_weight);
+                    visit(v, half * w * v.z * 4.0 * u_dot_h * ring_weight);
                 }
             }
         }
@@ -638,7 +648,10 @@ fn sin_cos(x: f64) -> (f64, f64) {
         1.0 / 20_922_789_888_000.0,
         1.0 / 6_402_373_705_728_000.0,
     ];
-    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    // Round to nearest by adding and removing 1.5·2⁵² (exact for |k| < 2⁵¹): no library call,
+    // so a ring's loop over its nodes stays inline and vectorises.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let k = (x * std::f64::consts::FRAC_2_PI + ROUND) - ROUND;
     let r = (x - k * PIO2_HI) - k * PIO2_LO;
     let r2 = r * r;
     let mut s = 0.0;
@@ -651,12 +664,16 @@ fn sin_cos(x: f64) -> (f64, f64) {
     }
     let sin_r = r - r * r2 * s;
     let cos_r = 1.0 - r2 * c;
-    match (k as i64).rem_euclid(4) {
-        0 => (sin_r, cos_r),
-        1 => (cos_r, -sin_r),
-        2 => (-sin_r, -cos_r),
-        _ => (-cos_r, sin_r),
-    }
+    // The quadrant by selects, not a jump table: (s, c), (c, −s), (−s, −c), (−c, s).
+    let q = (k as i64) & 3;
+    let (s_q, c_q) = if q & 1 == 1 {
+        (cos_r, sin_r)
+    } else {
+        (sin_r, cos_r)
+    };
+    let s_sign = if q >= 2 { -1.0 } else { 1.0 };
+    let c_sign = if q == 1 || q == 2 { -1.0 } else { 1.0 };
+    (s_sign * s_q, c_sign * c_q)
 }
 
 /// (sin φ, cos φ) per node of a rule.

@@ -28,6 +28,31 @@ fn eval(brdf: &dyn brdf::Brdf, dirs: &Directions, opts: &EvalOptions) -> Vec<f64
 
 #[test]
 fn fast_is_within_1e_5_of_reference_for_every_model_and_variant() {
+    check_every_variant(|variant, params| {
+        let brdf = variant
+            .prepare(params)
+            .expect("catalogue values are accepted");
+        Some((brdf, variant.model.info().all_components()))
+    });
+}
+
+/// The same contract for the F ≡ 1 specular terms the LUTs integrate with the fast path
+/// (`LutSupport::unit_fresnel_specular`: `guo_retro` and `low_microfacet` drop their own
+/// Fresnel factor there).
+#[test]
+fn unit_fresnel_specular_terms_are_within_1e_5_of_their_reference() {
+    check_every_variant(|variant, params| {
+        let support = variant.model.lut_support()?;
+        let brdf = (support.unit_fresnel_specular)(params).expect("catalogue values are accepted");
+        Some((brdf, brdf::Components::of(&[brdf::Component::Specular])))
+    });
+}
+
+/// Every variant's parameter sets through `build` (None: the variant is skipped), fast
+/// against reference over the accuracy pairs.
+fn check_every_variant(
+    build: impl Fn(&support::Variant, &brdf::Params) -> Option<(Box<dyn brdf::Brdf>, brdf::Components)>,
+) {
     let (wi, wo) = support::accuracy_pairs(SEED + 1, PAIRS);
     let dirs = Directions::Pairs {
         wi: wi.clone(),
@@ -36,18 +61,17 @@ fn fast_is_within_1e_5_of_reference_for_every_model_and_variant() {
     let mut report = Vec::new();
     let mut failures = Vec::new();
     for variant in support::all_variants() {
-        let comps = variant.model.info().all_components();
-        let opts = |precision| EvalOptions {
-            components: comps,
-            cosine_weighted: false,
-            precision,
-        };
         let mut worst = (0.0f64, String::new());
         let mut counted = 0usize;
         for (set, params) in support::param_sets(&variant, SEED + 2, RANDOM_SETS) {
-            let brdf = variant
-                .prepare(&params)
-                .expect("catalogue values are accepted");
+            let Some((brdf, comps)) = build(&variant, &params) else {
+                continue;
+            };
+            let opts = |precision| EvalOptions {
+                components: comps,
+                cosine_weighted: false,
+                precision,
+            };
             let Some(_) = brdf.fast() else { continue };
             let r = eval(brdf.as_ref(), &dirs, &opts(Precision::Reference));
             let f = eval(brdf.as_ref(), &dirs, &opts(Precision::Fast));
@@ -83,12 +107,16 @@ fn fast_is_within_1e_5_of_reference_for_every_model_and_variant() {
             worst.0,
             worst.1
         );
+        if counted == 0 {
+            continue;
+        }
         if worst.0 > BOUND {
             failures.push(line.clone());
         }
         report.push(line);
     }
     println!("{}", report.join("\n"));
+    assert!(!report.is_empty(), "no variant was checked");
     assert!(
         failures.is_empty(),
         "fast beyond {BOUND:e}:\n{}",

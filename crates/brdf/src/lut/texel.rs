@@ -114,14 +114,31 @@ pub struct Sums {
     pub rings: usize,
 }
 
-/// Per-thread buffers of one batch.
-#[derive(Default)]
+/// Per-thread buffers of one batch: [`CHUNK`] slots each, filled from the front by
+/// [`lobe_sums`] (a count kept in a local, not a `Vec` length, so that the node loop keeps it
+/// in a register).
 struct Scratch {
     wi: Vec<DVec3>,
+    /// The view, in every slot (written when the view changes).
     wo: Vec<DVec3>,
     weight: Vec<f64>,
     out64: Vec<[f64; 3]>,
     out32: Vec<[f32; 3]>,
+    /// The f64 values of one channel of the batch.
+    channel: Vec<f64>,
+}
+
+impl Default for Scratch {
+    fn default() -> Scratch {
+        Scratch {
+            wi: vec![DVec3::Z; CHUNK],
+            wo: vec![DVec3::Z; CHUNK],
+            weight: vec![0.0; CHUNK],
+            out64: vec![[0.0; 3]; CHUNK],
+            out32: vec![[0.0; 3]; CHUNK],
+            channel: vec![0.0; CHUNK],
+        }
+    }
 }
 
 thread_local! {
@@ -129,53 +146,57 @@ thread_local! {
 }
 
 impl Scratch {
-    /// Evaluates the buffered nodes (light directions, all seen from `wo`) and adds them to
-    /// `sums`.
-    fn flush(&mut self, eval: &LobeEval<'_>, wo: DVec3, sums: &mut Sums) {
-        let n = self.wi.len();
+    /// Evaluates the first `n` buffered nodes (light directions, all seen from `wo`, which
+    /// every slot of `self.wo` holds) and adds them to `sums`.
+    fn flush(&mut self, eval: &LobeEval<'_>, n: usize, wo: DVec3, sums: &mut Sums) {
         if n == 0 {
             return;
         }
-        self.wo.clear();
-        self.wo.resize(n, wo);
         let only = Components::of(&[eval.component]);
         let ch = eval.channel;
-        let split = eval.integrand == Integrand::SplitFresnel;
-        let (wi, weight) = (&self.wi, &self.weight);
-        let mut add = |k: usize, f: f64| {
-            let wf = weight[k] * f;
-            if split {
-                // Fc = (1 − wo·h)⁵ with wo·h = |wi + wo|/2 for unit vectors.
-                let c = (0.5 * (wi[k] + wo).length()).min(1.0);
-                let m = 1.0 - c;
-                let fc = m * m * m * m * m;
-                sums.value[0] += wf * (1.0 - fc);
-                sums.value[1] += wf * fc;
-            } else {
-                sums.value[0] += wf;
-            }
-            sums.magnitude += wf.abs();
-        };
+        let (wi, wos, weight) = (&self.wi[..n], &self.wo[..n], &self.weight[..n]);
+        let channel = &mut self.channel[..n];
         match eval.fast {
             Some(fast) => {
-                self.out32.resize(n, [0.0; 3]);
-                fast.eval_batch_f32(&self.wi, &self.wo, only, &mut self.out32);
-                for k in 0..n {
-                    add(k, f64::from(self.out32[k][ch]));
+                let out = &mut self.out32[..n];
+                fast.eval_batch_f32(wi, wos, only, out);
+                for (c, o) in channel.iter_mut().zip(out.iter()) {
+                    *c = f64::from(o[ch]);
                 }
             }
             None => {
-                self.out64.resize(n, [0.0; 3]);
-                eval.brdf
-                    .eval_batch(&self.wi, &self.wo, only, &mut self.out64);
-                for k in 0..n {
-                    add(k, self.out64[k][ch]);
+                let out = &mut self.out64[..n];
+                eval.brdf.eval_batch(wi, wos, only, out);
+                for (c, o) in channel.iter_mut().zip(out.iter()) {
+                    *c = o[ch];
                 }
             }
         }
+        // Straight-line sums over the batch (no branch per node), four partial sums each.
+        let (mut value0, mut value1, mut magnitude) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+        if eval.integrand == Integrand::SplitFresnel {
+            for (k, ((f, w), v)) in channel.iter().zip(weight).zip(wi).enumerate() {
+                let wf = w * f;
+                // Fc = (1 − wo·h)⁵ with wo·h = |wi + wo|/2 for unit vectors.
+                let c = (0.5 * (*v + wo).length()).min(1.0);
+                let m = 1.0 - c;
+                let fc = m * m * m * m * m;
+                value0[k % 4] += wf * (1.0 - fc);
+                value1[k % 4] += wf * fc;
+                magnitude[k % 4] += wf.abs();
+            }
+        } else {
+            for (k, (f, w)) in channel.iter().zip(weight).enumerate() {
+                let wf = w * f;
+                value0[k % 4] += wf;
+                magnitude[k % 4] += wf.abs();
+            }
+        }
+        let total = |a: [f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
+        sums.value[0] += total(value0);
+        sums.value[1] += total(value1);
+        sums.magnitude += total(magnitude);
         sums.evaluations += n as u64;
-        self.wi.clear();
-        self.weight.clear();
     }
 }
 
@@ -195,17 +216,21 @@ pub fn lobe_sums(
         return Some(Sums::default());
     };
     SCRATCH.with_borrow_mut(|scratch| {
-        scratch.wi.clear();
-        scratch.weight.clear();
+        if scratch.wo[0] != wo_floored {
+            scratch.wo.fill(wo_floored);
+        }
         let mut sums = Sums::default();
+        let mut filled = 0usize;
         sums.rings = rule_nodes(&lobe, wo, true, rule, cancel, memo, &mut |wi, weight| {
-            scratch.wi.push(DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN)));
-            scratch.weight.push(weight);
-            if scratch.wi.len() == CHUNK {
-                scratch.flush(eval, wo_floored, &mut sums);
+            scratch.wi[filled] = DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN));
+            scratch.weight[filled] = weight;
+            filled += 1;
+            if filled == CHUNK {
+                scratch.flush(eval, filled, wo_floored, &mut sums);
+                filled = 0;
             }
         })?;
-        scratch.flush(eval, wo_floored, &mut sums);
+        scratch.flush(eval, filled, wo_floored, &mut sums);
         Some(sums)
     })
 }

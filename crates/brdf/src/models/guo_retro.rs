@@ -96,7 +96,7 @@ impl Model for GuoRetro {
 
     /// The roughness axis sweeps `alpha` on [0, 1] (clamped to its minimum 1e-3); F ≡ 1 is
     /// the surface reflection ks·D·G1·G1/(4 cos θi cos θo) of this model without its
-    /// dielectric Fresnel factor, on the reference path only.
+    /// dielectric Fresnel factor (on both paths).
     fn lut_support(&self) -> Option<LutSupport> {
         Some(LutSupport {
             roughness: "alpha",
@@ -133,7 +133,7 @@ fn prepare_concrete(params: &Params, unit_fresnel: bool) -> Prepared {
         lobe_width,
         diffuse_scale,
         unit_fresnel,
-        fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale),
+        fast: FastConstants::new(alpha, eta, ks, lobe_width, diffuse_scale, unit_fresnel),
     }
 }
 
@@ -144,7 +144,7 @@ struct Prepared {
     interface: Interface,
     lobe_width: LobeWidth,
     diffuse_scale: [f64; 3],
-    /// The surface term without its Fresnel factor (LUTs); the f32 path is then off.
+    /// The surface term without its Fresnel factor (LUTs).
     unit_fresnel: bool,
     fast: FastConstants,
 }
@@ -240,11 +240,7 @@ impl Brdf for Prepared {
     }
 
     fn fast(&self) -> Option<&dyn FastBrdf> {
-        if self.unit_fresnel {
-            None
-        } else {
-            Some(self)
-        }
+        Some(self)
     }
 }
 
@@ -307,12 +303,21 @@ struct FastConstants {
     /// Λ(θt) < 1e-9 and 1 + Λ rounds to 1 in f32, so G1(θt) = 1 is skipped (same bits).
     g1_t_is_one: bool,
     diffuse_scale: [f32; 3],
+    /// The surface term's Fresnel factor is 1 (a LUT's F ≡ 1 specular).
+    unit_fresnel: bool,
     /// The instruction set the loops run with, chosen once here.
     isa: Isa,
 }
 
 impl FastConstants {
-    fn new(alpha: f64, eta: f64, ks: f64, lobe_width: LobeWidth, diffuse_scale: [f64; 3]) -> Self {
+    fn new(
+        alpha: f64,
+        eta: f64,
+        ks: f64,
+        lobe_width: LobeWidth,
+        diffuse_scale: [f64; 3],
+        unit_fresnel: bool,
+    ) -> Self {
         let alpha2 = alpha * alpha;
         let eta2_minus_1 = (eta - 1.0) * (eta + 1.0);
         let unbias = super::f32_lobe_unbias();
@@ -332,6 +337,7 @@ impl FastConstants {
             retro_k: (unbias / PI) as f32,
             g1_t_is_one: eta2_minus_1.sqrt() >= 4.5 * alpha,
             diffuse_scale: diffuse_scale.map(|v| v as f32),
+            unit_fresnel,
             isa: Isa::best(),
         }
     }
@@ -654,7 +660,8 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     let n = n.min(BLOCK);
     for k in 0..n {
         let (ci, co) = (b.ci[k], b.co[k]);
-        let (f_num, f_den) = if SPEC {
+        // F ≡ 1 is a request-wide constant: a select, not a branch per pair.
+        let (f_num, f_den) = if SPEC && !p.unit_fresnel {
             dielectric_f32_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
         } else {
             (1.0, 1.0)
@@ -821,14 +828,20 @@ mod tests {
                 (LobeWidth::Derived, "derived"),
                 (LobeWidth::AsPorted, "as_ported"),
             ] {
-                for (alpha, eta) in [(1e-3, 1.1), (0.1, 1.56), (1.0, 3.0)] {
+                for (alpha, eta, unit_fresnel) in [
+                    (1e-3, 1.1, false),
+                    (0.1, 1.56, false),
+                    (1.0, 3.0, false),
+                    (1e-3, 1.1, true),
+                    (0.3, 1.56, true),
+                ] {
                     let mut params = Params::defaults(INFO.parameters);
                     params.set("alpha", crate::params::ParamValue::Scalar(alpha));
                     params.set("eta", crate::params::ParamValue::Scalar(eta));
                     params.set("ks", crate::params::ParamValue::Scalar(0.7));
                     params.set("kd", crate::params::ParamValue::Rgb([0.1, 0.2, 0.3]));
                     params.set("lobe_width", crate::params::ParamValue::Enum(name));
-                    let brdf = prepare_concrete(&params, false);
+                    let brdf = prepare_concrete(&params, unit_fresnel);
                     for comps in 1..8u8 {
                         let (spec, retro, diff) = (comps & 1 != 0, comps & 2 != 0, comps & 4 != 0);
                         let mut set = Components::NONE;
@@ -841,7 +854,7 @@ mod tests {
                                 set = set.with(c);
                             }
                         }
-                        let label = format!("{name} α {alpha} η {eta} {comps}");
+                        let label = format!("{name} α {alpha} η {eta} F≡1 {unit_fresnel} {comps}");
                         let kernel = kernel(lobe_width, spec, retro, diff);
                         let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
                             kernel(isa, &brdf.fast, wi, wo, out)

@@ -82,7 +82,7 @@ impl Model for LowMicrofacet {
 
     fn prepare(&self, params: &Params) -> Result<Box<dyn Brdf>, ParamError> {
         let fresnel = Dielectric::from_eta(params.scalar("eta"));
-        Ok(Box::new(Prepared::new(params, fresnel, true)))
+        Ok(Box::new(Prepared::new(params, fresnel)))
     }
 
     /// 1.9 units (`examples/eval_cost.rs`).
@@ -92,23 +92,20 @@ impl Model for LowMicrofacet {
 
     /// The roughness axis sweeps `b` from 10 to 1e7 on a log scale (six decades: a linear
     /// axis of 128 rows would start at b ≈ 39,000, `docs/formats.md`); F ≡ 1 is this model with
-    /// the Fresnel factor 1 (η = ∞), on the reference path only.
+    /// the Fresnel factor 1 (η = ∞), on both paths.
     fn lut_support(&self) -> Option<LutSupport> {
         Some(LutSupport {
             roughness: "b",
             range: [10.0, 1e7],
             mapping: Mapping::Log,
-            unit_fresnel_specular: |params| {
-                Ok(Box::new(Prepared::new(params, Dielectric::One, false)))
-            },
+            unit_fresnel_specular: |params| Ok(Box::new(Prepared::new(params, Dielectric::One))),
         })
     }
 }
 
 impl Prepared {
-    /// The evaluator with this Fresnel factor; `fast` offers the f32 path (which computes the
-    /// dielectric Fresnel of η itself, so it is off when the factor is replaced).
-    fn new(params: &Params, fresnel: Dielectric, fast: bool) -> Prepared {
+    /// The evaluator with this Fresnel factor.
+    fn new(params: &Params, fresnel: Dielectric) -> Prepared {
         let k = match params.choice("normalization") {
             "one" => 1.0,
             _ => PI,
@@ -128,7 +125,7 @@ impl Prepared {
             a_over_k,
             distribution: Abc::new(b, c),
             fresnel,
-            fast,
+            unit_fresnel: matches!(fresnel, Dielectric::One),
             diffuse_f32: diffuse.map(|v| v as f32),
             a_over_k_f32: if f_zero {
                 [0.0; 3]
@@ -147,8 +144,8 @@ struct Prepared {
     a_over_k: [f64; 3],
     distribution: Abc,
     fresnel: Dielectric,
-    /// Whether the f32 path is offered.
-    fast: bool,
+    /// F ≡ 1 (a LUT's specular): the f32 path skips its Fresnel factor.
+    unit_fresnel: bool,
     diffuse_f32: [f32; 3],
     /// A/k per channel, or 0 when η = 1 (F ≡ 0).
     a_over_k_f32: [f32; 3],
@@ -203,11 +200,7 @@ impl Brdf for Prepared {
     }
 
     fn fast(&self) -> Option<&dyn FastBrdf> {
-        if self.fast {
-            Some(self)
-        } else {
-            None
-        }
+        Some(self)
     }
 }
 
@@ -224,6 +217,7 @@ impl FastBrdf for Prepared {
         let b = self.distribution.b;
         let c_exp = self.c_f32;
         let e = self.eta2_minus_1_f32;
+        let unit_fresnel = self.unit_fresnel;
         // The f32 loop runs over all BLOCK slots (a constant trip count, no bounds checks)
         // and only the block's own pairs are copied out. Unused slots hold the benign pair
         // wi = wo = n (or pairs of an earlier block).
@@ -262,7 +256,12 @@ impl FastBrdf for Prepared {
                 let ratio_exp = (((bits >> 23) & 0xff) as i32).wrapping_sub(127);
                 let ratio_mant = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
                 let t = ratio_exp as f32 - c_exp * f32_math::log2(1.0 + y[k]);
-                let f = fresnel_f32(e, cd[k]);
+                // A request-wide constant: a select, not a branch per pair.
+                let f = if unit_fresnel {
+                    1.0
+                } else {
+                    fresnel_f32(e, cd[k])
+                };
                 spec[k] = ratio_mant * f * f32_math::exp2(t);
             }
         });
