@@ -13,12 +13,13 @@ use crate::models::{f32_lobe_unbias, F32_LOBE_BIAS};
 use crate::special::f32_math;
 use crate::special::gamma::{ln_upper_gamma, upper_gamma, x_pow_s_exp_minus_x};
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 /// Above this t, e^(−t) beats every polynomial factor of D (`docs/models/bagher_sgd.md`, "D in
 /// logs").
 pub const T_MAX: f64 = 800.0;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Sgd {
     pub alpha: f64,
     pub p: f64,
@@ -30,7 +31,15 @@ pub struct Sgd {
     ln_k: f64,
     /// ln(K/π), the constant of ln D and ln P22.
     ln_k_over_pi: f64,
+    /// w at the logits of [`SAMPLE_GRID`], solved on the first sample: a table's row samples
+    /// its distribution at every ring of every texel, and a bracket from the grid leaves
+    /// Newton a couple of steps instead of a search.
+    sample_grid: OnceLock<Box<[f64]>>,
 }
+
+/// The sampler's grid: logit(u) = ln(u/(1 − u)) from −36 to 36 in steps of ½ (u from 2.3e-16
+/// to 1 − 2.3e-16).
+const SAMPLE_GRID: (f64, f64, usize) = (-36.0, 0.5, 145);
 
 impl Sgd {
     /// α > 0 (α ∈ [1e-6, 2] in the catalogue), p ∈ [0, 1.99].
@@ -45,6 +54,7 @@ impl Sgd {
             gamma_s_alpha,
             ln_k,
             ln_k_over_pi: ln_k - PI.ln(),
+            sample_grid: OnceLock::new(),
         }
     }
 
@@ -107,8 +117,31 @@ impl Sgd {
         }
     }
 
-    /// The solution w = t − α of CDF = u, by safeguarded Newton iteration.
+    /// The solution w = t − α of CDF = u: safeguarded Newton iteration from the bracket of the
+    /// grid cell that holds u (widened by 1e-9 relative against the grid's own rounding),
+    /// or from a search outside the grid.
     fn solve_w(&self, u: f64) -> f64 {
+        let (y0, dy, n) = SAMPLE_GRID;
+        let pos = ((u.ln() - (-u).ln_1p()) - y0) / dy;
+        if pos >= 0.0 && pos < (n - 1) as f64 {
+            let grid = self.sample_grid.get_or_init(|| {
+                (0..n)
+                    .map(|k| {
+                        let y = y0 + dy * k as f64;
+                        self.solve_w_from(1.0 / (1.0 + (-y).exp()), None)
+                    })
+                    .collect()
+            });
+            let k = pos as usize;
+            let (lo, hi) = (grid[k], grid[k + 1]);
+            let start = lo + (hi - lo) * (pos - k as f64);
+            return self.solve_w_from(u, Some((lo * (1.0 - 1e-9), hi * (1.0 + 1e-9), start)));
+        }
+        self.solve_w_from(u, None)
+    }
+
+    /// [`Self::solve_w`] from a bracket and a start, or from a search when None.
+    fn solve_w_from(&self, u: f64, bracket: Option<(f64, f64, f64)>) -> f64 {
         let (s, a) = (self.s, self.alpha);
         let ln_g_a = self.gamma_s_alpha.ln();
         let ln_tail_target = (-u).ln_1p();
@@ -123,13 +156,18 @@ impl Sgd {
                 (ln_tail - ln_tail_target, -density / ln_tail.exp())
             }
         };
-        let mut lo = 0.0;
-        let mut hi = a.max(1.0);
-        while residual(hi).0 > 0.0 && hi < 1e4 {
-            lo = hi;
-            hi *= 2.0;
-        }
-        let mut w = 0.5 * (lo + hi);
+        let (mut lo, mut hi, mut w) = match bracket {
+            Some(b) => b,
+            None => {
+                let mut lo = 0.0;
+                let mut hi = a.max(1.0);
+                while residual(hi).0 > 0.0 && hi < 1e4 {
+                    lo = hi;
+                    hi *= 2.0;
+                }
+                (lo, hi, 0.5 * (lo + hi))
+            }
+        };
         for _ in 0..200 {
             let (r, dr) = residual(w);
             if r == 0.0 {

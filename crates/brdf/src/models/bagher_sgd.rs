@@ -189,15 +189,15 @@ fn prepare_concrete(params: &Params) -> Result<Prepared, ParamError> {
             let sgd = Sgd::new(alpha[i], p[i]);
             Channel {
                 rho_s: rho_s[i],
-                sgd,
                 fresnel: BagherFresnel::new(f0[i], f1[i]),
                 fitted: FittedG1::new(lambda[i], c[i], k[i], theta0[i]),
                 smith: SgdSmith::new(&sgd),
+                sgd,
             }
         });
         // The batch path's G1 tables: empty panels here, each built on first use.
         let smith_tables = match shadowing {
-            Shadowing::Smith => Some(channels.map(|ch| G1Table::new(ch.smith))),
+            Shadowing::Smith => Some(channels.each_ref().map(|ch| G1Table::new(ch.smith))),
             Shadowing::Fitted => None,
         };
         Ok(Prepared {
@@ -212,7 +212,7 @@ fn prepare_concrete(params: &Params) -> Result<Prepared, ParamError> {
 }
 
 /// One channel's fit and its per-request constants (K inside [`Sgd`]).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct Channel {
     rho_s: f64,
     sgd: Sgd,
@@ -247,7 +247,7 @@ impl Prepared {
                 return *g;
             }
         }
-        let g = self.channels.map(|ch| ch.smith.g1_mu(mu));
+        let g = self.channels.each_ref().map(|ch| ch.smith.g1_mu(mu));
         if let Ok(mut map) = shard.lock() {
             if map.len() < CACHE_MAX_PER_SHARD {
                 map.insert(key, g);
@@ -262,8 +262,8 @@ impl Prepared {
                 let theta_i = FittedG1::theta_of(wi);
                 let theta_o = FittedG1::theta_of(wo);
                 (
-                    self.channels.map(|ch| ch.fitted.g1(theta_i)),
-                    self.channels.map(|ch| ch.fitted.g1(theta_o)),
+                    self.channels.each_ref().map(|ch| ch.fitted.g1(theta_i)),
+                    self.channels.each_ref().map(|ch| ch.fitted.g1(theta_o)),
                 )
             }
             Shadowing::Smith => (self.smith_g1(wi), self.smith_g1(wo)),
@@ -396,17 +396,17 @@ struct FastTables {
 impl FastTables {
     fn new(p: &Prepared) -> Self {
         let ch = &p.channels;
-        let sgd = ch.map(|c| SgdF32::new(&c.sgd));
+        let sgd = ch.each_ref().map(|c| SgdF32::new(&c.sgd));
         FastTables {
             diffuse: p.diffuse.map(|v| v as f32),
             rho_s: std::array::from_fn(|i| (ch[i].rho_s * sgd[i].amplitude_scale()) as f32),
             sgd,
-            fresnel: ch.map(|c| c.fresnel),
+            fresnel: ch.each_ref().map(|c| c.fresnel),
             g1: match p.shadowing {
                 Shadowing::Fitted => {
                     FastG1s::Fitted(std::array::from_fn(|i| FittedG1F32::new(&ch[i].fitted)))
                 }
-                Shadowing::Smith => FastG1s::Smith(ch.map(|c| c.smith.table())),
+                Shadowing::Smith => FastG1s::Smith(ch.each_ref().map(|c| c.smith.table())),
             },
             isa: Isa::best(),
         }
