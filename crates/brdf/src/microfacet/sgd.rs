@@ -31,10 +31,10 @@ pub struct Sgd {
     ln_k: f64,
     /// ln(K/π), the constant of ln D and ln P22.
     ln_k_over_pi: f64,
-    /// w at the logits of [`SAMPLE_GRID`], solved on the first sample: a table's row samples
+    /// (w, dw/dy) at the logits y of [`SAMPLE_GRID`], solved on the first sample: a table's row samples
     /// its distribution at every ring of every texel, and a bracket from the grid leaves
     /// Newton a couple of steps instead of a search.
-    sample_grid: OnceLock<Box<[f64]>>,
+    sample_grid: OnceLock<Box<[(f64, f64)]>>,
 }
 
 /// The sampler's grid: logit(u) = ln(u/(1 − u)) from −36 to 36 in steps of ½ (u from 2.3e-16
@@ -128,14 +128,31 @@ impl Sgd {
                 (0..n)
                     .map(|k| {
                         let y = y0 + dy * k as f64;
-                        self.solve_w_from(1.0 / (1.0 + (-y).exp()), None)
+                        let u = 1.0 / (1.0 + (-y).exp());
+                        let w = self.solve_w_from(u, None);
+                        // dw/dy = u(1 − u)/p(w), p the density of w.
+                        let density =
+                            x_pow_s_exp_minus_x(self.s - 1.0, self.alpha + w) / self.gamma_s_alpha;
+                        (w, u * (1.0 - u) / density)
                     })
                     .collect()
             });
             let k = pos as usize;
-            let (lo, hi) = (grid[k], grid[k + 1]);
-            let start = lo + (hi - lo) * (pos - k as f64);
-            return self.solve_w_from(u, Some((lo * (1.0 - 1e-9), hi * (1.0 + 1e-9), start)));
+            let ((lo, m_lo), (hi, m_hi)) = (grid[k], grid[k + 1]);
+            // The cubic Hermite interpolant of the cell as the start, inside the bracket.
+            let t = pos - k as f64;
+            let (t2, t3) = (t * t, t * t * t);
+            let start = (2.0 * t3 - 3.0 * t2 + 1.0) * lo
+                + (t3 - 2.0 * t2 + t) * dy * m_lo
+                + (3.0 * t2 - 2.0 * t3) * hi
+                + (t3 - t2) * dy * m_hi;
+            let (lo, hi) = (lo * (1.0 - 1e-9), hi * (1.0 + 1e-9));
+            let start = if start > lo && start < hi {
+                start
+            } else {
+                0.5 * (lo + hi)
+            };
+            return self.solve_w_from(u, Some((lo, hi, start)));
         }
         self.solve_w_from(u, None)
     }
@@ -179,12 +196,13 @@ impl Sgd {
                 hi = w;
             }
             let newton = w - r / dr;
-            let next = if newton.is_finite() && newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
-            if (next - w).abs() <= 1e-15 * next.abs() || hi - lo <= 1e-15 * hi {
+            let is_newton = newton.is_finite() && newton > lo && newton < hi;
+            let next = if is_newton { newton } else { 0.5 * (lo + hi) };
+            // Newton converges quadratically: after a step of 1e-8 relative the error is of
+            // order its square, below the 1e-15 asked for, so no further residual is needed.
+            let step = (next - w).abs();
+            let done = if is_newton { 1e-8 } else { 1e-15 };
+            if step <= done * next.abs() || hi - lo <= 1e-15 * hi {
                 return next;
             }
             w = next;
@@ -305,5 +323,59 @@ mod f32_tests {
             }
         }
         assert!(worst < 4e-6, "worst relative error {worst:e}");
+    }
+}
+
+#[cfg(test)]
+mod sampler_tests {
+    use super::*;
+
+    /// The grid-bracketed Newton sampler against plain bisection on the CDF (an independent
+    /// path: `cdf` only, 200 halvings, no Newton, no grid) for α from 1e-6 to 2 and p from 0
+    /// to 1.99, over u from 1e-15 to 1 − 1e-12 (inside the grid and beyond it).
+    #[test]
+    fn sampler_matches_bisection_on_the_cdf() {
+        let mut worst = 0.0f64;
+        for alpha in [1e-6, 3.1e-5, 0.01, 0.05, 0.3, 1.0, 2.0] {
+            for p in [0.0, 0.5, 0.781093, 1.0, 1.5, 1.99] {
+                let sgd = Sgd::new(alpha, p);
+                for j in 0..=60 {
+                    let y = -36.0 + 1.2 * j as f64 + 0.0137;
+                    let u = 1.0 / (1.0 + (-y).exp());
+                    if !(1e-15..=1.0 - 1e-12).contains(&u) {
+                        continue;
+                    }
+                    let got = sgd.sample_tan2(u);
+                    // Bisection in tan²θh on a log scale, then linear.
+                    let (mut lo, mut hi) = (0.0f64, 1e300f64);
+                    for _ in 0..2000 {
+                        let mid = if hi > 1e3 * lo.max(1e-300) {
+                            (lo.max(1e-300) * hi).sqrt()
+                        } else {
+                            0.5 * (lo + hi)
+                        };
+                        if mid <= lo || mid >= hi {
+                            break;
+                        }
+                        if sgd.cdf(mid) < u {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    // The CDF's own rounding (1e-16 absolute in u) limits both: compare in u,
+                    // relative to the smaller of u and 1 − u, as the sampler's contract does.
+                    let want = 0.5 * (lo + hi);
+                    let du = (sgd.cdf(got) - sgd.cdf(want)).abs();
+                    let scale = u.min(1.0 - u);
+                    worst = worst.max(du / scale);
+                    assert!(
+                        du <= 1e-10 * scale + 3e-16,
+                        "α {alpha} p {p} u {u}: sampled {got}, bisection {want}"
+                    );
+                }
+            }
+        }
+        eprintln!("worst |ΔCDF|/min(u, 1 − u): {worst:e}");
     }
 }
