@@ -13,6 +13,7 @@ use crate::model::{Brdf, Components, FastBrdf};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// `reference` (f64 throughout) or `fast` (f32 arithmetic).
@@ -45,8 +46,14 @@ pub enum EvalError {
     Cancelled,
     /// `precision: "fast"` asked of a model without a fast path.
     FastUnsupported,
-    /// The output slice does not have `3 · directions.len()` elements.
+    /// The output slice does not have 3 elements per pair asked for.
     OutputSize { expected: usize, got: usize },
+    /// A range of pairs that the direction set does not hold.
+    Range {
+        start: usize,
+        end: usize,
+        len: usize,
+    },
 }
 
 impl std::fmt::Display for EvalError {
@@ -58,6 +65,9 @@ impl std::fmt::Display for EvalError {
             }
             EvalError::OutputSize { expected, got } => {
                 write!(f, "output has {got} elements, expected {expected}")
+            }
+            EvalError::Range { start, end, len } => {
+                write!(f, "pairs {start}..{end} are not within the set's {len}")
             }
         }
     }
@@ -197,7 +207,32 @@ pub fn evaluate_uninit<E: Element>(
     out: &mut [MaybeUninit<E>],
     cancel: &AtomicBool,
 ) -> Result<Written, EvalError> {
-    let n = directions.len();
+    evaluate_range_uninit(brdf, directions, options, 0..directions.len(), out, cancel)
+}
+
+/// [`evaluate_uninit`] of the pairs `pairs` of the set only (flat row-major indices), into
+/// `out` of `3 · pairs.len()` elements: a large table produced piece by piece (a streamed
+/// answer). The work units start at `pairs.start` and step by [`CHUNK`], so when every
+/// range starts at a multiple of [`CHUNK`] each unit is the one the whole evaluation makes
+/// (same pairs, same packing, same SIMD lanes) and the pieces concatenated equal the whole
+/// table bit for bit, in either precision.
+pub fn evaluate_range_uninit<E: Element>(
+    brdf: &dyn Brdf,
+    directions: &Directions,
+    options: &EvalOptions,
+    pairs: Range<usize>,
+    out: &mut [MaybeUninit<E>],
+    cancel: &AtomicBool,
+) -> Result<Written, EvalError> {
+    let len = directions.len();
+    if pairs.start > pairs.end || pairs.end > len {
+        return Err(EvalError::Range {
+            start: pairs.start,
+            end: pairs.end,
+            len,
+        });
+    }
+    let n = pairs.len();
     if out.len() != 3 * n {
         return Err(EvalError::OutputSize {
             expected: 3 * n,
@@ -212,8 +247,9 @@ pub fn evaluate_uninit<E: Element>(
         if cancel.load(Ordering::Relaxed) {
             return Err(EvalError::Cancelled);
         }
+        let start = pairs.start + c * CHUNK;
         Ok(SCRATCH.with_borrow_mut(|scratch| {
-            eval_chunk(brdf, fast, directions, options, c * CHUNK, chunk, scratch)
+            eval_chunk(brdf, fast, directions, options, start, chunk, scratch)
         }))
     };
     let all_finite = if n <= CHUNK {
@@ -439,6 +475,83 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Ranges starting at multiples of [`CHUNK`] (of one chunk, of two, and the uneven rest)
+    /// concatenated equal the whole table bit for bit, for every model in both precisions;
+    /// a range outside the set is refused.
+    #[test]
+    fn ranges_concatenated_are_the_whole_table() {
+        let dirs = mixed_pairs();
+        let n = dirs.len();
+        let cut_sets = [vec![0, CHUNK, 2 * CHUNK, n], vec![0, 2 * CHUNK, n]];
+        let cancel = AtomicBool::new(false);
+        for model in crate::models::MODELS {
+            let params = Params::defaults(model.info().parameters);
+            let brdf = model.prepare(&params).unwrap();
+            for precision in [Precision::Reference, Precision::Fast] {
+                if precision == Precision::Fast && brdf.fast().is_none() {
+                    continue;
+                }
+                let options = EvalOptions {
+                    components: model.info().all_components(),
+                    cosine_weighted: true,
+                    precision,
+                };
+                let mut whole = vec![0.0f32; 3 * n];
+                evaluate_into(brdf.as_ref(), &dirs, &options, &mut whole, &cancel).unwrap();
+                for cuts in &cut_sets {
+                    let mut pieces = Vec::new();
+                    for w in cuts.windows(2) {
+                        let mut out = vec![MaybeUninit::<f32>::uninit(); 3 * (w[1] - w[0])];
+                        let written = evaluate_range_uninit(
+                            brdf.as_ref(),
+                            &dirs,
+                            &options,
+                            w[0]..w[1],
+                            &mut out,
+                            &cancel,
+                        )
+                        .unwrap();
+                        assert!(written.all_finite);
+                        // SAFETY: on `Ok` every element was written.
+                        pieces.extend(out.into_iter().map(|v| unsafe { v.assume_init() }));
+                    }
+                    assert_eq!(
+                        pieces.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        whole.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        "{} {precision:?} {cuts:?}",
+                        model.info().name
+                    );
+                }
+            }
+        }
+        let brdf = crate::models::MODELS[0]
+            .prepare(&Params::defaults(
+                crate::models::MODELS[0].info().parameters,
+            ))
+            .unwrap();
+        let options = EvalOptions {
+            components: crate::models::MODELS[0].info().all_components(),
+            cosine_weighted: false,
+            precision: Precision::Reference,
+        };
+        let mut out = vec![MaybeUninit::<f64>::uninit(); 6];
+        assert_eq!(
+            evaluate_range_uninit(
+                brdf.as_ref(),
+                &dirs,
+                &options,
+                n - 1..n + 1,
+                &mut out,
+                &cancel
+            ),
+            Err(EvalError::Range {
+                start: n - 1,
+                end: n + 1,
+                len: n
+            })
+        );
     }
 
     #[test]

@@ -26,7 +26,8 @@ pub mod special;
 pub use directions::{Directions, DirectionsInput, FieldError};
 pub use dtype::Dtype;
 pub use evaluate::{
-    eval_pair, evaluate, evaluate_into, evaluate_uninit, EvalError, EvalOptions, Precision, Written,
+    eval_pair, evaluate, evaluate_into, evaluate_range_uninit, evaluate_uninit, EvalError,
+    EvalOptions, Precision, Written,
 };
 pub use evaluate_request::{EvaluateJob, EvaluateRequest};
 pub use model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
