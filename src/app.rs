@@ -199,7 +199,10 @@ async fn observe(State(st): State<SharedState>, mut req: Request, next: Next) ->
     let status = resp.status().as_u16();
     let latency = start.elapsed().as_secs_f64();
     let bytes = resp.body().size_hint().exact().unwrap_or(0);
-    st.metrics.observe(route, status, latency, bytes);
+    // A streamed body counts its bytes as it hands them out (it may end early).
+    let streamed = resp.headers().contains_key("x-streamed");
+    st.metrics
+        .observe(route, status, latency, if streamed { 0 } else { bytes });
     resp.headers_mut().insert(REQUEST_ID, id.clone());
     tracing::info!(
         request_id = %id.to_str().unwrap_or(""),

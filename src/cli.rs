@@ -474,6 +474,8 @@ fn run_with_type(
         max_table_work: u64::MAX,
         max_fit_work: u64::MAX,
         memory_budget_bytes: u64::MAX / 2,
+        // The answer is collected whole for the file anyway.
+        stream_bytes: u64::MAX,
         deadline_ms: 30 * 24 * 3600 * 1000,
         max_concurrent: Some(1),
         ..Config::default()

@@ -34,6 +34,11 @@ pub const DEFAULT_SHUTDOWN_GRACE_MS: u64 = 30_000;
 /// until sent): 640 MiB, which with the process's own ~50 MB stays inside the deployment's
 /// 1 GiB limit.
 pub const DEFAULT_MEMORY_BUDGET_BYTES: u64 = 640 * 1024 * 1024;
+/// Default size from which `/v1/evaluate` answers are streamed in pieces instead of built
+/// whole: 32 MiB (about 330,000 pairs as f64 JSON), so that a handful of whole answers in
+/// flight stay a small part of the memory budget while small answers keep their exact
+/// `Content-Length` and `Server-Timing`.
+pub const DEFAULT_STREAM_BYTES: u64 = 32 * 1024 * 1024;
 /// 64 MiB: a few hundred default tables (a 128 × 128 DFG table in f16 is 64 KiB as `.npy`,
 /// about 0.5 MB as JSON).
 pub const DEFAULT_CACHE_BYTES: u64 = 64 * 1024 * 1024;
@@ -118,6 +123,12 @@ pub struct Config {
     /// A request whose answer alone would exceed it gets 422; one that does not fit now, 503.
     #[arg(long, env = "REFLECTANCE_MEMORY_BUDGET_BYTES", default_value_t = DEFAULT_MEMORY_BUDGET_BYTES)]
     pub memory_budget_bytes: u64,
+
+    /// `/v1/evaluate` answers estimated larger than this many bytes (JSON, `.npy`, raw; not
+    /// MERL) are streamed in pieces computed as the client reads, holding only the pieces in
+    /// flight of the memory budget, so they may be larger than the budget.
+    #[arg(long, env = "REFLECTANCE_STREAM_BYTES", default_value_t = DEFAULT_STREAM_BYTES)]
+    pub stream_bytes: u64,
 
     /// Bytes of `/v1/lut` and `/v1/albedo` answers kept in memory for repeated requests
     /// (least recently and least often used go first); 0 turns the cache off. Counted apart
@@ -205,6 +216,7 @@ impl Default for Config {
             write_timeout_ms: DEFAULT_IO_TIMEOUT_MS,
             max_header_bytes: DEFAULT_MAX_HEADER_BYTES,
             memory_budget_bytes: DEFAULT_MEMORY_BUDGET_BYTES,
+            stream_bytes: DEFAULT_STREAM_BYTES,
             cache_bytes: DEFAULT_CACHE_BYTES,
             shutdown_grace_ms: DEFAULT_SHUTDOWN_GRACE_MS,
             auth_tokens_file: None,

@@ -22,3 +22,4 @@ pub mod progress;
 pub mod routes;
 pub mod serve;
 pub mod state;
+pub mod stream;

@@ -41,6 +41,9 @@ pub struct Metrics {
     pub deadline_exceeded: AtomicU64,
     /// Jobs whose work was cancelled (deadline, client gone, shutdown).
     pub cancelled: AtomicU64,
+    /// Streamed answers that ended before their last byte (deadline, client gone, a failed
+    /// piece).
+    pub streams_aborted: AtomicU64,
     /// Evaluations running now.
     pub in_flight: AtomicI64,
 }
@@ -139,6 +142,11 @@ impl Metrics {
                 "reflectance_jobs_cancelled_total",
                 "Jobs whose work was stopped before it finished (deadline, client gone, shutdown).",
                 self.cancelled.load(Ordering::Relaxed),
+            ),
+            (
+                "reflectance_streams_aborted_total",
+                "Streamed answers ended before their last byte (deadline, client gone, a failed piece); their connections were closed.",
+                self.streams_aborted.load(Ordering::Relaxed),
             ),
         ];
         for (name, help, v) in counters {

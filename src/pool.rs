@@ -8,6 +8,7 @@ use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
+use std::time::Duration;
 use tokio::sync::OwnedSemaphorePermit;
 
 /// Why CPU work produced no answer.
@@ -99,6 +100,16 @@ pub enum Placement {
     Pool(Lane),
 }
 
+/// How a job on the pool takes its evaluation slot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SlotWait {
+    /// At once or never: a new request is shed with 503 + `Retry-After` (no queue).
+    Shed,
+    /// Waits for a free slot, within the job's time: the later pieces of a streamed answer,
+    /// whose request was admitted already (shedding them would break an answer half sent).
+    Queue,
+}
+
 /// Runs `work` where `placement` says. On the pool: takes an evaluation slot (or sheds with
 /// 503 + `Retry-After`), runs under the request deadline, and raises the cancel flag when the
 /// deadline passes so that the core stops. The slot is held until the work really stops,
@@ -113,13 +124,38 @@ where
     T: Send + 'static,
     F: FnOnce(&AtomicBool) -> Result<T, Failure> + Send + 'static,
 {
-    let lane = match placement {
-        Placement::Inline => {
-            return work(&AtomicBool::new(false)).map_err(|f| failure_problem(st, f));
+    match placement {
+        Placement::Inline => work(&AtomicBool::new(false)).map_err(|f| failure_problem(st, f)),
+        Placement::Pool(lane) => run_in(st, what, lane, SlotWait::Shed, st.deadline(), work).await,
+    }
+}
+
+/// [`run`] on the pool in `lane`, taking the slot as `slot` says, within `within` (the
+/// deadline, or what is left of it; waiting for a slot counts). Dropping the returned future
+/// (the client went away) raises the cancel flag.
+pub async fn run_in<T, F>(
+    st: &SharedState,
+    what: &'static str,
+    lane: Lane,
+    slot: SlotWait,
+    within: Duration,
+    work: F,
+) -> Result<T, Problem>
+where
+    T: Send + 'static,
+    F: FnOnce(&AtomicBool) -> Result<T, Failure> + Send + 'static,
+{
+    let deadline = tokio::time::Instant::now() + within;
+    let permit = match slot {
+        SlotWait::Shed => st.slots.clone().try_acquire_owned().ok(),
+        SlotWait::Queue => {
+            match tokio::time::timeout_at(deadline, st.slots.clone().acquire_owned()).await {
+                Err(_elapsed) => return Err(deadline_problem(st)),
+                Ok(permit) => permit.ok(),
+            }
         }
-        Placement::Pool(lane) => lane,
     };
-    let Ok(permit) = st.slots.clone().try_acquire_owned() else {
+    let Some(permit) = permit else {
         st.metrics.shed.fetch_add(1, Ordering::Relaxed);
         return Err(Problem::new(
             "overloaded",
@@ -153,7 +189,7 @@ where
         }
         out
     });
-    match tokio::time::timeout(st.deadline(), handle).await {
+    match tokio::time::timeout_at(deadline, handle).await {
         Err(_elapsed) => {
             cancel.store(true, Ordering::Relaxed);
             Err(deadline_problem(st))

@@ -5,7 +5,8 @@
 //! Order of work: parse (400/415/406/422, in the extractor), refuse too much work before
 //! anything is validated or allocated, validate everything else (one 422 listing every
 //! field), take an evaluation slot or shed (503), then evaluate and encode under the
-//! deadline (503 past it, with the core's work cancelled).
+//! deadline (503 past it, with the core's work cancelled). Answers larger than
+//! `--stream-bytes` (but MERL files) are streamed in pieces instead ([`super::evaluate_stream`]).
 
 use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, merl, npy, JsonValues, PodBytes, TableElement};
@@ -16,10 +17,12 @@ use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
+use axum::response::{IntoResponse, Response};
 use brdf::EvaluateRequest;
 use brdf::{Components, Directions, DirectionsInput, Dtype, EvalError, EvaluateJob};
 use serde::Serialize;
 use std::cell::Cell;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -38,16 +41,26 @@ pub async fn evaluate(
     TableRequest {
         format, body, data, ..
     }: TableRequest<EvaluateRequest>,
-) -> Result<Encoded, Problem> {
+) -> Result<Response, Problem> {
     if body.model == super::measured::MEASURED {
-        return super::measured::evaluate(&st, format, body, data).await;
+        return super::measured::evaluate(&st, format, body, data)
+            .await
+            .map(IntoResponse::into_response);
     }
     if data.is_some() {
         return Err(Problem::field("/model", brdf::measured::DATA_WITHOUT_MEASURED).timed(0.0));
     }
     admit_pairs(&st, body.pairs()).map_err(|p| p.timed(0.0))?;
-    let memory = pool::reserve_memory(&st, answer_bytes(&body, format), "/directions")
-        .map_err(|p| p.timed(0.0))?;
+    let per_pair = bytes_per_pair(&body, format);
+    let answer_bytes = body
+        .pairs()
+        .saturating_mul(per_pair)
+        .saturating_add(METADATA_BYTES);
+    if format != Format::Merl && answer_bytes > st.config.stream_bytes {
+        return super::evaluate_stream::evaluate(&st, format, body, per_pair).await;
+    }
+    let memory =
+        pool::reserve_memory(&st, answer_bytes, "/directions").map_err(|p| p.timed(0.0))?;
     let job = admit(format, body).map_err(|p| p.timed(0.0))?;
     let placement = if job.directions.len() <= INLINE_PAIRS {
         Placement::Inline
@@ -63,7 +76,7 @@ pub async fn evaluate(
     st.metrics
         .evaluations
         .fetch_add(encoded.values, Ordering::Relaxed);
-    Ok(encoded.holding(memory))
+    Ok(encoded.holding(memory).into_response())
 }
 
 /// The work limit of a table: direction pairs, before anything is validated or allocated.
@@ -79,9 +92,9 @@ pub(super) fn admit_pairs(st: &SharedState, pairs: u64) -> Result<(), Problem> {
         .with_errors(vec![FieldError::new("/directions", detail)]))
 }
 
-/// The most bytes the answer holds: the evaluated table and, for JSON, its text.
-fn answer_bytes(req: &EvaluateRequest, format: Format) -> u64 {
-    let values = req.pairs().saturating_mul(3);
+/// The most bytes the answer holds per direction pair: its three values in the table and,
+/// for JSON, their text.
+fn bytes_per_pair(req: &EvaluateRequest, format: Format) -> u64 {
     let element = req
         .dtype
         .as_deref()
@@ -92,15 +105,13 @@ fn answer_bytes(req: &EvaluateRequest, format: Format) -> u64 {
         Format::Merl => 16,
         _ => element,
     };
-    values
-        .saturating_mul(per_value)
-        .saturating_add(METADATA_BYTES)
+    3 * per_value
 }
 
 /// The core's validation and the format's own conditions, in one list (the work limit and
 /// the memory budget were checked before: nothing is validated or allocated for a refused
 /// request).
-fn admit(format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
+pub(super) fn admit(format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
     let mut errors = Vec::new();
     if format == Format::Merl {
         if !matches!(req.directions, DirectionsInput::Merl(_)) {
@@ -143,7 +154,7 @@ fn compute(job: EvaluateJob, format: Format, cancel: &AtomicBool) -> Result<Enco
     }
 }
 
-fn eval_error(e: EvalError) -> Failure {
+pub(super) fn eval_error(e: EvalError) -> Failure {
     match e {
         EvalError::Cancelled => Failure::Cancelled,
         EvalError::FastUnsupported => Failure::Problem(Problem::field(
@@ -156,21 +167,24 @@ fn eval_error(e: EvalError) -> Failure {
     }
 }
 
-/// Evaluates into a fresh buffer with `pre` leading elements left for a preamble. The table
-/// is written into the buffer's spare capacity (no zeroing pass first), and its values are
-/// checked for finiteness as the driver stores them.
-fn eval_buffer<E: TableElement>(
+/// Evaluates the pairs `pairs` (all of them for a whole answer, a piece of a streamed one)
+/// into a fresh buffer with `pre` leading elements left for a preamble. The table is written
+/// into the buffer's spare capacity (no zeroing pass first), and its values are checked for
+/// finiteness as the driver stores them.
+pub(super) fn eval_buffer<E: TableElement>(
     job: &EvaluateJob,
+    pairs: Range<usize>,
     pre: usize,
     cancel: &AtomicBool,
 ) -> Result<Vec<E>, Failure> {
-    let n = 3 * job.directions.len();
+    let n = 3 * pairs.len();
     let mut buf = Vec::with_capacity(pre + n);
     buf.resize(pre, E::default());
-    let written = brdf::evaluate_uninit(
+    let written = brdf::evaluate_range_uninit(
         job.brdf.as_ref(),
         &job.directions,
         &job.options,
+        pairs,
         &mut buf.spare_capacity_mut()[..n],
         cancel,
     )
@@ -194,7 +208,7 @@ impl Serialize for ParamsJson<'_> {
 }
 
 /// The resolved parameters as a `Value`, for the log line of a refused table.
-fn params_json(job: &EvaluateJob) -> serde_json::Value {
+pub(super) fn params_json(job: &EvaluateJob) -> serde_json::Value {
     serde_json::Value::Object(
         job.params
             .iter()
@@ -208,7 +222,7 @@ fn params_json(job: &EvaluateJob) -> serde_json::Value {
     )
 }
 
-fn table_shape(job: &EvaluateJob) -> Vec<usize> {
+pub(super) fn table_shape(job: &EvaluateJob) -> Vec<usize> {
     let mut shape = job.directions.shape();
     shape.push(3);
     shape
@@ -223,7 +237,7 @@ fn is_merl(job: &EvaluateJob) -> bool {
 }
 
 /// Headers every binary answer carries (JSON carries the same in its body).
-fn describe(job: &EvaluateJob, dtype: &str) -> Vec<(&'static str, String)> {
+pub(super) fn describe(job: &EvaluateJob, dtype: &str) -> Vec<(&'static str, String)> {
     let mut h = vec![
         ("x-model", job.model.to_string()),
         ("x-precision", job.options.precision.name().to_string()),
@@ -254,7 +268,7 @@ fn binary_answer<E: TableElement>(
     };
     let pre = preamble.len() / std::mem::size_of::<E>();
     let t0 = Instant::now();
-    let mut buf = eval_buffer::<E>(&job, pre, cancel)?;
+    let mut buf = eval_buffer::<E>(&job, 0..job.directions.len(), pre, cancel)?;
     let eval_ms = ms_since(t0);
     let t1 = Instant::now();
     npy::write_preamble(&mut buf, &preamble);
@@ -279,7 +293,7 @@ fn binary_answer<E: TableElement>(
 
 fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure> {
     let t0 = Instant::now();
-    let buf = eval_buffer::<f64>(&job, 0, cancel)?;
+    let buf = eval_buffer::<f64>(&job, 0..job.directions.len(), 0, cancel)?;
     let eval_ms = ms_since(t0);
     let t1 = Instant::now();
     let bytes = merl::encode(&buf);
@@ -299,11 +313,12 @@ fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure
     })
 }
 
+/// The JSON answer's `timing`: `encode_ms` is an [`EncodeClock`] in a whole answer, the sum
+/// over the pieces in a streamed one.
 #[derive(Serialize)]
-struct Timing<'a> {
-    eval_ms: f64,
-    #[serde(serialize_with = "encode_elapsed")]
-    encode_ms: &'a EncodeClock,
+pub(super) struct Timing<T: Serialize> {
+    pub eval_ms: f64,
+    pub encode_ms: T,
 }
 
 /// Measures the encoding time at the moment it is written, after `values`.
@@ -312,14 +327,17 @@ struct EncodeClock {
     measured: Cell<f64>,
 }
 
-fn encode_elapsed<S: serde::Serializer>(c: &&EncodeClock, s: S) -> Result<S::Ok, S::Error> {
-    let v = ms_since(c.start);
-    c.measured.set(v);
-    s.serialize_f64(v)
+impl Serialize for EncodeClock {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let v = ms_since(self.start);
+        self.measured.set(v);
+        s.serialize_f64(v)
+    }
 }
 
+/// Everything of a JSON answer before `values`.
 #[derive(Serialize)]
-struct JsonAnswer<'a, V: Serialize> {
+pub(super) struct JsonMeta<'a> {
     model: &'a str,
     precision: &'a str,
     components: Vec<&'static str>,
@@ -332,8 +350,33 @@ struct JsonAnswer<'a, V: Serialize> {
     shape: Vec<usize>,
     channels: [&'a str; 3],
     dtype: &'a str,
+}
+
+impl JsonMeta<'_> {
+    pub(super) fn of(job: &EvaluateJob, dtype: Dtype) -> JsonMeta<'_> {
+        JsonMeta {
+            model: job.model,
+            precision: job.options.precision.name(),
+            components: component_names(job.components),
+            cosine_weighted: job.options.cosine_weighted,
+            reciprocal: job.brdf.reciprocal(),
+            params: ParamsJson(&job.params),
+            directions: job.kind,
+            sampling: is_merl(job).then_some("bin_lower_edge"),
+            shape: table_shape(job),
+            channels: ["r", "g", "b"],
+            dtype: dtype.name(),
+        }
+    }
+}
+
+/// The JSON answer: the metadata, then `values`, then `timing` (measured up to the end).
+#[derive(Serialize)]
+struct JsonAnswer<'a, V: Serialize> {
+    #[serde(flatten)]
+    meta: JsonMeta<'a>,
     values: V,
-    timing: Timing<'a>,
+    timing: Timing<&'a EncodeClock>,
 }
 
 fn json_answer<E>(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure>
@@ -342,24 +385,14 @@ where
     for<'a> JsonValues<'a, E>: Serialize,
 {
     let t0 = Instant::now();
-    let buf = eval_buffer::<E>(&job, 0, cancel)?;
+    let buf = eval_buffer::<E>(&job, 0..job.directions.len(), 0, cancel)?;
     let eval_ms = ms_since(t0);
     let clock = EncodeClock {
         start: Instant::now(),
         measured: Cell::new(0.0),
     };
     let answer = JsonAnswer {
-        model: job.model,
-        precision: job.options.precision.name(),
-        components: component_names(job.components),
-        cosine_weighted: job.options.cosine_weighted,
-        reciprocal: job.brdf.reciprocal(),
-        params: ParamsJson(&job.params),
-        directions: job.kind,
-        sampling: is_merl(&job).then_some("bin_lower_edge"),
-        shape: table_shape(&job),
-        channels: ["r", "g", "b"],
-        dtype: E::DTYPE.name(),
+        meta: JsonMeta::of(&job, E::DTYPE),
         values: JsonValues(&buf),
         timing: Timing {
             eval_ms,

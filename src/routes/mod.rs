@@ -2,6 +2,7 @@
 
 pub mod albedo;
 pub mod evaluate;
+pub mod evaluate_stream;
 pub mod fit;
 pub mod lut;
 pub mod measured;
