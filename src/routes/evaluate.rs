@@ -95,11 +95,13 @@ pub(super) fn admit_pairs(st: &SharedState, pairs: u64) -> Result<(), Problem> {
 /// The most bytes the answer holds per direction pair: its three values in the table and,
 /// for JSON, their text.
 fn bytes_per_pair(req: &EvaluateRequest, format: Format) -> u64 {
+    // Without a `dtype`: JSON writes f64, the binary formats f32.
+    let default = if format == Format::Json { 8 } else { 4 };
     let element = req
         .dtype
         .as_deref()
         .and_then(Dtype::parse)
-        .map_or(8, |d| d.size() as u64);
+        .map_or(default, |d| d.size() as u64);
     let per_value = match format {
         Format::Json => element + JSON_BYTES_PER_NUMBER,
         Format::Merl => 16,
