@@ -65,9 +65,14 @@ spec:
             - name: REFLECTANCE_SHUTDOWN_GRACE_MS
               value: "30000"
             # The answers in flight hold at most this much; with the process's own ~50 MB the
-            # pod stays under its memory limit below.
+            # pod stays under its memory limit below. Answers over REFLECTANCE_STREAM_BYTES are
+            # streamed and hold only their pieces in flight (~12 MB each) of it, so no answer
+            # size and no client that never reads can take the pod past the limit.
             - name: REFLECTANCE_MEMORY_BUDGET_BYTES
               value: "671088640"
+            # /v1/evaluate answers larger than this (JSON, .npy, raw) are streamed in pieces.
+            - name: REFLECTANCE_STREAM_BYTES
+              value: "33554432"
             # Repeated /v1/lut and /v1/albedo answers are kept in this many bytes per pod.
             - name: REFLECTANCE_CACHE_BYTES
               value: "67108864"
