@@ -76,6 +76,7 @@ async fn serve(mut config: Config) -> ExitCode {
         max_concurrent = config.concurrency(),
         max_connections = config.max_connections,
         memory_budget_bytes = config.memory_budget_bytes,
+        stream_bytes = config.stream_bytes,
         auth = !config.auth_tokens.is_empty(),
         models = brdf::models::MODELS.len(),
         "listening on http://{bound}"

@@ -331,3 +331,31 @@ fn json_tail(totals: &Totals) -> Result<Bytes, Problem> {
     out.push(b'}');
     Ok(Bytes::from(out))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pieces are whole work units of the core, at most an eighth of the threshold where
+    /// a unit fits in it, and never more than the cap.
+    #[test]
+    fn pieces_are_whole_units_under_the_threshold() {
+        for (stream_bytes, per_pair) in [
+            (100_000, 99),
+            (32 << 20, 99),
+            (32 << 20, 12),
+            (32 << 20, 48),
+            (1, 6),
+            (u64::MAX, 6),
+        ] {
+            let n = piece_pairs(stream_bytes, per_pair);
+            assert_eq!(n % CHUNK, 0, "{stream_bytes} {per_pair}: {n}");
+            assert!((CHUNK..=MAX_PIECE_PAIRS).contains(&n), "{n}");
+            if n > CHUNK {
+                assert!(n as u64 * per_pair <= stream_bytes / PIECES_PER_THRESHOLD);
+            }
+        }
+        // The default threshold: 40,960 pairs of f64 JSON (99 bytes a pair at most).
+        assert_eq!(piece_pairs(32 << 20, 99), 40_960);
+    }
+}
