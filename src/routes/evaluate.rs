@@ -156,7 +156,7 @@ fn compute(job: EvaluateJob, format: Format, cancel: &AtomicBool) -> Result<Enco
     }
 }
 
-pub(super) fn eval_error(e: EvalError) -> Failure {
+fn eval_error(e: EvalError) -> Failure {
     match e {
         EvalError::Cancelled => Failure::Cancelled,
         EvalError::FastUnsupported => Failure::Problem(Problem::field(
@@ -210,7 +210,7 @@ impl Serialize for ParamsJson<'_> {
 }
 
 /// The resolved parameters as a `Value`, for the log line of a refused table.
-pub(super) fn params_json(job: &EvaluateJob) -> serde_json::Value {
+fn params_json(job: &EvaluateJob) -> serde_json::Value {
     serde_json::Value::Object(
         job.params
             .iter()
