@@ -15,7 +15,7 @@ use crate::microfacet::Distribution;
 use glam::DVec3;
 use serde::Serialize;
 use std::collections::HashMap;
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -128,6 +128,11 @@ pub enum Lobe<'a> {
     Diffuse,
     /// f ∝ D(h) of this distribution: integrate over h through D's inverse CDF.
     Microfacet(&'a dyn Distribution),
+    /// [`Lobe::Microfacet`] with the V-cavity shadowing of Cook–Torrance, whose min() puts
+    /// kinks on every ring of h: each ring's arc is cut at them
+    /// ([`crate::microfacet::shadowing::v_cavity_kinks`]), so that the azimuth rule sees a
+    /// smooth integrand on every piece.
+    VCavity(&'a dyn Distribution),
     /// A lobe about an axis, falling to 1/e of its peak at the polar angle `width` (radians)
     /// from it; heavy tails are fine (the radial panels are graded geometrically).
     Peaked { axis: LobeAxis, width: f64 },
@@ -144,6 +149,7 @@ impl std::fmt::Debug for Lobe<'_> {
         match self {
             Lobe::Diffuse => write!(f, "Diffuse"),
             Lobe::Microfacet(_) => write!(f, "Microfacet"),
+            Lobe::VCavity(_) => write!(f, "VCavity"),
             Lobe::Peaked { axis, width } => write!(f, "Peaked({axis:?}, {width})"),
             Lobe::Slopes { width_x, width_y } => write!(f, "Slopes({width_x}, {width_y})"),
         }
@@ -155,7 +161,7 @@ impl Lobe<'_> {
     pub fn same_as(&self, other: &Lobe<'_>) -> bool {
         match (self, other) {
             (Lobe::Diffuse, Lobe::Diffuse) => true,
-            (Lobe::Microfacet(a), Lobe::Microfacet(b)) => {
+            (Lobe::Microfacet(a), Lobe::Microfacet(b)) | (Lobe::VCavity(a), Lobe::VCavity(b)) => {
                 std::ptr::addr_eq(*a as *const dyn Distribution, *b as *const dyn Distribution)
             }
             (Lobe::Peaked { axis: a, width: w }, Lobe::Peaked { axis: b, width: v }) => {
@@ -289,13 +295,19 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
         }
         Radial::InverseCdf(d) => {
             let area = d.projected_area();
-            let [u_partial, u_end] = *memo
-                .cdf_edges
-                .get_or_insert_with(|| [cdf_at(d, partial), cdf_at(d, end)]);
-            // Breakpoints: the horizon transitions, and a geometric grading of the tail in
-            // 1 − u (factors of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the
-            // lobe, where grazing light enters, in a sliver of u next to 1.
-            let mut edges = vec![0.0, u_partial, u_end];
+            let kinks = &memo.kink_edges;
+            let cdf_edges = memo.cdf_edges.get_or_insert_with(|| {
+                let mut e = vec![cdf_at(d, partial), cdf_at(d, end)];
+                e.extend(kinks.iter().map(|&theta| cdf_at(d, theta)));
+                e
+            });
+            let u_end = cdf_edges[1];
+            // Breakpoints: the horizon transitions, the rings where an azimuth kink enters
+            // (`RingMemo::kink_edges`), and a geometric grading of the tail in 1 − u (factors
+            // of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the lobe, where
+            // grazing light enters, in a sliver of u next to 1.
+            let mut edges = vec![0.0];
+            edges.extend(cdf_edges.iter().copied().filter(|&e| e <= u_end));
             let mut tail = 0.125;
             while tail >= 1e-9 {
                 if 1.0 - tail < u_end {
@@ -453,7 +465,7 @@ fn layout<'a>(lobe: &Lobe<'a>, u: DVec3) -> Option<(Space, Radial<'a>)> {
             },
         ),
         Lobe::Diffuse => (Space::Direct { axis: DVec3::Z }, Radial::CosSquared),
-        Lobe::Microfacet(d) => (Space::Half, Radial::InverseCdf(d)),
+        Lobe::Microfacet(d) | Lobe::VCavity(d) => (Space::Half, Radial::InverseCdf(d)),
         Lobe::Peaked { axis, width } => match axis {
             LobeAxis::Mirror => (
                 Space::Direct {
@@ -570,6 +582,12 @@ where
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
             let mut arc_sin_cos = vec![(0.0, 0.0); rule.azimuthal];
+            let mut arc_pieces = [(0.0, 0.0, 0usize); 4];
+            let v_cavity = matches!(lobe, Lobe::VCavity(_));
+            if v_cavity && symmetric && !memo.kinks_found {
+                memo.kink_edges = v_cavity_ring_edges(u, end);
+                memo.kinks_found = true;
+            }
             let rings = memo.rings(radial, rule.radial, partial, end);
             placed = rings.len();
             for ring in rings.iter() {
@@ -586,6 +604,27 @@ where
                     continue;
                 };
                 let ring_weight = ring.weight * symmetry_factor;
+                if v_cavity && symmetric {
+                    let pieces = kinked_arc(ring, u, start, len, rule.azimuthal, &mut arc_pieces);
+                    if pieces > 1 {
+                        for &(a, b, k) in &arc_pieces[..pieces] {
+                            for (phi, w) in GaussLegendre::get(k).on(a, b) {
+                                let (sp, cp) = sin_cos(phi);
+                                let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
+                                let u_dot_h = u.dot(h);
+                                if u_dot_h <= 0.0 {
+                                    continue;
+                                }
+                                let v = h * (2.0 * u_dot_h) - u;
+                                if v.z <= 0.0 {
+                                    continue;
+                                }
+                                visit(v, w * v.z * 4.0 * u_dot_h * ring_weight);
+                            }
+                        }
+                        continue;
+                    }
+                }
                 // A whole half circle (the common case near the normal) reuses the rule's
                 // cached sines and cosines; an arc's are computed for all its nodes in one
                 // loop, apart from the visits, so that it vectorises.
@@ -615,6 +654,129 @@ where
         }
     }
     Some(placed)
+}
+
+/// The polar angles θh in (0, `end`) where a V-cavity kink
+/// ([`crate::microfacet::shadowing::v_cavity_kinks`]) reaches φ = 0 or φ = π on its ring of h
+/// (u in the x–z plane, u·h = cos(θh ∓ θu) there), i.e. enters or leaves the ring: the roots
+/// of c_k(θh) − cos(θh ∓ θu), bracketed on a scan of 128 steps and bisected. Poles of c_k
+/// (4 cos²θh = 1) change sign too and are told apart by the size of the residual.
+fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    if u.x <= 1e-9 || end <= 0.0 {
+        return out;
+    }
+    let theta_u = u.x.atan2(u.z);
+    for k in 0..3 {
+        for sign in [-1.0, 1.0] {
+            let g = |theta: f64| {
+                crate::microfacet::shadowing::v_cavity_kinks(theta.cos(), u.z)[k]
+                    - (theta + sign * theta_u).cos()
+            };
+            const STEPS: usize = 128;
+            let at = |i: usize| end * (i as f64 + 0.5) / (STEPS as f64 + 1.0);
+            let mut prev = (at(0), g(at(0)));
+            for i in 1..=STEPS {
+                let x = at(i);
+                let gx = g(x);
+                if prev.1.is_finite() && gx.is_finite() && prev.1.signum() != gx.signum() {
+                    let (mut lo, mut hi, glo) = (prev.0, x, prev.1);
+                    for _ in 0..60 {
+                        let mid = 0.5 * (lo + hi);
+                        if g(mid).signum() == glo.signum() {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    let root = 0.5 * (lo + hi);
+                    if g(root).abs() < 1e-6 {
+                        out.push(root);
+                    }
+                }
+                prev = (x, gx);
+            }
+        }
+    }
+    // At 45° the kinks trade places (`v_cavity_kinks`): the arc's pieces change there too.
+    if FRAC_PI_4 < end {
+        out.push(FRAC_PI_4);
+    }
+    out.sort_by(|a, b| a.total_cmp(b));
+    out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    out.truncate(MAX_KINK_EDGES);
+    out
+}
+
+/// The most kink edges a radial rule takes ([`v_cavity_ring_edges`]; [`max_rings`] counts
+/// them).
+const MAX_KINK_EDGES: usize = 4;
+
+/// The arc [start, start + len] ⊂ [0, π] of a ring of h (symmetric case: u in the x–z
+/// plane), cut at the V-cavity kinks that fall inside it, as up to four pieces (from, to,
+/// nodes) written into `pieces`; returns how many. The ring's `nodes` are shared out in
+/// proportion to the pieces' lengths (at least one each, largest remainders first), so the
+/// ring visits exactly as many nodes as an uncut one and every bound on a rule's work holds.
+/// Returns 1 (not cut) when there is no kink inside or fewer nodes than pieces.
+fn kinked_arc(
+    ring: &Ring,
+    u: DVec3,
+    start: f64,
+    len: f64,
+    nodes: usize,
+    pieces: &mut [(f64, f64, usize); 4],
+) -> usize {
+    // On the ring u·h = sin θh u_x cos φ + cos θh u_z.
+    let slope = ring.sin * u.x;
+    if slope <= 1e-12 || len <= 0.0 {
+        return 1;
+    }
+    let end = start + len;
+    let mut cuts = [0.0f64; 3];
+    let mut count = 0;
+    for c in crate::microfacet::shadowing::v_cavity_kinks(ring.cos, u.z) {
+        let cos_phi = (c - ring.cos * u.z) / slope;
+        if c > 0.0 && cos_phi.abs() < 1.0 {
+            let phi = cos_phi.acos();
+            // Cuts within 1e-9 of an end or of each other would make pieces of no width.
+            if phi > start + 1e-9 && phi < end - 1e-9 {
+                cuts[count] = phi;
+                count += 1;
+            }
+        }
+    }
+    let cuts = &mut cuts[..count];
+    cuts.sort_by(|a, b| a.total_cmp(b));
+    let mut edges = [start; 5];
+    let mut n_edges = 1;
+    for &c in cuts.iter() {
+        if c > edges[n_edges - 1] + 1e-9 {
+            edges[n_edges] = c;
+            n_edges += 1;
+        }
+    }
+    edges[n_edges] = end;
+    let n_pieces = n_edges;
+    if n_pieces < 2 || nodes < n_pieces {
+        return 1;
+    }
+    // Shares: one each, the rest by length (largest remainder).
+    let spare = (nodes - n_pieces) as f64;
+    let mut given = 0;
+    let mut remainders = [(0.0f64, 0usize); 4];
+    for k in 0..n_pieces {
+        let share = spare * (edges[k + 1] - edges[k]) / len;
+        let whole = share.floor() as usize;
+        pieces[k] = (edges[k], edges[k + 1], 1 + whole);
+        given += 1 + whole;
+        remainders[k] = (share - whole as f64, k);
+    }
+    let remainders = &mut remainders[..n_pieces];
+    remainders.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for &(_, k) in remainders.iter().take(nodes - given) {
+        pieces[k].2 += 1;
+    }
+    n_pieces
 }
 
 /// (sin x, cos x) for |x| ≤ 4π (the azimuths of the rules), within about 1 ulp: x is reduced
@@ -755,7 +917,13 @@ where
 /// with a new one.
 #[derive(Clone, Debug, Default)]
 pub struct RingMemo {
-    cdf_edges: Option<[f64; 2]>,
+    cdf_edges: Option<Vec<f64>>,
+    /// Polar angles of h where a kink of the integrand's azimuth enters or leaves a ring's arc
+    /// (V-cavity, [`v_cavity_ring_edges`]): the ring integral has an algebraic singularity
+    /// there, so each is a panel edge of the radial rule.
+    kink_edges: Vec<f64>,
+    /// Whether `kink_edges` has been set for this lobe and direction.
+    kinks_found: bool,
     /// The rings placed so far, by radial node count (a rule and its azimuthal check share
     /// them).
     rings: Vec<(usize, Arc<Vec<Ring>>)>,
@@ -775,11 +943,13 @@ impl RingMemo {
 
 /// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the
 /// lobes tables integrate ([`Lobe::Microfacet`], [`Lobe::Diffuse`]) and graded ones: an
-/// inverse-CDF rule has at most 11 panels (0, two horizon edges, 9 tail edges), each with
-/// its share of the nodes rounded up or its floor (n/8 with 3 or more panels, n/4 with 2);
-/// a graded rule at most [`MAX_PANELS`] panels of at least 2 nodes.
+/// inverse-CDF rule has at most 15 panels (0, two horizon edges, [`MAX_KINK_EDGES`] kink
+/// edges, 9 tail edges), each with its share of the nodes rounded up or its floor (n/8 with 3
+/// or more panels, n/4 with 2); a graded rule at most [`MAX_PANELS`] panels of at least 2
+/// nodes.
 pub fn max_rings(radial: usize) -> usize {
-    let inverse_cdf = radial + 11 + (11 * radial).div_ceil(8);
+    const PANELS: usize = 11 + MAX_KINK_EDGES;
+    let inverse_cdf = radial + PANELS + (PANELS * radial).div_ceil(8);
     let graded = (radial + 33).max(66);
     inverse_cdf.max(graded)
 }
@@ -787,7 +957,7 @@ pub fn max_rings(radial: usize) -> usize {
 /// The slope rule of [`Lobe::Slopes`] has rays, not rings ([`rule_nodes`]).
 pub const NO_RINGS: usize = usize::MAX;
 
-/// The most panels of an outer rule (a graded one; an inverse-CDF rule has at most 11).
+/// The most panels of an outer rule (a graded one; an inverse-CDF rule has at most 15).
 pub const MAX_PANELS: usize = 33;
 
 /// cos 30°: the fixed direction's polar angle up to which [`Lobe::Slopes`] uses the stretched
@@ -1080,6 +1250,116 @@ mod tests {
             worst = worst.max((s - s0).abs()).max((c - c0).abs());
         }
         assert!(worst < 4e-16, "{worst:e}");
+    }
+
+    /// The V-cavity G on a ring of h, the partner being u mirrored about h (the term the
+    /// DFG integrand holds), and which of its three forms is active (1, the u term, the
+    /// partner's term).
+    fn v_cavity_on_ring(u: DVec3, theta_h: f64, phi: f64) -> (f64, usize) {
+        let h = DVec3::new(
+            theta_h.sin() * phi.cos(),
+            theta_h.sin() * phi.sin(),
+            theta_h.cos(),
+        );
+        let c = u.dot(h);
+        let l_z = 2.0 * c * h.z - u.z;
+        let terms = [1.0, 2.0 * h.z * u.z / c, 2.0 * h.z * l_z / c];
+        let mut k = 0;
+        for j in 1..3 {
+            if terms[j] < terms[k] {
+                k = j;
+            }
+        }
+        (terms[k], k)
+    }
+
+    /// The cuts of a ring's arc are where G's active form changes (checked on both sides of
+    /// every cut, by evaluating G itself), every change inside the arc is cut, and the pieces
+    /// share out exactly the ring's nodes.
+    #[test]
+    fn v_cavity_arcs_are_cut_at_the_kinks() {
+        let mut cut_seen = 0;
+        for theta_u in [0.2, 0.7, 1.2, 1.5] {
+            let u = DVec3::new(f64::sin(theta_u), 0.0, f64::cos(theta_u));
+            for theta_h in [0.05, 0.3, 0.6, 0.9, 1.1, 1.3] {
+                let ring = Ring {
+                    cos: f64::cos(theta_h),
+                    sin: f64::sin(theta_h),
+                    weight: 1.0,
+                };
+                let cos2 = ring.cos * ring.cos - ring.sin * ring.sin;
+                let s2 = 2.0 * ring.cos * ring.sin;
+                let Some((start, len)) = arc(u.z * cos2, s2 * u.x, 0.0, true) else {
+                    continue;
+                };
+                for nodes in [4, 7, 16] {
+                    let mut pieces = [(0.0, 0.0, 0usize); 4];
+                    let n = kinked_arc(&ring, u, start, len, nodes, &mut pieces);
+                    let pieces = if n > 1 {
+                        &pieces[..n]
+                    } else {
+                        &[(start, start + len, nodes)][..]
+                    };
+                    assert_eq!(pieces.iter().map(|p| p.2).sum::<usize>(), nodes);
+                    assert!((pieces[0].0 - start).abs() < 1e-15);
+                    assert!((pieces[pieces.len() - 1].1 - (start + len)).abs() < 1e-12);
+                    // Inside each piece G keeps one form (sampled finely); at each cut it
+                    // changes form or value slope (here: the form).
+                    for &(a, b, k) in pieces {
+                        assert!(k >= 1 && b > a);
+                        let forms: Vec<usize> = (1..200)
+                            .map(|i| v_cavity_on_ring(u, theta_h, a + (b - a) * i as f64 / 200.0).1)
+                            .collect();
+                        assert!(
+                            forms.windows(2).all(|w| w[0] == w[1]),
+                            "θu {theta_u} θh {theta_h}: G changes form inside [{a}, {b}]"
+                        );
+                    }
+                    if n > 1 {
+                        cut_seen += 1;
+                        for w in pieces.windows(2) {
+                            let cut = w[0].1;
+                            let before = v_cavity_on_ring(u, theta_h, cut - 1e-7).1;
+                            let after = v_cavity_on_ring(u, theta_h, cut + 1e-7).1;
+                            assert_ne!(before, after, "θu {theta_u} θh {theta_h}: cut at {cut}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(cut_seen > 10, "{cut_seen}");
+    }
+
+    /// The rings where a kink enters or leaves the arc: on either side of each edge the
+    /// number of form changes inside the ring's arc differs.
+    #[test]
+    fn v_cavity_ring_edges_are_where_kinks_enter() {
+        let changes = |u: DVec3, theta_h: f64| {
+            let (c, s) = (theta_h.cos(), theta_h.sin());
+            let Some((start, len)) = arc(u.z * (c * c - s * s), 2.0 * c * s * u.x, 0.0, true)
+            else {
+                return 0;
+            };
+            let forms: Vec<usize> = (1..4000)
+                .map(|i| v_cavity_on_ring(u, theta_h, start + len * i as f64 / 4000.0).1)
+                .collect();
+            forms.windows(2).filter(|w| w[0] != w[1]).count()
+        };
+        let mut edges_seen = 0;
+        for theta_u in [0.3, 0.8, 1.2, 1.45] {
+            let u = DVec3::new(f64::sin(theta_u), 0.0, f64::cos(theta_u));
+            let (_, end) = horizon_edges(Space::Half, u);
+            // π/4 is an edge by construction (the kinks trade places there).
+            for edge in v_cavity_ring_edges(u, end)
+                .into_iter()
+                .filter(|e| *e != FRAC_PI_4)
+            {
+                edges_seen += 1;
+                let (below, above) = (changes(u, edge - 1e-4), changes(u, edge + 1e-4));
+                assert_ne!(below, above, "θu {theta_u}: edge {edge}");
+            }
+        }
+        assert!(edges_seen >= 4, "{edges_seen}");
     }
 
     #[test]

@@ -753,9 +753,9 @@ fn max_cost_weights_evaluations_by_the_model() {
     let mut ct = base(LutKind::Dfg, "cook_torrance");
     ct.size = Some(vec![4, 3]);
     ct.accuracy = nodes(Rule::new(16, 8));
-    // The ring bound max(n + 11 + ⌈11n/8⌉, n + 33, 66): 66 rings for n = 16, 87 for n = 32;
-    // 12 texels × (66·8 + 87·8 + 66·16) evaluations.
-    let count = 12.0 * (66.0 * 8.0 + 87.0 * 8.0 + 66.0 * 16.0);
+    // The ring bound max(n + 15 + ⌈15n/8⌉, n + 33, 66): 66 rings for n = 16, 107 for n = 32;
+    // 12 texels × (66·8 + 107·8 + 66·16) evaluations.
+    let count = 12.0 * (66.0 * 8.0 + 107.0 * 8.0 + 66.0 * 16.0);
     assert_eq!(ct.validate().expect("valid").max_cost(), count);
     let mut sgd = ct.clone();
     sgd.model = "bagher_sgd".into();

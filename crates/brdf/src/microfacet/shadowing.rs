@@ -10,6 +10,24 @@ pub fn v_cavity(wi: DVec3, wo: DVec3, hv: &HalfVector) -> f64 {
     (2.0 * hv.h.z * wi.z.min(wo.z) / hv.cos_theta_d).min(1.0)
 }
 
+/// For a half vector at polar angle θh and a fixed direction u whose partner is its mirror
+/// about h (so cos θd = u·h = c and the partner's cos θ is 2c cos θh − u_z): the values of c at
+/// which [`v_cavity`]'s G changes its active term, where the integrand over h has a kink.
+/// Candidates are where the two cosines are equal (c = u_z/cos θh) and where each term
+/// reaches 1 (2 cos θh u_z/c = 1; 2 cos θh (2c cos θh − u_z)/c = 1); the first is a kink
+/// only where the terms are below 1 there (θh > 45°), the other two only where their cosine
+/// is the smaller one (θh < 45°). NaN where there is none.
+#[inline]
+pub fn v_cavity_kinks(cos_theta_h: f64, u_z: f64) -> [f64; 3] {
+    let two_cos2 = 2.0 * cos_theta_h * cos_theta_h;
+    let two_cos_u = 2.0 * cos_theta_h * u_z;
+    if two_cos2 < 1.0 {
+        [u_z / cos_theta_h, f64::NAN, f64::NAN]
+    } else {
+        [f64::NAN, two_cos_u, two_cos_u / (2.0 * two_cos2 - 1.0)]
+    }
+}
+
 /// Height-correlated Smith G2 = 1/(1 + Λ(wi) + Λ(wo)). The two Λ are summed first so that
 /// swapping wi and wo gives the same bits (reciprocity).
 #[inline]

@@ -251,12 +251,17 @@ impl Brdf for Prepared {
         component: Component,
         _channel: usize,
     ) -> crate::quadrature::Lobe<'_> {
-        match (component, self.dist) {
-            (Component::Specular, Dist::Beckmann) => {
-                crate::quadrature::Lobe::Microfacet(&self.beckmann)
-            }
-            (Component::Specular, Dist::Ggx) => crate::quadrature::Lobe::Microfacet(&self.ggx),
-            _ => crate::quadrature::Lobe::Diffuse,
+        use crate::quadrature::Lobe;
+        if component != Component::Specular {
+            return Lobe::Diffuse;
+        }
+        let d: &dyn crate::microfacet::Distribution = match self.dist {
+            Dist::Beckmann => &self.beckmann,
+            Dist::Ggx => &self.ggx,
+        };
+        match self.geom {
+            Geom::VCavity => Lobe::VCavity(d),
+            Geom::Smith | Geom::SmithSeparable => Lobe::Microfacet(d),
         }
     }
 
