@@ -714,9 +714,9 @@ const MAX_KINK_EDGES: usize = 4;
 
 /// The arc [start, start + len] ⊂ [0, π] of a ring of h (symmetric case: u in the x–z
 /// plane), cut at the V-cavity kinks that fall inside it, as up to four pieces (from, to,
-/// nodes) written into `pieces`; returns how many. The ring's `nodes` are shared out in
-/// proportion to the pieces' lengths (at least one each, largest remainders first), so the
-/// ring visits exactly as many nodes as an uncut one and every bound on a rule's work holds.
+/// nodes) written into `pieces`; returns how many. The ring's `nodes` are shared out: a
+/// floor of nodes/(2·pieces) each (at least one), the rest in proportion to the pieces'
+/// lengths (largest remainders first), so the ring visits exactly as many nodes as an uncut one and every bound on a rule's work holds.
 /// Returns 1 (not cut) when there is no kink inside or fewer nodes than pieces.
 fn kinked_arc(
     ring: &Ring,
@@ -760,15 +760,18 @@ fn kinked_arc(
     if n_pieces < 2 || nodes < n_pieces {
         return 1;
     }
-    // Shares: one each, the rest by length (largest remainder).
-    let spare = (nodes - n_pieces) as f64;
+    // Shares: a floor each that grows with the ring's nodes (a thin piece next to the horizon
+    // can hold all of G's fall, and the azimuthal check must refine it too), the rest by
+    // length (largest remainder).
+    let floor = (nodes / (2 * n_pieces)).max(1);
+    let spare = (nodes - floor * n_pieces) as f64;
     let mut given = 0;
     let mut remainders = [(0.0f64, 0usize); 4];
     for k in 0..n_pieces {
         let share = spare * (edges[k + 1] - edges[k]) / len;
         let whole = share.floor() as usize;
-        pieces[k] = (edges[k], edges[k + 1], 1 + whole);
-        given += 1 + whole;
+        pieces[k] = (edges[k], edges[k + 1], floor + whole);
+        given += floor + whole;
         remainders[k] = (share - whole as f64, k);
     }
     let remainders = &mut remainders[..n_pieces];
