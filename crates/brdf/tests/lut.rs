@@ -791,3 +791,84 @@ fn default_requests_fit_the_default_work_limit() {
         );
     }
 }
+
+/// V-cavity texels picked by a tolerance, grazing views included (issue 13: the kinks of its
+/// min() are cut on every ring of h): converged, and within their estimate of an independent
+/// reference, a midpoint rule over the light direction in (s, φi) with cos θi = s² (dense next
+/// to the horizon, where a grazing view's lobe lies), which knows nothing of half vectors,
+/// kinks or panels. Its own error is taken as the change from half its nodes (the midpoint
+/// rule's error falls as h², so that change is about three times its error).
+#[test]
+fn v_cavity_texels_meet_their_tolerance_against_a_direct_rule() {
+    use brdf::lut::texel::{texel_lobe, Integrand, LobeEval, Plan};
+    let cancel = AtomicBool::new(false);
+    let spec = Components::of(&[Component::Specular]);
+    let mut errors = Vec::new();
+    let r = brdf::request::resolve_model("cook_torrance", &Default::default(), None, &mut errors)
+        .expect("registered");
+    let direct = |unit: &dyn Brdf, wo: DVec3, n: usize| -> [f64; 2] {
+        let mut sum = [0.0f64; 2];
+        for i in 0..n {
+            let s = (i as f64 + 0.5) / n as f64;
+            let cos_i = s * s;
+            let sin_i = (1.0 - cos_i * cos_i).sqrt();
+            for k in 0..n {
+                // φi on [0, π], doubled (wo in the x–z plane).
+                let phi = std::f64::consts::PI * (k as f64 + 0.5) / n as f64;
+                let wi = DVec3::new(sin_i * phi.cos(), sin_i * phi.sin(), cos_i);
+                let f = brdf::eval_pair(unit, wi, wo, spec)[0];
+                let c = (0.5 * (wi + wo).length()).min(1.0);
+                let fc = (1.0 - c).powi(5);
+                // cos θi dω = cos θi · d(cos θi) dφ = s² · 2s ds dφ.
+                let w = cos_i * 2.0 * s * 2.0 * std::f64::consts::PI / (n * n) as f64;
+                sum[0] += f * (1.0 - fc) * w;
+                sum[1] += f * fc * w;
+            }
+        }
+        sum
+    };
+    for roughness in [0.3, 0.535, 0.9] {
+        let mut params = r.params.clone();
+        params.set("roughness", brdf::ParamValue::Scalar(roughness));
+        let unit = brdf::lut::unit_fresnel_specular(&r, &params).expect("LUT model");
+        for mu in [0.0039, 0.0117, 0.2, 0.7] {
+            let wo = brdf::lut::view(mu);
+            let eval = LobeEval::new(
+                unit.as_ref(),
+                Component::Specular,
+                0,
+                Integrand::SplitFresnel,
+                false,
+            );
+            let plan = Plan {
+                start: Rule::new(16, 8),
+                tolerance: Some(1e-5),
+                budget: 360_000,
+                scaled: false,
+            };
+            let t = texel_lobe(&eval, wo, plan, &|ab| ab, &cancel).expect("runs");
+            let (coarse, want) = (
+                direct(unit.as_ref(), wo, 1200),
+                direct(unit.as_ref(), wo, 2400),
+            );
+            let reference_error = (0..2).fold(0.0f64, |m, c| m.max((want[c] - coarse[c]).abs()));
+            let err = (0..2).fold(0.0f64, |m, c| m.max((t.value[c] - want[c]).abs()));
+            println!(
+                "r {roughness} μ {mu}: {:?} error {err:.2e}, estimate {:.2e}, reference ±{reference_error:.1e}",
+                t.rule, t.error
+            );
+            assert!(
+                t.converged,
+                "r {roughness} μ {mu}: not converged ({:?})",
+                t.rule
+            );
+            assert!(t.error <= 1e-5);
+            assert!(
+                err <= t.error + reference_error,
+                "r {roughness} μ {mu}: {:?} error {err:.2e} against estimate {:.2e} (reference ±{reference_error:.1e})",
+                t.rule,
+                t.error
+            );
+        }
+    }
+}
