@@ -604,10 +604,9 @@ fn row_bands_concatenate_to_the_whole_table() {
 /// Issue 13: a default request (no `accuracy`) gets the tolerance of its dtype (f16: 2.4e-4,
 /// f32: 1e-5) and values that agree with the fine-rule table within it, for every LUT model
 /// (fine rule 256 × 128, or four times the row's largest rule in each dimension where that is
-/// more: V-cavity tables converge slowly, and 128 × 64 is itself 1e-5 off there), except
-/// `low_microfacet`'s broadest lobes, and some V-cavity and `low_microfacet` rows at f32 within
-/// the default's work budget, which report that they did not converge (and whose estimates
-/// must still hold); every row
+/// more), except `low_microfacet`'s broadest lobes, and some `low_microfacet` and V-cavity
+/// rows at f32 within the default's work budget, which report that they did not converge (and whose
+/// estimates must still hold); every row
 /// reports its rule and estimate, and the estimate meets the tolerance.
 #[test]
 fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
@@ -667,14 +666,14 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     // log axis) converge slowly (7.4e-4 at b ≈ 40 and 1.1e-5 at b = 1e4 with
                     // 256 × 128 nodes), so they can miss the tolerance at the largest rule and
                     // say so; their estimate must still hold.
-                    // And `cook_torrance`'s default V-cavity shadowing (the kink of its min
-                    // converges slowly in azimuth; at small roughness even the f16 tolerance)
-                    // and, at the f32 tolerance, `low_microfacet` need more than the default's
-                    // work budget (`lut::texel::DEFAULT_TEXEL_BUDGET`) on some rows.
+                    // And at the f32 tolerance `low_microfacet` and `cook_torrance` (V-cavity,
+                    // with its diffuse lobe sharing the budget) need more than the default's
+                    // work budget (`lut::texel::DEFAULT_TEXEL_BUDGET`) on some rows. At f16
+                    // V-cavity converges since its kinks are cut (`docs/formats.md` §4).
                     assert!(
                         (model == "low_microfacet" && info.param_value <= 1e4)
-                            || model == "cook_torrance"
-                            || (model == "low_microfacet" && dtype == Dtype::F32),
+                            || (dtype == Dtype::F32
+                                && (model == "low_microfacet" || model == "cook_torrance")),
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);

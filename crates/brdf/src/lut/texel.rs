@@ -45,11 +45,12 @@ pub const FAST_MIN_TOLERANCE: f64 = 1e-4;
 pub const TEXEL_BUDGET: u64 = 360_000;
 
 /// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): what a default table may spend,
-/// so that it ends well inside the server's 30 s deadline on two cores (measured for 128 × 128:
-/// at f16 the GGX pipeline table converges in 0.9 s, `bagher_sgd` in 8 s, `guo_retro` in 3 s;
-/// Beckmann V-cavity stops after 5 s (11 s at f32) at an honest 4.5e-3 and `low_microfacet`
-/// after 14 s (about 23 s at f32), both with `converged: false`; `bench/results/lut_speed.md`). A request that wants the
-/// dtype's tolerance met there asks for it (`accuracy.tolerance`, [`TEXEL_BUDGET`]).
+/// so that it ends well inside the server's 30 s deadline on two cores (measured for 128 × 128
+/// at f16, `bench/results/lut_speed.md`: the GGX pipeline table converges in 0.65 s,
+/// V-cavity `cook_torrance` in 2.5 s, `bagher_sgd` in 3.6 s, `guo_retro` in 0.9 s;
+/// `low_microfacet` stops after 12 s with `converged: false` and its honest estimate). A
+/// request that wants the dtype's tolerance met there asks for it (`accuracy.tolerance`,
+/// [`TEXEL_BUDGET`]).
 pub const DEFAULT_TEXEL_BUDGET: u64 = 24_000;
 
 /// Nodes per batch call: large enough for the vector loops, small enough for the cache and
