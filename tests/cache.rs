@@ -15,14 +15,6 @@ fn albedo_body() -> Value {
     json!({"model": "ward", "theta_o": {"values": [0.1, 0.7]}, "accuracy": {"nodes": 8}})
 }
 
-fn metric(app: &App, name: &str) -> f64 {
-    let text = String::from_utf8(app.get("/metrics").body).expect("utf-8");
-    text.lines()
-        .find_map(|l| l.strip_prefix(&format!("{name} ")))
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {name} in /metrics"))
-}
-
 fn post(app: &App, path: &str, body: &[u8], extra: &[(&str, &str)]) -> Resp {
     let mut headers = vec![("content-type", "application/json")];
     headers.extend_from_slice(extra);

@@ -14,23 +14,6 @@ use std::time::{Duration, Instant};
 /// The threshold the streaming servers use: every answer below is over it.
 const STREAM_BYTES: &str = "100000";
 
-fn metric(s: &Server, name: &str) -> f64 {
-    let text = String::from_utf8(s.get("/metrics").body).unwrap();
-    text.lines()
-        .find(|l| l.starts_with(name) && l[name.len()..].starts_with(' '))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no metric {name}"))
-}
-
-fn wait_until(what: &str, timeout: Duration, mut ok: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !ok() {
-        assert!(start.elapsed() < timeout, "{what}: not within {timeout:?}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 /// A grid of `n_ti · 2 · 25 · 40` pairs, some below the horizon (θ up to 1.6).
 fn grid(n_ti: u64) -> Value {
     json!({"grid": {

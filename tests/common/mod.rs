@@ -379,3 +379,22 @@ pub fn f16s(b: &[u8]) -> Vec<half::f16> {
         .map(|c| half::f16::from_le_bytes(c.try_into().unwrap()))
         .collect()
 }
+
+/// The value of the `/metrics` line `name` (the whole name, before its value).
+pub fn metric(http: &impl Http, name: &str) -> f64 {
+    let text = String::from_utf8(http.get("/metrics").body).expect("UTF-8 metrics");
+    text.lines()
+        .find(|l| l.starts_with(name) && l[name.len()..].starts_with(' '))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no metric {name}"))
+}
+
+/// Polls `ok` every 20 ms until it holds; fails the test after `timeout`.
+pub fn wait_until(what: &str, timeout: Duration, mut ok: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !ok() {
+        assert!(start.elapsed() < timeout, "{what}: not within {timeout:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -609,17 +609,7 @@ where
                     if pieces > 1 {
                         for &(a, b, k) in &arc_pieces[..pieces] {
                             for (phi, w) in GaussLegendre::get(k).on(a, b) {
-                                let (sp, cp) = sin_cos(phi);
-                                let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
-                                let u_dot_h = u.dot(h);
-                                if u_dot_h <= 0.0 {
-                                    continue;
-                                }
-                                let v = h * (2.0 * u_dot_h) - u;
-                                if v.z <= 0.0 {
-                                    continue;
-                                }
-                                visit(v, w * v.z * 4.0 * u_dot_h * ring_weight);
+                                visit_half(u, ring, sin_cos(phi), w, ring_weight, visit);
                             }
                         }
                         continue;
@@ -638,22 +628,37 @@ where
                     }
                     &arc_sin_cos
                 };
-                for (&(sp, cp), w) in sin_cos_phi.iter().zip(&gl_phi.weights) {
-                    let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
-                    let u_dot_h = u.dot(h);
-                    if u_dot_h <= 0.0 {
-                        continue;
-                    }
-                    let v = h * (2.0 * u_dot_h) - u;
-                    if v.z <= 0.0 {
-                        continue;
-                    }
-                    visit(v, half * w * v.z * 4.0 * u_dot_h * ring_weight);
+                for (&sin_cos_phi, w) in sin_cos_phi.iter().zip(&gl_phi.weights) {
+                    visit_half(u, ring, sin_cos_phi, half * w, ring_weight, visit);
                 }
             }
         }
     }
     Some(placed)
+}
+
+/// One node of a half-vector rule: h on `ring` at the azimuth of (sin φ, cos φ), visited as
+/// the free direction v = 2(u·h)h − u with dωv = 4(u·h) dωh, when both h and v face their
+/// sides (`w_phi`: the azimuth rule's weight on its arc).
+#[inline(always)]
+fn visit_half<V: FnMut(DVec3, f64)>(
+    u: DVec3,
+    ring: &Ring,
+    (sp, cp): (f64, f64),
+    w_phi: f64,
+    ring_weight: f64,
+    visit: &mut V,
+) {
+    let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
+    let u_dot_h = u.dot(h);
+    if u_dot_h <= 0.0 {
+        return;
+    }
+    let v = h * (2.0 * u_dot_h) - u;
+    if v.z <= 0.0 {
+        return;
+    }
+    visit(v, w_phi * v.z * 4.0 * u_dot_h * ring_weight);
 }
 
 /// The polar angles θh in (0, `end`) where a V-cavity kink
