@@ -671,37 +671,44 @@ fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
     if u.x <= 1e-9 || end <= 0.0 {
         return out;
     }
-    let theta_u = u.x.atan2(u.z);
-    for k in 0..3 {
-        for sign in [-1.0, 1.0] {
-            let g = |theta: f64| {
-                crate::microfacet::shadowing::v_cavity_kinks(theta.cos(), u.z)[k]
-                    - (theta + sign * theta_u).cos()
-            };
-            const STEPS: usize = 128;
-            let at = |i: usize| end * (i as f64 + 0.5) / (STEPS as f64 + 1.0);
-            let mut prev = (at(0), g(at(0)));
-            for i in 1..=STEPS {
-                let x = at(i);
-                let gx = g(x);
-                if prev.1.is_finite() && gx.is_finite() && prev.1.signum() != gx.signum() {
-                    let (mut lo, mut hi, glo) = (prev.0, x, prev.1);
-                    for _ in 0..60 {
-                        let mid = 0.5 * (lo + hi);
-                        if g(mid).signum() == glo.signum() {
-                            lo = mid;
-                        } else {
-                            hi = mid;
-                        }
-                    }
-                    let root = 0.5 * (lo + hi);
-                    if g(root).abs() < 1e-6 {
-                        out.push(root);
+    // u is a unit vector in the x–z plane: (sin θu, 0, cos θu).
+    let (sin_u, cos_u) = (u.x, u.z);
+    const SIGNS: [f64; 2] = [-1.0, 1.0];
+    // g_{k,s}(θ) = c_k(θ) − cos(θ + s θu), all six from one sine and cosine of θ.
+    let all = |theta: f64| -> [[f64; 2]; 3] {
+        let (sin_t, cos_t) = sin_cos(theta);
+        let kinks = crate::microfacet::shadowing::v_cavity_kinks(cos_t, cos_u);
+        kinks.map(|c| SIGNS.map(|sign| c - (cos_t * cos_u - sign * sin_t * sin_u)))
+    };
+    const STEPS: usize = 128;
+    let at = |i: usize| end * (i as f64 + 0.5) / (STEPS as f64 + 1.0);
+    let mut prev = (at(0), all(at(0)));
+    for i in 1..=STEPS {
+        let x = at(i);
+        let gx = all(x);
+        for k in 0..3 {
+            for j in 0..2 {
+                let (g0, g1) = (prev.1[k][j], gx[k][j]);
+                if !(g0.is_finite() && g1.is_finite()) || g0.signum() == g1.signum() {
+                    continue;
+                }
+                let g = |theta: f64| all(theta)[k][j];
+                let (mut lo, mut hi) = (prev.0, x);
+                for _ in 0..50 {
+                    let mid = 0.5 * (lo + hi);
+                    if g(mid).signum() == g0.signum() {
+                        lo = mid;
+                    } else {
+                        hi = mid;
                     }
                 }
-                prev = (x, gx);
+                let root = 0.5 * (lo + hi);
+                if g(root).abs() < 1e-6 {
+                    out.push(root);
+                }
             }
         }
+        prev = (x, gx);
     }
     // At 45° the kinks trade places (`v_cavity_kinks`): the arc's pieces change there too.
     if FRAC_PI_4 < end {
