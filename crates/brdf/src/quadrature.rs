@@ -686,9 +686,8 @@ fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
     for i in 1..=STEPS {
         let x = at(i);
         let gx = all(x);
-        for k in 0..3 {
-            for j in 0..2 {
-                let (g0, g1) = (prev.1[k][j], gx[k][j]);
+        for (k, (before, now)) in prev.1.iter().zip(&gx).enumerate() {
+            for (j, (&g0, &g1)) in before.iter().zip(now).enumerate() {
                 if !(g0.is_finite() && g1.is_finite()) || g0.signum() == g1.signum() {
                     continue;
                 }
