@@ -175,4 +175,19 @@ pub trait FastBrdf: Send + Sync {
         components: Components,
         out: &mut [[f32; 3]],
     );
+
+    /// [`Self::eval_batch_f32`] where only `channel` of each row need be right: a LUT
+    /// integrates one channel at a time. Models whose channels cost apart (per-channel
+    /// distributions) compute that one alone; the default computes all three.
+    fn eval_batch_f32_channel(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f32; 3]],
+    ) {
+        let _ = channel;
+        self.eval_batch_f32(wi, wo, components, out);
+    }
 }

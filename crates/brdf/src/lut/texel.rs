@@ -160,7 +160,7 @@ impl Scratch {
         match eval.fast {
             Some(fast) => {
                 let out = &mut self.out32[..n];
-                fast.eval_batch_f32(wi, wos, only, out);
+                fast.eval_batch_f32_channel(wi, wos, only, ch, out);
                 for (c, o) in channel.iter_mut().zip(out.iter()) {
                     *c = f64::from(o[ch]);
                 }

@@ -437,12 +437,16 @@ impl Prepared {
         wi: &[DVec3],
         wo: &[DVec3],
         components: Components,
+        only: Option<usize>,
         out: &mut [[f32; 3]],
     ) {
         let t = self.fast_tables();
         let diffuse = fast_block::gated(components, Component::Diffuse, t.diffuse);
         let n = wi.len().min(wo.len()).min(out.len());
-        let live: [bool; 3] = std::array::from_fn(|ch| t.rho_s[ch] != 0.0);
+        // Each channel has its own distribution and shadowing: with `only` the others are
+        // skipped (their rows then hold the diffuse term alone).
+        let live: [bool; 3] =
+            std::array::from_fn(|ch| t.rho_s[ch] != 0.0 && only.is_none_or(|c| c == ch));
         if !components.has(Component::Specular) || live == [false; 3] {
             out[..n].fill(diffuse);
             return;
@@ -523,8 +527,24 @@ impl DispatchedFast for Prepared {
     #[inline(always)]
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         match &self.fast_tables().g1 {
-            FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, out),
-            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, out),
+            FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, None, out),
+            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, None, out),
+        }
+    }
+
+    #[inline(always)]
+    fn fast_channel_body(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f32; 3]],
+    ) {
+        let only = Some(channel);
+        match &self.fast_tables().g1 {
+            FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, only, out),
+            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, only, out),
         }
     }
 }
@@ -555,5 +575,28 @@ mod tests {
         }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
         fast_block::check_dispatched("bagher_sgd kernels", comps, &sets);
+    }
+
+    /// One channel alone (what a LUT asks for) is that channel of the three, bit for bit.
+    #[test]
+    fn one_channel_is_that_channel_of_all_three() {
+        let (wi, wo) = fast_block::test_pairs(700);
+        let comps = Components::of(&[Component::Diffuse, Component::Specular]);
+        for shadowing in ["fitted", "smith"] {
+            let brdf = prepared(shadowing, 24.0);
+            let mut all = vec![[0.0f32; 3]; wi.len()];
+            brdf.eval_batch_f32(&wi, &wo, comps, &mut all);
+            for ch in 0..3 {
+                let mut one = vec![[0.0f32; 3]; wi.len()];
+                brdf.eval_batch_f32_channel(&wi, &wo, comps, ch, &mut one);
+                for (k, (a, o)) in all.iter().zip(&one).enumerate() {
+                    assert_eq!(
+                        a[ch].to_bits(),
+                        o[ch].to_bits(),
+                        "{shadowing} ch {ch} pair {k}"
+                    );
+                }
+            }
+        }
     }
 }

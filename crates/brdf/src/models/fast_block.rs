@@ -173,6 +173,22 @@ pub(crate) trait DispatchedFast: Send + Sync {
 
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]);
 
+    /// [`Self::fast_body`] where only `channel` of each row need be right
+    /// ([`FastBrdf::eval_batch_f32_channel`]); the default computes all three. Also
+    /// `#[inline(always)]` where overridden.
+    #[inline(always)]
+    fn fast_channel_body(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f32; 3]],
+    ) {
+        let _ = channel;
+        self.fast_body(wi, wo, components, out);
+    }
+
     /// The body built for `isa`.
     fn fast_for(
         &self,
@@ -195,6 +211,19 @@ impl<T: DispatchedFast> FastBrdf for T {
         out: &mut [[f32; 3]],
     ) {
         self.fast_for(self.isa(), wi, wo, components, out);
+    }
+
+    fn eval_batch_f32_channel(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f32; 3]],
+    ) {
+        simd::dispatch(self.isa(), || {
+            self.fast_channel_body(wi, wo, components, channel, out)
+        });
     }
 }
 
