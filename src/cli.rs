@@ -471,6 +471,7 @@ fn run_with_type(
         max_body_bytes: usize::MAX,
         max_upload_bytes: usize::MAX,
         max_evaluations: u64::MAX,
+        max_evaluate_cost: f64::INFINITY,
         max_table_work: u64::MAX,
         max_fit_work: u64::MAX,
         memory_budget_bytes: u64::MAX / 2,

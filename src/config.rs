@@ -16,6 +16,11 @@ pub const DEFAULT_MAX_FIT_WORK: u64 = 400_000_000;
 /// It admits the whole MERL layout (1,458,000 pairs).
 pub const DEFAULT_MAX_EVALUATIONS: u64 = 2_000_000;
 pub const DEFAULT_DEADLINE_MS: u64 = 30_000;
+/// Default cost limit of `/v1/evaluate`, in units of one reference `cook_torrance` evaluation
+/// at its defaults (about 90 ns on one core here): the pair limit times the costliest variant
+/// (`bagher_sgd` smith, 7.8 units, `bench/results/eval_cost.md`) rounded up, so every request
+/// the pair limit admits is admitted, about 1.4 s of one core at most.
+pub const DEFAULT_MAX_EVALUATE_COST: f64 = 16_000_000.0;
 /// Default work limit of `/v1/albedo` and `/v1/lut`, in integrand evaluations (the core's
 /// upper bound): a 1024 × 1024 DFG table with the diffuse channel at the default rule.
 pub const DEFAULT_MAX_TABLE_WORK: u64 = 6_000_000_000;
@@ -69,6 +74,12 @@ pub struct Config {
     /// gives three channel values.
     #[arg(long, env = "REFLECTANCE_MAX_EVALUATIONS", default_value_t = DEFAULT_MAX_EVALUATIONS)]
     pub max_evaluations: u64,
+
+    /// Largest cost of one `/v1/evaluate` request: its pairs weighted by the model's measured
+    /// cost per evaluation, in units of one reference `cook_torrance` evaluation at its
+    /// defaults (422 beyond).
+    #[arg(long, env = "REFLECTANCE_MAX_EVALUATE_COST", default_value_t = DEFAULT_MAX_EVALUATE_COST)]
+    pub max_evaluate_cost: f64,
 
     /// Largest number of integrand evaluations one `/v1/albedo` or `/v1/lut` request may
     /// need, as the core bounds it before starting (422 beyond).
@@ -205,6 +216,7 @@ impl Default for Config {
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
             max_upload_bytes: DEFAULT_MAX_UPLOAD_BYTES,
             max_evaluations: DEFAULT_MAX_EVALUATIONS,
+            max_evaluate_cost: DEFAULT_MAX_EVALUATE_COST,
             max_table_work: DEFAULT_MAX_TABLE_WORK,
             max_fit_work: DEFAULT_MAX_FIT_WORK,
             deadline_ms: DEFAULT_DEADLINE_MS,

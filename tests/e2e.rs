@@ -608,6 +608,43 @@ fn work_limit_is_checked_before_anything_else() {
     assert!(p["detail"].as_str().unwrap().contains("1458000"));
 }
 
+/// Issue 10: `/v1/evaluate` is admitted by cost, its pairs weighted by the model's measured
+/// cost per evaluation (`bench/results/eval_cost.md`: `cook_torrance` defaults 1 unit,
+/// `bagher_sgd` with fitted G1 6.2, with smith 7.8): the same 1,000 pairs pass for the first
+/// two and are refused for the third under a limit of 7,000 units, whether built whole or
+/// streamed.
+#[test]
+fn evaluate_is_admitted_by_cost() {
+    let grid = json!({"isotropic_grid": {"theta_i": {"start": 0, "stop": 1, "count": 10},
+        "theta_o": {"values": [0.1, 0.5]}, "phi_d": {"start": 0, "stop": 3, "count": 50}}});
+    for stream in ["100000000", "1000"] {
+        let s = App::start(&["--max-evaluate-cost", "7000", "--stream-bytes", stream]);
+        let ok = s.post_json(
+            "/v1/evaluate",
+            &json!({"model": "cook_torrance", "directions": grid}),
+        );
+        assert_eq!(ok.status, 200, "streamed above {stream} bytes");
+        let ok = s.post_json(
+            "/v1/evaluate",
+            &json!({"model": "bagher_sgd", "directions": grid}),
+        );
+        assert_eq!(ok.status, 200, "bagher_sgd fitted G1, 6,200 units");
+        let p = s
+            .post_json(
+                "/v1/evaluate",
+                &json!({"model": "bagher_sgd", "params": {"shadowing": "smith"}, "directions": grid}),
+            )
+            .problem(422);
+        assert_eq!(p["type"], "urn:reflectance:problem:work-limit");
+        assert_eq!(p["errors"][0]["pointer"], "/directions");
+        let detail = p["detail"].as_str().unwrap();
+        assert!(
+            detail.contains("7800") && detail.contains("--max-evaluate-cost"),
+            "{detail}"
+        );
+    }
+}
+
 fn merl_npy_body() -> Vec<u8> {
     serde_json::to_vec(&json!({"model": "lambert", "directions": {"merl": {}}})).unwrap()
 }

@@ -61,7 +61,7 @@ pub async fn evaluate(
     }
     let memory =
         pool::reserve_memory(&st, answer_bytes, "/directions").map_err(|p| p.timed(0.0))?;
-    let job = admit(format, body).map_err(|p| p.timed(0.0))?;
+    let job = admit(&st, format, body).map_err(|p| p.timed(0.0))?;
     let placement = if job.directions.len() <= INLINE_PAIRS {
         Placement::Inline
     } else {
@@ -112,8 +112,12 @@ fn bytes_per_pair(req: &EvaluateRequest, format: Format) -> u64 {
 
 /// The core's validation and the format's own conditions, in one list (the work limit and
 /// the memory budget were checked before: nothing is validated or allocated for a refused
-/// request).
-pub(super) fn admit(format: Format, req: EvaluateRequest) -> Result<EvaluateJob, Problem> {
+/// request), then the cost limit, which needs the model and its parameters.
+pub(super) fn admit(
+    st: &SharedState,
+    format: Format,
+    req: EvaluateRequest,
+) -> Result<EvaluateJob, Problem> {
     let mut errors = Vec::new();
     if format == Format::Merl {
         if !matches!(req.directions, DirectionsInput::Merl(_)) {
@@ -134,14 +138,32 @@ pub(super) fn admit(format: Format, req: EvaluateRequest) -> Result<EvaluateJob,
             ));
         }
     }
-    match req.validate() {
-        Ok(job) if errors.is_empty() => Ok(job),
-        Ok(_) => Err(errors.into()),
+    let job = match req.validate() {
+        Ok(job) if errors.is_empty() => job,
+        Ok(_) => return Err(errors.into()),
         Err(mut es) => {
             es.extend(errors);
-            Err(es.into())
+            return Err(es.into());
         }
+    };
+    admit_cost(st, &job)?;
+    Ok(job)
+}
+
+/// The cost limit of a table, before any evaluation: its pairs weighted by the model's
+/// measured cost at its parameters ([`EvaluateJob::max_cost`]).
+fn admit_cost(st: &SharedState, job: &EvaluateJob) -> Result<(), Problem> {
+    let (cost, limit) = (job.max_cost(), st.config.max_evaluate_cost);
+    if cost <= limit {
+        return Ok(());
     }
+    let detail = format!(
+        "{} direction pairs of {} cost {cost:.0} units (one unit: a reference cook_torrance evaluation at its defaults), over the limit of {limit:.0} per request (--max-evaluate-cost / REFLECTANCE_MAX_EVALUATE_COST)",
+        job.directions.len(),
+        job.model
+    );
+    Err(Problem::new("work-limit", detail.clone())
+        .with_errors(vec![FieldError::new("/directions", detail)]))
 }
 
 fn compute(job: EvaluateJob, format: Format, cancel: &AtomicBool) -> Result<Encoded, Failure> {

@@ -66,7 +66,7 @@ pub async fn evaluate(
         .saturating_mul(PIECES_IN_FLIGHT)
         .saturating_add(METADATA_BYTES);
     let memory = pool::reserve_memory(st, in_flight, "/directions").map_err(|p| p.timed(0.0))?;
-    let job = Arc::new(admit(format, req).map_err(|p| p.timed(0.0))?);
+    let job = Arc::new(admit(st, format, req).map_err(|p| p.timed(0.0))?);
     let start = Start {
         st: st.clone(),
         job,

@@ -44,6 +44,18 @@ pub struct EvaluateJob {
     pub dtype: Option<Dtype>,
 }
 
+impl EvaluateJob {
+    /// What the job costs at most, in units of one reference evaluation of `cook_torrance` at
+    /// its defaults: its pairs weighted by the model's measured cost per evaluation at these
+    /// parameters ([`crate::Model::evaluation_cost`], the reference path; `fast` costs less
+    /// for every model).
+    pub fn max_cost(&self) -> f64 {
+        let per_pair =
+            crate::models::find(self.model).map_or(1.0, |m| m.evaluation_cost(&self.params));
+        self.directions.len() as f64 * per_pair
+    }
+}
+
 impl EvaluateRequest {
     /// Direction pairs the request asks for (before validation; for the work limit).
     pub fn pairs(&self) -> u64 {
