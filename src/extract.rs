@@ -49,6 +49,14 @@ pub struct Upload {
     pub _memory: OwnedSemaphorePermit,
 }
 
+impl Upload {
+    /// The upload as a MERL `.binary` material (a bad file is refused at `/data`). Runs on
+    /// the pool: the reader checks and converts every value.
+    pub fn read_merl(&self) -> Result<brdf::measured::MeasuredMaterial, Problem> {
+        brdf::measured::read_merl(&self.bytes).map_err(|e| Problem::field("/data", e.to_string()))
+    }
+}
+
 impl<T: Endpoint> FromRequest<SharedState> for TableRequest<T> {
     type Rejection = Problem;
 

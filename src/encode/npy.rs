@@ -35,6 +35,28 @@ pub fn write_preamble<E: bytemuck::Pod>(buf: &mut [E], preamble: &[u8]) {
     bytes[..preamble.len()].copy_from_slice(preamble);
 }
 
+/// f64 table values as [`encode`] writes them, through f32; refused at `/dtype` when the
+/// dtype is f16 and a value exceeds its largest finite value (nothing is silently clipped).
+pub fn encode_f64(
+    values: &[f64],
+    shape: &[usize],
+    dtype: Dtype,
+    npy: bool,
+) -> Result<Vec<u8>, crate::pool::Failure> {
+    let v32: Vec<f32> = values.iter().map(|v| *v as f32).collect();
+    if dtype == Dtype::F16 {
+        if let Some(v) = v32.iter().find(|v| v.abs() > 65504.0) {
+            return Err(crate::pool::Failure::Problem(
+                crate::problem::Problem::field(
+                    "/dtype",
+                    format!("a value ({v}) exceeds the largest f16 (65504); use dtype f32"),
+                ),
+            ));
+        }
+    }
+    Ok(encode(&v32, shape, dtype, npy))
+}
+
 /// f32 values as little-endian bytes of `dtype` (f16 rounded to nearest even), after the
 /// `.npy` preamble of `shape` when `npy`.
 pub fn encode(values: &[f32], shape: &[usize], dtype: Dtype, npy: bool) -> Vec<u8> {

@@ -147,15 +147,6 @@ fn encode_albedo(
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
-            let v32: Vec<f32> = table.values.iter().map(|v| *v as f32).collect();
-            if dtype == Dtype::F16 {
-                if let Some(v) = v32.iter().find(|v| v.abs() > 65504.0) {
-                    return Err(Failure::Problem(Problem::field(
-                        "/dtype",
-                        format!("a value ({v}) exceeds the largest f16 (65504); use dtype f32"),
-                    )));
-                }
-            }
             let npy = format == Format::Npy;
             if npy {
                 headers.push((
@@ -163,7 +154,7 @@ fn encode_albedo(
                     format!("attachment; filename=\"{}_albedo.npy\"", table.model),
                 ));
             }
-            npy::encode(&v32, &table.shape, dtype, npy)
+            npy::encode_f64(&table.values, &table.shape, dtype, npy)?
         }
     };
     Ok(Encoded {

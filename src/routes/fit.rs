@@ -15,7 +15,6 @@ use axum::body::Bytes;
 use axum::extract::State;
 use axum::Extension;
 use brdf::fit::{self, DataFormat, FitRequest};
-use brdf::measured::read_merl;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -98,9 +97,7 @@ fn decode_upload(
         return Ok(None);
     };
     let upload = match format {
-        DataFormat::Merl => fit::Upload::Merl(
-            read_merl(&data.bytes).map_err(|e| Problem::field("/data", e.to_string()))?,
-        ),
+        DataFormat::Merl => fit::Upload::Merl(data.read_merl()?),
         DataFormat::Npy => {
             let a = npy::decode(&data.bytes)
                 .map_err(|e| Problem::field("/data", format!("the data part: {e}")))?;

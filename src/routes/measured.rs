@@ -12,7 +12,7 @@ use crate::pool::{self, Failure, Lane, Placement};
 use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use axum::body::Bytes;
-use brdf::measured::{measured_options, read_merl, Interpolation, NEEDS_MATERIAL};
+use brdf::measured::{measured_options, Interpolation, NEEDS_MATERIAL};
 use brdf::{Dtype, EvaluateRequest};
 use serde::Serialize;
 use std::time::Instant;
@@ -78,8 +78,7 @@ pub async fn evaluate(
         "/v1/evaluate (measured)",
         Placement::Pool(Lane::Interactive),
         move |_cancel| {
-            let material =
-                read_merl(&data.bytes).map_err(|e| Problem::field("/data", e.to_string()))?;
+            let material = data.read_merl()?;
             drop(data);
             let t0 = Instant::now();
             let mut values = vec![0.0f64; 3 * directions.len()];

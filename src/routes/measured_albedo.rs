@@ -13,9 +13,7 @@ use crate::state::SharedState;
 use axum::body::Bytes;
 use brdf::albedo::{AlbedoRequest, Over};
 use brdf::measured::albedo::{ALBEDO_NODES_COS, ALBEDO_NODES_PHI};
-use brdf::measured::{
-    measured_options, read_merl, Integrate, MeasuredAlbedo, MEASURED, NEEDS_MATERIAL,
-};
+use brdf::measured::{measured_options, Integrate, MeasuredAlbedo, MEASURED, NEEDS_MATERIAL};
 use brdf::Dtype;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -108,8 +106,7 @@ pub async fn albedo(
         "/v1/albedo (measured)",
         Placement::Pool(Lane::Batch),
         move |cancel| {
-            let material =
-                read_merl(&data.bytes).map_err(|e| Problem::field("/data", e.to_string()))?;
+            let material = data.read_merl()?;
             drop(data);
             let t0 = Instant::now();
             let fixed: Vec<(f64, f64)> = answer
@@ -217,15 +214,6 @@ fn encode_answer(
         }
         _ => {
             headers.push(("x-dtype", dtype.descr().to_string()));
-            let v32: Vec<f32> = values.iter().map(|v| *v as f32).collect();
-            if dtype == Dtype::F16 {
-                if let Some(v) = v32.iter().find(|v| v.abs() > 65504.0) {
-                    return Err(Failure::Problem(Problem::field(
-                        "/dtype",
-                        format!("a value ({v}) exceeds the largest f16 (65504); use dtype f32"),
-                    )));
-                }
-            }
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
@@ -233,7 +221,7 @@ fn encode_answer(
                     "attachment; filename=\"measured_albedo.npy\"".to_string(),
                 ));
             }
-            npy::encode(&v32, &meta.shape, dtype, npy_file)
+            npy::encode_f64(&values, &meta.shape, dtype, npy_file)?
         }
     };
     Ok(Encoded {
