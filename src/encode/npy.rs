@@ -99,6 +99,25 @@ mod tests {
             .contains("'shape': ()"));
     }
 
+    /// f16 cannot hold 70,000 (its largest finite value is 65,504): refused at `/dtype`, not
+    /// written as infinity; f32 holds it, and a value at the limit passes at f16.
+    #[test]
+    fn f16_overflow_is_refused_not_clipped() {
+        let over = encode_f64(&[1.0, 70_000.0], &[2], Dtype::F16, false);
+        let Err(crate::pool::Failure::Problem(p)) = over else {
+            panic!("not refused");
+        };
+        assert!(p.detail.contains("65504"), "{}", p.detail);
+        let Ok(raw) = encode_f64(&[1.0, 70_000.0], &[2], Dtype::F32, false) else {
+            panic!("f32 holds it");
+        };
+        assert_eq!(&raw[4..8], &70_000.0f32.to_le_bytes());
+        let Ok(at_limit) = encode_f64(&[65_504.0], &[1], Dtype::F16, false) else {
+            panic!("in range");
+        };
+        assert_eq!(at_limit, half::f16::from_f32(65_504.0).to_le_bytes());
+    }
+
     #[test]
     fn binary_layouts() {
         let v = [1.0f32, 0.1, 65504.0];
