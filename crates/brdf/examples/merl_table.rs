@@ -1,6 +1,7 @@
 //! Time of one MERL-layout table (1,458,000 pairs, f32, `fast`) in process, on one thread
 //! and on all cores, for the case of issue 12 (cook_torrance ggx / smith_separable / F = 1)
 //! and for any model named on the command line (its defaults); plus the direction pass alone.
+//! One thread: median thread CPU time (robust on a shared machine); all cores: median wall time.
 //!
 //! Run: `cargo run --release -p brdf --example merl_table [-- MODEL ...]`.
 
@@ -13,17 +14,14 @@ use brdf::model::Brdf;
 use brdf::params::ParamValue;
 use brdf::{evaluate_into, EvalOptions, Precision};
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
-use support::{all_variants, median};
+use support::{all_variants, median_times};
 
-fn time_table(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32], rounds: usize) -> f64 {
-    let mut times = Vec::new();
-    for _ in 0..rounds {
-        let start = Instant::now();
+/// (median thread CPU seconds, median wall seconds) of `rounds` tables; the CPU figure is
+/// that of the calling thread, the whole table's work when called inside a one-thread pool.
+fn time_table(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32], rounds: usize) -> (f64, f64) {
+    median_times(rounds, || {
         evaluate_into(brdf, &Directions::Merl, opts, out, &AtomicBool::new(false)).unwrap();
-        times.push(start.elapsed().as_secs_f64());
-    }
-    median(&mut times)
+    })
 }
 
 fn main() {
@@ -51,24 +49,21 @@ fn main() {
             }
         }
     }
-    // The direction pass alone, one thread.
-    let mut t = Vec::new();
-    for _ in 0..9 {
-        let start = Instant::now();
+    // The direction pass alone, one thread (thread CPU time).
+    let (directions, _) = median_times(9, || {
         let mut acc = 0.0;
         Directions::Merl.visit(0, merl::LEN, |_, a, b| acc += a.z + b.x);
         std::hint::black_box(acc);
-        t.push(start.elapsed().as_secs_f64());
-    }
-    println!("directions only (1 thread): {:.2} ms", 1e3 * median(&mut t));
+    });
+    println!("directions only (1 thread): {:.2} ms", 1e3 * directions);
     for (name, brdf, comps) in &cases {
         let opts = EvalOptions {
             components: *comps,
             cosine_weighted: true,
             precision: Precision::Fast,
         };
-        let t1 = one.install(|| time_table(brdf.as_ref(), &opts, &mut out, 9));
-        let tn = time_table(brdf.as_ref(), &opts, &mut out, 9);
+        let (t1, _) = one.install(|| time_table(brdf.as_ref(), &opts, &mut out, 9));
+        let (_, tn) = time_table(brdf.as_ref(), &opts, &mut out, 9);
         println!(
             "{name:<50} 1 thread {:7.2} ms ({:5.2} ns/pair)  all cores {:7.2} ms",
             1e3 * t1,
