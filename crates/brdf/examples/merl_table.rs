@@ -26,6 +26,11 @@ fn time_table(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32], rounds: usiz
 
 fn main() {
     let names: Vec<String> = std::env::args().skip(1).collect();
+    // MERL_TABLE_ROUNDS=1 for a run under an instruction counter (valgrind).
+    let rounds = std::env::var("MERL_TABLE_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(9);
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -50,7 +55,7 @@ fn main() {
         }
     }
     // The direction pass alone, one thread (thread CPU time).
-    let (directions, _) = median_times(9, || {
+    let (directions, _) = median_times(rounds, || {
         let mut acc = 0.0;
         Directions::Merl.visit(0, merl::LEN, |_, a, b| acc += a.z + b.x);
         std::hint::black_box(acc);
@@ -62,8 +67,8 @@ fn main() {
             cosine_weighted: true,
             precision: Precision::Fast,
         };
-        let (t1, _) = one.install(|| time_table(brdf.as_ref(), &opts, &mut out, 9));
-        let (_, tn) = time_table(brdf.as_ref(), &opts, &mut out, 9);
+        let (t1, _) = one.install(|| time_table(brdf.as_ref(), &opts, &mut out, rounds));
+        let (_, tn) = time_table(brdf.as_ref(), &opts, &mut out, rounds);
         println!(
             "{name:<50} 1 thread {:7.2} ms ({:5.2} ns/pair)  all cores {:7.2} ms",
             1e3 * t1,
