@@ -98,6 +98,8 @@ fn main() {
                 "converged": table.converged,
                 "rule": format!("{}x{}", table.rule.radial, table.rule.azimuthal),
                 "row_rules": rules,
+                "row_errors": table.row_info.iter().map(|r| r.max_error).collect::<Vec<_>>(),
+                "row_params": table.row_info.iter().map(|r| r.param_value).collect::<Vec<_>>(),
                 "shape": table.shape,
                 "max_cost": job.max_cost(),
                 "evaluations": table.row_info.iter().map(|r| r.evaluations).sum::<u64>(),

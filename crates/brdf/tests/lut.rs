@@ -604,9 +604,9 @@ fn row_bands_concatenate_to_the_whole_table() {
 /// Issue 13: a default request (no `accuracy`) gets the tolerance of its dtype (f16: 2.4e-4,
 /// f32: 1e-5) and values that agree with the fine-rule table within it, for every LUT model
 /// (fine rule 256 × 128, or four times the row's largest rule in each dimension where that is
-/// more), except `low_microfacet`'s broadest lobes, and some `low_microfacet` and V-cavity
-/// rows at f32 within the default's work budget, which report that they did not converge (and whose
-/// estimates must still hold); every row
+/// more), except some `low_microfacet` and V-cavity rows at f32 within the default's work
+/// budget, which report that they did not converge (and whose estimates must still hold);
+/// every row
 /// reports its rule and estimate, and the estimate meets the tolerance.
 #[test]
 fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
@@ -662,18 +662,14 @@ fn default_tables_agree_with_the_fine_rule_within_their_tolerance() {
                     assert!(info.max_error <= tolerance * row_scale, "{model}: {info:?}");
                     worst = worst.max(row_worst);
                 } else {
-                    // Known limit: `low_microfacet`'s lobes up to b ≈ 1e4 (the first rows of the
-                    // log axis) converge slowly (7.4e-4 at b ≈ 40 and 1.1e-5 at b = 1e4 with
-                    // 256 × 128 nodes), so they can miss the tolerance at the largest rule and
-                    // say so; their estimate must still hold.
-                    // And at the f32 tolerance `low_microfacet` and `cook_torrance` (V-cavity,
-                    // with its diffuse lobe sharing the budget) need more than the default's
-                    // work budget (`lut::texel::DEFAULT_TEXEL_BUDGET`) on some rows. At f16
-                    // V-cavity converges since its kinks are cut (`docs/formats.md` §4).
+                    // Known limit: at the f32 tolerance the V-cavity models, `low_microfacet`
+                    // and `cook_torrance` (with its diffuse lobe sharing the budget), may need
+                    // more than the default's work budget (`lut::texel::DEFAULT_TEXEL_BUDGET`)
+                    // on some rows, and say so; their estimate must still hold. At f16 both
+                    // converge since their kinks are cut (`docs/formats.md` §4).
                     assert!(
-                        (model == "low_microfacet" && info.param_value <= 1e4)
-                            || (dtype == Dtype::F32
-                                && (model == "low_microfacet" || model == "cook_torrance")),
+                        dtype == Dtype::F32
+                            && (model == "low_microfacet" || model == "cook_torrance"),
                         "{model} {dtype:?}: {info:?}"
                     );
                     assert!(!t.converged);

@@ -190,7 +190,7 @@ impl Brdf for Prepared {
         _channel: usize,
     ) -> crate::quadrature::Lobe<'_> {
         match component {
-            Component::Specular => crate::quadrature::Lobe::Microfacet(&self.distribution),
+            Component::Specular => crate::quadrature::Lobe::VCavity(&self.distribution),
             _ => crate::quadrature::Lobe::Diffuse,
         }
     }
