@@ -516,6 +516,7 @@ fn horizon_edges(space: Space, u: DVec3) -> (f64, f64) {
 /// `cancel` is raised (polled once per ring, at most `rule.azimuthal` nodes apart); else the
 /// rings placed (each visits at most `rule.azimuthal` nodes), or [`NO_RINGS`] for the slope
 /// rule of [`Lobe::Slopes`].
+#[inline(always)]
 fn visit_nodes<V>(
     lobe: &Lobe<'_>,
     fixed: DVec3,
@@ -582,6 +583,8 @@ where
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
             let mut arc_sin_cos = vec![(0.0, 0.0); rule.azimuthal];
+            // A cut arc's azimuths and weights (its pieces share the ring's nodes).
+            let (mut arc_phi, mut arc_w) = (vec![0.0; rule.azimuthal], vec![0.0; rule.azimuthal]);
             let mut arc_pieces = [(0.0, 0.0, 0usize); 4];
             let v_cavity = matches!(lobe, Lobe::VCavity(_));
             if v_cavity && symmetric && !memo.kinks_found {
@@ -607,10 +610,21 @@ where
                 if v_cavity && symmetric {
                     let pieces = kinked_arc(ring, u, start, len, rule.azimuthal, &mut arc_pieces);
                     if pieces > 1 {
+                        // The pieces' azimuths and weights first, then their sines and cosines
+                        // in one loop (it vectorises), then the visits.
+                        let mut count = 0;
                         for &(a, b, k) in &arc_pieces[..pieces] {
                             for (phi, w) in GaussLegendre::get(k).on(a, b) {
-                                visit_half(u, ring, sin_cos(phi), w, ring_weight, visit);
+                                (arc_phi[count], arc_w[count]) = (phi, w);
+                                count += 1;
                             }
+                        }
+                        let (phis, ws) = (&arc_phi[..count], &arc_w[..count]);
+                        for (slot, &phi) in arc_sin_cos.iter_mut().zip(phis) {
+                            *slot = sin_cos(phi);
+                        }
+                        for (&sin_cos_phi, &w) in arc_sin_cos.iter().zip(ws) {
+                            visit_half(u, ring, sin_cos_phi, w, ring_weight, visit);
                         }
                         continue;
                     }
@@ -798,7 +812,7 @@ fn kinked_arc(
 /// below 1e-20 here), and the Taylor series of sin and cos on |r| ≤ π/4 stop at r¹⁷ and r¹⁸,
 /// whose next terms are below 1e-19. Several times faster than the library's, which
 /// dominated node placement.
-#[inline]
+#[inline(always)]
 fn sin_cos(x: f64) -> (f64, f64) {
     const PIO2_HI: f64 = FRAC_PI_2; // π/2 rounded to f64
     const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
@@ -909,6 +923,7 @@ where
 /// as [`integrate_rule`]; returns the rings placed ([`NO_RINGS`] for the slope rule). With
 /// twice the radial nodes a rule places at most twice the rings plus one per panel
 /// ([`MAX_PANELS`]): every panel's share and floor at most double, rounded up.
+#[inline(always)]
 pub fn rule_nodes<V>(
     lobe: &Lobe<'_>,
     fixed: DVec3,

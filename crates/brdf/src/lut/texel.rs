@@ -15,6 +15,7 @@ use crate::evaluate::above_horizon;
 use crate::geometry::COS_MIN;
 use crate::model::{Brdf, Component, Components, FastBrdf};
 use crate::quadrature::{max_rings, rule_nodes, Lobe, RingMemo, Rule, MAX_PANELS, NO_RINGS};
+use crate::simd::{self, Isa};
 use glam::DVec3;
 use std::cell::RefCell;
 use std::sync::atomic::AtomicBool;
@@ -149,6 +150,7 @@ thread_local! {
 impl Scratch {
     /// Evaluates the first `n` buffered nodes (light directions, all seen from `wo`, which
     /// every slot of `self.wo` holds) and adds them to `sums`.
+    #[inline(always)]
     fn flush(&mut self, eval: &LobeEval<'_>, n: usize, wo: DVec3, sums: &mut Sums) {
         if n == 0 {
             return;
@@ -216,24 +218,37 @@ pub fn lobe_sums(
     let Some((_, wo_floored)) = above_horizon(DVec3::Z, wo) else {
         return Some(Sums::default());
     };
-    SCRATCH.with_borrow_mut(|scratch| {
-        if scratch.wo[0] != wo_floored {
-            scratch.wo.fill(wo_floored);
-        }
-        let mut sums = Sums::default();
-        let mut filled = 0usize;
-        sums.rings = rule_nodes(&lobe, wo, true, rule, cancel, memo, &mut |wi, weight| {
-            scratch.wi[filled] = DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN));
-            scratch.weight[filled] = weight;
-            filled += 1;
-            if filled == CHUNK {
-                scratch.flush(eval, filled, wo_floored, &mut sums);
-                filled = 0;
-            }
-        })?;
-        scratch.flush(eval, filled, wo_floored, &mut sums);
-        Some(sums)
-    })
+    // The node placement and the sums compiled for the widest instruction set (same
+    // operations, same bits: `crate::simd`); the model's kernel dispatches on its own.
+    let isa = Isa::best();
+    SCRATCH.with_borrow_mut(
+        #[inline(always)]
+        |scratch| {
+            simd::dispatch(
+                isa,
+                #[inline(always)]
+                || {
+                    if scratch.wo[0] != wo_floored {
+                        scratch.wo.fill(wo_floored);
+                    }
+                    let mut sums = Sums::default();
+                    let mut filled = 0usize;
+                    sums.rings =
+                        rule_nodes(&lobe, wo, true, rule, cancel, memo, &mut |wi, weight| {
+                            scratch.wi[filled] = DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN));
+                            scratch.weight[filled] = weight;
+                            filled += 1;
+                            if filled == CHUNK {
+                                scratch.flush(eval, filled, wo_floored, &mut sums);
+                                filled = 0;
+                            }
+                        })?;
+                    scratch.flush(eval, filled, wo_floored, &mut sums);
+                    Some(sums)
+                },
+            )
+        },
+    )
 }
 
 /// An upper bound of the evaluations of one rule ([`max_rings`] rings of `azimuthal` nodes).
@@ -250,6 +265,40 @@ fn grow(n: usize) -> usize {
         n.next_power_of_two()
     }
 }
+
+/// The rung below n on the ladder of [`grow`] (24 → 16, 32 → 24).
+fn shrink(n: usize) -> usize {
+    if n.is_power_of_two() {
+        n - n / 4
+    } else {
+        n / 3 * 2
+    }
+}
+
+/// Where the next texel of a row starts its ladder after `t`: at `t`'s rule, or one rung
+/// lower in the dimension that limited least when `t` met its tolerance with room to spare
+/// (rules may then shrink along a row as well as grow), never below `floor`. After a
+/// texel that ran out of its first-pass budget the next starts where that one stopped: it
+/// needs at least as much, and its climb is not repeated.
+fn next_start(t: &TexelLobe, floor: Rule) -> Rule {
+    if !t.converged || t.slack > SHRINK_SLACK {
+        return t.rule;
+    }
+    let r = t.rule;
+    let shrunk = if t.radial_limits {
+        Rule::new(r.radial, shrink(r.azimuthal))
+    } else {
+        Rule::new(shrink(r.radial), r.azimuthal)
+    };
+    Rule::new(
+        shrunk.radial.max(floor.radial),
+        shrunk.azimuthal.max(floor.azimuthal),
+    )
+}
+
+/// A texel whose estimate is below this share of its tolerance lets the next one try a
+/// smaller rule.
+const SHRINK_SLACK: f64 = 0.0625;
 
 /// The rule with twice the radial nodes.
 fn radial_doubled(r: Rule) -> Rule {
@@ -276,6 +325,11 @@ pub struct TexelLobe {
     pub rule: Rule,
     pub converged: bool,
     pub evaluations: u64,
+    /// The estimate over what the tolerance allowed (at most 1 when converged; 0 for a fixed
+    /// rule), and whether the radial part of it was the larger: where the next texel of the
+    /// row may start.
+    pub slack: f64,
+    pub radial_limits: bool,
 }
 
 /// How a texel's rule is chosen.
@@ -344,22 +398,25 @@ pub fn texel_lobe(
             error = error.max(RADIAL_FACTOR * dr + AZIMUTHAL_FACTOR * da);
         }
         error += fast_term(&value);
+        let scale = if plan.scaled {
+            v.iter().fold(1.0f64, |m, x| m.max(x.abs()))
+        } else {
+            1.0
+        };
+        let allowed = plan.tolerance.map(|t| t * scale);
         let finish = |converged| TexelLobe {
             value: value.value,
             error,
             rule,
             converged,
             evaluations: spent,
+            slack: allowed.map_or(0.0, |a| error / a),
+            radial_limits: RADIAL_FACTOR * diff_r >= AZIMUTHAL_FACTOR * diff_a,
         };
-        let Some(tolerance) = plan.tolerance else {
+        let Some(allowed) = allowed else {
             return Some(finish(true));
         };
-        let scale = if plan.scaled {
-            v.iter().fold(1.0f64, |m, x| m.max(x.abs()))
-        } else {
-            1.0
-        };
-        if error <= tolerance * scale {
+        if error <= allowed {
             return Some(finish(true));
         }
         // Refine the dimension that limits, by half or a third of its nodes (16, 24, 32, 48,
@@ -396,7 +453,8 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 
 /// Each lobe at every texel of a row (views `wos`). Under a tolerance the row's work is at
 /// most `wos.len()` · `plan.budget`: every lobe of every texel first climbs with half of it
-/// divided by the lobes (the texels in order, each from its neighbour's rule); then those
+/// divided by the lobes (the texels in order from the last, each from its neighbour's
+/// rule, [`next_start`]); then those
 /// that have not converged start again, in parallel, each with an equal share of what is
 /// left. Both passes are deterministic, so a band of rows gives the same
 /// values as the whole table. None once `cancel` is raised.
@@ -431,11 +489,14 @@ pub fn row_lobes(
             );
             continue;
         }
-        // Along the row, in order: each texel starts from the rule its neighbour converged
-        // at (neighbouring μ need similar rules), which skips most of the climb.
+        // Along the row from its last texel (μ = 1, the narrowest integrands of a row)
+        // to its first (grazing): each texel starts from the rule its neighbour converged at
+        // (neighbouring μ need similar rules), which skips most of the climb, and rules
+        // grow as the texels get harder instead of carrying the grazing texel's rule over
+        // the whole row ([`next_start`]).
         let mut texels: Vec<TexelLobe> = Vec::with_capacity(wos.len());
         let mut start = plan.start;
-        for &wo in wos {
+        for &wo in wos.iter().rev() {
             let t = solve(
                 lobe,
                 wo,
@@ -444,9 +505,10 @@ pub fn row_lobes(
                     ..first_plan
                 },
             )?;
-            start = if t.converged { t.rule } else { plan.start };
+            start = next_start(&t, plan.start);
             texels.push(t);
         }
+        texels.reverse();
         out.push(texels);
     }
     if plan.tolerance.is_none() {
@@ -471,7 +533,18 @@ pub fn row_lobes(
     };
     let again: Vec<TexelLobe> = failed
         .par_iter()
-        .map(|&(l, i)| solve(l, wos[i], second_plan))
+        .map(|&(l, i)| {
+            // From the rule the first pass stopped at: its climb is not repeated.
+            let start = out[l][i].rule;
+            solve(
+                l,
+                wos[i],
+                Plan {
+                    start,
+                    ..second_plan
+                },
+            )
+        })
         .collect::<Option<_>>()?;
     for (&(l, i), mut t) in failed.iter().zip(again) {
         t.evaluations += out[l][i].evaluations;
