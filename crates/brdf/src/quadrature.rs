@@ -31,13 +31,8 @@ impl GaussLegendre {
     pub fn get(n: usize) -> Arc<GaussLegendre> {
         // Tables ask for the same few small rules for every ring panel of every texel: those
         // come from a lock-free array, the rest from the locked map.
-        const SMALL: usize = 1025;
-        static SMALL_RULES: [OnceLock<Arc<GaussLegendre>>; SMALL] =
-            [const { OnceLock::new() }; SMALL];
-        if n < SMALL {
-            return SMALL_RULES[n]
-                .get_or_init(|| Arc::new(GaussLegendre::compute(n.max(1))))
-                .clone();
+        if let Some(rule) = GaussLegendre::small(n) {
+            return rule.clone();
         }
         static CACHE: OnceLock<Mutex<HashMap<usize, Arc<GaussLegendre>>>> = OnceLock::new();
         let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
@@ -52,6 +47,16 @@ impl GaussLegendre {
             .entry(n)
             .or_insert(rule)
             .clone()
+    }
+
+    /// The n-point rule for n below 1025 (the rules of rings and arcs), borrowed from a
+    /// lock-free array without touching its reference count; None for larger n.
+    pub fn small(n: usize) -> Option<&'static Arc<GaussLegendre>> {
+        const SMALL: usize = 1025;
+        static SMALL_RULES: [OnceLock<Arc<GaussLegendre>>; SMALL] =
+            [const { OnceLock::new() }; SMALL];
+        let slot = SMALL_RULES.get(n)?;
+        Some(slot.get_or_init(|| Arc::new(GaussLegendre::compute(n.max(1)))))
     }
 
     /// Newton on P_n with P_n' = n(x P_n − P_{n−1})/(x² − 1); w = 2/((1 − x²) P_n'²).
@@ -592,29 +597,45 @@ where
                 memo.kinks_found = true;
             }
             let rings = memo.rings(radial, rule.radial, partial, end);
+            let cut = v_cavity && symmetric;
+            let cuts = if cut {
+                memo.arc_cuts(rule.radial, &rings, u)
+            } else {
+                Arc::default()
+            };
             placed = rings.len();
-            for ring in rings.iter() {
+            for (r, ring) in rings.iter().enumerate() {
                 if cancelled() {
                     return None;
                 }
-                // v_z > 0 ⇔ u_z cos 2θh + 2 cos θh sin θh (u_x cos φ + u_y sin φ) > 0.
-                let cos2 = ring.cos * ring.cos - ring.sin * ring.sin;
-                let s2 = 2.0 * ring.cos * ring.sin;
-                let a = u.z * cos2;
-                let b = s2 * u.x;
-                let c = if symmetric { 0.0 } else { s2 * u.y };
-                let Some((start, len)) = arc(a, b, c, symmetric) else {
-                    continue;
+                let (start, len) = if cut {
+                    match cuts[r] {
+                        Some(c) => (c.start, c.len),
+                        None => continue,
+                    }
+                } else {
+                    match ring_arc(ring, u, symmetric) {
+                        Some(a) => a,
+                        None => continue,
+                    }
                 };
                 let ring_weight = ring.weight * symmetry_factor;
-                if v_cavity && symmetric {
-                    let pieces = kinked_arc(ring, u, start, len, rule.azimuthal, &mut arc_pieces);
+                if let Some(Some(ring_cuts)) = cut.then(|| cuts[r]) {
+                    let pieces = share_nodes(&ring_cuts, rule.azimuthal, &mut arc_pieces);
                     if pieces > 1 {
                         // The pieces' azimuths and weights first, then their sines and cosines
                         // in one loop (it vectorises), then the visits.
                         let mut count = 0;
                         for &(a, b, k) in &arc_pieces[..pieces] {
-                            for (phi, w) in GaussLegendre::get(k).on(a, b) {
+                            let large;
+                            let gl_k = match GaussLegendre::small(k) {
+                                Some(rule) => rule,
+                                None => {
+                                    large = GaussLegendre::get(k);
+                                    &large
+                                }
+                            };
+                            for (phi, w) in gl_k.on(a, b) {
                                 (arc_phi[count], arc_w[count]) = (phi, w);
                                 count += 1;
                             }
@@ -649,6 +670,19 @@ where
         }
     }
     Some(placed)
+}
+
+/// The arc of azimuths of a ring of h whose v = 2(u·h)h − u is above the horizon, as
+/// (start, length); None when there is none.
+#[inline(always)]
+fn ring_arc(ring: &Ring, u: DVec3, symmetric: bool) -> Option<(f64, f64)> {
+    // v_z > 0 ⇔ u_z cos 2θh + 2 cos θh sin θh (u_x cos φ + u_y sin φ) > 0.
+    let cos2 = ring.cos * ring.cos - ring.sin * ring.sin;
+    let s2 = 2.0 * ring.cos * ring.sin;
+    let a = u.z * cos2;
+    let b = s2 * u.x;
+    let c = if symmetric { 0.0 } else { s2 * u.y };
+    arc(a, b, c, symmetric)
 }
 
 /// One node of a half-vector rule: h on `ring` at the azimuth of (sin φ, cos φ), visited as
@@ -737,24 +771,33 @@ fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
 /// them).
 const MAX_KINK_EDGES: usize = 4;
 
-/// The arc [start, start + len] ⊂ [0, π] of a ring of h (symmetric case: u in the x–z
-/// plane), cut at the V-cavity kinks that fall inside it, as up to four pieces (from, to,
-/// nodes) written into `pieces`; returns how many. The ring's `nodes` are shared out: a
-/// floor of nodes/(2·pieces) each (at least one), the rest in proportion to the pieces'
-/// lengths (largest remainders first), so the ring visits exactly as many nodes as an uncut one and every bound on a rule's work holds.
-/// Returns 1 (not cut) when there is no kink inside or fewer nodes than pieces.
-fn kinked_arc(
-    ring: &Ring,
-    u: DVec3,
+/// Where the arc [start, start + len] ⊂ [0, π] of a ring of h (symmetric case: u in the x–z
+/// plane) is cut by the V-cavity kinks inside it: its piece edges, the arc's ends included.
+/// It depends on the ring and u only, so the rules that share a ring share it
+/// ([`RingMemo::arc_cuts`]).
+#[derive(Clone, Copy, Debug)]
+struct ArcCuts {
+    /// The arc, as `arc` gave it.
     start: f64,
     len: f64,
-    nodes: usize,
-    pieces: &mut [(f64, f64, usize); 4],
-) -> usize {
+    edges: [f64; 5],
+    /// Pieces (edges − 1); 1 when nothing cuts the arc.
+    pieces: usize,
+}
+
+fn arc_cuts(ring: &Ring, u: DVec3, start: f64, len: f64) -> ArcCuts {
+    let mut edges = [start; 5];
+    edges[1] = start + len;
+    let uncut = ArcCuts {
+        start,
+        len,
+        edges,
+        pieces: 1,
+    };
     // On the ring u·h = sin θh u_x cos φ + cos θh u_z.
     let slope = ring.sin * u.x;
     if slope <= 1e-12 || len <= 0.0 {
-        return 1;
+        return uncut;
     }
     let end = start + len;
     let mut cuts = [0.0f64; 3];
@@ -772,7 +815,6 @@ fn kinked_arc(
     }
     let cuts = &mut cuts[..count];
     cuts.sort_by(|a, b| a.total_cmp(b));
-    let mut edges = [start; 5];
     let mut n_edges = 1;
     for &c in cuts.iter() {
         if c > edges[n_edges - 1] + 1e-9 {
@@ -781,7 +823,36 @@ fn kinked_arc(
         }
     }
     edges[n_edges] = end;
-    let n_pieces = n_edges;
+    ArcCuts {
+        start,
+        len,
+        edges,
+        pieces: n_edges,
+    }
+}
+
+/// The arc [start, start + len] ⊂ [0, π] of a ring of h (symmetric case: u in the x–z
+/// plane), cut at the V-cavity kinks that fall inside it, as up to four pieces (from, to,
+/// nodes) written into `pieces`; returns how many. The ring's `nodes` are shared out: a
+/// floor of nodes/(2·pieces) each (at least one), the rest in proportion to the pieces'
+/// lengths (largest remainders first), so the ring visits exactly as many nodes as an uncut one and every bound on a rule's work holds.
+/// Returns 1 (not cut) when there is no kink inside or fewer nodes than pieces.
+#[cfg(test)]
+fn kinked_arc(
+    ring: &Ring,
+    u: DVec3,
+    start: f64,
+    len: f64,
+    nodes: usize,
+    pieces: &mut [(f64, f64, usize); 4],
+) -> usize {
+    share_nodes(&arc_cuts(ring, u, start, len), nodes, pieces)
+}
+
+/// [`kinked_arc`] from the arc's cuts: the pieces and their nodes.
+fn share_nodes(cuts: &ArcCuts, nodes: usize, pieces: &mut [(f64, f64, usize); 4]) -> usize {
+    let (edges, len) = (cuts.edges, cuts.len);
+    let n_pieces = cuts.pieces;
     if n_pieces < 2 || nodes < n_pieces {
         return 1;
     }
@@ -794,13 +865,21 @@ fn kinked_arc(
     let mut remainders = [(0.0f64, 0usize); 4];
     for k in 0..n_pieces {
         let share = spare * (edges[k + 1] - edges[k]) / len;
-        let whole = share.floor() as usize;
+        // share ≥ 0: truncation is its floor.
+        let whole = share as usize;
         pieces[k] = (edges[k], edges[k + 1], floor + whole);
         given += floor + whole;
         remainders[k] = (share - whole as f64, k);
     }
+    // Largest remainder first, ties to the earlier piece (an insertion sort of ≤ 4).
     let remainders = &mut remainders[..n_pieces];
-    remainders.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for i in 1..remainders.len() {
+        let mut j = i;
+        while j > 0 && remainders[j].0.total_cmp(&remainders[j - 1].0).is_gt() {
+            remainders.swap(j, j - 1);
+            j -= 1;
+        }
+    }
     for &(_, k) in remainders.iter().take(nodes - given) {
         pieces[k].2 += 1;
     }
@@ -931,13 +1010,13 @@ pub fn rule_nodes<V>(
     rule: Rule,
     cancel: &AtomicBool,
     memo: &mut RingMemo,
-    visit: &mut V,
+    mut visit: V,
 ) -> Option<usize>
 where
     V: FnMut(DVec3, f64),
 {
     let symmetric = symmetric && fixed.y == 0.0;
-    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), memo, visit)
+    visit_nodes(lobe, fixed, symmetric, rule, Some(cancel), memo, &mut visit)
 }
 
 /// What the rules of one lobe seen from one fixed direction share, kept between calls of
@@ -956,6 +1035,8 @@ pub struct RingMemo {
     /// The rings placed so far, by radial node count (a rule and its azimuthal check share
     /// them).
     rings: Vec<(usize, Arc<Vec<Ring>>)>,
+    /// Per ring of those (same order), the V-cavity cuts of its arc (None: no arc).
+    cuts: Vec<(usize, Arc<Vec<Option<ArcCuts>>>)>,
 }
 
 impl RingMemo {
@@ -967,6 +1048,23 @@ impl RingMemo {
         let placed = Arc::new(rings(radial, n, partial, end, self));
         self.rings.push((n, placed.clone()));
         placed
+    }
+
+    /// The cut arcs of `rings` (the rings of `n` radial nodes, symmetric case), found once.
+    fn arc_cuts(&mut self, n: usize, rings: &[Ring], u: DVec3) -> Arc<Vec<Option<ArcCuts>>> {
+        if let Some((_, c)) = self.cuts.iter().find(|(m, _)| *m == n) {
+            return c.clone();
+        }
+        let found: Vec<Option<ArcCuts>> = rings
+            .iter()
+            .map(|ring| {
+                let (start, len) = ring_arc(ring, u, true)?;
+                Some(arc_cuts(ring, u, start, len))
+            })
+            .collect();
+        let found = Arc::new(found);
+        self.cuts.push((n, found.clone()));
+        found
     }
 }
 

@@ -233,8 +233,15 @@ pub fn lobe_sums(
                     }
                     let mut sums = Sums::default();
                     let mut filled = 0usize;
-                    sums.rings =
-                        rule_nodes(&lobe, wo, true, rule, cancel, memo, &mut |wi, weight| {
+                    sums.rings = rule_nodes(
+                        &lobe,
+                        wo,
+                        true,
+                        rule,
+                        cancel,
+                        memo,
+                        #[inline(always)]
+                        |wi, weight| {
                             scratch.wi[filled] = DVec3::new(wi.x, wi.y, wi.z.max(COS_MIN));
                             scratch.weight[filled] = weight;
                             filled += 1;
@@ -242,7 +249,8 @@ pub fn lobe_sums(
                                 scratch.flush(eval, filled, wo_floored, &mut sums);
                                 filled = 0;
                             }
-                        })?;
+                        },
+                    )?;
                     scratch.flush(eval, filled, wo_floored, &mut sums);
                     Some(sums)
                 },
