@@ -51,14 +51,14 @@ CASES = [
 ]
 
 
-def run_table(request, rounds=1, out=None, env=None):
+def run_table(request, rounds=1, out=None, env=None, dtype="<f4"):
     args = [BIN, json.dumps(request), str(rounds)] + ([out] if out else [])
     p = subprocess.run(args, capture_output=True, text=True, check=True,
                        env=dict(os.environ, **(env or {})))
     lines = [json.loads(x) for x in p.stdout.splitlines() if x.strip()]
     values = None
     if out:
-        values = np.fromfile(out, dtype="<f4")
+        values = np.fromfile(out, dtype=dtype)
     return lines, values
 
 
@@ -67,7 +67,10 @@ def truth_rows(request):
     rows = []
     for j in TRUTH_ROWS:
         req = dict(request, dtype="f32", rows={"start": j, "stop": j + 1})
-        _, v = run_table(req, 1, "/tmp/lut_truth.f32", env={"LUT_TRUTH_RULE": TRUTH_RULE})
+        # In f64 (`lut_table` writes the truth unrounded): values of `low_microfacet` reach
+        # the hundreds, where an f32 step (1.5e-5) exceeds the fine tolerance.
+        _, v = run_table(req, 1, "/tmp/lut_truth.f64", env={"LUT_TRUTH_RULE": TRUTH_RULE},
+                         dtype="<f8")
         rows.append(v.reshape(SIZE, -1))
     return np.array(rows, dtype=np.float64)
 

@@ -5,7 +5,8 @@
 //! table's estimated max error, the largest rule and the shape.
 //!
 //! With `LUT_TRUTH_RULE=RxA` in the environment it writes instead every row of the request's
-//! band at that one rule (no estimate, no check rule): the reference values of the benchmark.
+//! band at that one rule (no estimate, no check rule), as little-endian f64: the reference
+//! values of the benchmark.
 
 use brdf::lut::LutRequest;
 use rayon::prelude::*;
@@ -53,7 +54,7 @@ fn main() {
             .collect();
         let mut bytes = Vec::new();
         for v in rows.iter().flatten() {
-            bytes.extend_from_slice(&(*v as f32).to_le_bytes());
+            bytes.extend_from_slice(&v.to_le_bytes());
         }
         if let Some(path) = args.get(3) {
             if let Err(e) = std::fs::write(path, &bytes) {
