@@ -178,15 +178,30 @@ impl Scratch {
         // Straight-line sums over the batch (no branch per node), four partial sums each.
         let (mut value0, mut value1, mut magnitude) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
         if eval.integrand == Integrand::SplitFresnel {
-            for (k, ((f, w), v)) in channel.iter().zip(weight).zip(wi).enumerate() {
+            // Node k adds to partial sum k % 4: four nodes at a time, lane by lane, so that
+            // the loop runs in vector registers (the tail keeps the same partials).
+            let mut add = |lane: usize, f: f64, w: f64, v: DVec3| {
                 let wf = w * f;
                 // Fc = (1 − wo·h)⁵ with wo·h = |wi + wo|/2 for unit vectors.
-                let c = (0.5 * (*v + wo).length()).min(1.0);
+                let c = (0.5 * (v + wo).length()).min(1.0);
                 let m = 1.0 - c;
                 let fc = m * m * m * m * m;
-                value0[k % 4] += wf * (1.0 - fc);
-                value1[k % 4] += wf * fc;
-                magnitude[k % 4] += wf.abs();
+                value0[lane] += wf * (1.0 - fc);
+                value1[lane] += wf * fc;
+                magnitude[lane] += wf.abs();
+            };
+            let whole = n / 4 * 4;
+            let quads = channel[..whole]
+                .chunks_exact(4)
+                .zip(weight[..whole].chunks_exact(4))
+                .zip(wi[..whole].chunks_exact(4));
+            for ((f, w), v) in quads {
+                for lane in 0..4 {
+                    add(lane, f[lane], w[lane], v[lane]);
+                }
+            }
+            for k in whole..n {
+                add(k % 4, channel[k], weight[k], wi[k]);
             }
         } else {
             for (k, (f, w)) in channel.iter().zip(weight).enumerate() {
