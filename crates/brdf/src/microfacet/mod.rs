@@ -138,12 +138,15 @@ pub trait FastDistribution: Copy + Send + Sync {
 /// SGD model): G1 of a block of directions at once, each given by the f64 quantity G1 depends
 /// on (θ, μ = cot θ, ...), so that the fill is a few straight-line loops.
 pub trait FastG1: Send + Sync {
-    /// The f64 quantity of a direction that G1 depends on, from x² + y² and z (z ≥ the
-    /// cosine floor).
-    fn direction_quantity(r2: f64, z: f64) -> f64;
+    /// The quantity G1 depends on, in the precision its fill needs (f64 where a sharp fit
+    /// needs the digits, f32 where the fill can run in f32 lanes throughout).
+    type Quantity: Copy + Default;
+
+    /// The quantity of a direction, from x² + y² and z (z ≥ the cosine floor), formed in f64.
+    fn direction_quantity(r2: f64, z: f64) -> Self::Quantity;
 
     /// G1 for each quantity of `quantity`.
-    fn fill<const N: usize>(&self, quantity: &[f64; N], g1: &mut [f32; N]);
+    fn fill<const N: usize>(&self, quantity: &[Self::Quantity; N], g1: &mut [f32; N]);
 }
 
 /// For the pieces' tests: roughness from 1e-4 to 2 (the catalogues' widest range) × tan²θ from

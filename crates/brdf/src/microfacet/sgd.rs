@@ -269,29 +269,58 @@ impl SgdF32 {
         f32_lobe_unbias()
     }
 
-    /// 2 ln(1 + tan²θh) = −ln cos⁴θh, from the rounded 1 + tan²θh (an absolute 1.2e-7 on
-    /// ln D); the same for every channel, so a model forms it once per pair.
+    /// 2 ln(1 + tan²θh) = −ln cos⁴θh, from tan²θh rounded to f32 and 1 + tan²θh rounded (an
+    /// absolute 1.2e-7 on ln D); the same for every channel, so a model forms it once per
+    /// pair.
     #[inline(always)]
-    pub fn ln_sec4(tan2_theta_h: f64) -> f32 {
-        2.0 * f32_math::ln(1.0 + tan2_theta_h as f32)
+    pub fn ln_sec4(tan2_theta_h: f32) -> f32 {
+        2.0 * f32_math::ln(1.0 + tan2_theta_h)
     }
 
-    /// D / [`SgdF32::amplitude_scale`], 0 once t > 800 (the reference's cut) or below e^−104.
+    /// The part of D formed in f64: t = α + tan²θh/α, and ln(K/π) + bias − t (up to ~800)
+    /// split into an exact f32 head and its tail. A caller may form these for a block in one
+    /// f64 loop and finish D in f32 lanes ([`SgdF32::d_from_head`]).
     #[inline(always)]
-    pub fn d(&self, tan2_theta_h: f64, ln_sec4: f32) -> f32 {
+    pub fn d_head(&self, tan2_theta_h: f64) -> DHead {
         let tt = self.alpha + tan2_theta_h * self.inv_alpha;
         let head64 = self.ln_k_over_pi_biased - tt;
         let head = head64 as f32;
-        let tail = (head64 - head as f64) as f32;
-        let tt32 = tt as f32;
-        let lo = tail - self.p * f32_math::ln(tt32) + ln_sec4;
-        let hi = head.max(-150.0);
-        if tt32 <= T_MAX as f32 && hi + lo >= EXP_MIN_F32 + F32_LOBE_BIAS {
+        DHead {
+            head,
+            tail: (head64 - head as f64) as f32,
+            t: tt as f32,
+        }
+    }
+
+    /// D / [`SgdF32::amplitude_scale`] from [`SgdF32::d_head`], all in f32: 0 once t > 800
+    /// (the reference's cut) or below e^−104.
+    #[inline(always)]
+    pub fn d_from_head(&self, h: DHead, ln_sec4: f32) -> f32 {
+        let lo = h.tail - self.p * f32_math::ln(h.t) + ln_sec4;
+        let hi = h.head.max(-150.0);
+        if h.t <= T_MAX as f32 && hi + lo >= EXP_MIN_F32 + F32_LOBE_BIAS {
             f32_math::exp_split(hi, lo.clamp(-64.0, 64.0))
         } else {
             0.0
         }
     }
+
+    /// D / [`SgdF32::amplitude_scale`]: [`SgdF32::d_head`] then [`SgdF32::d_from_head`].
+    #[inline(always)]
+    pub fn d(&self, tan2_theta_h: f64, ln_sec4: f32) -> f32 {
+        self.d_from_head(self.d_head(tan2_theta_h), ln_sec4)
+    }
+}
+
+/// The f64-formed part of the f32 SGD D ([`SgdF32::d_head`]), as f32s.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DHead {
+    /// ln(K/π) + bias − t, rounded to f32.
+    pub head: f32,
+    /// Its rounding error.
+    pub tail: f32,
+    /// t rounded to f32.
+    pub t: f32,
 }
 
 #[cfg(test)]
@@ -313,7 +342,8 @@ mod f32_tests {
                 for j in 0..=600 {
                     let t = 1e-12 * (1e18f64).powf(j as f64 / 600.0);
                     let want = sgd.d(t);
-                    let got = f64::from(fast.d(t, SgdF32::ln_sec4(t))) * fast.amplitude_scale();
+                    let got =
+                        f64::from(fast.d(t, SgdF32::ln_sec4(t as f32))) * fast.amplitude_scale();
                     if want > 1e-30 && alpha + t / alpha < 799.0 {
                         worst = worst.max((got / want - 1.0).abs());
                     } else if want == 0.0 {

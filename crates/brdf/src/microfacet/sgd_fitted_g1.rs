@@ -253,6 +253,9 @@ impl FittedG1F32 {
 }
 
 impl FastG1 for FittedG1F32 {
+    /// θ in f64: a sharp fit (large k) needs its digits.
+    type Quantity = f64;
+
     /// θ = atan2(√(x² + y²), z) (the reference's form).
     #[inline(always)]
     fn direction_quantity(r2: f64, z: f64) -> f64 {
@@ -282,6 +285,25 @@ impl FastG1 for FittedG1F32 {
     }
 }
 
+/// Where a direction falls for [`fitted_table`] and [`fitted_loop`], as an f32 so that the
+/// last loop runs in f32 lanes: G1 = 1 there, the f32 form, or the f64 form.
+const AT_ONE: f32 = 1.0;
+const IN_F32: f32 = 0.0;
+const IN_F64: f32 = -1.0;
+
+/// The last step of both f32 forms: 1, the f32 value (at most 1), or −1 where the f64 form
+/// must be used (flagged, G1 < 0.1 or NaN).
+#[inline(always)]
+fn settle(class: f32, g32: f32) -> f32 {
+    if class > 0.0 {
+        1.0
+    } else if class < 0.0 || g32.is_nan() || g32 < G1_F64_BELOW {
+        -1.0
+    } else {
+        g32.min(1.0)
+    }
+}
+
 /// The tabulated fitted G1 of a steep channel, or −1 where the f64 form must be used (above
 /// θc, where G1 < 0.1).
 #[inline(always)]
@@ -290,32 +312,32 @@ fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: 
     let last_f = last as f64;
     let mut idx = [0u32; N];
     let mut tau = [0.0f32; N];
-    // Vectorised: node and τ in f64, floor as round(pos − ½) (at an exact node either
-    // neighbour interval gives the same value).
-    for ((ij, tj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(a) {
+    let mut class = [0.0f32; N];
+    // Vectorised in f64: node and τ, floor as round(pos − ½) (at an exact node either
+    // neighbour interval gives the same value); 1 below the window, the f64 form above θc.
+    for (((ij, tj), cj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(&mut class).zip(a) {
         let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
         let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
         let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
         let node_int = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC_F64.to_bits() as i64);
         *ij = node_int.clamp(0, last as i64) as u32;
         *tj = (pos - node) as f32;
+        *cj = if theta <= table.theta_lo {
+            AT_ONE
+        } else if theta > pv.theta_c {
+            IN_F64
+        } else {
+            IN_F32
+        };
     }
     // Scalar: the look-up.
     for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
         let c = table.coeffs[(ij as usize).min(last)];
         *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
     }
-    // Vectorised: 1 below the window, the f64 form above θc.
-    for (gj, &theta) in g.iter_mut().zip(a) {
-        let one = theta <= table.theta_lo;
-        let f64_form = theta > pv.theta_c || gj.is_nan() || *gj < G1_F64_BELOW;
-        *gj = if one {
-            1.0
-        } else if f64_form {
-            -1.0
-        } else {
-            gj.min(1.0)
-        };
+    // Vectorised in f32.
+    for (gj, &cj) in g.iter_mut().zip(&class) {
+        *gj = settle(cj, *gj);
     }
 }
 
@@ -324,13 +346,20 @@ fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: 
 /// relative digits as θ → θ0).
 #[inline(always)]
 fn fitted_loop<const STEEP: bool, const N: usize>(pv: &Pivot, a: &[f64; N], g: &mut [f32; N]) {
-    for (gj, &theta) in g.iter_mut().zip(a) {
-        let d1 = (theta - pv.theta_c) as f32;
+    // Vectorised in f64: the two differences, rounded once. θ ≤ θ0 exactly when θ − θ0 ≤ 0,
+    // which survives the rounding (a nonzero difference of angles is far above f32's range).
+    let mut d1 = [0.0f32; N];
+    let mut d0 = [0.0f32; N];
+    for ((d1j, d0j), &theta) in d1.iter_mut().zip(&mut d0).zip(a) {
+        *d1j = (theta - pv.theta_c) as f32;
+        *d0j = (theta - pv.theta0) as f32;
+    }
+    // Vectorised in f32.
+    for ((gj, &d1), &d0) in g.iter_mut().zip(&d1).zip(&d0) {
         let u = d1 * pv.inv_w;
         let ln_1pu = if STEEP {
             f32_math::ln_1p(u.max(-0.5))
         } else {
-            let d0 = (theta - pv.theta0) as f32;
             let far = f32_math::ln((d0 * pv.inv_w).max(f32::MIN_POSITIVE));
             if u >= -0.5 {
                 f32_math::ln_1p(u.min(0.5))
@@ -344,15 +373,14 @@ fn fitted_loop<const STEEP: bool, const N: usize>(pv: &Pivot, a: &[f64; N], g: &
         let lo = (pv.ln_e_c_lo + pv.k * ln_1pu).clamp(-60.0 - hi, 88.0 - hi);
         let inner = f32_math::exp_split(hi, lo);
         let g32 = 1.0 - pv.lambda * f32_math::exp_m1(inner);
-        let one = theta <= pv.theta0 || (STEEP && u < -0.5);
-        let f64_form = d1 > 0.0 || g32.is_nan() || g32 < G1_F64_BELOW;
-        *gj = if one {
-            1.0
-        } else if f64_form {
-            -1.0
+        let class = if d0 <= 0.0 || (STEEP && u < -0.5) {
+            AT_ONE
+        } else if d1 > 0.0 {
+            IN_F64
         } else {
-            g32.min(1.0)
+            IN_F32
         };
+        *gj = settle(class, g32);
     }
 }
 

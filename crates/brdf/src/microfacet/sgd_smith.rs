@@ -248,15 +248,19 @@ pub struct MTable {
 const ROUND_MAGIC: f32 = 12_582_912.0;
 
 impl FastG1 for MTable {
-    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0).
+    /// The table is read in f32 lanes throughout, so μ is rounded to f32 once per direction
+    /// (shared by the channels).
+    type Quantity = f32;
+
+    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0), rounded to f32.
     #[inline(always)]
-    fn direction_quantity(r2: f64, z: f64) -> f64 {
-        z / r2.sqrt()
+    fn direction_quantity(r2: f64, z: f64) -> f32 {
+        (z / r2.sqrt()) as f32
     }
 
     #[inline(always)]
     /// G1 = μ/(μ + M(μ)) with M from the table.
-    fn fill<const N: usize>(&self, a: &[f64; N], g: &mut [f32; N]) {
+    fn fill<const N: usize>(&self, a: &[f32; N], g: &mut [f32; N]) {
         let table = self;
         let last = table.coeffs.len() - 1;
         let last_f = last as f32;
@@ -265,13 +269,13 @@ impl FastG1 for MTable {
         let mut inside = [0.0f32; N];
         // Vectorised: the node position, floor(pos) as round(pos − ½) by the rounding trick
         // (at an exact node either neighbour interval gives the same spline value).
-        for (((ij, tj), inj), &mu64) in idx
+        for (((ij, tj), inj), &mu) in idx
             .iter_mut()
             .zip(tau.iter_mut())
             .zip(inside.iter_mut())
             .zip(a)
         {
-            let x = mu64 as f32 * table.inv_alpha;
+            let x = mu * table.inv_alpha;
             // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
             // below the node spacing.
             let q = f32_math::ln(x + (x * x + 1.0).sqrt());
@@ -289,8 +293,7 @@ impl FastG1 for MTable {
             *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
         }
         // Vectorised: G1 = μ/(μ + M); M = 0 beyond the table (M/μ < e^−745 there).
-        for ((gj, &mu64), &inj) in g.iter_mut().zip(a).zip(&inside) {
-            let mu = mu64 as f32;
+        for ((gj, &mu), &inj) in g.iter_mut().zip(a).zip(&inside) {
             let m = if inj > 0.0 { gj.max(0.0) } else { 0.0 };
             let g1 = mu / (mu + m);
             *gj = if mu.is_finite() { g1 } else { 1.0 };
@@ -523,7 +526,7 @@ mod f32_tests {
                     }
                 });
                 let mut g = [0.0f32; N];
-                table.fill(&mu, &mut g);
+                table.fill(&mu.map(|m| m as f32), &mut g);
                 for (m, got) in mu.iter().zip(g) {
                     let want = smith.g1_mu(*m);
                     worst = worst.max((f64::from(got) / want - 1.0).abs());
@@ -531,7 +534,7 @@ mod f32_tests {
             }
             let w = DVec3::new(0.6, 0.0, 0.8);
             let mu = MTable::direction_quantity(w.x * w.x + w.y * w.y, w.z);
-            assert!((mu - mu_of(w)).abs() < 1e-15);
+            assert_eq!(mu, mu_of(w) as f32);
         }
         assert!(worst < 2e-6, "worst relative error {worst:e}");
     }

@@ -17,7 +17,7 @@
 use super::fast_block::{self, DispatchedFast, BLOCK};
 use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
-use crate::microfacet::sgd::{Sgd, SgdF32};
+use crate::microfacet::sgd::{DHead, Sgd, SgdF32};
 use crate::microfacet::sgd_fitted_g1::{FittedG1, FittedG1F32};
 use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
 use crate::microfacet::{Distribution, FastG1, HalfVector};
@@ -413,19 +413,30 @@ impl FastTables {
     }
 }
 
-/// The direction quantities of one block, formed in f64.
-struct Block {
+/// The direction quantities of one block: formed in f64 from the pairs, then kept in the
+/// precision each loop needs, structure of arrays so that every loop is element-wise (f32
+/// loops then run 8 lanes wide under AVX2, f64 ones 4).
+struct Block<Q> {
     tan2: [f64; BLOCK],
     cos_d: [f64; BLOCK],
+    /// tan²θh rounded to f32 (for ln_sec4).
+    tan2_f32: [f32; BLOCK],
     inv_norm: [f32; BLOCK],
     /// 2 ln(1 + tan²θh) = −ln cos⁴θh (shared by the channels' D).
     ln_sec4: [f32; BLOCK],
-    /// θ (fitted) or μ (smith) of wi (first BLOCK) and wo (second BLOCK).
-    dir: [f64; 2 * BLOCK],
+    /// x² + y² of wi (first BLOCK) and wo (second BLOCK).
+    r2: [f64; 2 * BLOCK],
     /// z of wi and wo, same layout.
     z: [f64; 2 * BLOCK],
+    /// θ (fitted) or μ (smith) of wi and wo, same layout.
+    dir: [Q; 2 * BLOCK],
     /// G1 per direction of the current channel, same layout.
     g: [f32; 2 * BLOCK],
+    /// The current channel's f64-formed part of D ([`SgdF32::d_head`]) and its F, per pair.
+    head: [f32; BLOCK],
+    tail: [f32; BLOCK],
+    t: [f32; BLOCK],
+    fresnel: [f32; BLOCK],
     spec: [[f32; BLOCK]; 3],
 }
 
@@ -454,11 +465,17 @@ impl Prepared {
         let mut block = Block {
             tan2: [0.0; BLOCK],
             cos_d: [1.0; BLOCK],
+            tan2_f32: [0.0; BLOCK],
             inv_norm: [0.0; BLOCK],
             ln_sec4: [0.0; BLOCK],
-            dir: [0.0; 2 * BLOCK],
+            r2: [0.0; 2 * BLOCK],
             z: [1.0; 2 * BLOCK],
+            dir: [S::Quantity::default(); 2 * BLOCK],
             g: [1.0; 2 * BLOCK],
+            head: [0.0; BLOCK],
+            tail: [0.0; BLOCK],
+            t: [0.0; BLOCK],
+            fresnel: [0.0; BLOCK],
             spec: [[0.0; BLOCK]; 3],
         };
         for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
@@ -468,8 +485,8 @@ impl Prepared {
                 let hv = HalfVector::new(a, b);
                 block.tan2[j] = hv.tan2_theta_h;
                 block.cos_d[j] = hv.cos_theta_d;
-                block.dir[j] = a.x * a.x + a.y * a.y;
-                block.dir[BLOCK + j] = b.x * b.x + b.y * b.y;
+                block.r2[j] = a.x * a.x + a.y * a.y;
+                block.r2[BLOCK + j] = b.x * b.x + b.y * b.y;
                 block.z[j] = a.z;
                 block.z[BLOCK + j] = b.z;
             }
@@ -478,19 +495,22 @@ impl Prepared {
             for j in len..BLOCK {
                 block.tan2[j] = 0.0;
                 block.cos_d[j] = 1.0;
-                block.dir[j] = 0.0;
-                block.dir[BLOCK + j] = 0.0;
+                block.r2[j] = 0.0;
+                block.r2[BLOCK + j] = 0.0;
                 block.z[j] = 1.0;
                 block.z[BLOCK + j] = 1.0;
             }
-            // Vectorised over the block's pairs and directions (SoA).
+            // f64, then f32 lanes.
             for j in 0..BLOCK {
                 let (z_i, z_o) = (block.z[j], block.z[BLOCK + j]);
                 block.inv_norm[j] = (FRAC_1_PI / (z_i * z_o)) as f32;
-                block.ln_sec4[j] = SgdF32::ln_sec4(block.tan2[j]);
+                block.tan2_f32[j] = block.tan2[j] as f32;
             }
-            for (d, &z) in block.dir.iter_mut().zip(&block.z) {
-                *d = S::direction_quantity(*d, z);
+            for (l, &t2) in block.ln_sec4.iter_mut().zip(&block.tan2_f32) {
+                *l = SgdF32::ln_sec4(t2);
+            }
+            for ((d, &r2), &z) in block.dir.iter_mut().zip(&block.r2).zip(&block.z) {
+                *d = S::direction_quantity(r2, z);
             }
             for (ch, &is_live) in live.iter().enumerate() {
                 if !is_live {
@@ -505,15 +525,28 @@ impl Prepared {
     }
 }
 
-/// The straight-line specular loop of one channel over a block: F formed in f64 (it cancels
-/// near its zero), D by the SGD's f32 form, the rest in f32.
+/// The specular value of one channel over a block: first an f64 loop for what forms a
+/// difference (F, which cancels near its zero, and the head of the D exponent), then an f32
+/// loop for the rest of D and the product.
 #[inline(always)]
-fn specular_channel(t: &FastTables, ch: usize, block: &mut Block) {
+fn specular_channel<Q>(t: &FastTables, ch: usize, block: &mut Block<Q>) {
     let (sgd, rho_s, fresnel) = (t.sgd[ch], t.rho_s[ch], t.fresnel[ch]);
+    for j in 0..BLOCK {
+        let h = sgd.d_head(block.tan2[j]);
+        block.head[j] = h.head;
+        block.tail[j] = h.tail;
+        block.t[j] = h.t;
+        block.fresnel[j] = fresnel.eval(block.cos_d[j]) as f32;
+    }
     let (g_i, g_o) = block.g.split_at(BLOCK);
     for j in 0..BLOCK {
-        let d = sgd.d(block.tan2[j], block.ln_sec4[j]);
-        let f = fresnel.eval(block.cos_d[j]) as f32;
+        let h = DHead {
+            head: block.head[j],
+            tail: block.tail[j],
+            t: block.t[j],
+        };
+        let d = sgd.d_from_head(h, block.ln_sec4[j]);
+        let f = block.fresnel[j];
         block.spec[ch][j] = rho_s * f * d * g_i[j] * g_o[j] * block.inv_norm[j];
     }
 }
