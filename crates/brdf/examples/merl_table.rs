@@ -2,7 +2,8 @@
 //! and on all cores, for the case of issue 12 (cook_torrance ggx / smith_separable / F = 1)
 //! and for every variant of each model named on the command line (its defaults), with each
 //! one's ratio to the case; plus the direction pass alone. The tables are timed interleaved
-//! (one round of every case, then the next round), and each time is the median of the rounds.
+//! (one round of every case, then the next round), and each time is the median of the rounds:
+//! on one thread the thread's CPU time (where the system reports it), on all cores wall time.
 //!
 //! Run: `cargo run --release -p brdf --example merl_table [-- MODEL ...]`.
 
@@ -20,10 +21,28 @@ use support::{all_variants, median};
 
 const ROUNDS: usize = 9;
 
+fn table(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32]) {
+    evaluate_into(brdf, &Directions::Merl, opts, out, &AtomicBool::new(false)).unwrap();
+}
+
+/// Wall time of one table.
 fn time_table(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32]) -> f64 {
     let start = Instant::now();
-    evaluate_into(brdf, &Directions::Merl, opts, out, &AtomicBool::new(false)).unwrap();
+    table(brdf, opts, out);
     start.elapsed().as_secs_f64()
+}
+
+/// One table on the calling thread alone (a one-thread pool runs it there): that thread's
+/// CPU time, so that other processes sharing the cores inflate it less; wall time where the
+/// system does not report CPU time.
+fn time_table_one_thread(brdf: &dyn Brdf, opts: &EvalOptions, out: &mut [f32]) -> f64 {
+    let start = Instant::now();
+    let cpu0 = support::thread_cpu_secs();
+    table(brdf, opts, out);
+    match (cpu0, support::thread_cpu_secs()) {
+        (Some(a), Some(b)) => b - a,
+        _ => start.elapsed().as_secs_f64(),
+    }
 }
 
 fn main() {
@@ -82,7 +101,7 @@ fn main() {
     let mut tn = vec![Vec::new(); cases.len()];
     for _ in 0..ROUNDS {
         for (k, (_, brdf, _)) in cases.iter().enumerate() {
-            t1[k].push(one.install(|| time_table(brdf.as_ref(), &opts[k], &mut out)));
+            t1[k].push(one.install(|| time_table_one_thread(brdf.as_ref(), &opts[k], &mut out)));
             tn[k].push(time_table(brdf.as_ref(), &opts[k], &mut out));
         }
     }

@@ -319,8 +319,9 @@ fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: 
         let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
         let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
         let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
-        let node_int = (shifted.to_bits() as i64).wrapping_sub(ROUND_MAGIC_F64.to_bits() as i64);
-        *ij = node_int.clamp(0, last as i64) as u32;
+        // The clamped node as an integer from the low mantissa bits of node + 1.5·2^52 (an
+        // i64 clamp or a saturating conversion has no AVX2 instruction).
+        *ij = (node + ROUND_MAGIC_F64).to_bits() as u32;
         *tj = (pos - node) as f32;
         *cj = if theta <= table.theta_lo {
             AT_ONE

@@ -426,8 +426,8 @@ struct Block<Q> {
     ln_sec4: [f32; BLOCK],
     /// x² + y² of wi (first BLOCK) and wo (second BLOCK).
     r2: [f64; 2 * BLOCK],
-    /// z of wi and wo, same layout.
-    z: [f64; 2 * BLOCK],
+    /// x, y and z of wi and wo, same layout.
+    xyz: [[f64; 2 * BLOCK]; 3],
     /// θ (fitted) or μ (smith) of wi and wo, same layout.
     dir: [Q; 2 * BLOCK],
     /// G1 per direction of the current channel, same layout.
@@ -469,7 +469,7 @@ impl Prepared {
             inv_norm: [0.0; BLOCK],
             ln_sec4: [0.0; BLOCK],
             r2: [0.0; 2 * BLOCK],
-            z: [1.0; 2 * BLOCK],
+            xyz: [[0.0; 2 * BLOCK]; 3],
             dir: [S::Quantity::default(); 2 * BLOCK],
             g: [1.0; 2 * BLOCK],
             head: [0.0; BLOCK],
@@ -479,37 +479,44 @@ impl Prepared {
             spec: [[0.0; BLOCK]; 3],
         };
         for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+            // The pairs' components in SoA (a plain copy), so that the f64 loop below runs in
+            // vector lanes. A short last block: its unused slots become normal incidence (G1 = 1
+            // there for most fits), so stale angles do not send them to the f64 G1.
             let len = wi.len();
-            for j in 0..len {
-                let (a, b) = (wi[j], wo[j]);
+            for j in 0..BLOCK {
+                let (a, b) = if j < len {
+                    (wi[j], wo[j])
+                } else {
+                    (DVec3::Z, DVec3::Z)
+                };
+                block.xyz[0][j] = a.x;
+                block.xyz[1][j] = a.y;
+                block.xyz[2][j] = a.z;
+                block.xyz[0][BLOCK + j] = b.x;
+                block.xyz[1][BLOCK + j] = b.y;
+                block.xyz[2][BLOCK + j] = b.z;
+            }
+            let [x, y, z] = &block.xyz;
+            for j in 0..BLOCK {
+                let a = DVec3::new(x[j], y[j], z[j]);
+                let b = DVec3::new(x[BLOCK + j], y[BLOCK + j], z[BLOCK + j]);
                 let hv = HalfVector::new(a, b);
                 block.tan2[j] = hv.tan2_theta_h;
                 block.cos_d[j] = hv.cos_theta_d;
-                block.r2[j] = a.x * a.x + a.y * a.y;
-                block.r2[BLOCK + j] = b.x * b.x + b.y * b.y;
-                block.z[j] = a.z;
-                block.z[BLOCK + j] = b.z;
             }
-            // A short last block: its unused slots become normal incidence (G1 = 1 there for
-            // most fits), so stale angles do not send them to the f64 G1.
-            for j in len..BLOCK {
-                block.tan2[j] = 0.0;
-                block.cos_d[j] = 1.0;
-                block.r2[j] = 0.0;
-                block.r2[BLOCK + j] = 0.0;
-                block.z[j] = 1.0;
-                block.z[BLOCK + j] = 1.0;
+            for j in 0..2 * BLOCK {
+                block.r2[j] = x[j] * x[j] + y[j] * y[j];
             }
             // f64, then f32 lanes.
             for j in 0..BLOCK {
-                let (z_i, z_o) = (block.z[j], block.z[BLOCK + j]);
+                let (z_i, z_o) = (z[j], z[BLOCK + j]);
                 block.inv_norm[j] = (FRAC_1_PI / (z_i * z_o)) as f32;
                 block.tan2_f32[j] = block.tan2[j] as f32;
             }
             for (l, &t2) in block.ln_sec4.iter_mut().zip(&block.tan2_f32) {
                 *l = SgdF32::ln_sec4(t2);
             }
-            for ((d, &r2), &z) in block.dir.iter_mut().zip(&block.r2).zip(&block.z) {
+            for ((d, &r2), &z) in block.dir.iter_mut().zip(&block.r2).zip(z) {
                 *d = S::direction_quantity(r2, z);
             }
             for (ch, &is_live) in live.iter().enumerate() {
