@@ -126,8 +126,9 @@ const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
 struct G1Table32 {
     theta_lo: f64,
     inv_h: f64,
-    /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
-    coeffs: Vec<[f32; 4]>,
+    /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1] (a fixed size, so the
+    /// look-up's clamped index needs no bounds check).
+    coeffs: Box<[[f32; 4]; G1_TABLE_INTERVALS]>,
 }
 
 impl G1Table32 {
@@ -157,8 +158,8 @@ impl G1Table32 {
             )
         };
         let nodes: Vec<(f64, f64)> = (0..=n).map(|i| g1(theta_lo + i as f64 * h)).collect();
-        let mut coeffs = Vec::with_capacity(n);
-        for i in 0..n {
+        let mut coeffs = Box::new([[0.0f32; 4]; G1_TABLE_INTERVALS]);
+        for (i, coeff) in coeffs.iter_mut().enumerate() {
             let (y0, s0) = nodes[i];
             let (y1, s1) = nodes[i + 1];
             let (d0, d1) = (s0 * h, s1 * h);
@@ -177,7 +178,7 @@ impl G1Table32 {
                     return None;
                 }
             }
-            coeffs.push(c32);
+            *coeff = c32;
         }
         Some(G1Table32 {
             theta_lo,
@@ -276,7 +277,11 @@ impl FastG1 for FittedG1F32 {
         } else {
             fitted_loop::<false, N>(pivot, a, g);
         }
-        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot.
+        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot (rare: an
+        // or-reduction first, in vector lanes, so a block without any skips the scan).
+        if !g.iter().fold(false, |any, gj| any | (*gj < 0.0)) {
+            return;
+        }
         for (gj, theta) in g.iter_mut().zip(a) {
             if *gj < 0.0 {
                 *gj = self.fitted.g1(*theta) as f32;
@@ -308,7 +313,7 @@ fn settle(class: f32, g32: f32) -> f32 {
 /// θc, where G1 < 0.1).
 #[inline(always)]
 fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: &mut [f32; N]) {
-    let last = table.coeffs.len() - 1;
+    let last = G1_TABLE_INTERVALS - 1;
     let last_f = last as f64;
     let mut idx = [0u32; N];
     let mut tau = [0.0f32; N];

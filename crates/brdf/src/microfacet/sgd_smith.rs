@@ -157,16 +157,15 @@ impl SgdSmith {
         // dμ/dq = α cosh q, so dM/dq = −α/2 there; at the far end M and its slope are below
         // e^(−745).
         let slopes = clamped_spline_slopes(&y, h, -0.5 * self.alpha, 0.0);
-        let coeffs = (0..n - 1)
-            .map(|i| {
-                // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
-                let (y0, y1) = (y[i], y[i + 1]);
-                let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
-                let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
-                let c3 = 2.0 * (y0 - y1) + d0 + d1;
-                [y0 as f32, d0 as f32, c2 as f32, c3 as f32]
-            })
-            .collect();
+        let mut coeffs = Box::new([[0.0f32; 4]; TABLE_NODES - 1]);
+        for (i, coeff) in coeffs.iter_mut().enumerate() {
+            // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
+            let (y0, y1) = (y[i], y[i + 1]);
+            let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
+            let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
+            let c3 = 2.0 * (y0 - y1) + d0 + d1;
+            *coeff = [y0 as f32, d0 as f32, c2 as f32, c3 as f32];
+        }
         MTable {
             inv_h: (1.0 / h) as f32,
             inv_alpha: (1.0 / self.alpha) as f32,
@@ -240,8 +239,9 @@ pub struct MTable {
     pub inv_h: f32,
     pub inv_alpha: f32,
     pub q_max: f32,
-    /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
-    pub coeffs: Vec<[f32; 4]>,
+    /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1] (a fixed size, so the
+    /// look-up's clamped index needs no bounds check).
+    pub coeffs: Box<[[f32; 4]; TABLE_NODES - 1]>,
 }
 
 /// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
@@ -262,7 +262,7 @@ impl FastG1 for MTable {
     /// G1 = μ/(μ + M(μ)) with M from the table.
     fn fill<const N: usize>(&self, a: &[f32; N], g: &mut [f32; N]) {
         let table = self;
-        let last = table.coeffs.len() - 1;
+        let last = TABLE_NODES - 2;
         let last_f = last as f32;
         let mut idx = [0u32; N];
         let mut tau = [0.0f32; N];
