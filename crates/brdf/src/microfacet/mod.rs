@@ -147,6 +147,28 @@ pub trait FastG1: Send + Sync {
 
     /// G1 for each quantity of `quantity`.
     fn fill<const N: usize>(&self, quantity: &[Self::Quantity; N], g1: &mut [f32; N]);
+
+    /// G1 of the `live` channels of a three-channel model for each quantity (the others'
+    /// rows are left as they are). Each channel alone by default; a form whose channels share
+    /// work per direction overrides it, with the same values as [`FastG1::fill`].
+    #[inline(always)]
+    fn fill_channels<const N: usize>(
+        channels: &[Self; 3],
+        live: [bool; 3],
+        quantity: &[Self::Quantity; N],
+        g1: &mut [[f32; N]; 3],
+    ) where
+        Self: Sized,
+    {
+        for ((ch, g), _) in channels
+            .iter()
+            .zip(g1.iter_mut())
+            .zip(live)
+            .filter(|(_, l)| *l)
+        {
+            ch.fill(quantity, g);
+        }
+    }
 }
 
 /// For the pieces' tests: roughness from 1e-4 to 2 (the catalogues' widest range) × tan²θ from

@@ -124,31 +124,63 @@ const ROUND_MAGIC_F64: f64 = 6_755_399_441_055_744.0;
 /// built). The position is formed in f64 from θ (a sharp fit needs θ's f64 digits).
 #[derive(Clone, Debug)]
 struct G1Table32 {
-    theta_lo: f64,
-    inv_h: f64,
+    grid: Grid,
+    /// Below this θ, G1 = 1 to within [`G1_TABLE_EPS`] (the start of this fit's window).
+    own_lo: f64,
     /// Per interval: G1 = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1] (a fixed size, so the
     /// look-up's clamped index needs no bounds check).
     coeffs: Box<[[f32; 4]; G1_TABLE_INTERVALS]>,
 }
 
+/// The θ grid of a [`G1Table32`]: [`G1_TABLE_INTERVALS`] intervals of width h from θ_lo. The
+/// channels of a request share one where their windows are alike, so that a direction's
+/// interval and τ are found once for the three.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Grid {
+    theta_lo: f64,
+    inv_h: f64,
+    h: f64,
+}
+
+impl Grid {
+    fn spanning(lo: f64, hi: f64) -> Grid {
+        let h = (hi - lo) / G1_TABLE_INTERVALS as f64;
+        Grid {
+            theta_lo: lo,
+            inv_h: 1.0 / h,
+            h,
+        }
+    }
+}
+
+/// The window a steep fit's table must hold: [θ_lo, θc], G1 from 1 − [`G1_TABLE_EPS`] to 0.1.
+fn table_window(g: &FittedG1, pivot: &Pivot) -> Option<(f64, f64)> {
+    if !g.active || !pivot.steep {
+        return None;
+    }
+    let (theta0, theta_c) = (g.theta0, pivot.theta_c);
+    let w = theta_c - theta0;
+    // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
+    let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
+    let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / g.k).exp()).max(theta0 + 0.01 * w);
+    if theta_lo.is_nan() || theta_lo >= theta_c || w.is_nan() || w <= 0.0 {
+        return None;
+    }
+    Some((theta_lo, theta_c))
+}
+
 impl G1Table32 {
-    /// None where the table would not hold G1 to [`G1_TABLE_TOL`] (the analytic f32 form is
-    /// used then).
-    fn new(g: &FittedG1, pivot: &Pivot) -> Option<G1Table32> {
-        if !g.active || !pivot.steep {
-            return None;
-        }
-        let (theta0, theta_c, k) = (g.theta0, pivot.theta_c, g.k);
-        let w = theta_c - theta0;
-        // λ·E = ε at θ_lo: E = c (θ − θ0)^k.
-        let ln_e_lo = (G1_TABLE_EPS / g.lambda).ln();
-        let theta_lo = (theta0 + ((ln_e_lo - g.ln_c) / k).exp()).max(theta0 + 0.01 * w);
-        if theta_lo.is_nan() || theta_lo >= theta_c || w.is_nan() || w <= 0.0 {
-            return None;
-        }
-        let n = G1_TABLE_INTERVALS;
-        let h = (theta_c - theta_lo) / n as f64;
+    /// The table of one fit with window `window` on `grid` (which covers the window). None
+    /// where it would not hold G1 to [`G1_TABLE_TOL`] inside the window (the analytic f32 form
+    /// is used then). Intervals outside the window are never read (those directions are 1 or
+    /// take the f64 form).
+    fn new(g: &FittedG1, window: (f64, f64), grid: Grid) -> Option<G1Table32> {
+        let (own_lo, theta_c) = window;
+        let (theta0, k, h) = (g.theta0, g.k, grid.h);
         let g1 = |theta: f64| -> (f64, f64) {
+            if theta <= theta0 {
+                return (1.0, 0.0);
+            }
             // G1 and dG1/dθ (unclamped: inside the window G1 ∈ [0.1, 1]).
             let ln_e = g.ln_c + k * (theta - theta0).ln();
             let e = ln_e.exp();
@@ -157,11 +189,14 @@ impl G1Table32 {
                 -g.lambda * e.exp() * e * k / (theta - theta0),
             )
         };
-        let nodes: Vec<(f64, f64)> = (0..=n).map(|i| g1(theta_lo + i as f64 * h)).collect();
+        let at = |i: usize| grid.theta_lo + i as f64 * h;
         let mut coeffs = Box::new([[0.0f32; 4]; G1_TABLE_INTERVALS]);
         for (i, coeff) in coeffs.iter_mut().enumerate() {
-            let (y0, s0) = nodes[i];
-            let (y1, s1) = nodes[i + 1];
+            if at(i + 1) < own_lo || at(i) > theta_c {
+                continue;
+            }
+            let (y0, s0) = g1(at(i));
+            let (y1, s1) = g1(at(i + 1));
             let (d0, d1) = (s0 * h, s1 * h);
             let c = [
                 y0,
@@ -171,7 +206,11 @@ impl G1Table32 {
             ];
             let c32 = c.map(|v| v as f32);
             for tau in [0.25f32, 0.5, 0.75] {
-                let want = g.g1(theta_lo + (i as f64 + tau as f64) * h);
+                let theta = grid.theta_lo + (i as f64 + tau as f64) * h;
+                if theta < own_lo || theta > theta_c {
+                    continue;
+                }
+                let want = g.g1(theta);
                 let got = c32[0] + tau * (c32[1] + tau * (c32[2] + tau * c32[3]));
                 let err = ((got as f64 - want) / want).abs();
                 if err.is_nan() || err > G1_TABLE_TOL {
@@ -181,8 +220,8 @@ impl G1Table32 {
             *coeff = c32;
         }
         Some(G1Table32 {
-            theta_lo,
-            inv_h: 1.0 / h,
+            grid,
+            own_lo,
             coeffs,
         })
     }
@@ -243,12 +282,81 @@ pub struct FittedG1F32 {
 }
 
 impl FittedG1F32 {
+    /// One fit alone (its table, if any, on a grid of its own window).
     pub fn new(g: &FittedG1) -> Self {
         let pivot = Pivot::new(g);
+        let table =
+            table_window(g, &pivot).and_then(|w| G1Table32::new(g, w, Grid::spanning(w.0, w.1)));
         FittedG1F32 {
             fitted: *g,
-            table: G1Table32::new(g, &pivot),
+            table,
             pivot,
+        }
+    }
+
+    /// The three channels of a request: where every tabulated channel's window is at least
+    /// half of their union and each table holds on the union's grid, they share it
+    /// ([`FastG1::fill_channels`] then locates each direction once); else each alone.
+    pub fn for_channels(fits: &[FittedG1; 3]) -> [Self; 3] {
+        let mut alone = fits.each_ref().map(FittedG1F32::new);
+        let windows: Vec<(usize, (f64, f64))> = (0..3)
+            .filter(|&i| alone[i].table.is_some())
+            .filter_map(|i| Some((i, table_window(&fits[i], &alone[i].pivot)?)))
+            .collect();
+        if windows.len() < 2 {
+            return alone;
+        }
+        let lo = windows
+            .iter()
+            .map(|(_, w)| w.0)
+            .fold(f64::INFINITY, f64::min);
+        let hi = windows
+            .iter()
+            .map(|(_, w)| w.1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        if windows.iter().any(|(_, w)| w.1 - w.0 < 0.5 * (hi - lo)) {
+            return alone;
+        }
+        let grid = Grid::spanning(lo, hi);
+        let shared: Option<Vec<(usize, G1Table32)>> = windows
+            .iter()
+            .map(|&(i, w)| Some((i, G1Table32::new(&fits[i], w, grid)?)))
+            .collect();
+        if let Some(shared) = shared {
+            for (i, table) in shared {
+                alone[i].table = Some(table);
+            }
+        }
+        alone
+    }
+
+    /// G1 of an active tabulated channel from the located directions (`idx`, `tau` on its
+    /// table's grid): the same values as [`FastG1::fill`].
+    #[inline(always)]
+    fn fill_located<const N: usize>(
+        &self,
+        a: &[f64; N],
+        idx: &[u32; N],
+        tau: &[f32; N],
+        g: &mut [f32; N],
+    ) {
+        if let Some(table) = &self.table {
+            fitted_table(&self.pivot, table, a, idx, tau, g);
+            self.f64_where_flagged(a, g);
+        }
+    }
+
+    /// The directions flagged (−1) by the f32 loops: G1 < 0.1 or above the pivot (rare: an
+    /// or-reduction first, in vector lanes, so a block without any skips the scan).
+    #[inline(always)]
+    fn f64_where_flagged<const N: usize>(&self, a: &[f64; N], g: &mut [f32; N]) {
+        if !g.iter().fold(false, |any, gj| any | (*gj < 0.0)) {
+            return;
+        }
+        for (gj, theta) in g.iter_mut().zip(a) {
+            if *gj < 0.0 {
+                *gj = self.fitted.g1(*theta) as f32;
+            }
         }
     }
 }
@@ -271,20 +379,44 @@ impl FastG1 for FittedG1F32 {
             return;
         }
         if let Some(table) = &self.table {
-            fitted_table(pivot, table, a, g);
+            let mut idx = [0u32; N];
+            let mut tau = [0.0f32; N];
+            locate(&table.grid, a, &mut idx, &mut tau);
+            fitted_table(pivot, table, a, &idx, &tau, g);
         } else if pivot.steep {
             fitted_loop::<true, N>(pivot, a, g);
         } else {
             fitted_loop::<false, N>(pivot, a, g);
         }
-        // The directions flagged (−1) by the loop: G1 < 0.1 or above the pivot (rare: an
-        // or-reduction first, in vector lanes, so a block without any skips the scan).
-        if !g.iter().fold(false, |any, gj| any | (*gj < 0.0)) {
-            return;
+        self.f64_where_flagged(a, g);
+    }
+
+    /// On a shared grid ([`FittedG1F32::for_channels`]) each direction is located once for
+    /// the channels tabulated on it; the others are filled alone.
+    #[inline(always)]
+    fn fill_channels<const N: usize>(
+        channels: &[Self; 3],
+        live: [bool; 3],
+        a: &[f64; N],
+        g: &mut [[f32; N]; 3],
+    ) {
+        let on_grid = |ch: &Self| match &ch.table {
+            Some(table) if ch.pivot.active => Some(table.grid),
+            _ => None,
+        };
+        let grids: [Option<Grid>; 3] =
+            std::array::from_fn(|c| on_grid(&channels[c]).filter(|_| live[c]));
+        let shared = grids.iter().flatten().next().copied();
+        let mut idx = [0u32; N];
+        let mut tau = [0.0f32; N];
+        if let Some(grid) = &shared {
+            locate(grid, a, &mut idx, &mut tau);
         }
-        for (gj, theta) in g.iter_mut().zip(a) {
-            if *gj < 0.0 {
-                *gj = self.fitted.g1(*theta) as f32;
+        for c in (0..3).filter(|&c| live[c]) {
+            if grids[c].is_some() && grids[c] == shared {
+                channels[c].fill_located(a, &idx, &tau, &mut g[c]);
+            } else {
+                channels[c].fill(a, &mut g[c]);
             }
         }
     }
@@ -309,26 +441,38 @@ fn settle(class: f32, g32: f32) -> f32 {
     }
 }
 
-/// The tabulated fitted G1 of a steep channel, or −1 where the f64 form must be used (above
-/// θc, where G1 < 0.1).
+/// Each direction's interval on `grid` and τ in it, in f64 lanes: floor as round(pos − ½) (at
+/// an exact node either neighbour interval gives the same value).
 #[inline(always)]
-fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: &mut [f32; N]) {
-    let last = G1_TABLE_INTERVALS - 1;
-    let last_f = last as f64;
-    let mut idx = [0u32; N];
-    let mut tau = [0.0f32; N];
-    let mut class = [0.0f32; N];
-    // Vectorised in f64: node and τ, floor as round(pos − ½) (at an exact node either
-    // neighbour interval gives the same value); 1 below the window, the f64 form above θc.
-    for (((ij, tj), cj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(&mut class).zip(a) {
-        let pos = ((theta - table.theta_lo) * table.inv_h).clamp(0.0, last_f + 1.0);
+fn locate<const N: usize>(grid: &Grid, a: &[f64; N], idx: &mut [u32; N], tau: &mut [f32; N]) {
+    let last_f = (G1_TABLE_INTERVALS - 1) as f64;
+    for ((ij, tj), &theta) in idx.iter_mut().zip(tau.iter_mut()).zip(a) {
+        let pos = ((theta - grid.theta_lo) * grid.inv_h).clamp(0.0, last_f + 1.0);
         let shifted = (pos - 0.5) + ROUND_MAGIC_F64;
         let node = (shifted - ROUND_MAGIC_F64).clamp(0.0, last_f);
         // The clamped node as an integer from the low mantissa bits of node + 1.5·2^52 (an
         // i64 clamp or a saturating conversion has no AVX2 instruction).
         *ij = (node + ROUND_MAGIC_F64).to_bits() as u32;
         *tj = (pos - node) as f32;
-        *cj = if theta <= table.theta_lo {
+    }
+}
+
+/// The tabulated fitted G1 of a steep channel at located directions, or −1 where the f64
+/// form must be used (above θc, where G1 < 0.1).
+#[inline(always)]
+fn fitted_table<const N: usize>(
+    pv: &Pivot,
+    table: &G1Table32,
+    a: &[f64; N],
+    idx: &[u32; N],
+    tau: &[f32; N],
+    g: &mut [f32; N],
+) {
+    let last = G1_TABLE_INTERVALS - 1;
+    let mut class = [0.0f32; N];
+    // Vectorised in f64: 1 below the window, the f64 form above θc.
+    for (cj, &theta) in class.iter_mut().zip(a) {
+        *cj = if theta <= table.own_lo {
             AT_ONE
         } else if theta > pv.theta_c {
             IN_F64
@@ -337,7 +481,7 @@ fn fitted_table<const N: usize>(pv: &Pivot, table: &G1Table32, a: &[f64; N], g: 
         };
     }
     // Scalar: the look-up.
-    for ((gj, &ij), &tj) in g.iter_mut().zip(&idx).zip(&tau) {
+    for ((gj, &ij), &tj) in g.iter_mut().zip(idx).zip(tau) {
         let c = table.coeffs[(ij as usize).min(last)];
         *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
     }
@@ -444,6 +588,47 @@ mod tests {
             let w = DVec3::new(0.6, 0.0, 0.8);
             let theta = FittedG1F32::direction_quantity(w.x * w.x + w.y * w.y, w.z);
             assert!((theta - FittedG1::theta_of(w)).abs() < 1e-15);
+        }
+        assert!(worst < 1e-6, "worst relative error {worst:e}");
+    }
+
+    /// The published fits of the three channels (the model's defaults) share one grid, and
+    /// the shared fill matches the f64 form (the reference) as the lone one does: ≤ 1e-6
+    /// relative over θ from 0 to 90°; a lone channel's fill gives the same bits.
+    #[test]
+    fn shared_grid_matches_f64() {
+        let fits = [
+            FittedG1::new(2.7548, 9.46481e-08, 23.8811, -0.303345),
+            FittedG1::new(2.7057, 1.06951e-07, 23.9059, -0.293778),
+            FittedG1::new(2.94348, 1.10733e-07, 24.2972, -0.267019),
+        ];
+        let fast = FittedG1F32::for_channels(&fits);
+        let grids: Vec<Grid> = fast
+            .iter()
+            .filter_map(|f| Some(f.table.as_ref()?.grid))
+            .collect();
+        assert_eq!(grids.len(), 3, "every default fit is tabulated");
+        assert!(grids.iter().all(|g| *g == grids[0]), "one grid: {grids:?}");
+        let mut worst = 0.0f64;
+        const N: usize = 128;
+        for chunk in 0..200 {
+            let theta: [f64; N] =
+                std::array::from_fn(|j| FRAC_PI_2 * (chunk * N + j) as f64 / (200 * N) as f64);
+            let mut g = [[0.0f32; N]; 3];
+            FittedG1F32::fill_channels(&fast, [true; 3], &theta, &mut g);
+            for (c, fit) in fits.iter().enumerate() {
+                let mut alone = [0.0f32; N];
+                fast[c].fill(&theta, &mut alone);
+                for (j, t) in theta.iter().enumerate() {
+                    assert_eq!(g[c][j].to_bits(), alone[j].to_bits(), "ch {c} θ {t}");
+                    let want = fit.g1(*t);
+                    if want > 1e-30 {
+                        worst = worst.max((f64::from(g[c][j]) / want - 1.0).abs());
+                    } else {
+                        assert!(g[c][j] <= 1e-30, "θ {t}: {} vs {want}", g[c][j]);
+                    }
+                }
+            }
         }
         assert!(worst < 1e-6, "worst relative error {worst:e}");
     }

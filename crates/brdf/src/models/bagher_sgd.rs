@@ -404,7 +404,7 @@ impl FastTables {
             fresnel: ch.each_ref().map(|c| c.fresnel),
             g1: match p.shadowing {
                 Shadowing::Fitted => {
-                    FastG1s::Fitted(std::array::from_fn(|i| FittedG1F32::new(&ch[i].fitted)))
+                    FastG1s::Fitted(FittedG1F32::for_channels(&ch.each_ref().map(|c| c.fitted)))
                 }
                 Shadowing::Smith => FastG1s::Smith(ch.each_ref().map(|c| c.smith.table())),
             },
@@ -430,8 +430,8 @@ struct Block<Q> {
     xyz: [[f64; 2 * BLOCK]; 3],
     /// θ (fitted) or μ (smith) of wi and wo, same layout.
     dir: [Q; 2 * BLOCK],
-    /// G1 per direction of the current channel, same layout.
-    g: [f32; 2 * BLOCK],
+    /// G1 per direction of each channel, same layout.
+    g: [[f32; 2 * BLOCK]; 3],
     /// The current channel's f64-formed part of D ([`SgdF32::d_head`]) and its F, per pair.
     head: [f32; BLOCK],
     tail: [f32; BLOCK],
@@ -471,7 +471,7 @@ impl Prepared {
             r2: [0.0; 2 * BLOCK],
             xyz: [[0.0; 2 * BLOCK]; 3],
             dir: [S::Quantity::default(); 2 * BLOCK],
-            g: [1.0; 2 * BLOCK],
+            g: [[1.0; 2 * BLOCK]; 3],
             head: [0.0; BLOCK],
             tail: [0.0; BLOCK],
             t: [0.0; BLOCK],
@@ -519,12 +519,12 @@ impl Prepared {
             for ((d, &r2), &z) in block.dir.iter_mut().zip(&block.r2).zip(z) {
                 *d = S::direction_quantity(r2, z);
             }
+            S::fill_channels(shadowing, live, &block.dir, &mut block.g);
             for (ch, &is_live) in live.iter().enumerate() {
                 if !is_live {
                     block.spec[ch] = [0.0; BLOCK];
                     continue;
                 }
-                shadowing[ch].fill(&block.dir, &mut block.g);
                 specular_channel(t, ch, &mut block);
             }
             fast_block::write_rows(out, diffuse, &block.spec);
@@ -545,7 +545,7 @@ fn specular_channel<Q>(t: &FastTables, ch: usize, block: &mut Block<Q>) {
         block.t[j] = h.t;
         block.fresnel[j] = fresnel.eval(block.cos_d[j]) as f32;
     }
-    let (g_i, g_o) = block.g.split_at(BLOCK);
+    let (g_i, g_o) = block.g[ch].split_at(BLOCK);
     for j in 0..BLOCK {
         let h = DHead {
             head: block.head[j],
