@@ -157,16 +157,15 @@ impl SgdSmith {
         // dμ/dq = α cosh q, so dM/dq = −α/2 there; at the far end M and its slope are below
         // e^(−745).
         let slopes = clamped_spline_slopes(&y, h, -0.5 * self.alpha, 0.0);
-        let coeffs = (0..n - 1)
-            .map(|i| {
-                // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
-                let (y0, y1) = (y[i], y[i + 1]);
-                let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
-                let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
-                let c3 = 2.0 * (y0 - y1) + d0 + d1;
-                [y0 as f32, d0 as f32, c2 as f32, c3 as f32]
-            })
-            .collect();
+        let mut coeffs = Box::new([[0.0f32; 4]; TABLE_NODES - 1]);
+        for (i, coeff) in coeffs.iter_mut().enumerate() {
+            // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
+            let (y0, y1) = (y[i], y[i + 1]);
+            let (d0, d1) = (slopes[i] * h, slopes[i + 1] * h);
+            let c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1;
+            let c3 = 2.0 * (y0 - y1) + d0 + d1;
+            *coeff = [y0 as f32, d0 as f32, c2 as f32, c3 as f32];
+        }
         MTable {
             inv_h: (1.0 / h) as f32,
             inv_alpha: (1.0 / self.alpha) as f32,
@@ -240,38 +239,43 @@ pub struct MTable {
     pub inv_h: f32,
     pub inv_alpha: f32,
     pub q_max: f32,
-    /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1].
-    pub coeffs: Vec<[f32; 4]>,
+    /// Per interval: M = c0 + c1 τ + c2 τ² + c3 τ³, τ ∈ [0, 1] (a fixed size, so the
+    /// look-up's clamped index needs no bounds check).
+    pub coeffs: Box<[[f32; 4]; TABLE_NODES - 1]>,
 }
 
 /// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
 const ROUND_MAGIC: f32 = 12_582_912.0;
 
 impl FastG1 for MTable {
-    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0).
+    /// The table is read in f32 lanes throughout, so μ is rounded to f32 once per direction
+    /// (shared by the channels).
+    type Quantity = f32;
+
+    /// μ = z/√(x² + y²) (`mu_of`; +∞ at the normal, since z > 0), rounded to f32.
     #[inline(always)]
-    fn direction_quantity(r2: f64, z: f64) -> f64 {
-        z / r2.sqrt()
+    fn direction_quantity(r2: f64, z: f64) -> f32 {
+        (z / r2.sqrt()) as f32
     }
 
     #[inline(always)]
     /// G1 = μ/(μ + M(μ)) with M from the table.
-    fn fill<const N: usize>(&self, a: &[f64; N], g: &mut [f32; N]) {
+    fn fill<const N: usize>(&self, a: &[f32; N], g: &mut [f32; N]) {
         let table = self;
-        let last = table.coeffs.len() - 1;
+        let last = TABLE_NODES - 2;
         let last_f = last as f32;
         let mut idx = [0u32; N];
         let mut tau = [0.0f32; N];
         let mut inside = [0.0f32; N];
         // Vectorised: the node position, floor(pos) as round(pos − ½) by the rounding trick
         // (at an exact node either neighbour interval gives the same spline value).
-        for (((ij, tj), inj), &mu64) in idx
+        for (((ij, tj), inj), &mu) in idx
             .iter_mut()
             .zip(tau.iter_mut())
             .zip(inside.iter_mut())
             .zip(a)
         {
-            let x = mu64 as f32 * table.inv_alpha;
+            let x = mu * table.inv_alpha;
             // q = asinh(μ/α) = ln(x + √(x² + 1)): an f32 ln's absolute 1e-7 near 0 is far
             // below the node spacing.
             let q = f32_math::ln(x + (x * x + 1.0).sqrt());
@@ -289,8 +293,7 @@ impl FastG1 for MTable {
             *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
         }
         // Vectorised: G1 = μ/(μ + M); M = 0 beyond the table (M/μ < e^−745 there).
-        for ((gj, &mu64), &inj) in g.iter_mut().zip(a).zip(&inside) {
-            let mu = mu64 as f32;
+        for ((gj, &mu), &inj) in g.iter_mut().zip(a).zip(&inside) {
             let m = if inj > 0.0 { gj.max(0.0) } else { 0.0 };
             let g1 = mu / (mu + m);
             *gj = if mu.is_finite() { g1 } else { 1.0 };
@@ -523,7 +526,7 @@ mod f32_tests {
                     }
                 });
                 let mut g = [0.0f32; N];
-                table.fill(&mu, &mut g);
+                table.fill(&mu.map(|m| m as f32), &mut g);
                 for (m, got) in mu.iter().zip(g) {
                     let want = smith.g1_mu(*m);
                     worst = worst.max((f64::from(got) / want - 1.0).abs());
@@ -531,7 +534,7 @@ mod f32_tests {
             }
             let w = DVec3::new(0.6, 0.0, 0.8);
             let mu = MTable::direction_quantity(w.x * w.x + w.y * w.y, w.z);
-            assert!((mu - mu_of(w)).abs() < 1e-15);
+            assert_eq!(mu, mu_of(w) as f32);
         }
         assert!(worst < 2e-6, "worst relative error {worst:e}");
     }
