@@ -52,13 +52,18 @@ impl IntoResponse for Encoded {
     fn into_response(self) -> Response {
         let mut resp = Response::new(Body::from(self.body));
         let h = resp.headers_mut();
+        // Room for these and the request id, so the map is never regrown.
+        h.reserve(self.headers.len() + 3);
         h.insert(
             header::CONTENT_TYPE,
             HeaderValue::from_static(self.content_type),
         );
         h.insert(SERVER_TIMING, server_timing(self.eval_ms, self.encode_ms));
         for (name, value) in self.headers {
-            h.insert(HeaderName::from_static(name), header_value(&value));
+            // The text becomes the value as it is (checked, not copied).
+            let value = HeaderValue::try_from(value)
+                .unwrap_or_else(|_| HeaderValue::from_static("invalid"));
+            h.insert(HeaderName::from_static(name), value);
         }
         resp
     }

@@ -2,6 +2,7 @@
 //! through one extractor ([`extract`]), the core validates and computes, the encoders
 //! ([`encode`]) write the answer; one module per endpoint ([`routes`]).
 
+pub mod access_log;
 pub mod answer;
 pub mod app;
 pub mod auth;
@@ -15,6 +16,7 @@ pub mod format;
 pub mod listener;
 pub mod log_writer;
 pub mod metrics;
+pub mod observe;
 pub mod openapi;
 pub mod pool;
 pub mod problem;

@@ -94,6 +94,13 @@ pub fn batch_writer(out: Box<dyn Write + Send>) -> (BatchWriter, FlushGuard) {
     (writer, FlushGuard { shared, thread })
 }
 
+impl BatchWriter {
+    /// Appends whole lines to the next batch (the access log writes here directly).
+    pub fn append(&self, lines: &[u8]) {
+        self.0.append(lines);
+    }
+}
+
 impl Write for BatchWriter {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         self.0.append(buf);

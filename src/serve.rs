@@ -19,9 +19,14 @@ use tracing_subscriber::EnvFilter;
 fn init_logging(format: LogFormat) -> crate::log_writer::FlushGuard {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     let (writer, guard) = crate::log_writer::batch_writer(Box::new(std::io::stdout()));
+    let ansi = std::io::stdout().is_terminal();
+    if !ansi {
+        // The request lines are written by hand, in the same format (not coloured).
+        crate::access_log::install(writer.clone(), format);
+    }
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_ansi(std::io::stdout().is_terminal())
+        .with_ansi(ansi)
         .with_writer(writer);
     let _ = match format {
         LogFormat::Json => builder

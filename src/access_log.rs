@@ -1,0 +1,215 @@
+//! The one log line of every request, formatted by hand straight into the batched log writer
+//! ([`crate::log_writer`]): the same text as `tracing_subscriber`'s `fmt` (text, or JSON with
+//! the event flattened) writes for the event, without its per-event field visitors, dynamic
+//! dispatch and timestamp formatter, which cost a one-pair request about 5 µs. The filter
+//! (`RUST_LOG`) still decides whether the line is written. Where the hand-written line is not
+//! installed (coloured output on a terminal, tests that build the router without a server),
+//! the line goes through `tracing` as before.
+
+use crate::config::LogFormat;
+use crate::log_writer::BatchWriter;
+use std::io::Write;
+use std::sync::OnceLock;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// Where the hand-written lines go, once the server's logging is set up.
+struct Sink {
+    writer: BatchWriter,
+    format: LogFormat,
+}
+
+static SINK: OnceLock<Sink> = OnceLock::new();
+
+/// Writes the request lines to `writer` from now on, in `format` (uncoloured).
+pub fn install(writer: BatchWriter, format: LogFormat) {
+    let _ = SINK.set(Sink { writer, format });
+}
+
+/// The fields of a request's line.
+pub struct Line<'a> {
+    pub request_id: &'a str,
+    pub method: &'a str,
+    pub route: &'a str,
+    pub path: &'a str,
+    pub status: u16,
+    pub latency_ms: f64,
+    pub bytes: u64,
+}
+
+impl Line<'_> {
+    /// Writes the line where the log goes, if the filter lets `INFO` of this target through.
+    pub fn emit(&self) {
+        // The target is the module the line has always come from, so filters keep working.
+        if !tracing::enabled!(target: "reflectance::app", tracing::Level::INFO) {
+            return;
+        }
+        let Some(sink) = SINK.get() else {
+            tracing::info!(
+                target: "reflectance::app",
+                request_id = %self.request_id,
+                method = %self.method,
+                route = %self.route,
+                path = %self.path,
+                status = self.status,
+                latency_ms = self.latency_ms,
+                bytes = self.bytes,
+                "request"
+            );
+            return;
+        };
+        let mut out = Vec::with_capacity(256);
+        let now = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default();
+        match sink.format {
+            LogFormat::Text => self.text(&mut out, now.as_secs(), now.subsec_micros()),
+            LogFormat::Json => self.json(&mut out, now.as_secs(), now.subsec_micros()),
+        }
+        sink.writer.append(&out);
+    }
+
+    /// `2026-12-21T00:07:37.710356Z  INFO reflectance::app: request request_id=… bytes=343`
+    fn text(&self, out: &mut Vec<u8>, secs: u64, micros: u32) {
+        write_timestamp(out, secs, micros);
+        // Writing into a Vec cannot fail.
+        let _ = writeln!(
+            out,
+            "  INFO reflectance::app: request request_id={} method={} route={} path={} status={} latency_ms={:?} bytes={}",
+            self.request_id, self.method, self.route, self.path, self.status, self.latency_ms, self.bytes
+        );
+    }
+
+    /// `{"timestamp":"…","level":"INFO","message":"request","request_id":"…",…,"target":"reflectance::app"}`
+    fn json(&self, out: &mut Vec<u8>, secs: u64, micros: u32) {
+        out.extend_from_slice(b"{\"timestamp\":\"");
+        write_timestamp(out, secs, micros);
+        out.extend_from_slice(b"\",\"level\":\"INFO\",\"message\":\"request\",\"request_id\":");
+        json_str(out, self.request_id);
+        out.extend_from_slice(b",\"method\":");
+        json_str(out, self.method);
+        out.extend_from_slice(b",\"route\":");
+        json_str(out, self.route);
+        out.extend_from_slice(b",\"path\":");
+        json_str(out, self.path);
+        let _ = write!(out, ",\"status\":{},\"latency_ms\":", self.status);
+        // serde_json writes the number as the JSON formatter did (null if not finite).
+        let _ = serde_json::to_writer(&mut *out, &self.latency_ms);
+        let _ = writeln!(
+            out,
+            ",\"bytes\":{},\"target\":\"reflectance::app\"}}",
+            self.bytes
+        );
+    }
+}
+
+fn json_str(out: &mut Vec<u8>, s: &str) {
+    let _ = serde_json::to_writer(&mut *out, s);
+}
+
+/// RFC 3339 in UTC with microseconds, as `tracing_subscriber`'s default timer writes it.
+fn write_timestamp(out: &mut Vec<u8>, secs: u64, micros: u32) {
+    let (year, month, day) = civil_from_days((secs / 86_400) as i64);
+    let of_day = secs % 86_400;
+    let _ = write!(
+        out,
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{micros:06}Z",
+        of_day / 3600,
+        of_day / 60 % 60,
+        of_day % 60
+    );
+}
+
+/// The proleptic Gregorian date of a day counted from 1970-01-01 (Howard Hinnant's
+/// `civil_from_days`: eras of 400 years, years starting on 1 March).
+fn civil_from_days(days: i64) -> (i64, u32, u32) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let day_of_era = z.rem_euclid(146_097);
+    let year_of_era =
+        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let shifted_month = (5 * day_of_year + 2) / 153;
+    let day = (day_of_year - (153 * shifted_month + 2) / 5 + 1) as u32;
+    let month = if shifted_month < 10 {
+        shifted_month + 3
+    } else {
+        shifted_month - 9
+    } as u32;
+    let year = year_of_era + era * 400 + i64::from(month <= 2);
+    (year, month, day)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line() -> Line<'static> {
+        Line {
+            request_id: "000000000002aac3",
+            method: "POST",
+            route: "/v1/evaluate",
+            path: "/v1/mo\"dels\\x",
+            status: 200,
+            latency_ms: 0.029064000000000003,
+            bytes: 343,
+        }
+    }
+
+    #[test]
+    fn dates_match_known_days() {
+        // Day numbers from Python: (datetime.date(y, m, d) - datetime.date(1970, 1, 1)).days
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+        assert_eq!(civil_from_days(20_808), (2026, 12, 21));
+        assert_eq!(civil_from_days(-1), (1969, 12, 31));
+        assert_eq!(civil_from_days(47_541), (2100, 3, 1));
+    }
+
+    #[test]
+    fn the_text_line_is_the_fmt_line() {
+        // 1_797_811_557 s: 2026-12-21T00:05:57Z (Python: datetime.fromtimestamp(…, timezone.utc)).
+        let mut out = Vec::new();
+        line().text(&mut out, 1_797_811_557, 710_356);
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "2026-12-21T00:05:57.710356Z  INFO reflectance::app: request request_id=000000000002aac3 \
+             method=POST route=/v1/evaluate path=/v1/mo\"dels\\x status=200 \
+             latency_ms=0.029064000000000003 bytes=343\n"
+        );
+    }
+
+    #[test]
+    fn the_json_line_parses_and_holds_every_field() {
+        let mut out = Vec::new();
+        line().json(&mut out, 1_797_811_557, 5);
+        assert_eq!(out.last(), Some(&b'\n'));
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        assert_eq!(v["timestamp"], "2026-12-21T00:05:57.000005Z");
+        assert_eq!(v["level"], "INFO");
+        assert_eq!(v["message"], "request");
+        assert_eq!(v["request_id"], "000000000002aac3");
+        assert_eq!(v["path"], "/v1/mo\"dels\\x");
+        assert_eq!(v["status"], 200);
+        assert_eq!(v["latency_ms"], 0.029064000000000003);
+        assert_eq!(v["bytes"], 343);
+        assert_eq!(v["target"], "reflectance::app");
+        // The fields in the order tracing_subscriber's JSON writes them.
+        let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+        assert_eq!(
+            keys,
+            [
+                "timestamp",
+                "level",
+                "message",
+                "request_id",
+                "method",
+                "route",
+                "path",
+                "status",
+                "latency_ms",
+                "bytes",
+                "target"
+            ]
+        );
+    }
+}
