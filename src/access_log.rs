@@ -71,11 +71,24 @@ impl Line<'_> {
     /// `2026-12-21T00:07:37.710356Z  INFO reflectance::app: request request_id=… bytes=343`
     fn text(&self, out: &mut Vec<u8>, secs: u64, micros: u32) {
         write_timestamp(out, secs, micros);
-        // Writing into a Vec cannot fail.
+        // Text pieces are copied as they are; only the numbers go through the formatter
+        // (writing into a Vec cannot fail).
+        for (name, value) in [
+            (
+                "  INFO reflectance::app: request request_id=",
+                self.request_id,
+            ),
+            (" method=", self.method),
+            (" route=", self.route),
+            (" path=", self.path),
+        ] {
+            out.extend_from_slice(name.as_bytes());
+            out.extend_from_slice(value.as_bytes());
+        }
         let _ = writeln!(
             out,
-            "  INFO reflectance::app: request request_id={} method={} route={} path={} status={} latency_ms={:?} bytes={}",
-            self.request_id, self.method, self.route, self.path, self.status, self.latency_ms, self.bytes
+            " status={} latency_ms={:?} bytes={}",
+            self.status, self.latency_ms, self.bytes
         );
     }
 

@@ -73,10 +73,7 @@ where
             .get(REQUEST_ID)
             .filter(|v| v.to_str().is_ok_and(is_clean_request_id))
             .cloned();
-        let id = client_id.unwrap_or_else(|| {
-            HeaderValue::try_from(st.next_request_id())
-                .unwrap_or_else(|_| HeaderValue::from_static("invalid"))
-        });
+        let id = client_id.unwrap_or_else(|| st.next_request_id());
         // Only matched route templates become labels, so unknown paths cannot grow the
         // registry (shared, not copied).
         let matched = req.extensions().get::<MatchedPath>().cloned();

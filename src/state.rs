@@ -5,6 +5,7 @@ use crate::cache::AnswerCache;
 use crate::config::Config;
 use crate::connections::Connections;
 use crate::metrics::Metrics;
+use axum::http::HeaderValue;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -51,8 +52,14 @@ impl AppState {
         Duration::from_millis(self.config.deadline_ms)
     }
 
-    /// A fresh request id for requests that bring none.
-    pub fn next_request_id(&self) -> String {
-        format!("{:016x}", self.next_id.fetch_add(1, Ordering::Relaxed))
+    /// A fresh request id for requests that bring none: 16 lower-case hex digits.
+    pub fn next_request_id(&self) -> HeaderValue {
+        let n = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let mut hex = [0u8; 16];
+        for (i, digit) in hex.iter_mut().enumerate() {
+            *digit = b"0123456789abcdef"[(n >> (60 - 4 * i)) as usize & 0xf];
+        }
+        // Hex digits are always a valid header value.
+        HeaderValue::from_bytes(&hex).unwrap_or_else(|_| HeaderValue::from_static("invalid"))
     }
 }
