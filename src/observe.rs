@@ -65,7 +65,9 @@ where
         self.inner.poll_ready(cx)
     }
 
-    fn call(&mut self, mut req: Request) -> Self::Future {
+    /// The id is given to the answer only: nothing inside reads it from the request, and
+    /// adding a header there regrows the request's header map.
+    fn call(&mut self, req: Request) -> Self::Future {
         let start = Instant::now();
         let st = self.st.clone();
         let client_id = req
@@ -79,7 +81,6 @@ where
         let matched = req.extensions().get::<MatchedPath>().cloned();
         let method = req.method().clone();
         let uri = req.uri().clone();
-        req.headers_mut().insert(REQUEST_ID, id.clone());
         // A panic while the route makes its future is caught as well as one in the future.
         let answer = std::panic::catch_unwind(AssertUnwindSafe(|| self.inner.call(req)));
         Box::pin(async move {
