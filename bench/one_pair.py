@@ -6,7 +6,9 @@ The request is the README's example (lambert, one pair, JSON answer). The compar
 fixed answer of the same size as ours, nothing else. Both servers run on this machine at the
 same time (idle while the other is measured); wrk (32 connections, 2 threads, `--latency`)
 loads them in interleaved rounds of `--duration` seconds, the first server alternating per
-round. The service logs its request lines to a file, as a deployment would.
+round. The service logs its request lines to a file, as a deployment would. Each round also
+records the server's process CPU per request (utime + stime from /proc ÷ requests served),
+which other jobs on a shared machine disturb less than requests per second.
 
     python3 bench/one_pair.py [--rounds 4] [--duration 5] [--no-build]
         [--out bench/results/one_pair.md]
@@ -76,13 +78,23 @@ def parse_ms(text):
     return float(m.group(1)) * scale[m.group(2)] if m else float("nan")
 
 
-def wrk(port, script, duration, connections, threads):
+def cpu_seconds(pid):
+    """utime + stime of a process so far (Linux), in seconds."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def wrk(port, script, duration, connections, threads, pid):
+    cpu_before = cpu_seconds(pid)
     run = subprocess.run(
         ["wrk", f"-t{threads}", f"-c{connections}", f"-d{duration}s", "--latency", "-s", script,
          f"http://127.0.0.1:{port}/v1/evaluate"],
         capture_output=True, text=True, timeout=duration + 60,
     )
+    cpu = cpu_seconds(pid) - cpu_before
     out = run.stdout
+    served = re.search(r"^\s*(\d+) requests in", out, re.M)
     rps = re.search(r"Requests/sec:\s*([0-9.]+)", out)
     p50 = re.search(r"^\s*50(?:\.0+)?%\s+(\S+)", out, re.M)
     p99 = re.search(r"^\s*99(?:\.0+)?%\s+(\S+)", out, re.M)
@@ -92,6 +104,8 @@ def wrk(port, script, duration, connections, threads):
         "rps": float(rps.group(1)) if rps else float("nan"),
         "p50": parse_ms(p50.group(1)) if p50 else float("nan"),
         "p99": parse_ms(p99.group(1)) if p99 else float("nan"),
+        # Process CPU per request: less sensitive than req/s to other jobs on the machine.
+        "cpu_us": cpu / int(served.group(1)) * 1e6 if served else float("nan"),
         "bad": (int(non2xx.group(1)) if non2xx else 0)
         + (sum(int(x) for x in errors.groups()) if errors else 0),
     }
@@ -134,17 +148,20 @@ def main():
             f.write(WRK_LUA.format(body=body.decode()))
             script = f.name
         servers = {"reflectance": args.port, "bare axum": args.port + 1}
+        pids = {"reflectance": ours.pid, "bare axum": bare.pid}
         results = {name: [] for name in servers}
         # A short warm-up of each (connection set-up, allocator, caches), not counted.
-        for port in servers.values():
-            wrk(port, script, 1, args.connections, args.threads)
+        for name, port in servers.items():
+            wrk(port, script, 1, args.connections, args.threads, pids[name])
         for r in range(args.rounds):
             order = list(servers) if r % 2 == 0 else list(reversed(servers))
             for name in order:
-                res = wrk(servers[name], script, args.duration, args.connections, args.threads)
+                res = wrk(servers[name], script, args.duration, args.connections, args.threads,
+                          pids[name])
                 results[name].append(res)
                 print(f"round {r + 1} {name}: {res['rps']:.0f} req/s, p50 {res['p50']:.2f} ms, "
-                      f"p99 {res['p99']:.2f} ms, bad {res['bad']}", flush=True)
+                      f"p99 {res['p99']:.2f} ms, CPU {res['cpu_us']:.1f} µs/request, bad {res['bad']}",
+                      flush=True)
         os.unlink(script)
     finally:
         for p in (ours, bare):
@@ -153,6 +170,7 @@ def main():
                 p.wait(timeout=10)
 
     med = {n: statistics.median(x["rps"] for x in v) for n, v in results.items()}
+    cpu = {n: statistics.median(x["cpu_us"] for x in v) for n, v in results.items()}
     ratios = [o["rps"] / b["rps"] for o, b in zip(results["reflectance"], results["bare axum"])]
     load = os.getloadavg()
     lines = [
@@ -166,12 +184,13 @@ def main():
         f"{len(answer)} bytes); the bare server (`examples/bare_axum.rs`) parses the body into a "
         "`serde_json::Value` and answers a fixed JSON body of the same size.",
         "",
-        "| round | reflectance req/s | p50 ms | p99 ms | bare axum req/s | p50 ms | p99 ms | ratio |",
-        "|---|---|---|---|---|---|---|---|",
+        "| round | reflectance req/s | p50 ms | p99 ms | CPU µs/req | bare axum req/s | p50 ms | p99 ms | CPU µs/req | ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r, (o, b) in enumerate(zip(results["reflectance"], results["bare axum"])):
-        lines.append(f"| {r + 1} | {o['rps']:.0f} | {o['p50']:.2f} | {o['p99']:.2f} | {b['rps']:.0f} | "
-                     f"{b['p50']:.2f} | {b['p99']:.2f} | {o['rps'] / b['rps']:.2f} |")
+        lines.append(f"| {r + 1} | {o['rps']:.0f} | {o['p50']:.2f} | {o['p99']:.2f} | {o['cpu_us']:.1f} | "
+                     f"{b['rps']:.0f} | {b['p50']:.2f} | {b['p99']:.2f} | {b['cpu_us']:.1f} | "
+                     f"{o['rps'] / b['rps']:.2f} |")
     worst_p99 = max(x["p99"] for x in results["reflectance"])
     bad = sum(x["bad"] for v in results.values() for x in v)
     lines += [
@@ -179,7 +198,9 @@ def main():
         f"Median req/s: reflectance {med['reflectance']:.0f}, bare axum {med['bare axum']:.0f}; "
         f"**ratio {med['reflectance'] / med['bare axum']:.2f}** (median of the per-round ratios "
         f"{statistics.median(ratios):.2f}; target ≥ 0.75). Worst p99 of ours: {worst_p99:.2f} ms "
-        f"(target < 10 ms). Non-2xx answers and socket errors: {bad}.",
+        f"(target < 10 ms). Non-2xx answers and socket errors: {bad}. Process CPU per request "
+        f"(utime + stime over the round ÷ requests served; medians): reflectance {cpu['reflectance']:.1f} µs, "
+        f"bare axum {cpu['bare axum']:.1f} µs, the bare one's share {cpu['bare axum'] / cpu['reflectance']:.2f}.",
         "",
     ]
     text = "\n".join(lines)
