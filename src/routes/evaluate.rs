@@ -20,6 +20,7 @@ use axum::extract::State;
 use axum::response::{IntoResponse, Response};
 use brdf::EvaluateRequest;
 use brdf::{Components, Directions, DirectionsInput, Dtype, EvalError, EvaluateJob};
+use serde::ser::SerializeStruct;
 use serde::Serialize;
 use std::cell::Cell;
 use std::ops::Range;
@@ -360,7 +361,6 @@ impl Serialize for EncodeClock {
 }
 
 /// Everything of a JSON answer before `values`.
-#[derive(Serialize)]
 pub(super) struct JsonMeta<'a> {
     model: &'a str,
     precision: &'a str,
@@ -369,14 +369,43 @@ pub(super) struct JsonMeta<'a> {
     reciprocal: bool,
     params: ParamsJson<'a>,
     directions: &'a str,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// MERL layout only.
     sampling: Option<&'a str>,
     shape: Vec<usize>,
     channels: [&'a str; 3],
     dtype: &'a str,
 }
 
+/// Fields of the metadata (at most).
+const META_FIELDS: usize = 11;
+
+impl Serialize for JsonMeta<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_struct("JsonMeta", META_FIELDS)?;
+        self.fields(&mut m)?;
+        m.end()
+    }
+}
+
 impl JsonMeta<'_> {
+    /// Writes the metadata's fields into an answer's object (in place of `#[serde(flatten)]`,
+    /// which goes through serde's generic map machinery).
+    fn fields<M: SerializeStruct>(&self, m: &mut M) -> Result<(), M::Error> {
+        m.serialize_field("model", self.model)?;
+        m.serialize_field("precision", self.precision)?;
+        m.serialize_field("components", &self.components)?;
+        m.serialize_field("cosine_weighted", &self.cosine_weighted)?;
+        m.serialize_field("reciprocal", &self.reciprocal)?;
+        m.serialize_field("params", &self.params)?;
+        m.serialize_field("directions", self.directions)?;
+        if let Some(sampling) = self.sampling {
+            m.serialize_field("sampling", sampling)?;
+        }
+        m.serialize_field("shape", &self.shape)?;
+        m.serialize_field("channels", &self.channels)?;
+        m.serialize_field("dtype", self.dtype)
+    }
+
     pub(super) fn of(job: &EvaluateJob, dtype: Dtype) -> JsonMeta<'_> {
         JsonMeta {
             model: job.model,
@@ -395,12 +424,20 @@ impl JsonMeta<'_> {
 }
 
 /// The JSON answer: the metadata, then `values`, then `timing` (measured up to the end).
-#[derive(Serialize)]
 struct JsonAnswer<'a, V: Serialize> {
-    #[serde(flatten)]
     meta: JsonMeta<'a>,
     values: V,
     timing: Timing<&'a EncodeClock>,
+}
+
+impl<V: Serialize> Serialize for JsonAnswer<'_, V> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_struct("JsonAnswer", META_FIELDS + 2)?;
+        self.meta.fields(&mut m)?;
+        m.serialize_field("values", &self.values)?;
+        m.serialize_field("timing", &self.timing)?;
+        m.end()
+    }
 }
 
 fn json_answer<E>(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure>
