@@ -138,12 +138,18 @@ impl Abc {
             // dP/dq = (B − w)(1 + w)^(1−C)/g2(B)
             let slope = (self.b - w).max(0.0) * ((1.0 - self.c) * q).exp() / self.g2_b;
             let mut next = q - r / slope;
-            if !(next > lo && next < hi) {
+            let newton = next > lo && next < hi;
+            if !newton {
                 next = 0.5 * (lo + hi);
             }
             let step = (next - q).abs();
             q = next;
-            if step <= 1e-15 * q.max(1e-300) || hi - lo <= 1e-16 * hi {
+            // Newton's error after a step is of the order of the step squared: once a Newton
+            // step is below 1e-8 of q, q is good to about 1e-16 and another step (five
+            // transcendental calls) would not change it. A bisection step says nothing of
+            // the sort.
+            let tolerance = if newton { 1e-8 } else { 1e-15 };
+            if step <= tolerance * q.max(1e-300) || hi - lo <= 1e-16 * hi {
                 break;
             }
         }
@@ -185,5 +191,44 @@ impl Distribution for Abc {
             return f64::INFINITY;
         }
         x * (2.0 - x) / (cos * cos)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sampler's Newton iteration stops early (a step below 1e-8 of q): its answers are
+    /// still those of plain bisection on the closed-form CDF (an independent inversion, run to
+    /// the last bit) within 1e-12 relative, over lobes from broad to the sharpest LUT rows
+    /// and tails from light to heavy.
+    #[test]
+    fn sampler_matches_bisection_on_the_cdf() {
+        for b in [0.2, 10.0, 3.4e4, 1e7] {
+            for c in [0.05, 0.7, 1.0, 2.5] {
+                let abc = Abc::new(b, c);
+                for k in 1..64 {
+                    let u = k as f64 / 64.0;
+                    let (mut lo, mut hi) = (0.0f64, abc.log1p_b);
+                    for _ in 0..2000 {
+                        let mid = 0.5 * (lo + hi);
+                        if mid <= lo || mid >= hi {
+                            break;
+                        }
+                        if abc.cdf_projected(mid.exp_m1()) > u {
+                            hi = mid;
+                        } else {
+                            lo = mid;
+                        }
+                    }
+                    let want = (0.5 * (lo + hi)).exp_m1() / b;
+                    let got = abc.sample_projected_one_minus_cos(u);
+                    assert!(
+                        (got - want).abs() <= 1e-12 * want,
+                        "B={b} C={c} u={u}: {got:e} against {want:e}"
+                    );
+                }
+            }
+        }
     }
 }
