@@ -70,24 +70,46 @@ impl Abc {
     /// Σ binom(−C, n) wⁿ⁺²/((n + 1)(n + 2)) is used instead.
     fn g2(&self, w: f64) -> f64 {
         if w < 0.25 {
-            let mut coef = 1.0; // binom(−C, n)
-            let mut pow = w * w;
-            let mut sum = 0.0;
-            for n in 0..400 {
-                let nf = n as f64;
-                let term = coef * pow / ((nf + 1.0) * (nf + 2.0));
-                sum += term;
-                if term.abs() <= 1e-18 * sum.abs() {
-                    break;
-                }
-                coef *= (-self.c - nf) / (nf + 1.0);
-                pow *= w;
-            }
-            sum
+            self.g2_series(w)
         } else {
             let l = w.ln_1p();
             (1.0 + w) * l * exprel((1.0 - self.c) * l) - l * exprel((2.0 - self.c) * l)
         }
+    }
+
+    /// The binomial series of g2 for w < 1/4.
+    fn g2_series(&self, w: f64) -> f64 {
+        let mut coef = 1.0; // binom(−C, n)
+        let mut pow = w * w;
+        let mut sum = 0.0;
+        for n in 0..400 {
+            let nf = n as f64;
+            let term = coef * pow / ((nf + 1.0) * (nf + 2.0));
+            sum += term;
+            if term.abs() <= 1e-18 * sum.abs() {
+                break;
+            }
+            coef *= (-self.c - nf) / (nf + 1.0);
+            pow *= w;
+        }
+        sum
+    }
+
+    /// [`Self::cdf_projected`] and its slope dP/dq at q = ln(1 + w), w = expm1(q), from q
+    /// itself: L = q needs no logarithm, and exprel((1 − C)q) gives g1 and (1 + w)^(1−C)
+    /// = 1 + (1 − C)q·exprel((1 − C)q) alike, so a Newton step costs three exponentials.
+    fn cdf_projected_and_slope(&self, q: f64, w: f64) -> (f64, f64) {
+        let e1 = exprel((1.0 - self.c) * q);
+        let g1 = q * e1;
+        let g2 = if w < 0.25 {
+            self.g2_series(w)
+        } else {
+            (1.0 + w) * g1 - q * exprel((2.0 - self.c) * q)
+        };
+        let cdf = ((self.b - w) * g1 + g2) / self.g2_b;
+        // dP/dq = (B − w)(1 + w)^(1−C)/g2(B)
+        let power = 1.0 + (1.0 - self.c) * q * e1;
+        (cdf, (self.b - w).max(0.0) * power / self.g2_b)
     }
 
     /// ∫ D dωh over the upper hemisphere (no cosine): 2π·L·exprel((1 − C)L)/B.
@@ -129,14 +151,13 @@ impl Abc {
         let mut q = (self.b * self.sample_solid_angle(u)).ln_1p().clamp(lo, hi);
         for _ in 0..200 {
             let w = q.exp_m1();
-            let r = self.cdf_projected(w) - u;
+            let (cdf, slope) = self.cdf_projected_and_slope(q, w);
+            let r = cdf - u;
             if r > 0.0 {
                 hi = q;
             } else {
                 lo = q;
             }
-            // dP/dq = (B − w)(1 + w)^(1−C)/g2(B)
-            let slope = (self.b - w).max(0.0) * ((1.0 - self.c) * q).exp() / self.g2_b;
             let mut next = q - r / slope;
             let newton = next > lo && next < hi;
             if !newton {
