@@ -88,18 +88,29 @@ impl Sgd {
         if b <= 1.5 {
             // Term-wise difference of the small-x series: Σₙ (−1)ⁿ/n! ∫_a^b t^(n+s−1) dt, each
             // integral a^(n+s)·expm1((n+s) ln(1 + w/a))/(n+s).
+            // a^(n+s) and expm1((n+s)·l) by recurrences, not two library calls per term:
+            // a^(n+s+1) = a·a^(n+s), and with r = w/a = expm1(l),
+            // expm1(y + l) = expm1(y)(1 + r) + r, whose terms are all positive from n = 1
+            // (n + s > 0), so it adds a rounding per term and cancels nothing.
             let l = (w / a).ln_1p();
-            let ln_a = a.ln();
+            let r = w / a;
+            let mut a_pow = (s * a.ln()).exp();
+            let mut em1 = (s * l).exp_m1();
             let mut sum = 0.0;
             let mut fact = 1.0;
             for n in 0..200 {
                 let e = n as f64 + s;
-                let y = e * l;
-                let integral = if y == 0.0 {
-                    (e * ln_a).exp() * l
+                if n == 1 {
+                    // s may be near −1: the first positive exponent directly.
+                    em1 = (e * l).exp_m1();
+                }
+                let integral = if em1 == 0.0 || e == 0.0 {
+                    a_pow * l
                 } else {
-                    (e * ln_a).exp() * y.exp_m1() / e
+                    a_pow * em1 / e
                 };
+                a_pow *= a;
+                em1 = em1 * (1.0 + r) + r;
                 let term = integral / fact;
                 let add = if n % 2 == 0 { term } else { -term };
                 sum += add;
