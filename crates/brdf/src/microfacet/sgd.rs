@@ -371,6 +371,42 @@ mod f32_tests {
 mod sampler_tests {
     use super::*;
 
+    /// ∫_α^(α+w) t^(s−1) e^(−t) dt against an independent quadrature of the integrand (30
+    /// geometric panels from α, 24-point Gauss–Legendre each, summed from the start), for
+    /// the small-x series (α + w ≤ 1.5, whose terms come from recurrences) and the panels
+    /// above it, over fits from sharp to broad.
+    #[test]
+    fn lower_part_matches_a_quadrature_of_the_density() {
+        let mut worst = 0.0f64;
+        for (alpha, p) in [
+            (3.1e-5, 1.776),
+            (0.01, 0.0),
+            (0.127954, 0.781093),
+            (0.3, 1.0),
+            (0.5, 1.99),
+            (1.2, 0.2),
+        ] {
+            let d = Sgd::new(alpha, p);
+            let s = d.s;
+            for k in 1..=40 {
+                let w = 2.0 * k as f64 / 40.0;
+                // Panels [α + w·2^(j−30), α + w·2^(j−29)] and [α, α + w·2^(−30)].
+                let mut want = 0.0;
+                let mut lo = 0.0f64;
+                for j in 0..=30 {
+                    let hi = w * 0.5f64.powi(30 - j);
+                    want += gauss_legendre::integrate(alpha + lo, alpha + hi, |t| {
+                        x_pow_s_exp_minus_x(s - 1.0, t)
+                    });
+                    lo = hi;
+                }
+                let got = d.lower_part(w);
+                worst = worst.max(((got - want) / want).abs());
+            }
+        }
+        assert!(worst < 1e-13, "worst relative difference {worst:e}");
+    }
+
     /// The grid-bracketed Newton sampler against plain bisection on the CDF (an independent
     /// path: `cdf` only, 200 halvings, no Newton, no grid) for α from 1e-6 to 2 and p from 0
     /// to 1.99, over u from 1e-15 to 1 − 1e-12 (inside the grid and beyond it).
