@@ -48,8 +48,8 @@ pub const TEXEL_BUDGET: u64 = 360_000;
 /// [`TEXEL_BUDGET`] for the default tolerance (no `accuracy`): what a default table may spend,
 /// so that it ends well inside the server's 30 s deadline on two cores (measured for 128 × 128
 /// at f16, `bench/results/lut_speed.md`: every LUT model's default converges, the GGX
-/// pipeline table in 0.4 s, V-cavity `cook_torrance` in 1.5 s, `bagher_sgd` in 2.4–2.6 s,
-/// `low_microfacet` in 1.9 s, `guo_retro` in 0.9 s). Where it is not enough (f32 defaults of
+/// pipeline table in 0.4 s, V-cavity `cook_torrance` in 1.3 s, `bagher_sgd` in 2.0–2.2 s,
+/// `low_microfacet` in 1.4 s, `guo_retro` in 0.9 s). Where it is not enough (f32 defaults of
 /// some V-cavity rows) the table says `converged: false` with its honest estimate; a request
 /// that wants the dtype's tolerance met there asks for it (`accuracy.tolerance`,
 /// [`TEXEL_BUDGET`]).
