@@ -698,15 +698,21 @@ fn visit_half<V: FnMut(DVec3, f64)>(
     visit: &mut V,
 ) {
     let h = DVec3::new(ring.sin * cp, ring.sin * sp, ring.cos);
+    if let Some((v, u_dot_h)) = reflected(u, h) {
+        visit(v, w_phi * v.z * 4.0 * u_dot_h * ring_weight);
+    }
+}
+
+/// The free direction v = 2(u·h)h − u of a half vector h, with u·h, when both h and v face
+/// their sides (u·h > 0, v above the horizon); dωv = 4(u·h) dωh.
+#[inline(always)]
+fn reflected(u: DVec3, h: DVec3) -> Option<(DVec3, f64)> {
     let u_dot_h = u.dot(h);
     if u_dot_h <= 0.0 {
-        return;
+        return None;
     }
     let v = h * (2.0 * u_dot_h) - u;
-    if v.z <= 0.0 {
-        return;
-    }
-    visit(v, w_phi * v.z * 4.0 * u_dot_h * ring_weight);
+    (v.z > 0.0).then_some((v, u_dot_h))
 }
 
 /// The polar angles θh in (0, `end`) where a V-cavity kink
@@ -1136,14 +1142,9 @@ where
                 let n2 = 1.0 + s.0 * s.0 + s.1 * s.1;
                 let inv_n = 1.0 / n2.sqrt();
                 let h = DVec3::new(s.0 * inv_n, s.1 * inv_n, inv_n);
-                let u_dot_h = u.dot(h);
-                if u_dot_h <= 0.0 {
+                let Some((v, u_dot_h)) = reflected(u, h) else {
                     continue;
-                }
-                let v = h * (2.0 * u_dot_h) - u;
-                if v.z <= 0.0 {
-                    continue;
-                }
+                };
                 let w = w_rho * v.z * 4.0 * u_dot_h * wx * wy * rho * inv_n * inv_n * inv_n;
                 visit(v, w * w_psi * factor);
             }
