@@ -513,7 +513,7 @@ pub fn row_lobes(
             );
             continue;
         }
-        // Along the row from its last texel (μ = 1, the narrowest integrands of a row)
+        // Along the row from its last texel (μ = 1: no horizon cuts, the easiest integrand)
         // to its first (grazing): each texel starts from the rule its neighbour converged at
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
