@@ -10,7 +10,7 @@ use crate::config::LogFormat;
 use crate::log_writer::BatchWriter;
 use std::io::Write;
 use std::sync::OnceLock;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::SystemTime;
 
 /// Where the hand-written lines go, once the server's logging is set up.
 struct Sink {
@@ -58,19 +58,17 @@ impl Line<'_> {
             return;
         };
         let mut out = Vec::with_capacity(256);
-        let now = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .unwrap_or_default();
+        let now = SystemTime::now();
         match sink.format {
-            LogFormat::Text => self.text(&mut out, now.as_secs(), now.subsec_micros()),
-            LogFormat::Json => self.json(&mut out, now.as_secs(), now.subsec_micros()),
+            LogFormat::Text => self.text(&mut out, now),
+            LogFormat::Json => self.json(&mut out, now),
         }
         sink.writer.append(&out);
     }
 
     /// `2026-12-21T00:07:37.710356Z  INFO reflectance::app: request request_id=… bytes=343`
-    fn text(&self, out: &mut Vec<u8>, secs: u64, micros: u32) {
-        write_timestamp(out, secs, micros);
+    fn text(&self, out: &mut Vec<u8>, now: SystemTime) {
+        write_timestamp(out, now);
         // Text pieces are copied as they are; only the numbers go through the formatter
         // (writing into a Vec cannot fail).
         for (name, value) in [
@@ -93,9 +91,9 @@ impl Line<'_> {
     }
 
     /// `{"timestamp":"…","level":"INFO","message":"request","request_id":"…",…,"target":"reflectance::app"}`
-    fn json(&self, out: &mut Vec<u8>, secs: u64, micros: u32) {
+    fn json(&self, out: &mut Vec<u8>, now: SystemTime) {
         out.extend_from_slice(b"{\"timestamp\":\"");
-        write_timestamp(out, secs, micros);
+        write_timestamp(out, now);
         out.extend_from_slice(b"\",\"level\":\"INFO\",\"message\":\"request\",\"request_id\":");
         json_str(out, self.request_id);
         out.extend_from_slice(b",\"method\":");
@@ -120,41 +118,18 @@ fn json_str(out: &mut Vec<u8>, s: &str) {
 }
 
 /// RFC 3339 in UTC with microseconds, as `tracing_subscriber`'s default timer writes it.
-fn write_timestamp(out: &mut Vec<u8>, secs: u64, micros: u32) {
-    let (year, month, day) = civil_from_days((secs / 86_400) as i64);
-    let of_day = secs % 86_400;
-    let _ = write!(
-        out,
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{micros:06}Z",
-        of_day / 3600,
-        of_day / 60 % 60,
-        of_day % 60
-    );
-}
-
-/// The proleptic Gregorian date of a day counted from 1970-01-01 (Howard Hinnant's
-/// `civil_from_days`: eras of 400 years, years starting on 1 March).
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let day_of_era = z.rem_euclid(146_097);
-    let year_of_era =
-        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
-    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
-    let shifted_month = (5 * day_of_year + 2) / 153;
-    let day = (day_of_year - (153 * shifted_month + 2) / 5 + 1) as u32;
-    let month = if shifted_month < 10 {
-        shifted_month + 3
-    } else {
-        shifted_month - 9
-    } as u32;
-    let year = year_of_era + era * 400 + i64::from(month <= 2);
-    (year, month, day)
+fn write_timestamp(out: &mut Vec<u8>, now: SystemTime) {
+    let _ = write!(out, "{}", humantime::format_rfc3339_micros(now));
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::{Duration, UNIX_EPOCH};
+
+    fn at(secs: u64, micros: u32) -> SystemTime {
+        UNIX_EPOCH + Duration::new(secs, micros * 1000)
+    }
 
     fn line() -> Line<'static> {
         Line {
@@ -171,18 +146,26 @@ mod tests {
     #[test]
     fn dates_match_known_days() {
         // Day numbers from Python: (datetime.date(y, m, d) - datetime.date(1970, 1, 1)).days
-        assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
-        assert_eq!(civil_from_days(20_808), (2026, 12, 21));
-        assert_eq!(civil_from_days(-1), (1969, 12, 31));
-        assert_eq!(civil_from_days(47_541), (2100, 3, 1));
+        for (days, date) in [
+            (0, "1970-01-01"),
+            (11_016, "2000-02-29"),
+            (20_808, "2026-12-21"),
+            (47_541, "2100-03-01"),
+        ] {
+            let mut out = Vec::new();
+            write_timestamp(&mut out, at(days * 86_400, 0));
+            assert_eq!(
+                String::from_utf8(out).unwrap(),
+                format!("{date}T00:00:00.000000Z")
+            );
+        }
     }
 
     #[test]
     fn the_text_line_is_the_fmt_line() {
         // 1_797_811_557 s: 2026-12-21T00:05:57Z (Python: datetime.fromtimestamp(…, timezone.utc)).
         let mut out = Vec::new();
-        line().text(&mut out, 1_797_811_557, 710_356);
+        line().text(&mut out, at(1_797_811_557, 710_356));
         assert_eq!(
             String::from_utf8(out).unwrap(),
             "2026-12-21T00:05:57.710356Z  INFO reflectance::app: request request_id=000000000002aac3 \
@@ -194,7 +177,7 @@ mod tests {
     #[test]
     fn the_json_line_parses_and_holds_every_field() {
         let mut out = Vec::new();
-        line().json(&mut out, 1_797_811_557, 5);
+        line().json(&mut out, at(1_797_811_557, 5));
         assert_eq!(out.last(), Some(&b'\n'));
         let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
         assert_eq!(v["timestamp"], "2026-12-21T00:05:57.000005Z");
