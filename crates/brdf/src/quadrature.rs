@@ -335,20 +335,26 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
                     let (s, c) = (FRAC_PI_2 * t).sin_cos();
                     let u = lo + (hi - lo) * s * s;
                     let du_dt = (hi - lo) * PI * s * c;
-                    let tan2 = d.sample_tan2(u);
-                    if !tan2.is_finite() || tan2 < 0.0 {
-                        continue;
-                    }
-                    let cos = 1.0 / (1.0 + tan2).sqrt();
-                    let sin = (tan2 / (1.0 + tan2)).sqrt();
-                    let density = d.d(tan2) * cos;
-                    if density.is_nan() || density <= 0.0 || !density.is_finite() {
+                    // dωh = sin θh dθh dφ = ½ cos³θh (d tan²θh/du) du dφ; for the exact
+                    // inverse CDF d tan²θh/du = area/(π D cos⁴θh).
+                    let (tan2, weight) = match d.ring_map(u) {
+                        Some((tan2, dtan2_du)) => {
+                            let cos = 1.0 / (1.0 + tan2).sqrt();
+                            (tan2, w * du_dt * 0.5 * dtan2_du * cos * cos * cos)
+                        }
+                        None => {
+                            let tan2 = d.sample_tan2(u);
+                            let density = d.d(tan2) / (1.0 + tan2).sqrt();
+                            (tan2, w * area * du_dt / (2.0 * PI * density))
+                        }
+                    };
+                    if !tan2.is_finite() || tan2 < 0.0 || !weight.is_finite() || weight <= 0.0 {
                         continue;
                     }
                     out.push(Ring {
-                        cos,
-                        sin,
-                        weight: w * area * du_dt / (2.0 * PI * density),
+                        cos: 1.0 / (1.0 + tan2).sqrt(),
+                        sin: (tan2 / (1.0 + tan2)).sqrt(),
+                        weight,
                     });
                 }
             }
@@ -401,7 +407,8 @@ fn panel_nodes(n: usize, len: f64, total: f64, panels: usize) -> usize {
     share.max(floor).clamp(1, n.max(1))
 }
 
-/// The CDF of D cos θh at the polar angle θ, by bisection on the sampler (monotone in u).
+/// The u of the polar angle θ: the inverse of the distribution's ring map where it has one,
+/// else its CDF (closed form, or by bisection on the sampler, monotone in u).
 fn cdf_at(d: &dyn Distribution, theta: f64) -> f64 {
     if theta >= FRAC_PI_2 {
         return 1.0;
@@ -410,6 +417,9 @@ fn cdf_at(d: &dyn Distribution, theta: f64) -> f64 {
         return 0.0;
     }
     let target = theta.tan().powi(2);
+    if let Some(u) = d.ring_map_inverse(target) {
+        return u.clamp(0.0, 1.0);
+    }
     if let Some(u) = d.cdf_tan2(target) {
         return u.clamp(0.0, 1.0);
     }
@@ -1208,8 +1218,8 @@ where
     integrate_once(lobe, fixed, symmetric, rule, g, Some(cancel))
 }
 
-/// ∫ D(h) cos θh dωh over the upper hemisphere of h through D's inverse CDF: `projected_area()`
-/// for a correct sampler, up to the rule's error. The normalisation test of `docs/models/README.md`
+/// ∫ D(h) cos θh dωh over the upper hemisphere of h on the rings tables use (D's inverse CDF, or
+/// its ring map): `projected_area()` for a correct sampler or map, up to the rule's error. The normalisation test of `docs/models/README.md`
 /// §5, test 4.
 pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
     let once = |rule: Rule| -> f64 {

@@ -291,9 +291,15 @@ fn abc_projected_area_matches_its_closed_form() {
             (closed - expect).abs() / expect < 1e-10,
             "closed form {closed} vs {expect}"
         );
-        // The sampler agrees with D (∫ through the inverse CDF = projected_area).
+        // Through the rings' map (the interpolated inverse CDF weighted by its own
+        // derivative, `Distribution::ring_map`): a quadrature of D cos θh, no longer exact by
+        // construction, within 1e-6 at 128 radial nodes (5e-8 measured at B = 1e7, C = 1.3).
         let s = projected_area(&d, Rule::new(128, 4));
-        assert!((s.value[0] - closed).abs() / closed < 1e-9);
+        assert!(
+            (s.value[0] - closed).abs() / closed < 1e-6,
+            "B = {b}, C = {c}: {} vs {closed}",
+            s.value[0]
+        );
         for u in [0.1, 0.5, 0.9] {
             let theta = d.sample_tan2(u).sqrt().atan();
             let part = projected_area_direct(&d, width, theta, Rule::new(768, 1));
@@ -349,5 +355,30 @@ fn cook_torrance_albedo_tables_through_the_model() {
             ];
             brdf::prepare(model, p.iter().map(|(k, v)| (*k, v))).expect("valid")
         });
+    }
+}
+
+/// The SGD's rings come from its ring map (the interpolated inverse CDF weighted by its own
+/// derivative): D cos θh integrates through them to 1 (K normalises D, the model's closed
+/// form) within 1e-6 at 128 radial nodes (1.8e-7 measured at α = 0.01, p = 0.78), from the
+/// sharpest to the broadest lobes and tails.
+#[test]
+fn sgd_rings_integrate_d_cos_to_one() {
+    use brdf::microfacet::sgd::Sgd;
+    for (alpha, p) in [
+        (1e-6, 0.0),
+        (0.01, 0.78),
+        (0.128, 0.78),
+        (0.3, 1.5),
+        (2.0, 1.99),
+        (3.1e-5, 1.776),
+    ] {
+        let d = Sgd::new(alpha, p);
+        let s = projected_area(&d, Rule::new(128, 4));
+        assert!(
+            (s.value[0] - 1.0).abs() < 1e-6,
+            "α {alpha} p {p}: {}",
+            s.value[0]
+        );
     }
 }

@@ -10,8 +10,10 @@
 //! g1(w) = ∫₀ʷ (1 + t)^(−C) dt, g2(w) = ∫₀ʷ (w − t)(1 + t)^(−C) dt, so that
 //! ∫ D dω = 2π g1(B)/B and ∫ D cos θh dω = 2π g2(B)/B².
 
+use super::logit_map::{logistic, LogitHermite};
 use super::Distribution;
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 /// expm1(δ)/δ, continuous through δ = 0 (the C → 1 and C → 2 limits of the closed forms).
 #[inline]
@@ -23,7 +25,7 @@ pub fn exprel(delta: f64) -> f64 {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Abc {
     /// Lobe width B (half maximum at 1 − cos θh ≈ 1/B when C = 1).
     pub b: f64,
@@ -33,7 +35,17 @@ pub struct Abc {
     log1p_b: f64,
     /// g2(B): the projected area is 2π g2(B)/B².
     g2_b: f64,
+    /// The quadrature's ring map ([`Distribution::ring_map`]): the odds r = x/(1 − x) of the
+    /// exact sampler at the logits of [`RING_GRID`] and their interpolant, built on first use
+    /// (a table's row places every ring of every texel with it). In these two variables the
+    /// CDF is linear at both ends (u ∝ x near 0, 1 − u ∝ (1 − x)² near 1).
+    ring_grid: OnceLock<LogitHermite>,
 }
+
+/// The ring map's knots: logit(u) from −36 to 20 in steps of ⅛ (u from 2.3e-16 to
+/// 1 − 2.1e-9, where the rings' tail grading stops; beyond, the map's linear continuation).
+/// Each knot is one exact sample: cheap next to the rings of a table's row.
+const RING_GRID: (f64, f64, usize) = (-36.0, 0.125, 449);
 
 impl Abc {
     pub fn new(b: f64, c: f64) -> Self {
@@ -42,6 +54,7 @@ impl Abc {
             c,
             log1p_b: b.ln_1p(),
             g2_b: 0.0,
+            ring_grid: OnceLock::new(),
         };
         abc.g2_b = abc.g2(b);
         abc
@@ -178,6 +191,30 @@ impl Abc {
     }
 }
 
+impl Abc {
+    /// The exact odds r = x/(1 − x) and dr/dy at the knots, and their interpolant.
+    fn ring_grid(&self) -> &LogitHermite {
+        self.ring_grid.get_or_init(|| {
+            let (y0, dy, n) = RING_GRID;
+            LogitHermite::new(
+                y0,
+                dy,
+                (0..n).map(|k| {
+                    let y = y0 + dy * k as f64;
+                    let (u, one_minus_u) = (logistic(y), logistic(-y));
+                    let x = self.sample_projected_one_minus_cos(u);
+                    let w = self.b * x;
+                    let q = w.ln_1p();
+                    // dP/dx = dP/dq · B/(1 + w); dr/dx = 1/(1 − x)²; du/dy = u(1 − u).
+                    let dp_dx = self.cdf_projected_and_slope(q, w).1 * self.b / (1.0 + w);
+                    let cos = 1.0 - x;
+                    (x / cos, u * one_minus_u / (dp_dx * cos * cos))
+                }),
+            )
+        })
+    }
+}
+
 impl Distribution for Abc {
     /// D from tan²θh through 1 − cos θh = t/(√(1 + t)(1 + √(1 + t))), which does not cancel.
     #[inline]
@@ -213,11 +250,95 @@ impl Distribution for Abc {
         }
         x * (2.0 - x) / (cos * cos)
     }
+
+    /// The interpolated odds r: tan²θh = r(r + 2), d tan²θh/dr = 2(1 + r).
+    fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        let grid = self.ring_grid();
+        if !grid.is_monotone() {
+            return None;
+        }
+        if u <= 0.0 {
+            return Some((0.0, 0.0));
+        }
+        if u >= 1.0 {
+            return Some((f64::INFINITY, f64::INFINITY));
+        }
+        let (r, dr_du) = grid.w_at(u);
+        Some((r * (r + 2.0), 2.0 * (1.0 + r) * dr_du))
+    }
+
+    /// r = √(1 + tan²θh) − 1, formed without cancelling.
+    fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
+        let grid = self.ring_grid();
+        grid.is_monotone().then(|| {
+            if !tan2_theta_h.is_finite() {
+                return 1.0;
+            }
+            let r = tan2_theta_h / (1.0 + (1.0 + tan2_theta_h).sqrt());
+            grid.u_at(r)
+        })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The quadrature's ring map (the interpolated odds, [`Distribution::ring_map`]) is an
+    /// exact change of variables: D cos θh integrates through it to the closed-form projected
+    /// area (`docs/models/low_microfacet.md`), to 1e-12 relative, over panels that are the
+    /// grid's cells (a cubic on each) and the linear continuation beyond. And it stays close
+    /// to the exact sampler, which keeps the integrand the rules see flat.
+    #[test]
+    fn ring_map_is_a_change_of_variables_close_to_the_sampler() {
+        use crate::quadrature::GaussLegendre;
+        let rule = GaussLegendre::get(12);
+        let mut worst_gap = 0.0f64;
+        for b in [0.2, 10.0, 3.4e4, 1e7] {
+            for c in [0.05, 0.7, 1.0, 2.5] {
+                let abc = Abc::new(b, c);
+                let mut total = 0.0;
+                let (y0, dy, _) = RING_GRID;
+                // The grid's cells from 24 below its first knot to y = 60 (1 − u = 1e-26; its
+                // linear continuation beyond the last knot).
+                let cells = (120.0 / dy) as usize;
+                for cell in 0..cells {
+                    let a = y0 - 24.0 + dy * cell as f64;
+                    for (y, w) in rule.on(a, a + dy) {
+                        let (u, one_minus_u) = (logistic(y), logistic(-y));
+                        if u >= 1.0 {
+                            continue;
+                        }
+                        let (tan2, dtan2_du) = abc.ring_map(u).expect("monotone map");
+                        let cos = 1.0 / (1.0 + tan2).sqrt();
+                        total += w
+                            * u
+                            * one_minus_u
+                            * abc.d(tan2)
+                            * cos
+                            * 0.5
+                            * cos.powi(3)
+                            * dtan2_du
+                            * 2.0
+                            * PI;
+                    }
+                }
+                let area = abc.projected_area();
+                assert!(
+                    (total / area - 1.0).abs() < 1e-12,
+                    "B={b} C={c}: {total} against {area}"
+                );
+                for k in 1..64 {
+                    let u = k as f64 / 64.0;
+                    let exact = abc.sample_tan2(u);
+                    let mapped = abc.ring_map(u).expect("monotone map").0;
+                    worst_gap = worst_gap.max((mapped / exact - 1.0).abs());
+                }
+            }
+        }
+        eprintln!("worst relative gap of the map to the sampler: {worst_gap:e}");
+        assert!(worst_gap < 1e-3, "{worst_gap:e}");
+    }
 
     /// The sampler's Newton iteration stops early (a step below 1e-8 of q): its answers are
     /// still those of plain bisection on the closed-form CDF (an independent inversion, run to

@@ -18,6 +18,7 @@ pub mod fresnel;
 pub mod fresnel_bagher;
 pub mod gauss_legendre;
 pub mod ggx;
+pub mod logit_map;
 pub mod refraction;
 pub mod sgd;
 pub mod sgd_fitted_g1;
@@ -77,6 +78,21 @@ pub trait Distribution: Send + Sync {
     /// The CDF of D cos θh / projected_area at tan²θh (the inverse of `sample_tan2`), where a
     /// closed form exists; quadrature finds panel edges with it (else by bisection).
     fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
+        let _ = tan2_theta_h;
+        None
+    }
+
+    /// A cheap smooth monotone map u ↦ (tan²θh, d tan²θh/du) close to `sample_tan2`, for a
+    /// distribution whose exact sampler costs a root search: quadrature places its rings with
+    /// it and weights each by the map's own derivative, an exact change of variables whatever
+    /// the map ([`logit_map`]). None: the rings come from `sample_tan2`, weighted by D.
+    fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        let _ = u;
+        None
+    }
+
+    /// The inverse of [`Self::ring_map`] where that is Some: the u of a panel edge.
+    fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
         let _ = tan2_theta_h;
         None
     }
@@ -168,6 +184,22 @@ pub trait FastG1: Send + Sync {
         {
             ch.fill(quantity, g);
         }
+    }
+}
+
+/// A borrowed form fills as the form itself (so that an f32 loop can read tables built
+/// elsewhere, e.g. [`sgd_smith::LazyMTable::for_loop`]).
+impl<T: FastG1> FastG1 for &T {
+    type Quantity = T::Quantity;
+
+    #[inline(always)]
+    fn direction_quantity(r2: f64, z: f64) -> Self::Quantity {
+        T::direction_quantity(r2, z)
+    }
+
+    #[inline(always)]
+    fn fill<const N: usize>(&self, quantity: &[Self::Quantity; N], g1: &mut [f32; N]) {
+        (**self).fill(quantity, g1);
     }
 }
 

@@ -8,6 +8,7 @@
 //!
 //! normalised so that ∫ D cos θh dω = 1. Its slope density is P22(u) = D cos⁴θh with u = tan²θh.
 
+use super::logit_map::{logit, LogitHermite};
 use super::{gauss_legendre, Distribution};
 use crate::models::{f32_lobe_unbias, F32_LOBE_BIAS};
 use crate::special::f32_math;
@@ -31,15 +32,17 @@ pub struct Sgd {
     ln_k: f64,
     /// ln(K/π), the constant of ln D and ln P22.
     ln_k_over_pi: f64,
-    /// (w, dw/dy) at the logits y of [`SAMPLE_GRID`], solved on the first sample: a table's row samples
-    /// its distribution at every ring of every texel, and a bracket from the grid leaves
-    /// Newton a couple of steps instead of a search.
-    sample_grid: OnceLock<Box<[(f64, f64)]>>,
+    /// The exact w at the logits of [`SAMPLE_GRID`] and their interpolant, built on the first
+    /// sample: a table's row samples its distribution at every ring of every texel. The
+    /// interpolant starts the exact sampler's Newton iteration inside the grid cell's bracket,
+    /// and is the map the quadrature places its rings with ([`Distribution::ring_map`]).
+    sample_grid: OnceLock<LogitHermite>,
 }
 
-/// The sampler's grid: logit(u) = ln(u/(1 − u)) from −36 to 36 in steps of ½ (u from 2.3e-16
-/// to 1 − 2.3e-16).
-const SAMPLE_GRID: (f64, f64, usize) = (-36.0, 0.5, 145);
+/// The sampler's grid: logit(u) = ln(u/(1 − u)) from −36 to 24 in steps of ¼ (u from 2.3e-16
+/// to 1 − 3.8e-11, past the rings' tail grading at 1 − 1e-9; closer to 1, u itself is too
+/// coarse for knots a quarter apart, and the map continues linearly).
+const SAMPLE_GRID: (f64, f64, usize) = (-36.0, 0.25, 241);
 
 impl Sgd {
     /// α > 0 (α ∈ [1e-6, 2] in the catalogue), p ∈ [0, 1.99].
@@ -128,48 +131,55 @@ impl Sgd {
         }
     }
 
-    /// The solution w = t − α of CDF = u: safeguarded Newton iteration from the bracket of the
-    /// grid cell that holds u (widened by 1e-9 relative against the grid's own rounding),
-    /// or from a search outside the grid.
+    /// The knots' exact w and dw/dy and their interpolant ([`Self::sample_grid`]).
+    fn grid(&self) -> &LogitHermite {
+        self.sample_grid.get_or_init(|| {
+            let (y0, dy, n) = SAMPLE_GRID;
+            LogitHermite::new(
+                y0,
+                dy,
+                (0..n).scan(None, |previous: &mut Option<(f64, f64)>, k| {
+                    let y = y0 + dy * k as f64;
+                    let u = 1.0 / (1.0 + (-y).exp());
+                    // From the previous knot: above its w, starting on its tangent in ln w.
+                    let from = previous.map(|(w, slope)| Start::Above {
+                        lo: w,
+                        start: w * (dy * slope / w).exp(),
+                    });
+                    let w = self.solve_w_from(u, from.unwrap_or(Start::Search));
+                    // dw/dy = u(1 − u)/p(w), p the density of w.
+                    let density =
+                        x_pow_s_exp_minus_x(self.s - 1.0, self.alpha + w) / self.gamma_s_alpha;
+                    let knot = (w, u * (1.0 - u) / density);
+                    *previous = Some(knot);
+                    Some(knot)
+                }),
+            )
+        })
+    }
+
+    /// The solution w = t − α of CDF = u: safeguarded Newton iteration from the grid's
+    /// interpolant, inside the bracket of the grid cell that holds u (widened by 1e-9 relative
+    /// against the grid's own rounding), or from a search outside the grid.
     fn solve_w(&self, u: f64) -> f64 {
-        let (y0, dy, n) = SAMPLE_GRID;
-        let pos = ((u.ln() - (-u).ln_1p()) - y0) / dy;
-        if pos >= 0.0 && pos < (n - 1) as f64 {
-            let grid = self.sample_grid.get_or_init(|| {
-                (0..n)
-                    .map(|k| {
-                        let y = y0 + dy * k as f64;
-                        let u = 1.0 / (1.0 + (-y).exp());
-                        let w = self.solve_w_from(u, None);
-                        // dw/dy = u(1 − u)/p(w), p the density of w.
-                        let density =
-                            x_pow_s_exp_minus_x(self.s - 1.0, self.alpha + w) / self.gamma_s_alpha;
-                        (w, u * (1.0 - u) / density)
-                    })
-                    .collect()
-            });
-            let k = pos as usize;
-            let ((lo, m_lo), (hi, m_hi)) = (grid[k], grid[k + 1]);
-            // The cubic Hermite interpolant of the cell as the start, inside the bracket.
-            let t = pos - k as f64;
-            let (t2, t3) = (t * t, t * t * t);
-            let start = (2.0 * t3 - 3.0 * t2 + 1.0) * lo
-                + (t3 - 2.0 * t2 + t) * dy * m_lo
-                + (3.0 * t2 - 2.0 * t3) * hi
-                + (t3 - t2) * dy * m_hi;
+        let y = logit(u);
+        let grid = self.grid();
+        if let Some((lo, hi)) = grid.bracket(y) {
+            let start = grid.ln_w(y).0.exp();
             let (lo, hi) = (lo * (1.0 - 1e-9), hi * (1.0 + 1e-9));
             let start = if start > lo && start < hi {
                 start
             } else {
                 0.5 * (lo + hi)
             };
-            return self.solve_w_from(u, Some((lo, hi, start)));
+            return self.solve_w_from(u, Start::Bracket { lo, hi, start });
         }
-        self.solve_w_from(u, None)
+        self.solve_w_from(u, Start::Search)
     }
 
-    /// [`Self::solve_w`] from a bracket and a start, or from a search when None.
-    fn solve_w_from(&self, u: f64, bracket: Option<(f64, f64, f64)>) -> f64 {
+    /// [`Self::solve_w`] from a bracket and a start, from a lower bound and a start, or from a
+    /// search.
+    fn solve_w_from(&self, u: f64, from: Start) -> f64 {
         let (s, a) = (self.s, self.alpha);
         let ln_g_a = self.gamma_s_alpha.ln();
         let ln_tail_target = (-u).ln_1p();
@@ -184,15 +194,23 @@ impl Sgd {
                 (ln_tail - ln_tail_target, -density / ln_tail.exp())
             }
         };
-        let (mut lo, mut hi, mut w) = match bracket {
-            Some(b) => b,
-            None => {
-                let mut lo = 0.0;
-                let mut hi = a.max(1.0);
-                while residual(hi).0 > 0.0 && hi < 1e4 {
-                    lo = hi;
-                    hi *= 2.0;
-                }
+        // The root is above `lo`: double from `hi` until the residual changes sign.
+        let search = |mut lo: f64, mut hi: f64| {
+            while residual(hi).0 > 0.0 && hi < 1e4 {
+                lo = hi;
+                hi *= 2.0;
+            }
+            (lo, hi)
+        };
+        let (mut lo, mut hi, mut w) = match from {
+            Start::Bracket { lo, hi, start } => (lo, hi, start),
+            Start::Above { lo, start } => {
+                let (lo, hi) = search(lo, (2.0 * start).max(lo * 2.0));
+                let inside = start > lo && start < hi;
+                (lo, hi, if inside { start } else { 0.5 * (lo + hi) })
+            }
+            Start::Search => {
+                let (lo, hi) = search(0.0, a.max(1.0));
                 (lo, hi, 0.5 * (lo + hi))
             }
         };
@@ -222,6 +240,17 @@ impl Sgd {
     }
 }
 
+/// Where [`Sgd::solve_w_from`] starts.
+#[derive(Clone, Copy, Debug)]
+enum Start {
+    /// The root is in [lo, hi]; Newton starts at `start`.
+    Bracket { lo: f64, hi: f64, start: f64 },
+    /// The root is above `lo` (found by doubling); Newton starts at `start` if inside.
+    Above { lo: f64, start: f64 },
+    /// From [0, max(α, 1)], doubling.
+    Search,
+}
+
 impl Distribution for Sgd {
     /// D from ln D = ln K − ln π − t − p ln t + 2 ln(1 + tan²θh), 0 once t > 800.
     #[inline]
@@ -246,6 +275,28 @@ impl Distribution for Sgd {
             return f64::INFINITY;
         }
         self.alpha * self.solve_w(u)
+    }
+
+    /// The grid's interpolant: no incomplete gamma function per ring.
+    fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        let grid = self.grid();
+        if !grid.is_monotone() {
+            return None;
+        }
+        if u <= 0.0 {
+            return Some((0.0, 0.0));
+        }
+        if u >= 1.0 {
+            return Some((f64::INFINITY, f64::INFINITY));
+        }
+        let (w, dw_du) = grid.w_at(u);
+        Some((self.alpha * w, self.alpha * dw_du))
+    }
+
+    fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
+        let grid = self.grid();
+        grid.is_monotone()
+            .then(|| grid.u_at(tan2_theta_h / self.alpha))
     }
 }
 
@@ -405,6 +456,54 @@ mod sampler_tests {
             }
         }
         assert!(worst < 1e-13, "worst relative difference {worst:e}");
+    }
+
+    /// The quadrature's ring map (the grid's interpolant, [`Distribution::ring_map`]) is an
+    /// exact change of variables: D cos θh integrates to 1 through it (K normalises D; the
+    /// closed form of the model), to 1e-12, over panels that are the grid's cells (the
+    /// interpolant is a cubic on each) and its continuation beyond. And it stays close to the exact inverse CDF, which is
+    /// what keeps the integrand the rules see flat.
+    #[test]
+    fn ring_map_is_a_change_of_variables_close_to_the_sampler() {
+        use crate::quadrature::GaussLegendre;
+        let rule = GaussLegendre::get(12);
+        let mut worst_gap = 0.0f64;
+        for alpha in [1e-6, 0.01, 0.3, 2.0] {
+            for p in [0.0, 0.781093, 1.5, 1.99] {
+                let sgd = Sgd::new(alpha, p);
+                let mut total = 0.0;
+                let (y0, dy, _) = SAMPLE_GRID;
+                // The grid's cells from 6 below its first knot to y = 42 (its linear
+                // continuation beyond the last knot).
+                let cells = (84.0 / dy) as usize;
+                for cell in 0..cells {
+                    let a = y0 - 6.0 + dy * cell as f64;
+                    for (y, w) in rule.on(a, a + dy) {
+                        let u = 1.0 / (1.0 + (-y).exp());
+                        if u >= 1.0 {
+                            // 1 − u below the f64 step at 1: a mass of 1e-16 at most.
+                            continue;
+                        }
+                        let (tan2, dtan2_du) = sgd.ring_map(u).expect("monotone map");
+                        let cos = 1.0 / (1.0 + tan2).sqrt();
+                        let du_dy = u * (1.0 - u);
+                        total +=
+                            w * du_dy * sgd.d(tan2) * cos * 0.5 * cos.powi(3) * dtan2_du * 2.0 * PI;
+                    }
+                }
+                assert!((total - 1.0).abs() < 1e-12, "α {alpha} p {p}: {total}");
+                // Inside the knots: up to 1 − u = 8e-11 (the rings' tail grading stops at
+                // 1e-9).
+                for j in 0..=58 {
+                    let u = 1.0 / (1.0 + (-(-35.0 + j as f64 + 0.25)).exp());
+                    let exact = sgd.sample_tan2(u);
+                    let mapped = sgd.ring_map(u).expect("monotone map").0;
+                    worst_gap = worst_gap.max((mapped / exact - 1.0).abs());
+                }
+            }
+        }
+        eprintln!("worst relative gap of the map to the sampler: {worst_gap:e}");
+        assert!(worst_gap < 1e-3, "{worst_gap:e}");
     }
 
     /// The grid-bracketed Newton sampler against plain bisection on the CDF (an independent

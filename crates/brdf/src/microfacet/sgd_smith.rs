@@ -244,6 +244,37 @@ pub struct MTable {
     pub coeffs: Box<[[f32; 4]; TABLE_NODES - 1]>,
 }
 
+/// An [`MTable`] built on first use: a table costs a thousand quadratures of M, and a LUT
+/// reads one colour channel of the three.
+#[derive(Debug)]
+pub struct LazyMTable {
+    smith: SgdSmith,
+    table: OnceLock<MTable>,
+}
+
+impl LazyMTable {
+    pub fn new(smith: SgdSmith) -> LazyMTable {
+        LazyMTable {
+            smith,
+            table: OnceLock::new(),
+        }
+    }
+
+    pub fn get(&self) -> &MTable {
+        self.table.get_or_init(|| self.smith.table())
+    }
+
+    /// The tables of the channels an f32 loop reads (`only` one, or all): built here, before
+    /// the loop, so that its fill stays a plain table look-up. A channel not read borrows
+    /// the one that is.
+    pub fn for_loop(channels: &[LazyMTable; 3], only: Option<usize>) -> [&MTable; 3] {
+        match only {
+            Some(c) => [channels[c.min(2)].get(); 3],
+            None => channels.each_ref().map(LazyMTable::get),
+        }
+    }
+}
+
 /// 1.5·2^23: adding and subtracting it rounds an f32 of magnitude < 2^22 to an integer.
 const ROUND_MAGIC: f32 = 12_582_912.0;
 

@@ -19,7 +19,7 @@ use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::{DHead, Sgd, SgdF32};
 use crate::microfacet::sgd_fitted_g1::{FittedG1, FittedG1F32};
-use crate::microfacet::sgd_smith::{mu_of, G1Table, MTable, SgdSmith};
+use crate::microfacet::sgd_smith::{mu_of, G1Table, LazyMTable, SgdSmith};
 use crate::microfacet::{Distribution, FastG1, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
@@ -377,7 +377,8 @@ impl Brdf for Prepared {
 #[allow(clippy::large_enum_variant)]
 enum FastG1s {
     Fitted([FittedG1F32; 3]),
-    Smith([MTable; 3]),
+    /// Built per channel on first use ([`LazyMTable`]).
+    Smith([LazyMTable; 3]),
 }
 
 /// Per-channel constants of the fast path, built in f64 once per request.
@@ -406,7 +407,7 @@ impl FastTables {
                 Shadowing::Fitted => {
                     FastG1s::Fitted(FittedG1F32::for_channels(&ch.each_ref().map(|c| c.fitted)))
                 }
-                Shadowing::Smith => FastG1s::Smith(ch.each_ref().map(|c| c.smith.table())),
+                Shadowing::Smith => FastG1s::Smith(ch.each_ref().map(|c| LazyMTable::new(c.smith))),
             },
             isa: Isa::best(),
         }
@@ -568,7 +569,10 @@ impl DispatchedFast for Prepared {
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         match &self.fast_tables().g1 {
             FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, None, out),
-            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, None, out),
+            FastG1s::Smith(g1) => {
+                let tables = LazyMTable::for_loop(g1, None);
+                self.fast_loop(&tables, wi, wo, components, None, out)
+            }
         }
     }
 
@@ -584,7 +588,10 @@ impl DispatchedFast for Prepared {
         let only = Some(channel);
         match &self.fast_tables().g1 {
             FastG1s::Fitted(g1) => self.fast_loop(g1, wi, wo, components, only, out),
-            FastG1s::Smith(g1) => self.fast_loop(g1, wi, wo, components, only, out),
+            FastG1s::Smith(g1) => {
+                let tables = LazyMTable::for_loop(g1, only);
+                self.fast_loop(&tables, wi, wo, components, only, out)
+            }
         }
     }
 }
