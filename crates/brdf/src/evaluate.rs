@@ -255,6 +255,9 @@ pub fn evaluate_range_uninit<E: Element>(
     let all_finite = if n <= CHUNK {
         run((0, out))?
     } else {
+        if let Some(f) = fast {
+            f.warm_up();
+        }
         out.par_chunks_mut(3 * CHUNK)
             .enumerate()
             .map(run)

@@ -190,4 +190,9 @@ pub trait FastBrdf: Send + Sync {
         let _ = channel;
         self.eval_batch_f32(wi, wo, components, out);
     }
+
+    /// Builds what this request's f32 path tabulates, on the thread pool, before a parallel
+    /// evaluation starts (a model whose tables cost milliseconds would otherwise build them
+    /// in the first chunk while the other threads wait). By default nothing.
+    fn warm_up(&self) {}
 }

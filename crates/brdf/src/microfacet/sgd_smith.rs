@@ -141,18 +141,29 @@ impl SgdSmith {
     /// the asinh grid also resolves the feature of width √α in x that M has near x = 0 when
     /// α is small ((α + x² + v²)^(−p) in the integrand), and is close to uniform in x for α ~ 1.
     pub fn table(&self) -> MTable {
-        let n = TABLE_NODES;
+        let y: Vec<f64> = (0..TABLE_NODES).map(|i| self.table_node(i)).collect();
+        self.table_from_nodes(&y)
+    }
+
+    /// The end of the table's q grid and its step.
+    fn table_grid(&self) -> (f64, f64) {
         let q_max = (X2_MAX.sqrt() / self.sqrt_alpha).asinh();
-        let h = q_max / (n - 1) as f64;
-        let y: Vec<f64> = (0..n)
-            .map(|i| {
-                if i == 0 {
-                    self.m_at_zero()
-                } else {
-                    self.m(self.alpha * (i as f64 * h).sinh())
-                }
-            })
-            .collect();
+        (q_max, q_max / (TABLE_NODES - 1) as f64)
+    }
+
+    /// M at node i of the table's grid (a quadrature each: the table's cost).
+    pub fn table_node(&self, i: usize) -> f64 {
+        if i == 0 {
+            self.m_at_zero()
+        } else {
+            let h = self.table_grid().1;
+            self.m(self.alpha * (i as f64 * h).sinh())
+        }
+    }
+
+    /// The table from M at its [`TABLE_NODES`] nodes ([`Self::table_node`]).
+    pub fn table_from_nodes(&self, y: &[f64]) -> MTable {
+        let (q_max, h) = self.table_grid();
         // dM/dμ = −∫_{μ²}^∞ P22 acos(μ/√u) du is −½ at μ = 0 (π∫P22 du = 1), and
         // dμ/dq = α cosh q, so dM/dq = −α/2 there; at the far end M and its slope are below
         // e^(−745).
@@ -262,6 +273,27 @@ impl LazyMTable {
 
     pub fn get(&self) -> &MTable {
         self.table.get_or_init(|| self.smith.table())
+    }
+
+    /// Builds the tables not built yet, their nodes spread over the thread pool: for a
+    /// parallel evaluation, before it starts (else the first chunk builds them one after the
+    /// other while the other threads wait). Nothing waits on a table while it is computed
+    /// (it is set once done), so jobs of other requests that this thread runs meanwhile
+    /// cannot wait on it.
+    pub fn build_parallel(channels: &[LazyMTable; 3]) {
+        use rayon::prelude::*;
+        let todo: Vec<&LazyMTable> = channels
+            .iter()
+            .filter(|c| c.table.get().is_none())
+            .collect();
+        let nodes: Vec<f64> = (0..todo.len() * TABLE_NODES)
+            .into_par_iter()
+            .map(|k| todo[k / TABLE_NODES].smith.table_node(k % TABLE_NODES))
+            .collect();
+        for (channel, y) in todo.iter().zip(nodes.chunks(TABLE_NODES)) {
+            // Another thread may have built it meanwhile: the same table.
+            let _ = channel.table.set(channel.smith.table_from_nodes(y));
+        }
     }
 
     /// The tables of the channels an f32 loop reads (`only` one, or all): built here, before
@@ -528,6 +560,28 @@ fn clenshaw(c: &[f64; CHEB_NODES], tau: f64) -> f64 {
 #[cfg(test)]
 mod f32_tests {
     use super::*;
+
+    /// Built with their nodes spread over threads, the tables are those built node after
+    /// node, bit for bit; a table already built is kept.
+    #[test]
+    fn parallel_build_matches_serial() {
+        let smiths = [(0.127954, 0.781093), (1e-3, 1.99), (2.0, 0.0)]
+            .map(|(alpha, p)| SgdSmith::new(&Sgd::new(alpha, p)));
+        let lazy = smiths.map(LazyMTable::new);
+        let first = lazy[1].get().coeffs.as_ptr();
+        LazyMTable::build_parallel(&lazy);
+        for (smith, built) in smiths.iter().zip(&lazy) {
+            let serial = smith.table();
+            let got = built.get();
+            assert_eq!(got.coeffs.len(), serial.coeffs.len());
+            for (a, b) in got.coeffs.iter().zip(serial.coeffs.iter()) {
+                assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
+            }
+            assert_eq!(got.inv_h.to_bits(), serial.inv_h.to_bits());
+            assert_eq!(got.q_max.to_bits(), serial.q_max.to_bits());
+        }
+        assert!(std::ptr::eq(first, lazy[1].get().coeffs.as_ptr()));
+    }
 
     /// The f32 table form of G1 against the direct f64 quadrature (the reference), for α
     /// from 1e-6 to 2 and p from 0 to 1.99, μ = cot θ from the cosine floor (θ = 90° − 1e-6)

@@ -564,6 +564,13 @@ impl DispatchedFast for Prepared {
         self.fast_tables().isa
     }
 
+    /// The Smith tables of the three channels, their nodes computed on the pool's threads.
+    fn warm_up(&self) {
+        if let FastG1s::Smith(tables) = &self.fast_tables().g1 {
+            LazyMTable::build_parallel(tables);
+        }
+    }
+
     /// The f32 loops of this request's shadowing.
     #[inline(always)]
     fn fast_body(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {

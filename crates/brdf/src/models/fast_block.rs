@@ -189,6 +189,9 @@ pub(crate) trait DispatchedFast: Send + Sync {
         self.fast_body(wi, wo, components, out);
     }
 
+    /// [`FastBrdf::warm_up`]; by default nothing.
+    fn warm_up(&self) {}
+
     /// The body built for `isa`.
     fn fast_for(
         &self,
@@ -224,6 +227,10 @@ impl<T: DispatchedFast> FastBrdf for T {
         simd::dispatch(self.isa(), || {
             self.fast_channel_body(wi, wo, components, channel, out)
         });
+    }
+
+    fn warm_up(&self) {
+        DispatchedFast::warm_up(self);
     }
 }
 
