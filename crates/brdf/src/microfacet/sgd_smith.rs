@@ -167,7 +167,7 @@ impl SgdSmith {
         // dM/dμ = −∫_{μ²}^∞ P22 acos(μ/√u) du is −½ at μ = 0 (π∫P22 du = 1), and
         // dμ/dq = α cosh q, so dM/dq = −α/2 there; at the far end M and its slope are below
         // e^(−745).
-        let slopes = clamped_spline_slopes(&y, h, -0.5 * self.alpha, 0.0);
+        let slopes = clamped_spline_slopes(y, h, -0.5 * self.alpha, 0.0);
         let mut coeffs = Box::new([[0.0f32; 4]; TABLE_NODES - 1]);
         for (i, coeff) in coeffs.iter_mut().enumerate() {
             // Hermite form on [0, 1] in the local variable τ = (q − q_i)/h.
