@@ -728,8 +728,10 @@ fn reflected(u: DVec3, h: DVec3) -> Option<(DVec3, f64)> {
 /// The polar angles θh in (0, `end`) where a V-cavity kink
 /// ([`crate::microfacet::shadowing::v_cavity_kinks`]) reaches φ = 0 or φ = π on its ring of h
 /// (u in the x–z plane, u·h = cos(θh ∓ θu) there), i.e. enters or leaves the ring: the roots
-/// of c_k(θh) − cos(θh ∓ θu), bracketed on a scan of 128 steps and bisected. Poles of c_k
-/// (4 cos²θh = 1) change sign too and are told apart by the size of the residual.
+/// of c_k(θh) − cos(θh ∓ θu). Two of the three kinks have them in closed form: u_z/cos θh
+/// meets cos(θh − θu) at θh = θu, 2 cos θh u_z meets cos(θh + θu) at θh = 90° − θu, each a kink
+/// only on its side of 45°. The third, 2 cos θh u_z/(4 cos²θh − 1) (below 45°), is bracketed
+/// on a scan of 64 steps and bisected.
 fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
     let mut out = Vec::new();
     if u.x <= 1e-9 || end <= 0.0 {
@@ -737,39 +739,43 @@ fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
     }
     // u is a unit vector in the x–z plane: (sin θu, 0, cos θu).
     let (sin_u, cos_u) = (u.x, u.z);
+    let theta_u = sin_u.atan2(cos_u);
+    if theta_u > FRAC_PI_4 {
+        out.extend(
+            [theta_u, FRAC_PI_2 - theta_u]
+                .into_iter()
+                .filter(|&t| t < end),
+        );
+    }
     const SIGNS: [f64; 2] = [-1.0, 1.0];
-    // g_{k,s}(θ) = c_k(θ) − cos(θ + s θu), all six from one sine and cosine of θ.
-    let all = |theta: f64| -> [[f64; 2]; 3] {
+    // g_s(θ) = c_2(θ) − cos(θ + s θu) for both signs.
+    let both = |theta: f64| -> [f64; 2] {
         let (sin_t, cos_t) = sin_cos(theta);
-        let kinks = crate::microfacet::shadowing::v_cavity_kinks(cos_t, cos_u);
-        kinks.map(|c| SIGNS.map(|sign| c - (cos_t * cos_u - sign * sin_t * sin_u)))
+        let c = crate::microfacet::shadowing::v_cavity_kinks(cos_t, cos_u)[2];
+        SIGNS.map(|sign| c - (cos_t * cos_u - sign * sin_t * sin_u))
     };
-    const STEPS: usize = 128;
-    let at = |i: usize| end * (i as f64 + 0.5) / (STEPS as f64 + 1.0);
-    let mut prev = (at(0), all(at(0)));
+    const STEPS: usize = 64;
+    let top = end.min(FRAC_PI_4);
+    let at = |i: usize| top * (i as f64 + 0.5) / (STEPS as f64 + 1.0);
+    let mut prev = (at(0), both(at(0)));
     for i in 1..=STEPS {
         let x = at(i);
-        let gx = all(x);
-        for (k, (before, now)) in prev.1.iter().zip(&gx).enumerate() {
-            for (j, (&g0, &g1)) in before.iter().zip(now).enumerate() {
-                if !(g0.is_finite() && g1.is_finite()) || g0.signum() == g1.signum() {
-                    continue;
-                }
-                let g = |theta: f64| all(theta)[k][j];
-                let (mut lo, mut hi) = (prev.0, x);
-                for _ in 0..50 {
-                    let mid = 0.5 * (lo + hi);
-                    if g(mid).signum() == g0.signum() {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                let root = 0.5 * (lo + hi);
-                if g(root).abs() < 1e-6 {
-                    out.push(root);
+        let gx = both(x);
+        for (j, (&g0, &g1)) in prev.1.iter().zip(&gx).enumerate() {
+            if !(g0.is_finite() && g1.is_finite()) || g0.signum() == g1.signum() {
+                continue;
+            }
+            let g = |theta: f64| both(theta)[j];
+            let (mut lo, mut hi) = (prev.0, x);
+            for _ in 0..50 {
+                let mid = 0.5 * (lo + hi);
+                if g(mid).signum() == g0.signum() {
+                    lo = mid;
+                } else {
+                    hi = mid;
                 }
             }
+            out.push(0.5 * (lo + hi));
         }
         prev = (x, gx);
     }
@@ -866,6 +872,7 @@ fn kinked_arc(
 }
 
 /// [`kinked_arc`] from the arc's cuts: the pieces and their nodes.
+#[inline]
 fn share_nodes(cuts: &ArcCuts, nodes: usize, pieces: &mut [(f64, f64, usize); 4]) -> usize {
     let (edges, len) = (cuts.edges, cuts.len);
     let n_pieces = cuts.pieces;
@@ -876,11 +883,12 @@ fn share_nodes(cuts: &ArcCuts, nodes: usize, pieces: &mut [(f64, f64, usize); 4]
     // can hold all of G's fall, and the azimuthal check must refine it too), the rest by
     // length (largest remainder).
     let floor = (nodes / (2 * n_pieces)).max(1);
-    let spare = (nodes - floor * n_pieces) as f64;
+    // One division per ring, not per piece (this runs for every ring of every rule).
+    let spare_per_length = (nodes - floor * n_pieces) as f64 / len;
     let mut given = 0;
     let mut remainders = [(0.0f64, 0usize); 4];
     for k in 0..n_pieces {
-        let share = spare * (edges[k + 1] - edges[k]) / len;
+        let share = spare_per_length * (edges[k + 1] - edges[k]);
         // share ≥ 0: truncation is its floor.
         let whole = share as usize;
         pieces[k] = (edges[k], edges[k + 1], floor + whole);
@@ -1331,6 +1339,91 @@ pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Est
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The closed-form kink edges and the shortened scan find the edges the full scan of all
+    /// three kinks finds (the former method, kept here as the independent reference: 128 steps
+    /// over (0, end), bisection, poles told apart by their residual), within 1e-9, for views
+    /// from the normal to grazing.
+    #[test]
+    fn kink_edges_match_a_scan_of_every_kink() {
+        fn scanned(u: DVec3, end: f64) -> Vec<f64> {
+            let mut out = Vec::new();
+            if u.x <= 1e-9 || end <= 0.0 {
+                return out;
+            }
+            let (sin_u, cos_u) = (u.x, u.z);
+            let all = |theta: f64| -> [[f64; 2]; 3] {
+                let (sin_t, cos_t) = theta.sin_cos();
+                let kinks = crate::microfacet::shadowing::v_cavity_kinks(cos_t, cos_u);
+                kinks.map(|c| [-1.0, 1.0].map(|sign| c - (cos_t * cos_u - sign * sin_t * sin_u)))
+            };
+            let steps = 128;
+            let at = |i: usize| end * (i as f64 + 0.5) / (steps as f64 + 1.0);
+            for i in 1..=steps {
+                let (a, b) = (at(i - 1), at(i));
+                let (ga, gb) = (all(a), all(b));
+                for k in 0..3 {
+                    for j in 0..2 {
+                        let (g0, g1) = (ga[k][j], gb[k][j]);
+                        if !(g0.is_finite() && g1.is_finite()) || g0.signum() == g1.signum() {
+                            continue;
+                        }
+                        let (mut lo, mut hi) = (a, b);
+                        for _ in 0..60 {
+                            let mid = 0.5 * (lo + hi);
+                            if all(mid)[k][j].signum() == g0.signum() {
+                                lo = mid;
+                            } else {
+                                hi = mid;
+                            }
+                        }
+                        let root = 0.5 * (lo + hi);
+                        if all(root)[k][j].abs() < 1e-6 {
+                            out.push(root);
+                        }
+                    }
+                }
+            }
+            if FRAC_PI_4 < end {
+                out.push(FRAC_PI_4);
+            }
+            out.sort_by(|a, b| a.total_cmp(b));
+            out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+            out
+        }
+        let mut compared = 0;
+        for i in 0..400 {
+            let mu = (i as f64 + 0.5) / 400.0;
+            let u = DVec3::new((1.0 - mu * mu).sqrt(), 0.0, mu);
+            let (_, end) = horizon_edges(Space::Half, u);
+            let got = v_cavity_ring_edges(u, end);
+            // The scan cannot bracket a root outside its first and last points, nor one within
+            // a step of 45° (where the kinks trade places and theirs starts or stops): the
+            // closed forms find those too. And the edges are cut at the fourth.
+            let step = end / 129.0;
+            let (first, last) = (0.5 * step, end - 0.5 * step);
+            let near_45 = |t: f64| t != FRAC_PI_4 && (t - FRAC_PI_4).abs() < step;
+            let cut = if got.len() == MAX_KINK_EDGES {
+                got[MAX_KINK_EDGES - 1]
+            } else {
+                f64::INFINITY
+            };
+            let got: Vec<f64> = got
+                .into_iter()
+                .filter(|&t| t > first && t < last && !near_45(t))
+                .collect();
+            let want: Vec<f64> = scanned(u, end)
+                .into_iter()
+                .filter(|&t| t <= cut + 1e-9 && !near_45(t))
+                .collect();
+            assert_eq!(got.len(), want.len(), "μ {mu}: {got:?} against {want:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-9, "μ {mu}: {got:?} against {want:?}");
+                compared += 1;
+            }
+        }
+        assert!(compared > 400);
+    }
 
     #[test]
     fn five_point_rule_matches_the_tables() {
