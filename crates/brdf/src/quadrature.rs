@@ -328,11 +328,12 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
                 if hi <= lo || hi.is_nan() || lo.is_nan() {
                     continue;
                 }
-                let gl = GaussLegendre::get(panel_nodes(n, hi - lo, u_end, count));
-                for (t, w) in gl.on(0.0, 1.0) {
+                let k = panel_nodes(n, hi - lo, u_end, count);
+                let gl = GaussLegendre::get(k);
+                let map = panel_sin_cos(k);
+                for ((_, w), &(s, c)) in gl.on(0.0, 1.0).zip(map.iter()) {
                     // u = lo + (hi − lo) sin²(πt/2): nodes cluster at both panel ends, and
                     // √u, √(1 − u) stay analytic in t on the outer panels.
-                    let (s, c) = (FRAC_PI_2 * t).sin_cos();
                     let u = lo + (hi - lo) * s * s;
                     let du_dt = (hi - lo) * PI * s * c;
                     // dωh = sin θh dθh dφ = ½ cos³θh (d tan²θh/du) du dφ; for the exact
@@ -972,23 +973,42 @@ fn sin_cos(x: f64) -> (f64, f64) {
 /// (sin φ, cos φ) per node of a rule.
 type SinCosTable = Arc<Vec<(f64, f64)>>;
 
-/// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π], computed once per n.
-fn half_circle_sin_cos(n: usize) -> SinCosTable {
+/// Rules below this many nodes have their [`SinCosTable`]s in lock-free arrays (the rules
+/// tables use, as in `GaussLegendre::get`).
+const SMALL_TABLES: usize = 1025;
+
+/// (sin x, cos x) at the nodes x of the n-point Gauss–Legendre rule on [0, `span`], from
+/// `cache` when n is small, computed once per n.
+fn sin_cos_table(
+    cache: &'static [OnceLock<SinCosTable>; SMALL_TABLES],
+    n: usize,
+    span: f64,
+) -> SinCosTable {
     let compute = || -> SinCosTable {
         Arc::new(
             GaussLegendre::get(n)
-                .on(0.0, PI)
-                .map(|(phi, _)| phi.sin_cos())
+                .on(0.0, span)
+                .map(|(x, _)| x.sin_cos())
                 .collect(),
         )
     };
-    // Lock-free for the rules tables use, as in `GaussLegendre::get`.
-    const SMALL: usize = 1025;
-    static SMALL_TABLES: [OnceLock<SinCosTable>; SMALL] = [const { OnceLock::new() }; SMALL];
-    if n < SMALL {
-        return SMALL_TABLES[n].get_or_init(compute).clone();
+    match cache.get(n) {
+        Some(slot) => slot.get_or_init(compute).clone(),
+        None => compute(),
     }
-    compute()
+}
+
+/// (sin φ, cos φ) of the n-point Gauss–Legendre rule on [0, π].
+fn half_circle_sin_cos(n: usize) -> SinCosTable {
+    static CACHE: [OnceLock<SinCosTable>; SMALL_TABLES] = [const { OnceLock::new() }; SMALL_TABLES];
+    sin_cos_table(&CACHE, n, PI)
+}
+
+/// (sin(πt/2), cos(πt/2)) at the nodes t of the n-point rule on [0, 1]: the sin² map of an
+/// inverse-CDF panel of n nodes, the same for every panel of every ring.
+fn panel_sin_cos(n: usize) -> SinCosTable {
+    static CACHE: [OnceLock<SinCosTable>; SMALL_TABLES] = [const { OnceLock::new() }; SMALL_TABLES];
+    sin_cos_table(&CACHE, n, FRAC_PI_2)
 }
 
 /// ∫ g(v) v_z dωv with one rule (no error estimate), through [`visit_nodes`].
