@@ -253,30 +253,18 @@ impl Distribution for Abc {
 
     /// The interpolated odds r: tan²θh = r(r + 2), d tan²θh/dr = 2(1 + r).
     fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
-        let grid = self.ring_grid();
-        if !grid.is_monotone() {
-            return None;
-        }
-        if u <= 0.0 {
-            return Some((0.0, 0.0));
-        }
-        if u >= 1.0 {
-            return Some((f64::INFINITY, f64::INFINITY));
-        }
-        let (r, dr_du) = grid.w_at(u);
+        let (r, dr_du) = self.ring_grid().ring_map(u)?;
         Some((r * (r + 2.0), 2.0 * (1.0 + r) * dr_du))
     }
 
-    /// r = √(1 + tan²θh) − 1, formed without cancelling.
+    /// r = √(1 + tan²θh) − 1, formed without cancelling (∞ at the horizon).
     fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
-        let grid = self.ring_grid();
-        grid.is_monotone().then(|| {
-            if !tan2_theta_h.is_finite() {
-                return 1.0;
-            }
-            let r = tan2_theta_h / (1.0 + (1.0 + tan2_theta_h).sqrt());
-            grid.u_at(r)
-        })
+        let r = if tan2_theta_h.is_finite() {
+            tan2_theta_h / (1.0 + (1.0 + tan2_theta_h).sqrt())
+        } else {
+            f64::INFINITY
+        };
+        self.ring_grid().ring_map_inverse(r)
     }
 }
 

@@ -43,6 +43,17 @@ impl Distribution for Beckmann {
     fn cdf_tan2(&self, tan2_theta_h: f64) -> Option<f64> {
         Some(-(-tan2_theta_h * self.inv_r2).exp_m1())
     }
+
+    /// The inverse CDF itself with its derivative d tan²θh/du = r²/(1 − u): the rings'
+    /// weights then need no D.
+    fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        let r2 = self.roughness * self.roughness;
+        Some((self.sample_tan2(u), r2 / (1.0 - u)))
+    }
+
+    fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
+        self.cdf_tan2(tan2_theta_h)
+    }
 }
 
 impl SmithLambda for Beckmann {

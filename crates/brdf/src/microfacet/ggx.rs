@@ -42,6 +42,17 @@ impl Distribution for Ggx {
         }
         Some(tan2_theta_h / (self.r2 + tan2_theta_h))
     }
+
+    /// The inverse CDF itself with its derivative d tan²θh/du = α²/(1 − u)²: the rings'
+    /// weights then need no D.
+    fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        let one_minus_u = 1.0 - u;
+        Some((self.sample_tan2(u), self.r2 / (one_minus_u * one_minus_u)))
+    }
+
+    fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
+        self.cdf_tan2(tan2_theta_h)
+    }
 }
 
 impl SmithLambda for Ggx {

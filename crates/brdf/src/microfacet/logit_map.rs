@@ -101,6 +101,26 @@ impl LogitHermite {
         (w, w * dl_dy / (u * (1.0 - u)))
     }
 
+    /// [`Self::w_at`] for a quadrature's ring map ([`super::Distribution::ring_map`]): None
+    /// when the map is not one-to-one; (0, 0) at u ≤ 0 and (∞, ∞) at u ≥ 1.
+    pub fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
+        if !self.monotone {
+            return None;
+        }
+        Some(if u <= 0.0 {
+            (0.0, 0.0)
+        } else if u >= 1.0 {
+            (f64::INFINITY, f64::INFINITY)
+        } else {
+            self.w_at(u)
+        })
+    }
+
+    /// [`Self::u_at`] for a ring map's inverse: None when the map is not one-to-one.
+    pub fn ring_map_inverse(&self, w: f64) -> Option<f64> {
+        self.monotone.then(|| self.u_at(w))
+    }
+
     /// The exact (w, dw/dy) of the knots bracketing u's logit, if inside the knots: the cell's
     /// ends, for a safeguarded root search.
     pub fn bracket(&self, y: f64) -> Option<(f64, f64)> {

@@ -82,10 +82,12 @@ pub trait Distribution: Send + Sync {
         None
     }
 
-    /// A cheap smooth monotone map u ↦ (tan²θh, d tan²θh/du) close to `sample_tan2`, for a
-    /// distribution whose exact sampler costs a root search: quadrature places its rings with
-    /// it and weights each by the map's own derivative, an exact change of variables whatever
-    /// the map ([`logit_map`]). None: the rings come from `sample_tan2`, weighted by D.
+    /// A cheap smooth monotone map u ↦ (tan²θh, d tan²θh/du) close to `sample_tan2`:
+    /// quadrature places its rings with it and weights each by the map's own derivative, an
+    /// exact change of variables whatever the map. A distribution whose exact sampler costs a
+    /// root search gives an interpolant of it ([`logit_map`]); one with a closed-form inverse
+    /// CDF gives that, with its derivative (no D per ring). None: the rings come from
+    /// `sample_tan2`, weighted by D.
     fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
         let _ = u;
         None

@@ -279,24 +279,12 @@ impl Distribution for Sgd {
 
     /// The grid's interpolant: no incomplete gamma function per ring.
     fn ring_map(&self, u: f64) -> Option<(f64, f64)> {
-        let grid = self.grid();
-        if !grid.is_monotone() {
-            return None;
-        }
-        if u <= 0.0 {
-            return Some((0.0, 0.0));
-        }
-        if u >= 1.0 {
-            return Some((f64::INFINITY, f64::INFINITY));
-        }
-        let (w, dw_du) = grid.w_at(u);
+        let (w, dw_du) = self.grid().ring_map(u)?;
         Some((self.alpha * w, self.alpha * dw_du))
     }
 
     fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
-        let grid = self.grid();
-        grid.is_monotone()
-            .then(|| grid.u_at(tan2_theta_h / self.alpha))
+        self.grid().ring_map_inverse(tan2_theta_h / self.alpha)
     }
 }
 
