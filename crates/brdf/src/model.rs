@@ -147,6 +147,21 @@ pub trait Brdf: Send + Sync {
         }
     }
 
+    /// [`Self::eval_batch`] where only `channel` of each row need be right: a LUT integrates
+    /// one channel at a time. Models whose channels cost apart (per-channel distributions)
+    /// compute that one alone, bit for bit as in all three; the default computes all three.
+    fn eval_batch_channel(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f64; 3]],
+    ) {
+        let _ = channel;
+        self.eval_batch(wi, wo, components, out);
+    }
+
     /// Whether this parameter set is reciprocal (`phong` original and `guo_retro` are not).
     fn reciprocal(&self) -> bool;
 

@@ -170,7 +170,7 @@ impl Scratch {
             }
             None => {
                 let out = &mut self.out64[..n];
-                eval.brdf.eval_batch(wi, wos, only, out);
+                eval.brdf.eval_batch_channel(wi, wos, only, ch, out);
                 for (c, o) in channel.iter_mut().zip(out.iter()) {
                     *c = o[ch];
                 }

@@ -338,6 +338,48 @@ impl Brdf for Prepared {
         }
     }
 
+    /// One channel's distribution, shadowing and Fresnel alone (each channel has its own):
+    /// the same operations as that channel of [`Self::eval_batch`], so the same bits.
+    fn eval_batch_channel(
+        &self,
+        wi: &[DVec3],
+        wo: &[DVec3],
+        components: Components,
+        channel: usize,
+        out: &mut [[f64; 3]],
+    ) {
+        let c = channel.min(2);
+        let ch = &self.channels[c];
+        let tables = self.smith_tables.as_ref();
+        for ((a, b), o) in wi.iter().zip(wo).zip(out.iter_mut()) {
+            let mut value = if components.has(Component::Diffuse) {
+                self.diffuse
+            } else {
+                [0.0; 3]
+            };
+            if components.has(Component::Specular) {
+                let hv = HalfVector::new(*a, *b);
+                let inv_norm = FRAC_1_PI / (a.z * b.z);
+                let d = ch.sgd.d(hv.tan2_theta_h);
+                if d != 0.0 {
+                    let (g_i, g_o) = match (self.shadowing, tables) {
+                        (Shadowing::Smith, Some(t)) => {
+                            (t[c].g1_mu(mu_of(*a)), t[c].g1_mu(mu_of(*b)))
+                        }
+                        (Shadowing::Smith, None) => (self.smith_g1(*a)[c], self.smith_g1(*b)[c]),
+                        (Shadowing::Fitted, _) => (
+                            ch.fitted.g1(FittedG1::theta_of(*a)),
+                            ch.fitted.g1(FittedG1::theta_of(*b)),
+                        ),
+                    };
+                    let f = ch.fresnel.eval(hv.cos_theta_d);
+                    value[c] += ch.rho_s * f * d * g_i * g_o * inv_norm;
+                }
+            }
+            *o = value;
+        }
+    }
+
     /// Each channel has its own SGD (α and p are rgb): integrate over h through its CDF.
     fn integration_lobe(
         &self,
@@ -629,6 +671,34 @@ mod tests {
         }
         let comps = Components::of(&[Component::Diffuse, Component::Specular]);
         fast_block::check_dispatched("bagher_sgd kernels", comps, &sets);
+    }
+
+    /// One channel alone on the f64 path (what a LUT asks for at a fine tolerance) is that
+    /// channel of the three, bit for bit, for both shadowings and each component.
+    #[test]
+    fn one_f64_channel_is_that_channel_of_all_three() {
+        let (wi, wo) = fast_block::test_pairs(700);
+        for comps in [
+            Components::of(&[Component::Diffuse, Component::Specular]),
+            Components::of(&[Component::Specular]),
+        ] {
+            for shadowing in ["fitted", "smith"] {
+                let brdf = prepared(shadowing, 24.0);
+                let mut all = vec![[0.0f64; 3]; wi.len()];
+                brdf.eval_batch(&wi, &wo, comps, &mut all);
+                for ch in 0..3 {
+                    let mut one = vec![[0.0f64; 3]; wi.len()];
+                    brdf.eval_batch_channel(&wi, &wo, comps, ch, &mut one);
+                    for (k, (a, o)) in all.iter().zip(&one).enumerate() {
+                        assert_eq!(
+                            a[ch].to_bits(),
+                            o[ch].to_bits(),
+                            "{shadowing} ch {ch} pair {k}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// One channel alone (what a LUT asks for) is that channel of the three, bit for bit.
