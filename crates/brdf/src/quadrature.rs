@@ -749,7 +749,8 @@ fn v_cavity_ring_edges(u: DVec3, end: f64) -> Vec<f64> {
         );
     }
     const SIGNS: [f64; 2] = [-1.0, 1.0];
-    // g_s(θ) = c_2(θ) − cos(θ + s θu) for both signs.
+    // g_s(θ) = c_2(θ) − cos(θ + s θu) for both signs; c_2's pole (4 cos²θh = 1) is at 60°,
+    // outside the scan, so every sign change is a root.
     let both = |theta: f64| -> [f64; 2] {
         let (sin_t, cos_t) = sin_cos(theta);
         let c = crate::microfacet::shadowing::v_cavity_kinks(cos_t, cos_u)[2];
