@@ -279,38 +279,15 @@ mod tests {
     /// to the exact sampler, which keeps the integrand the rules see flat.
     #[test]
     fn ring_map_is_a_change_of_variables_close_to_the_sampler() {
-        use crate::quadrature::GaussLegendre;
-        let rule = GaussLegendre::get(12);
+        use crate::microfacet::logit_map::ring_map_integral;
         let mut worst_gap = 0.0f64;
         for b in [0.2, 10.0, 3.4e4, 1e7] {
             for c in [0.05, 0.7, 1.0, 2.5] {
                 let abc = Abc::new(b, c);
-                let mut total = 0.0;
                 let (y0, dy, _) = RING_GRID;
                 // The grid's cells from 24 below its first knot to y = 60 (1 − u = 1e-26; its
                 // linear continuation beyond the last knot).
-                let cells = (120.0 / dy) as usize;
-                for cell in 0..cells {
-                    let a = y0 - 24.0 + dy * cell as f64;
-                    for (y, w) in rule.on(a, a + dy) {
-                        let (u, one_minus_u) = (logistic(y), logistic(-y));
-                        if u >= 1.0 {
-                            continue;
-                        }
-                        let (tan2, dtan2_du) = abc.ring_map(u).expect("monotone map");
-                        let cos = 1.0 / (1.0 + tan2).sqrt();
-                        total += w
-                            * u
-                            * one_minus_u
-                            * abc.d(tan2)
-                            * cos
-                            * 0.5
-                            * cos.powi(3)
-                            * dtan2_du
-                            * 2.0
-                            * PI;
-                    }
-                }
+                let total = ring_map_integral(&abc, y0 - 24.0, dy, (120.0 / dy) as usize);
                 let area = abc.projected_area();
                 assert!(
                     (total / area - 1.0).abs() < 1e-12,

@@ -180,6 +180,44 @@ impl LogitHermite {
     }
 }
 
+/// For the ring maps' tests: ∫ D cos θh dωh through `d`'s ring map, as an integral over
+/// y = logit(u) on `cells` Gauss–Legendre panels of width `dy` from `from` (the map's cells
+/// when aligned with its knots, where it is a cubic). Nodes where u rounds to 1 are left out
+/// (a mass below 1e-16).
+#[cfg(test)]
+pub(crate) fn ring_map_integral(
+    d: &dyn super::Distribution,
+    from: f64,
+    dy: f64,
+    cells: usize,
+) -> f64 {
+    let rule = crate::quadrature::GaussLegendre::get(12);
+    let mut total = 0.0;
+    for cell in 0..cells {
+        let a = from + dy * cell as f64;
+        for (y, w) in rule.on(a, a + dy) {
+            let (u, one_minus_u) = (logistic(y), logistic(-y));
+            if u >= 1.0 {
+                continue;
+            }
+            let (tan2, dtan2_du) = d.ring_map(u).expect("monotone map");
+            let cos = 1.0 / (1.0 + tan2).sqrt();
+            // dωh = ½ cos³θh (d tan²θh/du) du dφ, du = u(1 − u) dy, and 2π of azimuth.
+            total += w
+                * u
+                * one_minus_u
+                * d.d(tan2)
+                * cos
+                * 0.5
+                * cos.powi(3)
+                * dtan2_du
+                * 2.0
+                * std::f64::consts::PI;
+        }
+    }
+    total
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

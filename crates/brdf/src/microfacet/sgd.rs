@@ -453,32 +453,15 @@ mod sampler_tests {
     /// what keeps the integrand the rules see flat.
     #[test]
     fn ring_map_is_a_change_of_variables_close_to_the_sampler() {
-        use crate::quadrature::GaussLegendre;
-        let rule = GaussLegendre::get(12);
+        use crate::microfacet::logit_map::ring_map_integral;
         let mut worst_gap = 0.0f64;
         for alpha in [1e-6, 0.01, 0.3, 2.0] {
             for p in [0.0, 0.781093, 1.5, 1.99] {
                 let sgd = Sgd::new(alpha, p);
-                let mut total = 0.0;
                 let (y0, dy, _) = SAMPLE_GRID;
                 // The grid's cells from 6 below its first knot to y = 42 (its linear
                 // continuation beyond the last knot).
-                let cells = (84.0 / dy) as usize;
-                for cell in 0..cells {
-                    let a = y0 - 6.0 + dy * cell as f64;
-                    for (y, w) in rule.on(a, a + dy) {
-                        let u = 1.0 / (1.0 + (-y).exp());
-                        if u >= 1.0 {
-                            // 1 − u below the f64 step at 1: a mass of 1e-16 at most.
-                            continue;
-                        }
-                        let (tan2, dtan2_du) = sgd.ring_map(u).expect("monotone map");
-                        let cos = 1.0 / (1.0 + tan2).sqrt();
-                        let du_dy = u * (1.0 - u);
-                        total +=
-                            w * du_dy * sgd.d(tan2) * cos * 0.5 * cos.powi(3) * dtan2_du * 2.0 * PI;
-                    }
-                }
+                let total = ring_map_integral(&sgd, y0 - 6.0, dy, (84.0 / dy) as usize);
                 assert!((total - 1.0).abs() < 1e-12, "α {alpha} p {p}: {total}");
                 // Inside the knots: up to 1 − u = 8e-11 (the rings' tail grading stops at
                 // 1e-9).
