@@ -336,24 +336,20 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
                     // √u, √(1 − u) stay analytic in t on the outer panels.
                     let u = lo + (hi - lo) * s * s;
                     let du_dt = (hi - lo) * PI * s * c;
+                    let map = d.ring_map(u);
+                    let tan2 = map.map_or_else(|| d.sample_tan2(u), |(tan2, _)| tan2);
+                    let cos = 1.0 / (1.0 + tan2).sqrt();
                     // dωh = sin θh dθh dφ = ½ cos³θh (d tan²θh/du) du dφ; for the exact
                     // inverse CDF d tan²θh/du = area/(π D cos⁴θh).
-                    let (tan2, weight) = match d.ring_map(u) {
-                        Some((tan2, dtan2_du)) => {
-                            let cos = 1.0 / (1.0 + tan2).sqrt();
-                            (tan2, w * du_dt * 0.5 * dtan2_du * cos * cos * cos)
-                        }
-                        None => {
-                            let tan2 = d.sample_tan2(u);
-                            let density = d.d(tan2) / (1.0 + tan2).sqrt();
-                            (tan2, w * area * du_dt / (2.0 * PI * density))
-                        }
+                    let weight = match map {
+                        Some((_, dtan2_du)) => w * du_dt * 0.5 * dtan2_du * cos * cos * cos,
+                        None => w * area * du_dt / (2.0 * PI * (d.d(tan2) * cos)),
                     };
                     if !tan2.is_finite() || tan2 < 0.0 || !weight.is_finite() || weight <= 0.0 {
                         continue;
                     }
                     out.push(Ring {
-                        cos: 1.0 / (1.0 + tan2).sqrt(),
+                        cos,
                         sin: (tan2 / (1.0 + tan2)).sqrt(),
                         weight,
                     });

@@ -53,7 +53,8 @@ impl LogitHermite {
         }
     }
 
-    /// Whether the map is one-to-one (else callers keep their exact sampler).
+    /// Whether the map is one-to-one (its `ring_map` is None otherwise).
+    #[cfg(test)]
     pub fn is_monotone(&self) -> bool {
         self.monotone
     }
@@ -121,8 +122,8 @@ impl LogitHermite {
         self.monotone.then(|| self.u_at(w))
     }
 
-    /// The exact (w, dw/dy) of the knots bracketing u's logit, if inside the knots: the cell's
-    /// ends, for a safeguarded root search.
+    /// The exact w of the two knots around the logit y, if inside the knots: the cell's ends,
+    /// for a safeguarded root search.
     pub fn bracket(&self, y: f64) -> Option<(f64, f64)> {
         let (k, _) = self.cell(y)?;
         Some((self.knots[k].0.exp(), self.knots[k + 1].0.exp()))

@@ -8,7 +8,7 @@
 //!
 //! normalised so that ∫ D cos θh dω = 1. Its slope density is P22(u) = D cos⁴θh with u = tan²θh.
 
-use super::logit_map::{logit, LogitHermite};
+use super::logit_map::{logistic, logit, LogitHermite};
 use super::{gauss_legendre, Distribution};
 use crate::models::{f32_lobe_unbias, F32_LOBE_BIAS};
 use crate::special::f32_math;
@@ -139,8 +139,7 @@ impl Sgd {
                 y0,
                 dy,
                 (0..n).scan(None, |previous: &mut Option<(f64, f64)>, k| {
-                    let y = y0 + dy * k as f64;
-                    let u = 1.0 / (1.0 + (-y).exp());
+                    let u = logistic(y0 + dy * k as f64);
                     // From the previous knot: above its w, starting on its tangent in ln w.
                     let from = previous.map(|(w, slope)| Start::Above {
                         lo: w,

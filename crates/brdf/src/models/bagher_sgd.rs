@@ -221,6 +221,27 @@ struct Channel {
     smith: SgdSmith,
 }
 
+impl Channel {
+    /// The channel's specular term ρs·F·D·G1(wi)·G1(wo)/(π cos θi cos θo), or None where D is
+    /// 0 (its G1, `g1_pair`, then need not be computed). One definition for the three channels
+    /// together and for one alone, so both give the same bits.
+    #[inline]
+    fn specular(
+        &self,
+        hv: &HalfVector,
+        inv_norm: f64,
+        g1_pair: impl FnOnce() -> (f64, f64),
+    ) -> Option<f64> {
+        let d = self.sgd.d(hv.tan2_theta_h);
+        if d == 0.0 {
+            return None;
+        }
+        let (g_i, g_o) = g1_pair();
+        let f = self.fresnel.eval(hv.cos_theta_d);
+        Some(self.rho_s * f * d * g_i * g_o * inv_norm)
+    }
+}
+
 /// Shards of the per-request cache of exact Smith G1 (keyed by the bits of μ), so that the
 /// quadrature runs once per distinct direction, not once per value.
 const CACHE_SHARDS: usize = 16;
@@ -295,12 +316,9 @@ impl Prepared {
             let (g_i, g_o) = shadowing();
             let inv_norm = FRAC_1_PI / (wi.z * wo.z);
             for (i, ch) in self.channels.iter().enumerate() {
-                let d = ch.sgd.d(hv.tan2_theta_h);
-                if d == 0.0 {
-                    continue;
+                if let Some(spec) = ch.specular(&hv, inv_norm, || (g_i[i], g_o[i])) {
+                    out[i] += spec;
                 }
-                let f = ch.fresnel.eval(hv.cos_theta_d);
-                out[i] += ch.rho_s * f * d * g_i[i] * g_o[i] * inv_norm;
             }
         }
         out
@@ -360,20 +378,16 @@ impl Brdf for Prepared {
             if components.has(Component::Specular) {
                 let hv = HalfVector::new(*a, *b);
                 let inv_norm = FRAC_1_PI / (a.z * b.z);
-                let d = ch.sgd.d(hv.tan2_theta_h);
-                if d != 0.0 {
-                    let (g_i, g_o) = match (self.shadowing, tables) {
-                        (Shadowing::Smith, Some(t)) => {
-                            (t[c].g1_mu(mu_of(*a)), t[c].g1_mu(mu_of(*b)))
-                        }
-                        (Shadowing::Smith, None) => (self.smith_g1(*a)[c], self.smith_g1(*b)[c]),
-                        (Shadowing::Fitted, _) => (
-                            ch.fitted.g1(FittedG1::theta_of(*a)),
-                            ch.fitted.g1(FittedG1::theta_of(*b)),
-                        ),
-                    };
-                    let f = ch.fresnel.eval(hv.cos_theta_d);
-                    value[c] += ch.rho_s * f * d * g_i * g_o * inv_norm;
+                let g1_pair = || match (self.shadowing, tables) {
+                    (Shadowing::Smith, Some(t)) => (t[c].g1_mu(mu_of(*a)), t[c].g1_mu(mu_of(*b))),
+                    (Shadowing::Smith, None) => (self.smith_g1(*a)[c], self.smith_g1(*b)[c]),
+                    (Shadowing::Fitted, _) => (
+                        ch.fitted.g1(FittedG1::theta_of(*a)),
+                        ch.fitted.g1(FittedG1::theta_of(*b)),
+                    ),
+                };
+                if let Some(spec) = ch.specular(&hv, inv_norm, g1_pair) {
+                    value[c] += spec;
                 }
             }
             *o = value;
