@@ -481,18 +481,18 @@ fn nodes(rule: Rule) -> Option<brdf::albedo::AccuracyInput> {
     })
 }
 
-/// A small DFG table (with the diffuse channel where the model has one) of every LUT model
-/// at its defaults, and the Filament GGX variant.
-fn honesty_cases() -> Vec<(String, LutRequest)> {
+/// A DFG table of `size` (with the diffuse channel where the model has one) of every LUT
+/// model at its defaults, and the Filament GGX variant.
+fn honesty_cases(size: [u64; 2]) -> Vec<(String, LutRequest)> {
     let mut cases = Vec::new();
     for model in brdf::lut::lut_models() {
         let mut req = base(LutKind::Dfg, model);
-        req.size = Some(vec![8, 4]);
+        req.size = Some(size.to_vec());
         req.diffuse = true;
         cases.push((model.to_string(), req));
     }
     let mut ggx = base(LutKind::Dfg, "cook_torrance");
-    ggx.size = Some(vec![8, 4]);
+    ggx.size = Some(size.to_vec());
     ggx.roughness.mapping = Some(Mapping::Perceptual);
     ggx.params
         .insert("distribution".into(), ParamInput::Name("ggx".into()));
@@ -500,42 +500,46 @@ fn honesty_cases() -> Vec<(String, LutRequest)> {
         .insert("geometry".into(), ParamInput::Name("smith".into()));
     cases.push(("cook_torrance ggx smith perceptual".into(), ggx));
     let mut alb = base(LutKind::Albedo, "bagher_sgd");
-    alb.size = Some(vec![8, 4]);
+    alb.size = Some(size.to_vec());
     alb.params
         .insert("shadowing".into(), ParamInput::Name("smith".into()));
     cases.push(("bagher_sgd smith albedo".into(), alb));
     cases
 }
 
-/// Issue 13: the per-row error estimate is never below the true error (against a rule four
-/// times finer in each dimension) and within 10× of it wherever the true error exceeds 1e-9,
-/// on every LUT model, at rules from coarse (8 × 4) to fine (64 × 32). Values compared in f64
-/// before storage rounding.
-#[test]
-fn row_error_estimates_are_honest_and_tight() {
+/// Every row of every case at every accuracy: whether the row's estimate is at least its true
+/// error (against a rule four times finer in each dimension than the row's largest) and
+/// within 10× of it wherever that exceeds 1e-9; prints the spread of estimate/true and
+/// panics with the rows that fail. Values compared in f64 before storage rounding.
+fn assert_row_estimates_honest(
+    cases: &[(String, LutRequest)],
+    accuracies: &[(Option<Rule>, Dtype)],
+) {
     let cancel = AtomicBool::new(false);
     let mut violations = Vec::new();
     let mut ratios = Vec::new();
-    for (name, req) in honesty_cases() {
-        for rule in HONESTY_RULES {
+    for (name, req) in cases {
+        for &(rule, dtype) in accuracies {
             let mut at = req.clone();
-            at.accuracy = nodes(rule);
-            let finer = Rule::new(rule.radial * 4, rule.azimuthal * 4);
+            at.accuracy = rule.and_then(nodes);
+            at.dtype = dtype;
             let job = at.validate().expect("valid");
             for j in 0..job.height {
                 let (v, info) = job.row(j, &cancel).expect("runs");
+                let finer = Rule::new(info.rule.radial * 4, info.rule.azimuthal * 4);
                 let t = job.row_with_rule(j, finer, &cancel).expect("runs");
                 let err = v
                     .iter()
                     .zip(&t)
                     .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
                 let est = info.max_error;
+                let label = format!("{name} {dtype:?} {:?} row {j}", rule.unwrap_or(info.rule));
                 if err > 1e-9 {
-                    ratios.push((est / err, format!("{name} {rule:?} row {j}")));
+                    ratios.push((est / err, label.clone()));
                 }
                 if est < err || (err > 1e-9 && est > 10.0 * err) {
                     violations.push(format!(
-                        "{name} {rule:?} row {j} (p = {:.4}): estimate {est:.3e}, true {err:.3e}",
+                        "{label} (p = {:.4}): estimate {est:.3e}, true {err:.3e}",
                         info.param_value
                     ));
                 }
@@ -555,6 +559,32 @@ fn row_error_estimates_are_honest_and_tight() {
         );
     }
     assert!(violations.is_empty(), "\n{}", violations.join("\n"));
+}
+
+/// Issue 13: the per-row error estimate is never below the true error (against a rule four
+/// times finer in each dimension) and within 10× of it wherever the true error exceeds 1e-9,
+/// on every LUT model, at rules from coarse (8 × 4) to fine (64 × 32), on small tables (every
+/// texel checked).
+#[test]
+fn row_error_estimates_are_honest_and_tight() {
+    let rules: Vec<_> = HONESTY_RULES
+        .iter()
+        .map(|&r| (Some(r), Dtype::F32))
+        .collect();
+    assert_row_estimates_honest(&honesty_cases([8, 4]), &rules);
+}
+
+/// The same on full-width rows (128 texels), where only some texels check their rules and the
+/// others take their neighbours' (`lut::texel::CHECKS_PER_ROW`), at fixed rules and at the
+/// default tolerances of f32 (1e-5, f64 evaluation) and f16 (2.4e-4, the `fast` evaluation).
+#[test]
+fn row_error_estimates_hold_where_texels_share_checks() {
+    let mut accuracies: Vec<_> = HONESTY_RULES
+        .iter()
+        .map(|&r| (Some(r), Dtype::F32))
+        .collect();
+    accuracies.extend([(None, Dtype::F32), (None, Dtype::F16)]);
+    assert_row_estimates_honest(&honesty_cases([128, 2]), &accuracies);
 }
 
 /// Tiles (issue 13): bands of rows, concatenated, are the whole table's values byte for byte,

@@ -11,10 +11,12 @@
 //! are computed in parallel.
 //!
 //! Accuracy: a tolerance (by default the one the storage dtype can show, [`default_tolerance`])
-//! picks the rule per texel, refining from [`LADDER_START`] the dimension (radial or
-//! azimuthal) that limits until the texel's estimate meets it; `nodes` fixes the rule. Every
-//! value is checked against the rules that double one dimension each ([`texel::texel_lobe`]),
-//! which makes the estimate close to the true error. Tolerances of at least
+//! picks the rule per checked texel, refining from [`LADDER_START`] the dimension (radial or
+//! azimuthal) that limits until the texel's estimate meets it; `nodes` fixes the rule. A
+//! checked texel's value is checked against the rules that double one dimension each
+//! ([`texel::texel_lobe`]), which makes the estimate close to the true error; on a wide row
+//! only texels 1/32 apart in μ (and all below μ = 0.05) are checked, and the ones between take
+//! their neighbours' larger rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
 //! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
 //! f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
@@ -433,10 +435,13 @@ const ROW_ORDER: &str = "row 0 holds the smallest roughness coordinate and comes
      (GL/Vulkan t = 0; EXR line 0)";
 const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector through the inverse \
      CDF of D cos(theta_h), azimuth on the arc above the horizon (half the plane of incidence, \
-     doubled); per texel the radial or the azimuthal nodes, whichever limits, grow from 16x8 \
-     (or the neighbouring texel's rule) through 16, 24, 32, 48, 64, ... until the texel's \
-     estimate meets the tolerance (or the rule is fixed by `nodes`)";
-const ERROR_ESTIMATE: &str = "per texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
+     doubled); per checked texel the radial or the azimuthal nodes, whichever limits, grow from \
+     16x8 (or the neighbouring checked texel's rule) through 16, 24, 32, 48, 64, ... until the \
+     texel's estimate meets the tolerance (or the rule is fixed by `nodes`); checked are the \
+     texels at most 1/32 apart in mu from mu = 1, the first and every one below mu = 0.05 (all \
+     of a row of at most 63); the texels between take the larger rule of their two checked \
+     neighbours in each dimension";
+const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
      4 |I(n, 2m) - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), plus 2e-5 \
      times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \
      and over the table; of the values before rounding to the dtype (which adds at most half \

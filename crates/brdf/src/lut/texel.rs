@@ -475,13 +475,68 @@ pub fn texel_lobe(
 /// A lobe of a row's texels and the stored channels its two parts make.
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
-/// Each lobe at every texel of a row (views `wos`). Under a tolerance the row's work is at
-/// most `wos.len()` · `plan.budget`: every lobe of every texel first climbs with half of it
-/// divided by the lobes (the texels in order from the last, each from its neighbour's
-/// rule, [`next_start`]); then those
-/// that have not converged start again, in parallel, each with an equal share of what is
-/// left. Both passes are deterministic, so a band of rows gives the same
-/// values as the whole table. None once `cancel` is raised.
+/// Along a row, the texels at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
+/// μ = 1), the first, and every texel below [`DENSE_BELOW_MU`] pick their rules with their
+/// own estimates (the ladder and its two checks, about five times a rule's work); the
+/// texels between take the larger rule of their two checked neighbours in each dimension,
+/// without checks of their own. A rule's error changes slowly along μ (the lobe is the same;
+/// only the view moves) except towards grazing views, where horizon cuts move fast, so
+/// there every texel is checked. The row's estimate is the largest of its checked texels'
+/// (tested against rules four times finer on full-width rows of every LUT model:
+/// `tests/lut.rs`).
+pub const CHECKS_PER_ROW: usize = 32;
+
+/// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
+pub const DENSE_BELOW_MU: f64 = 0.05;
+
+/// The step between checked texels of a row of `n` ([`CHECKS_PER_ROW`]).
+fn check_stride(n: usize) -> usize {
+    (n / CHECKS_PER_ROW).max(1)
+}
+
+/// Which texels of a row (views `wos`, in order of μ) are checked ([`CHECKS_PER_ROW`]).
+fn checked_texels(wos: &[DVec3]) -> Vec<bool> {
+    let n = wos.len();
+    let stride = check_stride(n);
+    (0..n)
+        .map(|i| i == 0 || (n - 1 - i).is_multiple_of(stride) || wos[i].z < DENSE_BELOW_MU)
+        .collect()
+}
+
+/// A texel between two checked ones (`below`, `above` in μ): their larger rule in each
+/// dimension, their larger estimate; None once `cancel` is raised.
+fn between_texel(
+    eval: &LobeEval<'_>,
+    wo: DVec3,
+    below: &TexelLobe,
+    above: &TexelLobe,
+    cancel: &AtomicBool,
+) -> Option<TexelLobe> {
+    let rule = Rule::new(
+        below.rule.radial.max(above.rule.radial),
+        below.rule.azimuthal.max(above.rule.azimuthal),
+    );
+    let sums = lobe_sums(eval, wo, rule, &mut RingMemo::default(), cancel)?;
+    Some(TexelLobe {
+        value: sums.value,
+        error: below.error.max(above.error),
+        rule,
+        converged: below.converged && above.converged,
+        evaluations: sums.evaluations,
+        slack: 0.0,
+        radial_limits: below.radial_limits,
+    })
+}
+
+/// Each lobe at every texel of a row (views `wos`). The checked texels ([`CHECKS_PER_ROW`])
+/// pick their rules; under a tolerance the checked texels' work is at most `wos.len()` ·
+/// `plan.budget`: every lobe of every checked texel first climbs with half of it divided by
+/// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
+/// those that have not converged start again, in parallel, each with an equal share of what
+/// is left (shared with the unchecked texels next to them, which take their rules). The
+/// texels between are then computed at their neighbours' rules ([`between_texel`]). Every
+/// pass is deterministic, so a band of rows gives the same values as the whole table. None
+/// once `cancel` is raised.
 pub fn row_lobes(
     lobes: &[RowLobe<'_, '_>],
     wos: &[DVec3],
@@ -496,6 +551,8 @@ pub fn row_lobes(
         let (eval, stored) = lobes[lobe];
         texel_lobe(eval, wo, plan, stored, cancel)
     };
+    let checked = checked_texels(wos);
+    let checked_at: Vec<usize> = (0..wos.len()).filter(|&i| checked[i]).collect();
     let first_plan = match plan.tolerance {
         Some(_) => Plan {
             budget: plan.budget / (2 * lobes.len() as u64).max(1),
@@ -503,14 +560,19 @@ pub fn row_lobes(
         },
         None => plan,
     };
-    let mut out: Vec<Vec<TexelLobe>> = Vec::with_capacity(lobes.len());
+    // The checked texels of each lobe, by index (None: not checked).
+    let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for lobe in 0..lobes.len() {
+        let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
-            out.push(
-                wos.par_iter()
-                    .map(|&wo| solve(lobe, wo, first_plan))
-                    .collect::<Option<_>>()?,
-            );
+            let solved: Vec<TexelLobe> = checked_at
+                .par_iter()
+                .map(|&i| solve(lobe, wos[i], first_plan))
+                .collect::<Option<_>>()?;
+            for (&i, t) in checked_at.iter().zip(solved) {
+                texels[i] = Some(t);
+            }
+            out.push(texels);
             continue;
         }
         // Along the row from its last texel (μ = 1: no horizon cuts, the easiest integrand)
@@ -518,38 +580,87 @@ pub fn row_lobes(
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
         // the whole row ([`next_start`]).
-        let mut texels: Vec<TexelLobe> = Vec::with_capacity(wos.len());
         let mut start = plan.start;
-        for &wo in wos.iter().rev() {
+        for &i in checked_at.iter().rev() {
             let t = solve(
                 lobe,
-                wo,
+                wos[i],
                 Plan {
                     start,
                     ..first_plan
                 },
             )?;
             start = next_start(&t, plan.start);
-            texels.push(t);
+            texels[i] = Some(t);
         }
-        texels.reverse();
         out.push(texels);
     }
-    if plan.tolerance.is_none() {
-        return Some(out);
+    if plan.tolerance.is_some() {
+        second_pass(&mut out, wos, plan, first_plan.budget, &solve)?;
     }
-    let failed: Vec<(usize, usize)> = (0..lobes.len())
+    // The texels between the checked ones, at their neighbours' rules.
+    let mut rows = Vec::with_capacity(lobes.len());
+    for (lobe, texels) in out.into_iter().enumerate() {
+        let filled: Vec<TexelLobe> = (0..wos.len())
+            .into_par_iter()
+            .map(|i| {
+                if let Some(t) = texels[i] {
+                    return Some(t);
+                }
+                // Texel 0 and the last are checked, so both neighbours exist.
+                let below = texels[..i].iter().rev().find_map(|t| *t)?;
+                let above = texels[i + 1..].iter().find_map(|t| *t)?;
+                between_texel(lobes[lobe].0, wos[i], &below, &above, cancel)
+            })
+            .collect::<Option<_>>()?;
+        rows.push(filled);
+    }
+    Some(rows)
+}
+
+/// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
+/// converged start again from where they stopped, in parallel, with an equal share of what
+/// the first pass left of the row's budget (less a first-pass rule for every unchecked
+/// texel). The unchecked texels next to a failed one take the rule it reaches, which costs
+/// at most what it spent, so each of them counts as one more share.
+fn second_pass<S>(
+    out: &mut [Vec<Option<TexelLobe>>],
+    wos: &[DVec3],
+    plan: Plan,
+    first_budget: u64,
+    solve: &S,
+) -> Option<()>
+where
+    S: Fn(usize, DVec3, Plan) -> Option<TexelLobe> + Sync,
+{
+    use rayon::prelude::*;
+    let failed_at = |l: usize, i: usize| out[l][i].is_some_and(|t| !t.converged);
+    let failed: Vec<(usize, usize)> = (0..out.len())
         .flat_map(|l| (0..wos.len()).map(move |i| (l, i)))
-        .filter(|&(l, i)| !out[l][i].converged)
+        .filter(|&(l, i)| failed_at(l, i))
         .collect();
     if failed.is_empty() {
-        return Some(out);
+        return Some(());
     }
-    let spent: u64 = out.iter().flatten().map(|t| t.evaluations).sum();
-    let left = (wos.len() as u64 * plan.budget).saturating_sub(spent);
-    let share = left / failed.len() as u64;
-    if share <= first_plan.budget {
-        return Some(out);
+    let mut unchecked = 0u64;
+    let mut next_to_failed = 0u64;
+    for (l, texels) in out.iter().enumerate() {
+        for i in (0..texels.len()).filter(|&i| texels[i].is_none()) {
+            unchecked += 1;
+            let below = (0..i).rev().find(|&k| texels[k].is_some());
+            let above = (i + 1..texels.len()).find(|&k| texels[k].is_some());
+            if below.is_some_and(|k| failed_at(l, k)) || above.is_some_and(|k| failed_at(l, k)) {
+                next_to_failed += 1;
+            }
+        }
+    }
+    let spent: u64 = out.iter().flatten().flatten().map(|t| t.evaluations).sum();
+    let left = (wos.len() as u64 * plan.budget)
+        .saturating_sub(spent)
+        .saturating_sub(unchecked * first_budget);
+    let share = left / (failed.len() as u64 + next_to_failed);
+    if share <= first_budget {
+        return Some(());
     }
     let second_plan = Plan {
         budget: share,
@@ -559,7 +670,7 @@ pub fn row_lobes(
         .par_iter()
         .map(|&(l, i)| {
             // From the rule the first pass stopped at: its climb is not repeated.
-            let start = out[l][i].rule;
+            let start = out[l][i]?.rule;
             solve(
                 l,
                 wos[i],
@@ -571,8 +682,10 @@ pub fn row_lobes(
         })
         .collect::<Option<_>>()?;
     for (&(l, i), mut t) in failed.iter().zip(again) {
-        t.evaluations += out[l][i].evaluations;
-        out[l][i] = t;
+        if let Some(first) = out[l][i] {
+            t.evaluations += first.evaluations;
+        }
+        out[l][i] = Some(t);
     }
-    Some(out)
+    Some(())
 }
