@@ -575,16 +575,20 @@ fn row_error_estimates_are_honest_and_tight() {
 }
 
 /// The same on full-width rows (128 texels), where only some texels check their rules and the
-/// others take their neighbours' (`lut::texel::CHECKS_PER_ROW`), at fixed rules and at the
-/// default tolerances of f32 (1e-5, f64 evaluation) and f16 (2.4e-4, the `fast` evaluation).
+/// others take the row's widest (`lut::texel::CHECKS_PER_ROW`): at fixed rules on two rows,
+/// and at the default tolerances of f32 (1e-5, f64 evaluation) and f16 (2.4e-4, the `fast`
+/// evaluation) on eight (where texels pick different rules; at a texel's neighbours' rules
+/// instead of the widest, `cook_torrance` GGX rows near roughness 0.7 were 13× over their
+/// estimates near μ = 1).
 #[test]
 fn row_error_estimates_hold_where_texels_share_checks() {
-    let mut accuracies: Vec<_> = HONESTY_RULES
+    let rules: Vec<_> = HONESTY_RULES
         .iter()
         .map(|&r| (Some(r), Dtype::F32))
         .collect();
-    accuracies.extend([(None, Dtype::F32), (None, Dtype::F16)]);
-    assert_row_estimates_honest(&honesty_cases([128, 2]), &accuracies);
+    assert_row_estimates_honest(&honesty_cases([128, 2]), &rules);
+    let defaults = [(None, Dtype::F32), (None, Dtype::F16)];
+    assert_row_estimates_honest(&honesty_cases([128, 8]), &defaults);
 }
 
 /// Tiles (issue 13): bands of rows, concatenated, are the whole table's values byte for byte,

@@ -16,7 +16,7 @@
 //! checked texel's value is checked against the rules that double one dimension each
 //! ([`texel::texel_lobe`]), which makes the estimate close to the true error; on a wide row
 //! only texels 1/32 apart in μ (and all below μ = 0.05) are checked, and the ones between take
-//! their neighbours' larger rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
+//! the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
 //! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
 //! f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
@@ -439,8 +439,8 @@ const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector thro
      16x8 (or the neighbouring checked texel's rule) through 16, 24, 32, 48, 64, ... until the \
      texel's estimate meets the tolerance (or the rule is fixed by `nodes`); checked are the \
      texels at most 1/32 apart in mu from mu = 1, the first and every one below mu = 0.05 (all \
-     of a row of at most 63); the texels between take the larger rule of their two checked \
-     neighbours in each dimension";
+     of a row of at most 63); the texels between take the row's widest rule (the largest of \
+     its checked texels' in each dimension)";
 const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
      4 |I(n, 2m) - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), plus 2e-5 \
      times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \

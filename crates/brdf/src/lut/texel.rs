@@ -478,12 +478,15 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 /// Along a row, the texels at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
 /// μ = 1), the first, and every texel below [`DENSE_BELOW_MU`] pick their rules with their
 /// own estimates (the ladder and its two checks, about five times a rule's work); the
-/// texels between take the larger rule of their two checked neighbours in each dimension,
-/// without checks of their own. A rule's error changes slowly along μ (the lobe is the same;
-/// only the view moves) except towards grazing views, where horizon cuts move fast, so
-/// there every texel is checked. The row's estimate is the largest of its checked texels'
-/// (tested against rules four times finer on full-width rows of every LUT model:
-/// `tests/lut.rs`).
+/// texels between take the row's widest rule (the largest of its checked texels' in each
+/// dimension), without checks of their own, and the row's estimate is the largest of its
+/// checked texels'. A texel's error at a fixed rule can change by 100× between neighbouring μ
+/// where the rule is coarse (measured: `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to
+/// 1.3e-4 within four texels, as the horizon panels move), so a texel between does not take
+/// its neighbours' rules but the widest, at which the row's hardest checked texel met the
+/// tolerance. Below [`DENSE_BELOW_MU`] horizon cuts move fast and every texel is checked.
+/// Tested against rules four times finer on full-width rows of every LUT model
+/// (`tests/lut.rs`).
 pub const CHECKS_PER_ROW: usize = 32;
 
 /// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
@@ -503,19 +506,16 @@ fn checked_texels(wos: &[DVec3]) -> Vec<bool> {
         .collect()
 }
 
-/// A texel between two checked ones (`below`, `above` in μ): their larger rule in each
-/// dimension, their larger estimate; None once `cancel` is raised.
+/// A texel between two checked ones (`below`, `above` in μ), at `rule` (the row's widest,
+/// [`CHECKS_PER_ROW`]) and with their larger estimate; None once `cancel` is raised.
 fn between_texel(
     eval: &LobeEval<'_>,
     wo: DVec3,
+    rule: Rule,
     below: &TexelLobe,
     above: &TexelLobe,
     cancel: &AtomicBool,
 ) -> Option<TexelLobe> {
-    let rule = Rule::new(
-        below.rule.radial.max(above.rule.radial),
-        below.rule.azimuthal.max(above.rule.azimuthal),
-    );
     let sums = lobe_sums(eval, wo, rule, &mut RingMemo::default(), cancel)?;
     Some(TexelLobe {
         value: sums.value,
@@ -533,8 +533,8 @@ fn between_texel(
 /// `plan.budget`: every lobe of every checked texel first climbs with half of it divided by
 /// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
 /// those that have not converged start again, in parallel, each with an equal share of what
-/// is left (shared with the unchecked texels next to them, which take their rules). The
-/// texels between are then computed at their neighbours' rules ([`between_texel`]). Every
+/// is left (shared with the unchecked texels, which take the widest rule). The texels
+/// between are then computed at the row's widest rule ([`between_texel`]). Every
 /// pass is deterministic, so a band of rows gives the same values as the whole table. None
 /// once `cancel` is raised.
 pub fn row_lobes(
@@ -601,6 +601,12 @@ pub fn row_lobes(
     // The texels between the checked ones, at their neighbours' rules.
     let mut rows = Vec::with_capacity(lobes.len());
     for (lobe, texels) in out.into_iter().enumerate() {
+        let widest = texels
+            .iter()
+            .flatten()
+            .map(|t| t.rule)
+            .reduce(|a, b| Rule::new(a.radial.max(b.radial), a.azimuthal.max(b.azimuthal)))
+            .unwrap_or(plan.start);
         let filled: Vec<TexelLobe> = (0..wos.len())
             .into_par_iter()
             .map(|i| {
@@ -610,7 +616,7 @@ pub fn row_lobes(
                 // Texel 0 and the last are checked, so both neighbours exist.
                 let below = texels[..i].iter().rev().find_map(|t| *t)?;
                 let above = texels[i + 1..].iter().find_map(|t| *t)?;
-                between_texel(lobes[lobe].0, wos[i], &below, &above, cancel)
+                between_texel(lobes[lobe].0, wos[i], widest, &below, &above, cancel)
             })
             .collect::<Option<_>>()?;
         rows.push(filled);
@@ -619,10 +625,11 @@ pub fn row_lobes(
 }
 
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
-/// converged start again from where they stopped, in parallel, with an equal share of what
-/// the first pass left of the row's budget (less a first-pass rule for every unchecked
-/// texel). The unchecked texels next to a failed one take the rule it reaches, which costs
-/// at most what it spent, so each of them counts as one more share.
+/// converged start again from where they stopped, in parallel, each with an equal share of
+/// what the first pass left of the row's budget. Every unchecked texel counts as one more
+/// share: it takes the row's widest rule, which costs at most what the texel that reached it
+/// spent (without a second pass, at most a first-pass budget: the row's work stays within
+/// its budget either way).
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
@@ -634,31 +641,17 @@ where
     S: Fn(usize, DVec3, Plan) -> Option<TexelLobe> + Sync,
 {
     use rayon::prelude::*;
-    let failed_at = |l: usize, i: usize| out[l][i].is_some_and(|t| !t.converged);
     let failed: Vec<(usize, usize)> = (0..out.len())
         .flat_map(|l| (0..wos.len()).map(move |i| (l, i)))
-        .filter(|&(l, i)| failed_at(l, i))
+        .filter(|&(l, i)| out[l][i].is_some_and(|t| !t.converged))
         .collect();
     if failed.is_empty() {
         return Some(());
     }
-    let mut unchecked = 0u64;
-    let mut next_to_failed = 0u64;
-    for (l, texels) in out.iter().enumerate() {
-        for i in (0..texels.len()).filter(|&i| texels[i].is_none()) {
-            unchecked += 1;
-            let below = (0..i).rev().find(|&k| texels[k].is_some());
-            let above = (i + 1..texels.len()).find(|&k| texels[k].is_some());
-            if below.is_some_and(|k| failed_at(l, k)) || above.is_some_and(|k| failed_at(l, k)) {
-                next_to_failed += 1;
-            }
-        }
-    }
+    let unchecked = out.iter().flatten().filter(|t| t.is_none()).count() as u64;
     let spent: u64 = out.iter().flatten().flatten().map(|t| t.evaluations).sum();
-    let left = (wos.len() as u64 * plan.budget)
-        .saturating_sub(spent)
-        .saturating_sub(unchecked * first_budget);
-    let share = left / (failed.len() as u64 + next_to_failed);
+    let left = (wos.len() as u64 * plan.budget).saturating_sub(spent);
+    let share = left / (failed.len() as u64 + unchecked);
     if share <= first_budget {
         return Some(());
     }
