@@ -122,8 +122,9 @@ pub struct Sums {
 /// in a register).
 struct Scratch {
     wi: Vec<DVec3>,
-    /// The view, in every slot (written when the view changes).
+    /// The view, in the first `wo_filled` slots (the kernel takes one per node).
     wo: Vec<DVec3>,
+    wo_filled: usize,
     weight: Vec<f64>,
     out64: Vec<[f64; 3]>,
     out32: Vec<[f32; 3]>,
@@ -136,6 +137,7 @@ impl Default for Scratch {
         Scratch {
             wi: vec![DVec3::Z; CHUNK],
             wo: vec![DVec3::Z; CHUNK],
+            wo_filled: 0,
             weight: vec![0.0; CHUNK],
             out64: vec![[0.0; 3]; CHUNK],
             out32: vec![[0.0; 3]; CHUNK],
@@ -149,12 +151,18 @@ thread_local! {
 }
 
 impl Scratch {
-    /// Evaluates the first `n` buffered nodes (light directions, all seen from `wo`, which
-    /// every slot of `self.wo` holds) and adds them to `sums`.
+    /// Evaluates the first `n` buffered nodes (light directions, all seen from `wo`) and adds
+    /// them to `sums`.
     #[inline(always)]
     fn flush(&mut self, eval: &LobeEval<'_>, n: usize, wo: DVec3, sums: &mut Sums) {
         if n == 0 {
             return;
+        }
+        // The view's slots are written as far as a batch reaches, once per view: a texel's
+        // rules often fill only part of the buffer.
+        if self.wo_filled < n {
+            self.wo[self.wo_filled..n].fill(wo);
+            self.wo_filled = n;
         }
         let only = Components::of(&[eval.component]);
         let ch = eval.channel;
@@ -245,7 +253,8 @@ pub fn lobe_sums(
                 #[inline(always)]
                 || {
                     if scratch.wo[0] != wo_floored {
-                        scratch.wo.fill(wo_floored);
+                        scratch.wo[0] = wo_floored;
+                        scratch.wo_filled = 1;
                     }
                     let mut sums = Sums::default();
                     let mut filled = 0usize;
