@@ -635,10 +635,18 @@ pub fn row_lobes(
 
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
 /// converged start again from where they stopped, in parallel, each with an equal share of
-/// what the first pass left of the row's budget. Every unchecked texel counts as one more
-/// share: it takes the row's widest rule, which costs at most what the texel that reached it
-/// spent (without a second pass, at most a first-pass budget: the row's work stays within
-/// its budget either way).
+/// what the first pass left of the row's budget. Every unchecked texel counts as
+/// [`UNCHECKED_SHARE`] of a share: it takes the row's widest rule, whose work is at most that
+/// part of what the texel that reached it was allowed.
+/// What an unchecked texel may cost, as a part of the share of the checked texel whose rule
+/// it takes: the ladder admits a rule R = n × m only when its step bound, 5·r·m + 66·m with
+/// r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's share, and one
+/// evaluation of R places at most (2.875·n + 16)·m nodes ([`rule_bound`]), which is below
+/// 0.6 of the step bound when the rule before placed its nominal rings (every rule whose
+/// lobe the horizon does not end early). The first pass's rules fit its budget the same way,
+/// which is below any share the second pass gives.
+const UNCHECKED_SHARE: f64 = 0.6;
+
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
@@ -660,7 +668,7 @@ where
     let unchecked = out.iter().flatten().filter(|t| t.is_none()).count() as u64;
     let spent: u64 = out.iter().flatten().flatten().map(|t| t.evaluations).sum();
     let left = (wos.len() as u64 * plan.budget).saturating_sub(spent);
-    let share = left / (failed.len() as u64 + unchecked);
+    let share = (left as f64 / (failed.len() as f64 + UNCHECKED_SHARE * unchecked as f64)) as u64;
     if share <= first_budget {
         return Some(());
     }
