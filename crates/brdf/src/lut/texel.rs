@@ -1,6 +1,7 @@
 //! One texel of a table: a lobe's integrals at one rule, evaluated in batches (the model's
-//! `eval_batch`, or its f32 `fast` path where the tolerance allows), and the per-texel rule
-//! selection with its error estimate.
+//! `eval_batch`, or its f32 `fast` path where the tolerance allows), the per-texel rule
+//! selection with its error estimate, and a row's texels (on a wide row only some are
+//! checked, and the others take the row's widest rule: [`CHECKS_PER_ROW`]).
 //!
 //! The estimate of a rule R = n × m (radial × azimuthal) compares it with the rules that double
 //! one dimension each: e = [`RADIAL_FACTOR`]·|I(2n, m) − I(R)| + [`AZIMUTHAL_FACTOR`]·|I(n, 2m)
@@ -607,7 +608,7 @@ pub fn row_lobes(
     if plan.tolerance.is_some() {
         second_pass(&mut out, wos, plan, first_plan.budget, &solve)?;
     }
-    // The texels between the checked ones, at their neighbours' rules.
+    // The texels between the checked ones, at the row's widest rule.
     let mut rows = Vec::with_capacity(lobes.len());
     for (lobe, texels) in out.into_iter().enumerate() {
         let widest = texels
@@ -633,11 +634,6 @@ pub fn row_lobes(
     Some(rows)
 }
 
-/// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
-/// converged start again from where they stopped, in parallel, each with an equal share of
-/// what the first pass left of the row's budget. Every unchecked texel counts as
-/// [`UNCHECKED_SHARE`] of a share: it takes the row's widest rule, whose work is at most that
-/// part of what the texel that reached it was allowed.
 /// What an unchecked texel may cost, as a part of the share of the checked texel whose rule
 /// it takes: the ladder admits a rule R = n × m only when its step bound, 5·r·m + 66·m with
 /// r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's share, and one
@@ -647,6 +643,11 @@ pub fn row_lobes(
 /// which is below any share the second pass gives.
 const UNCHECKED_SHARE: f64 = 0.6;
 
+/// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
+/// converged start again from where they stopped, in parallel, each with an equal share of
+/// what the first pass left of the row's budget. Every unchecked texel counts as
+/// [`UNCHECKED_SHARE`] of a share: it takes the row's widest rule, whose work is at most that
+/// part of what the texel that reached it was allowed.
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
