@@ -509,8 +509,9 @@ fn honesty_cases(size: [u64; 2]) -> Vec<(String, LutRequest)> {
 
 /// Every row of every case at every accuracy: whether the row's estimate is at least its true
 /// error (against a rule four times finer in each dimension than the row's largest) and
-/// within 10× of it wherever that exceeds 1e-9; prints the spread of estimate/true and
-/// panics with the rows that fail. Values compared in f64 before storage rounding.
+/// within 10× of it wherever that exceeds 1e-9, and (default tolerance, `None`) whether it
+/// kept to its work budget; prints the spread of estimate/true and panics with the rows that
+/// fail. Values compared in f64 before storage rounding.
 fn assert_row_estimates_honest(
     cases: &[(String, LutRequest)],
     accuracies: &[(Option<Rule>, Dtype)],
@@ -526,6 +527,15 @@ fn assert_row_estimates_honest(
             let job = at.validate().expect("valid");
             for j in 0..job.height {
                 let (v, info) = job.row(j, &cancel).expect("runs");
+                // A default tolerance's row spends at most its budget per texel (the checked
+                // texels' ladders, their second pass and the unchecked texels together).
+                let budget = job.width as u64 * brdf::lut::texel::DEFAULT_TEXEL_BUDGET;
+                if rule.is_none() && info.evaluations > budget {
+                    violations.push(format!(
+                        "{name} {dtype:?} row {j}: {} evaluations, budget {budget}",
+                        info.evaluations
+                    ));
+                }
                 let finer = Rule::new(info.rule.radial * 4, info.rule.azimuthal * 4);
                 let t = job.row_with_rule(j, finer, &cancel).expect("runs");
                 let err = v
