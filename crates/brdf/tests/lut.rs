@@ -571,17 +571,21 @@ fn assert_row_estimates_honest(
     assert!(violations.is_empty(), "\n{}", violations.join("\n"));
 }
 
+/// [`HONESTY_RULES`] as fixed `nodes` of f32 tables.
+fn fixed_honesty_rules() -> Vec<(Option<Rule>, Dtype)> {
+    HONESTY_RULES
+        .iter()
+        .map(|&r| (Some(r), Dtype::F32))
+        .collect()
+}
+
 /// Issue 13: the per-row error estimate is never below the true error (against a rule four
 /// times finer in each dimension) and within 10× of it wherever the true error exceeds 1e-9,
 /// on every LUT model, at rules from coarse (8 × 4) to fine (64 × 32), on small tables (every
 /// texel checked).
 #[test]
 fn row_error_estimates_are_honest_and_tight() {
-    let rules: Vec<_> = HONESTY_RULES
-        .iter()
-        .map(|&r| (Some(r), Dtype::F32))
-        .collect();
-    assert_row_estimates_honest(&honesty_cases([8, 4]), &rules);
+    assert_row_estimates_honest(&honesty_cases([8, 4]), &fixed_honesty_rules());
 }
 
 /// The same on full-width rows (128 texels), where only some texels check their rules and the
@@ -592,11 +596,7 @@ fn row_error_estimates_are_honest_and_tight() {
 /// estimates near μ = 1).
 #[test]
 fn row_error_estimates_hold_where_texels_share_checks() {
-    let rules: Vec<_> = HONESTY_RULES
-        .iter()
-        .map(|&r| (Some(r), Dtype::F32))
-        .collect();
-    assert_row_estimates_honest(&honesty_cases([128, 2]), &rules);
+    assert_row_estimates_honest(&honesty_cases([128, 2]), &fixed_honesty_rules());
     let defaults = [(None, Dtype::F32), (None, Dtype::F16)];
     assert_row_estimates_honest(&honesty_cases([128, 8]), &defaults);
 }
