@@ -831,6 +831,55 @@ fn default_requests_fit_the_default_work_limit() {
     }
 }
 
+/// A row under a tolerance it cannot meet within its budget spends at most that budget per
+/// texel, the unchecked texels (which take the row's widest rule, `lut::texel::CHECKS_PER_ROW`)
+/// included. V-cavity `cook_torrance` at 1e-8 with 6,000 evaluations per texel: every checked
+/// texel fails its first pass, so the second pass runs. Measured: 242,000 of 768,000; with the
+/// second pass handed the whole remainder per texel instead of a share, 3.3 million (the test
+/// fails). Counting the unchecked texels as nothing instead of 0.6 of a share spends 617,000,
+/// still within: the ladder's step bounds are loose, so this does not test that constant.
+#[test]
+fn a_row_keeps_to_its_budget_with_unchecked_texels() {
+    use brdf::lut::texel::{row_lobes, Integrand, LobeEval, Plan};
+    let cancel = AtomicBool::new(false);
+    let mut errors = Vec::new();
+    let r = brdf::request::resolve_model("cook_torrance", &Default::default(), None, &mut errors)
+        .expect("registered");
+    let mut params = r.params.clone();
+    params.set("roughness", brdf::ParamValue::Scalar(0.535));
+    let unit = brdf::lut::unit_fresnel_specular(&r, &params).expect("LUT model");
+    let eval = LobeEval::new(
+        unit.as_ref(),
+        Component::Specular,
+        0,
+        Integrand::SplitFresnel,
+        false,
+    );
+    let stored = |ab: [f64; 2]| ab;
+    let wos: Vec<DVec3> = (0..128)
+        .map(|i| brdf::lut::view((i as f64 + 0.5) / 128.0))
+        .collect();
+    let budget = 6_000;
+    let plan = Plan {
+        start: Rule::new(16, 8),
+        tolerance: Some(1e-8),
+        budget,
+        scaled: false,
+    };
+    let row = row_lobes(&[(&eval, &stored)], &wos, plan, &cancel).expect("runs");
+    let spent: u64 = row[0].iter().map(|t| t.evaluations).sum();
+    let failed = row[0].iter().filter(|t| !t.converged).count();
+    println!(
+        "spent {spent} of {} ({failed} texels not converged)",
+        128 * budget
+    );
+    assert!(
+        failed > 0,
+        "the tolerance must be out of reach for this test to mean anything"
+    );
+    assert!(spent <= 128 * budget, "{spent} > {}", 128 * budget);
+}
+
 /// V-cavity texels picked by a tolerance, grazing views included (issue 13: the kinks of its
 /// min() are cut on every ring of h): converged, and within their estimate of an independent
 /// reference, a midpoint rule over the light direction in (s, φi) with cos θi = s² (dense next

@@ -507,12 +507,13 @@ fn check_stride(n: usize) -> usize {
     (n / CHECKS_PER_ROW).max(1)
 }
 
-/// Which texels of a row (views `wos`, in order of μ) are checked ([`CHECKS_PER_ROW`]).
-fn checked_texels(wos: &[DVec3]) -> Vec<bool> {
+/// The indices of the checked texels of a row (views `wos`, in order of μ), increasing
+/// ([`CHECKS_PER_ROW`]).
+fn checked_texels(wos: &[DVec3]) -> Vec<usize> {
     let n = wos.len();
     let stride = check_stride(n);
     (0..n)
-        .map(|i| i == 0 || (n - 1 - i).is_multiple_of(stride) || wos[i].z < DENSE_BELOW_MU)
+        .filter(|&i| i == 0 || (n - 1 - i).is_multiple_of(stride) || wos[i].z < DENSE_BELOW_MU)
         .collect()
 }
 
@@ -561,8 +562,7 @@ pub fn row_lobes(
         let (eval, stored) = lobes[lobe];
         texel_lobe(eval, wo, plan, stored, cancel)
     };
-    let checked = checked_texels(wos);
-    let checked_at: Vec<usize> = (0..wos.len()).filter(|&i| checked[i]).collect();
+    let checked_at = checked_texels(wos);
     let first_plan = match plan.tolerance {
         Some(_) => Plan {
             budget: plan.budget / (2 * lobes.len() as u64).max(1),
