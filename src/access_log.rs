@@ -8,9 +8,10 @@
 
 use crate::config::LogFormat;
 use crate::log_writer::BatchWriter;
+use std::cell::Cell;
 use std::io::Write;
 use std::sync::OnceLock;
-use std::time::SystemTime;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// Where the hand-written lines go, once the server's logging is set up.
 struct Sink {
@@ -83,11 +84,11 @@ impl Line<'_> {
             out.extend_from_slice(name.as_bytes());
             out.extend_from_slice(value.as_bytes());
         }
-        let _ = writeln!(
-            out,
-            " status={} latency_ms={:?} bytes={}",
-            self.status, self.latency_ms, self.bytes
-        );
+        out.extend_from_slice(b" status=");
+        push_uint(out, self.status.into(), 1);
+        let _ = write!(out, " latency_ms={:?} bytes=", self.latency_ms);
+        push_uint(out, self.bytes, 1);
+        out.push(b'\n');
     }
 
     /// `{"timestamp":"…","level":"INFO","message":"request","request_id":"…",…,"target":"reflectance::app"}`
@@ -102,14 +103,14 @@ impl Line<'_> {
         json_str(out, self.route);
         out.extend_from_slice(b",\"path\":");
         json_str(out, self.path);
-        let _ = write!(out, ",\"status\":{},\"latency_ms\":", self.status);
+        out.extend_from_slice(b",\"status\":");
+        push_uint(out, self.status.into(), 1);
+        out.extend_from_slice(b",\"latency_ms\":");
         // serde_json writes the number as the JSON formatter did (null if not finite).
         let _ = serde_json::to_writer(&mut *out, &self.latency_ms);
-        let _ = writeln!(
-            out,
-            ",\"bytes\":{},\"target\":\"reflectance::app\"}}",
-            self.bytes
-        );
+        out.extend_from_slice(b",\"bytes\":");
+        push_uint(out, self.bytes, 1);
+        out.extend_from_slice(b",\"target\":\"reflectance::app\"}\n");
     }
 }
 
@@ -117,15 +118,60 @@ fn json_str(out: &mut Vec<u8>, s: &str) {
     let _ = serde_json::to_writer(&mut *out, s);
 }
 
-/// RFC 3339 in UTC with microseconds, as `tracing_subscriber`'s default timer writes it.
+/// `n` in decimal, zero-padded to at least `width` digits (the formatter's machinery costs
+/// more than the digits).
+fn push_uint(out: &mut Vec<u8>, mut n: u64, width: usize) {
+    let mut digits = [b'0'; 20];
+    let mut at = digits.len();
+    while n > 0 || digits.len() - at < width {
+        at -= 1;
+        digits[at] = b'0' + (n % 10) as u8;
+        n /= 10;
+    }
+    out.extend_from_slice(&digits[at..]);
+}
+
+/// RFC 3339 in UTC with microseconds, as `tracing_subscriber`'s default timer writes it. The
+/// text up to the second is formatted once per second per thread.
 fn write_timestamp(out: &mut Vec<u8>, now: SystemTime) {
-    let _ = write!(out, "{}", humantime::format_rfc3339_micros(now));
+    /// `YYYY-MM-DDTHH:MM:SS.`
+    const PREFIX: usize = 20;
+    thread_local! {
+        static SECOND: Cell<Option<(u64, [u8; PREFIX])>> = const { Cell::new(None) };
+    }
+    let Ok(since) = now.duration_since(UNIX_EPOCH) else {
+        let _ = write!(out, "{}", humantime::format_rfc3339_micros(now));
+        return;
+    };
+    let secs = since.as_secs();
+    let prefix = SECOND.with(|second| match second.get() {
+        Some((s, prefix)) if s == secs => Some(prefix),
+        _ => {
+            let text = humantime::format_rfc3339_micros(UNIX_EPOCH + Duration::from_secs(secs))
+                .to_string();
+            // Years past 9999 have no fixed width: written whole below.
+            let prefix: [u8; PREFIX] = text.as_bytes().get(..PREFIX)?.try_into().ok()?;
+            (text.len() == PREFIX + 7).then(|| {
+                second.set(Some((secs, prefix)));
+                prefix
+            })
+        }
+    });
+    match prefix {
+        Some(prefix) => {
+            out.extend_from_slice(&prefix);
+            push_uint(out, since.subsec_micros().into(), 6);
+            out.push(b'Z');
+        }
+        None => {
+            let _ = write!(out, "{}", humantime::format_rfc3339_micros(now));
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::{Duration, UNIX_EPOCH};
 
     fn at(secs: u64, micros: u32) -> SystemTime {
         UNIX_EPOCH + Duration::new(secs, micros * 1000)
@@ -159,6 +205,35 @@ mod tests {
                 format!("{date}T00:00:00.000000Z")
             );
         }
+    }
+
+    /// Within one second the cached text up to the second is reused; the microseconds and
+    /// the next second are still written as the formatter writes them.
+    #[test]
+    fn timestamps_in_one_second_and_the_next() {
+        // 1_797_811_557 s: 2026-12-21T00:05:57Z (Python: datetime.fromtimestamp(…, timezone.utc)).
+        for (secs, micros, want) in [
+            (1_797_811_557, 0, "2026-12-21T00:05:57.000000Z"),
+            (1_797_811_557, 42, "2026-12-21T00:05:57.000042Z"),
+            (1_797_811_557, 999_999, "2026-12-21T00:05:57.999999Z"),
+            (1_797_811_558, 1_000, "2026-12-21T00:05:58.001000Z"),
+        ] {
+            let mut out = Vec::new();
+            write_timestamp(&mut out, at(secs, micros));
+            assert_eq!(String::from_utf8(out).unwrap(), want);
+        }
+    }
+
+    #[test]
+    fn integers_are_written_as_the_formatter_writes_them() {
+        for n in [0, 7, 10, 200, 343, 65_535, u64::MAX] {
+            let mut out = Vec::new();
+            push_uint(&mut out, n, 1);
+            assert_eq!(String::from_utf8(out).unwrap(), n.to_string());
+        }
+        let mut out = Vec::new();
+        push_uint(&mut out, 42, 6);
+        assert_eq!(out, b"000042");
     }
 
     #[test]

@@ -4,16 +4,21 @@
 use axum::body::{Body, Bytes};
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
+use std::borrow::Cow;
+use std::fmt::Write;
 use std::time::Instant;
 use tokio::sync::OwnedSemaphorePermit;
 
 pub const SERVER_TIMING: HeaderName = HeaderName::from_static("server-timing");
 
+/// A metadata header's text: fixed text (a name, `true`) is not copied per answer.
+pub type HeaderText = Cow<'static, str>;
+
 /// An encoded table with its metadata headers and timings.
 pub struct Encoded {
     pub body: Bytes,
     pub content_type: &'static str,
-    pub headers: Vec<(&'static str, String)>,
+    pub headers: Vec<(&'static str, HeaderText)>,
     pub eval_ms: f64,
     pub encode_ms: f64,
     /// Values in the table, for the metrics.
@@ -52,8 +57,9 @@ impl IntoResponse for Encoded {
     fn into_response(self) -> Response {
         let mut resp = Response::new(Body::from(self.body));
         let h = resp.headers_mut();
-        // Room for these and the request id, so the map is never regrown.
-        h.reserve(self.headers.len() + 3);
+        // Room for these, `content-type`, `server-timing`, `content-length`, the request id
+        // and the cache's names, so the map is never regrown.
+        h.reserve(self.headers.len() + 6);
         h.insert(
             header::CONTENT_TYPE,
             HeaderValue::from_static(self.content_type),
@@ -61,17 +67,49 @@ impl IntoResponse for Encoded {
         h.insert(SERVER_TIMING, server_timing(self.eval_ms, self.encode_ms));
         for (name, value) in self.headers {
             // The text becomes the value as it is (checked, not copied).
-            let value = HeaderValue::try_from(value)
-                .unwrap_or_else(|_| HeaderValue::from_static("invalid"));
+            let value = match value {
+                // Fixed text is referred to, not copied (`from_static` would panic on a
+                // byte a header may not hold, so those are checked first, as `from_str`
+                // checks them).
+                Cow::Borrowed(text) if text.bytes().all(header_byte) => {
+                    HeaderValue::from_static(text)
+                }
+                Cow::Borrowed(_) => HeaderValue::from_static("invalid"),
+                Cow::Owned(text) => HeaderValue::try_from(text)
+                    .unwrap_or_else(|_| HeaderValue::from_static("invalid")),
+            };
             h.insert(HeaderName::from_static(name), value);
         }
         resp
     }
 }
 
-/// `eval;dur=…, encode;dur=…` in milliseconds (W3C Server Timing).
+/// `eval;dur=…, encode;dur=…` in milliseconds with three decimals (W3C Server Timing).
 pub fn server_timing(eval_ms: f64, encode_ms: f64) -> HeaderValue {
-    header_value(&format!("eval;dur={eval_ms:.3}, encode;dur={encode_ms:.3}"))
+    let mut text = String::with_capacity(48);
+    text.push_str("eval;dur=");
+    push_millis(&mut text, eval_ms);
+    text.push_str(", encode;dur=");
+    push_millis(&mut text, encode_ms);
+    HeaderValue::try_from(text).unwrap_or_else(|_| HeaderValue::from_static("invalid"))
+}
+
+/// `ms` with three decimals, as `{:.3}` writes it, from whole microseconds in integer
+/// arithmetic (the float formatter's exact mode costs more than the rest of the header).
+fn push_millis(out: &mut String, ms: f64) {
+    let micros = (ms * 1e3).round();
+    // Writing into a String cannot fail.
+    let _ = if (0.0..1e15).contains(&micros) {
+        let micros = micros as u64;
+        write!(out, "{}.{:03}", micros / 1000, micros % 1000)
+    } else {
+        write!(out, "{ms:.3}")
+    };
+}
+
+/// A byte `HeaderValue::from_static` takes: visible ASCII, space or tab.
+fn header_byte(b: u8) -> bool {
+    b == b'\t' || (32..127).contains(&b)
 }
 
 /// A header value from text the server wrote (never from raw client input).
@@ -82,4 +120,25 @@ pub fn header_value(s: &str) -> HeaderValue {
 /// Milliseconds since `since`.
 pub fn ms_since(since: Instant) -> f64 {
     since.elapsed().as_secs_f64() * 1e3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The integer path writes what `{:.3}` writes (values away from a rounding tie, as
+    /// measured times are).
+    #[test]
+    fn millis_are_written_as_the_formatter_writes_them() {
+        for ms in [
+            0.0, 0.000_4, 0.007_273, 0.023_003, 1.0, 9.999_6, 12.345_6, 999.999_7, 1234.5,
+            30_000.0, 8.1e7,
+        ] {
+            let mut text = String::new();
+            push_millis(&mut text, ms);
+            assert_eq!(text, format!("{ms:.3}"), "{ms}");
+        }
+        let value = server_timing(0.007_273, 12.345_6);
+        assert_eq!(value, "eval;dur=0.007, encode;dur=12.346");
+    }
 }

@@ -4,7 +4,7 @@
 //! already holds it gets 304 at once, and repeated requests are served from an in-process
 //! cache bounded in bytes (`--cache-bytes`; 0 turns it off).
 
-use crate::answer::{header_value, Encoded, SERVER_TIMING};
+use crate::answer::{header_value, Encoded, HeaderText, SERVER_TIMING};
 use crate::format::Format;
 use axum::body::Bytes;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
@@ -111,7 +111,7 @@ fn write_canonical(v: &serde_json::Value, out: &mut String) {
 struct Stored {
     body: Bytes,
     content_type: &'static str,
-    headers: Arc<Vec<(&'static str, String)>>,
+    headers: Arc<Vec<(&'static str, HeaderText)>>,
     values: u64,
 }
 

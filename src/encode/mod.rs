@@ -100,11 +100,17 @@ pub fn failed(what: &str) -> Failure {
 }
 
 /// `a,b,c` from a list.
-pub fn join<T: ToString>(v: &[T]) -> String {
-    v.iter()
-        .map(|x| x.to_string())
-        .collect::<Vec<_>>()
-        .join(",")
+pub fn join<T: std::fmt::Display>(v: &[T]) -> String {
+    use std::fmt::Write;
+    let mut text = String::with_capacity(8 * v.len());
+    for (k, x) in v.iter().enumerate() {
+        if k > 0 {
+            text.push(',');
+        }
+        // Writing into a String cannot fail.
+        let _ = write!(text, "{x}");
+    }
+    text
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! encoders: JSON (values, errors and metadata), `.npy` and raw bytes (metadata in headers).
 
 use super::{admit_table_work, cached_table, count_table_values};
-use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
+use crate::answer::{ms_since, Encoded, HeaderText, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, npy};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
@@ -151,7 +151,7 @@ fn encode_albedo(
             if npy {
                 headers.push((
                     "content-disposition",
-                    format!("attachment; filename=\"{}_albedo.npy\"", table.model),
+                    format!("attachment; filename=\"{}_albedo.npy\"", table.model).into(),
                 ));
             }
             npy::encode_f64(&table.values, &table.shape, dtype, npy)?
@@ -169,7 +169,7 @@ fn encode_albedo(
 
 /// The metadata of albedo answers as headers (the per-point lists stay out: clients limit
 /// header line lengths).
-fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, String)> {
+fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, HeaderText)> {
     let mut meta = serde_json::to_value(table).unwrap_or_default();
     if let Some(o) = meta.as_object_mut() {
         for k in ["values", "errors", "theta_o", "phi_o"] {
@@ -177,18 +177,18 @@ fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, String
         }
     }
     vec![
-        ("x-model", table.model.to_string()),
-        ("x-shape", encode::join(&table.shape)),
-        ("x-dtype", descr.to_string()),
-        ("x-channels", "r,g,b".to_string()),
-        ("x-components", table.components.join(",")),
-        ("x-precision", table.precision.to_string()),
+        ("x-model", table.model.to_string().into()),
+        ("x-shape", encode::join(&table.shape).into()),
+        ("x-dtype", descr.to_string().into()),
+        ("x-channels", "r,g,b".to_string().into()),
+        ("x-components", table.components.join(",").into()),
+        ("x-precision", table.precision.to_string().into()),
         (
             "x-rule",
-            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal).into(),
         ),
-        ("x-max-error", format!("{:e}", table.max_error)),
-        ("x-converged", table.converged.to_string()),
-        ("x-albedo-metadata", meta.to_string()),
+        ("x-max-error", format!("{:e}", table.max_error).into()),
+        ("x-converged", table.converged.to_string().into()),
+        ("x-albedo-metadata", meta.to_string().into()),
     ]
 }

@@ -8,7 +8,7 @@
 //! deadline (503 past it, with the core's work cancelled). Answers larger than
 //! `--stream-bytes` (but MERL files) are streamed in pieces instead ([`super::evaluate_stream`]).
 
-use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
+use crate::answer::{ms_since, Encoded, HeaderText, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, merl, npy, JsonValues, PodBytes, TableElement};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
@@ -253,29 +253,62 @@ pub(super) fn table_shape(job: &EvaluateJob) -> Vec<usize> {
     shape
 }
 
-fn component_names(c: Components) -> Vec<&'static str> {
-    c.list().into_iter().map(|c| c.name()).collect()
+/// The components' names, as the JSON answer lists them.
+struct ComponentNames(Components);
+
+impl Serialize for ComponentNames {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(|c| c.name()))
+    }
+}
+
+/// The components' names joined by commas (one name is not copied).
+fn components_text(c: Components) -> HeaderText {
+    let mut names = c.iter().map(|c| c.name());
+    match (names.next(), names.next()) {
+        (None, _) => "".into(),
+        (Some(one), None) => one.into(),
+        (Some(first), Some(second)) => {
+            let mut text = format!("{first},{second}");
+            for name in names {
+                text.push(',');
+                text.push_str(name);
+            }
+            text.into()
+        }
+    }
+}
+
+fn bool_text(b: bool) -> HeaderText {
+    if b { "true" } else { "false" }.into()
 }
 
 fn is_merl(job: &EvaluateJob) -> bool {
     matches!(job.directions, Directions::Merl)
 }
 
-/// Headers every binary answer carries (JSON carries the same in its body).
-pub(super) fn describe(job: &EvaluateJob, dtype: &str) -> Vec<(&'static str, String)> {
-    let mut h = vec![
-        ("x-model", job.model.to_string()),
-        ("x-precision", job.options.precision.name().to_string()),
-        ("x-components", component_names(job.components).join(",")),
-        ("x-cosine-weighted", job.options.cosine_weighted.to_string()),
-        ("x-reciprocal", job.brdf.reciprocal().to_string()),
-        ("x-directions", job.kind.to_string()),
-        ("x-shape", encode::join(&table_shape(job))),
-        ("x-channels", "r,g,b".to_string()),
-        ("x-dtype", dtype.to_string()),
-    ];
+/// Headers every binary answer carries (JSON carries the same in its body); `shape` is the
+/// table's ([`table_shape`]).
+pub(super) fn describe(
+    job: &EvaluateJob,
+    shape: &[usize],
+    dtype: &'static str,
+) -> Vec<(&'static str, HeaderText)> {
+    // Room for the pushes of every format, so the list is never regrown.
+    let mut h = Vec::with_capacity(12);
+    h.extend([
+        ("x-model", job.model.into()),
+        ("x-precision", job.options.precision.name().into()),
+        ("x-components", components_text(job.components)),
+        ("x-cosine-weighted", bool_text(job.options.cosine_weighted)),
+        ("x-reciprocal", bool_text(job.brdf.reciprocal())),
+        ("x-directions", job.kind.into()),
+        ("x-shape", encode::join(shape).into()),
+        ("x-channels", "r,g,b".into()),
+        ("x-dtype", dtype.into()),
+    ]);
     if is_merl(job) {
-        h.push(("x-sampling", "bin_lower_edge".to_string()));
+        h.push(("x-sampling", "bin_lower_edge".into()));
     }
     h
 }
@@ -299,11 +332,11 @@ fn binary_answer<E: TableElement>(
     npy::write_preamble(&mut buf, &preamble);
     let values = (buf.len() - pre) as u64;
     let body = PodBytes(buf).into_bytes();
-    let mut headers = describe(&job, dtype.descr());
+    let mut headers = describe(&job, &shape, dtype.descr());
     if format == Format::Npy {
         headers.push((
             "content-disposition",
-            format!("attachment; filename=\"{}.npy\"", job.model),
+            format!("attachment; filename=\"{}.npy\"", job.model).into(),
         ));
     }
     Ok(Encoded {
@@ -322,11 +355,11 @@ fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure
     let eval_ms = ms_since(t0);
     let t1 = Instant::now();
     let bytes = merl::encode(&buf);
-    let mut headers = describe(&job, Dtype::F64.descr());
-    headers.push(("x-merl-scale", merl::SCALE_HEADER.to_string()));
+    let mut headers = describe(&job, &table_shape(&job), Dtype::F64.descr());
+    headers.push(("x-merl-scale", merl::SCALE_HEADER.into()));
     headers.push((
         "content-disposition",
-        format!("attachment; filename=\"{}.binary\"", job.model),
+        format!("attachment; filename=\"{}.binary\"", job.model).into(),
     ));
     Ok(Encoded {
         body: Bytes::from(bytes),
@@ -364,7 +397,7 @@ impl Serialize for EncodeClock {
 pub(super) struct JsonMeta<'a> {
     model: &'a str,
     precision: &'a str,
-    components: Vec<&'static str>,
+    components: ComponentNames,
     cosine_weighted: bool,
     reciprocal: bool,
     params: ParamsJson<'a>,
@@ -410,7 +443,7 @@ impl JsonMeta<'_> {
         JsonMeta {
             model: job.model,
             precision: job.options.precision.name(),
-            components: component_names(job.components),
+            components: ComponentNames(job.components),
             cosine_weighted: job.options.cosine_weighted,
             reciprocal: job.brdf.reciprocal(),
             params: ParamsJson(&job.params),
@@ -452,8 +485,10 @@ where
         start: Instant::now(),
         measured: Cell::new(0.0),
     };
+    let meta = JsonMeta::of(&job, E::DTYPE);
+    let headers = describe(&job, &meta.shape, E::DTYPE.descr());
     let answer = JsonAnswer {
-        meta: JsonMeta::of(&job, E::DTYPE),
+        meta,
         values: JsonValues(&buf),
         timing: Timing {
             eval_ms,
@@ -466,7 +501,7 @@ where
     Ok(Encoded {
         body: Bytes::from(out),
         content_type: Format::Json.media_type(),
-        headers: describe(&job, E::DTYPE.descr()),
+        headers,
         eval_ms,
         encode_ms: clock.measured.get(),
         values: buf.len() as u64,

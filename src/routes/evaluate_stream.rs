@@ -128,11 +128,11 @@ impl Start {
             .piece(lead, SlotWait::Shed)
             .await
             .map_err(|p| p.timed(crate::answer::ms_since(started)))?;
-        let mut headers = describe(&job, E::DTYPE.descr());
+        let mut headers = describe(&job, &table_shape(&job), E::DTYPE.descr());
         if format == Format::Npy {
             headers.push((
                 "content-disposition",
-                format!("attachment; filename=\"{}.npy\"", job.model),
+                format!("attachment; filename=\"{}.npy\"", job.model).into(),
             ));
         }
         let body = StreamBody::new(st, first, pieces, length, memory);

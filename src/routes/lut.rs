@@ -3,7 +3,7 @@
 //! metadata), `.npy`, raw bytes (metadata in headers) and OpenEXR (metadata as attributes).
 
 use super::{admit_table_work, cached_table};
-use crate::answer::{ms_since, Encoded, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
+use crate::answer::{ms_since, Encoded, HeaderText, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::encode::{self, exr, npy, JsonValues};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
@@ -140,7 +140,7 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
                 exr::encode(&table, &lut_metadata(&table)).map_err(|e| encode::failed(&e))?;
             headers.push((
                 "content-disposition",
-                format!("attachment; filename=\"{stem}.exr\""),
+                format!("attachment; filename=\"{stem}.exr\"").into(),
             ));
             body
         }
@@ -149,7 +149,7 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
             if npy {
                 headers.push((
                     "content-disposition",
-                    format!("attachment; filename=\"{stem}.npy\""),
+                    format!("attachment; filename=\"{stem}.npy\"").into(),
                 ));
             }
             npy::encode(&table.values, &table.shape, table.dtype, npy)
@@ -208,7 +208,7 @@ fn header_metadata(table: &LutTable) -> serde_json::Value {
 
 /// The metadata of binary table answers, as headers (all of it, per-row lists as far as they
 /// fit, in `x-lut-metadata`).
-fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
+fn lut_headers(table: &LutTable) -> Vec<(&'static str, HeaderText)> {
     let rough = table.axes.iter().find(|a| a.name == "roughness");
     let meta = header_metadata(table);
     let text = |v: &serde_json::Value| match v {
@@ -216,38 +216,43 @@ fn lut_headers(table: &LutTable) -> Vec<(&'static str, String)> {
         other => other.to_string(),
     };
     let mut h = vec![
-        ("x-lut-kind", table.kind.name().to_string()),
-        ("x-model", table.model.to_string()),
-        ("x-shape", encode::join(&table.shape)),
-        ("x-dtype", table.dtype.descr().to_string()),
-        ("x-channels", table.channels.join(",")),
-        ("x-texel", text(&meta["axes"][0]["texel"])),
+        ("x-lut-kind", table.kind.name().to_string().into()),
+        ("x-model", table.model.to_string().into()),
+        ("x-shape", encode::join(&table.shape).into()),
+        ("x-dtype", table.dtype.descr().to_string().into()),
+        ("x-channels", table.channels.join(",").into()),
+        ("x-texel", text(&meta["axes"][0]["texel"]).into()),
         (
             "x-row-order",
-            "row 0 = smallest roughness, first in memory".to_string(),
+            "row 0 = smallest roughness, first in memory"
+                .to_string()
+                .into(),
         ),
-        ("x-precision", table.precision.to_string()),
+        ("x-precision", table.precision.to_string().into()),
         (
             "x-rule",
-            format!("{}x{}", table.rule.radial, table.rule.azimuthal),
+            format!("{}x{}", table.rule.radial, table.rule.azimuthal).into(),
         ),
-        ("x-max-error", format!("{:e}", table.max_error)),
+        ("x-max-error", format!("{:e}", table.max_error).into()),
     ];
     if let Some(r) = rough {
-        h.push(("x-roughness-param", r.param.unwrap_or("").to_string()));
+        h.push((
+            "x-roughness-param",
+            r.param.unwrap_or("").to_string().into(),
+        ));
         let mapping = meta["axes"]
             .as_array()
             .and_then(|a| a.iter().find(|x| x["name"] == "roughness"))
             .map(|axis| text(&axis["mapping"]))
             .unwrap_or_else(|| "null".to_string());
-        h.push(("x-roughness-mapping", mapping));
+        h.push(("x-roughness-mapping", mapping.into()));
         if let Some(range) = r.param_range {
-            h.push(("x-roughness-range", encode::join(&range)));
+            h.push(("x-roughness-range", encode::join(&range).into()));
         }
     }
     if table.layout.is_some() {
-        h.push(("x-layout", text(&meta["layout"])));
+        h.push(("x-layout", text(&meta["layout"]).into()));
     }
-    h.push(("x-lut-metadata", meta.to_string()));
+    h.push(("x-lut-metadata", meta.to_string().into()));
     h
 }

@@ -154,14 +154,14 @@ fn encode_answer(
 ) -> Result<Encoded, Failure> {
     let t1 = Instant::now();
     let mut headers = vec![
-        ("x-model", MEASURED.to_string()),
-        ("x-precision", "reference".to_string()),
-        ("x-cosine-weighted", a.cosine_weighted.to_string()),
-        ("x-directions", a.kind.to_string()),
-        ("x-shape", encode::join(&a.shape)),
-        ("x-channels", "r,g,b".to_string()),
-        ("x-interpolation", a.interpolation.name().to_string()),
-        ("x-unmeasured", a.unmeasured.len().to_string()),
+        ("x-model", MEASURED.to_string().into()),
+        ("x-precision", "reference".to_string().into()),
+        ("x-cosine-weighted", a.cosine_weighted.to_string().into()),
+        ("x-directions", a.kind.to_string().into()),
+        ("x-shape", encode::join(&a.shape).into()),
+        ("x-channels", "r,g,b".to_string().into()),
+        ("x-interpolation", a.interpolation.name().to_string().into()),
+        ("x-unmeasured", a.unmeasured.len().to_string().into()),
     ];
     let values = a.values.len() as u64;
     let body = match format {
@@ -191,7 +191,10 @@ fn encode_answer(
                     encode_ms: ms_since(t1),
                 },
             };
-            headers.push(("x-dtype", dtype.unwrap_or(Dtype::F64).descr().to_string()));
+            headers.push((
+                "x-dtype",
+                dtype.unwrap_or(Dtype::F64).descr().to_string().into(),
+            ));
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
@@ -200,12 +203,12 @@ fn encode_answer(
             for &i in &a.unmeasured {
                 v[3 * i..3 * i + 3].fill(-1.0);
             }
-            headers.push(("x-dtype", dtype.descr().to_string()));
+            headers.push(("x-dtype", dtype.descr().to_string().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
                     "content-disposition",
-                    "attachment; filename=\"measured.npy\"".to_string(),
+                    "attachment; filename=\"measured.npy\"".to_string().into(),
                 ));
             }
             if dtype == Dtype::F64 {

@@ -187,17 +187,17 @@ fn encode_answer(
     let max_error = errors.iter().fold(0.0f64, |m, e| m.max(*e));
     let max_share = shares.iter().fold(0.0f64, |m, e| m.max(*e));
     let mut headers = vec![
-        ("x-model", MEASURED.to_string()),
-        ("x-shape", encode::join(&meta.shape)),
-        ("x-channels", "r,g,b".to_string()),
-        ("x-precision", "reference".to_string()),
-        ("x-max-error", format!("{max_error:e}")),
-        ("x-max-unmeasured-share", format!("{max_share}")),
+        ("x-model", MEASURED.to_string().into()),
+        ("x-shape", encode::join(&meta.shape).into()),
+        ("x-channels", "r,g,b".to_string().into()),
+        ("x-precision", "reference".to_string().into()),
+        ("x-max-error", format!("{max_error:e}").into()),
+        ("x-max-unmeasured-share", format!("{max_share}").into()),
     ];
     let count = values.len() as u64;
     let body = match format {
         Format::Json => {
-            headers.push(("x-dtype", Dtype::F64.descr().to_string()));
+            headers.push(("x-dtype", Dtype::F64.descr().to_string().into()));
             let answer = JsonAnswer {
                 meta: &meta,
                 values,
@@ -213,12 +213,14 @@ fn encode_answer(
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
-            headers.push(("x-dtype", dtype.descr().to_string()));
+            headers.push(("x-dtype", dtype.descr().to_string().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
                     "content-disposition",
-                    "attachment; filename=\"measured_albedo.npy\"".to_string(),
+                    "attachment; filename=\"measured_albedo.npy\""
+                        .to_string()
+                        .into(),
                 ));
             }
             npy::encode_f64(&values, &meta.shape, dtype, npy_file)?

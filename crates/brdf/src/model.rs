@@ -63,10 +63,12 @@ impl Components {
 
     /// The members, in the order diffuse, specular, retro.
     pub fn list(self) -> Vec<Component> {
-        Component::ALL
-            .into_iter()
-            .filter(|c| self.has(*c))
-            .collect()
+        self.iter().collect()
+    }
+
+    /// The components in the set, in [`Component::ALL`]'s order.
+    pub fn iter(self) -> impl Iterator<Item = Component> {
+        Component::ALL.into_iter().filter(move |c| self.has(*c))
     }
 }
 
