@@ -10,6 +10,7 @@
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;
 use crate::model::{Brdf, Components, FastBrdf};
+use crate::simd::{self, Isa};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
@@ -243,11 +244,17 @@ pub fn evaluate_range_uninit<E: Element>(
         Precision::Reference => None,
         Precision::Fast => Some(brdf.fast().ok_or(EvalError::FastUnsupported)?),
     };
+    // The MERL layout's runs go to a kernel that takes coordinate arrays as they are made.
+    let merl_coords =
+        matches!(directions, Directions::Merl) && fast.is_some_and(|f| f.takes_coords());
     let run = |(c, chunk): (usize, &mut [MaybeUninit<E>])| -> Result<bool, EvalError> {
         if cancel.load(Ordering::Relaxed) {
             return Err(EvalError::Cancelled);
         }
         let start = pairs.start + c * CHUNK;
+        if let (Some(f), true) = (fast, merl_coords) {
+            return Ok(eval_merl_chunk(f, options, start, chunk));
+        }
         Ok(SCRATCH.with_borrow_mut(|scratch| {
             eval_chunk(brdf, fast, directions, options, start, chunk, scratch)
         }))
@@ -320,6 +327,71 @@ fn eval_chunk<E: Element>(
     }
 }
 
+/// [`eval_chunk`] of MERL-layout bins through a kernel that takes coordinate arrays
+/// ([`FastBrdf::takes_coords`]): each run of φd bins goes to the kernel as the direction set
+/// computes it, floored, with no vectors packed. Invalid bins are evaluated with the others
+/// (a kernel that takes coordinates is cheap per pair; their rows are never used) and
+/// written as zeros. The values are those of [`eval_chunk`] bit for bit: the same pairs, the
+/// same floor and weight, and a kernel that gives the same bits from either form.
+fn eval_merl_chunk<E: Element>(
+    fast: &dyn FastBrdf,
+    options: &EvalOptions,
+    start: usize,
+    chunk: &mut [MaybeUninit<E>],
+) -> bool {
+    // The directions and the store compiled for the widest instruction set too (the same
+    // operations, so the same bits; the kernel dispatches on its own).
+    simd::dispatch(Isa::best(), || merl_chunk_body(fast, options, start, chunk))
+}
+
+#[inline(always)]
+fn merl_chunk_body<E: Element>(
+    fast: &dyn FastBrdf,
+    options: &EvalOptions,
+    start: usize,
+    chunk: &mut [MaybeUninit<E>],
+) -> bool {
+    use crate::geometry::merl::{Runs, N_PHI_D};
+    let len = chunk.len() / 3;
+    let (mut z_i, mut z_o) = ([0.0f64; N_PHI_D], [0.0f64; N_PHI_D]);
+    let mut vals = [[0.0f32; 3]; N_PHI_D];
+    let zero = [E::from_f64(0.0); 3];
+    let mut finite = true;
+    let mut runs = Runs::new(start, len);
+    while let Some((k, run)) = runs.next_run() {
+        let n = run.len();
+        for j in 0..n {
+            z_i[j] = run.wi_z[j].max(COS_MIN);
+            z_o[j] = run.wo_z[j].max(COS_MIN);
+        }
+        fast.eval_coords_f32(
+            [&run.wi_x[..n], &run.wi_y[..n], &z_i[..n]],
+            [&run.wo_x[..n], &run.wo_y[..n], &z_o[..n]],
+            options.components,
+            &mut vals[..n],
+        );
+        for (j, px) in chunk[3 * k..3 * (k + n)].chunks_exact_mut(3).enumerate() {
+            let v = if run.valid(j) {
+                // True cos θi for cosine weighting, before the floor.
+                let w = if options.cosine_weighted {
+                    run.wi_z[j] as f32
+                } else {
+                    1.0
+                };
+                let v = vals[j].map(|v| E::from_f32(v * w));
+                finite &= v[0].is_finite() & v[1].is_finite() & v[2].is_finite();
+                v
+            } else {
+                zero
+            };
+            for (o, v) in px.iter_mut().zip(v) {
+                o.write(v);
+            }
+        }
+    }
+    finite
+}
+
 /// Writes every pixel of `chunk`: `value(j)` at `slot[j]` (increasing), zeros elsewhere.
 /// Returns whether every value written is finite.
 #[inline(always)]
@@ -371,7 +443,7 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::directions::AnglePairsInput;
-    use crate::params::Params;
+    use crate::params::{ParamValue, Params};
 
     /// Pairs above, at and below the horizon, grazing and at the cosine floor, in a set longer
     /// than a chunk (so that chunks are split across threads and the packing of kept pairs
@@ -478,6 +550,101 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A model seen through its vector kernel only (`takes_coords` false), so that the driver
+    /// packs vectors for it: the other path of a MERL-layout table.
+    struct VectorsOnly<'a>(&'a dyn Brdf);
+
+    impl FastBrdf for VectorsOnly<'_> {
+        fn eval_batch_f32(
+            &self,
+            wi: &[DVec3],
+            wo: &[DVec3],
+            components: Components,
+            out: &mut [[f32; 3]],
+        ) {
+            self.0
+                .fast()
+                .expect("a fast path")
+                .eval_batch_f32(wi, wo, components, out)
+        }
+    }
+
+    impl Brdf for VectorsOnly<'_> {
+        fn eval(&self, wi: DVec3, wo: DVec3, components: Components) -> [f64; 3] {
+            self.0.eval(wi, wo, components)
+        }
+        fn reciprocal(&self) -> bool {
+            self.0.reciprocal()
+        }
+        fn fast(&self) -> Option<&dyn FastBrdf> {
+            Some(self)
+        }
+    }
+
+    /// MERL-layout tables through a kernel that takes coordinate arrays equal, bit for bit,
+    /// the same tables through its vectors (packed pairs, the other driver path), invalid bins
+    /// zero in both: at the first bins, and at the last ones (θh near 90°, where runs hold
+    /// invalid bins), with and without cosine weighting, for each cook_torrance combination.
+    #[test]
+    fn merl_runs_as_coordinates_equal_packed_vectors() {
+        let model = crate::models::find("cook_torrance").unwrap();
+        let n = crate::geometry::merl::LEN;
+        let ranges = [0..2 * CHUNK + 100, n - 3 * CHUNK - 7..n];
+        let mut checked = 0;
+        for dist in ["beckmann", "ggx"] {
+            for geom in ["v_cavity", "smith", "smith_separable"] {
+                for (fres, f0) in [("dielectric", [0.04, 0.5, 1.0]), ("schlick", [1.0; 3])] {
+                    let mut params = Params::defaults(model.info().parameters);
+                    params.set("distribution", ParamValue::Enum(dist));
+                    params.set("geometry", ParamValue::Enum(geom));
+                    params.set("fresnel", ParamValue::Enum(fres));
+                    params.set("f0", ParamValue::Rgb(f0));
+                    params.set("roughness", ParamValue::Scalar(0.2));
+                    let brdf = model.prepare(&params).unwrap();
+                    assert!(brdf.fast().unwrap().takes_coords());
+                    let vectors = VectorsOnly(brdf.as_ref());
+                    for cosine_weighted in [false, true] {
+                        let options = EvalOptions {
+                            components: model.info().all_components(),
+                            cosine_weighted,
+                            precision: Precision::Fast,
+                        };
+                        for range in ranges.clone() {
+                            let table = |b: &dyn Brdf| {
+                                let mut out = vec![MaybeUninit::<f32>::uninit(); 3 * range.len()];
+                                let w = evaluate_range_uninit(
+                                    b,
+                                    &Directions::Merl,
+                                    &options,
+                                    range.clone(),
+                                    &mut out,
+                                    &AtomicBool::new(false),
+                                )
+                                .unwrap();
+                                assert!(w.all_finite);
+                                // SAFETY: on Ok every element was written.
+                                out.iter()
+                                    .map(|v| unsafe { v.assume_init() })
+                                    .collect::<Vec<_>>()
+                            };
+                            let (coords, packed) = (table(brdf.as_ref()), table(&vectors));
+                            for (k, (c, p)) in coords.iter().zip(&packed).enumerate() {
+                                assert_eq!(
+                                    c.to_bits(),
+                                    p.to_bits(),
+                                    "{dist} {geom} {fres} weighted {cosine_weighted}: element {k} of {range:?}"
+                                );
+                            }
+                            checked += packed.iter().filter(|v| **v > 0.0).count();
+                        }
+                    }
+                }
+            }
+        }
+        // Most of the compared values are nonzero (the test compares values, not zeros).
+        assert!(checked > 12 * 4 * 3 * CHUNK, "{checked}");
     }
 
     /// Ranges starting at multiples of [`CHUNK`] (of one chunk, of two, and the uneven rest)

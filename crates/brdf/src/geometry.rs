@@ -213,62 +213,125 @@ pub mod merl {
         n: usize,
         mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
     ) {
-        let t = edge_trig();
-        let mut run_pairs = RunPairs::default();
-        let (mut k, mut ind) = (0, start);
-        // One run of consecutive φd bins per (θh, θd): the θ terms are loop constants, the
-        // run's pairs are computed first as separate coordinate arrays (element-wise, so the
-        // compiler vectorises it; the same operations per bin, so the same bits), then handed
-        // out one by one.
-        while k < n {
-            let (i_h, i_d, i_phi) = unflat(ind);
-            let run = (N_PHI_D - i_phi).min(n - k);
-            run_pairs.compute(t.theta_h[i_h], t.theta_d[i_d], &t.phi_d[i_phi..i_phi + run]);
-            for j in 0..run {
-                let (w_i, w_o) = run_pairs.pair(j);
+        visit_runs(start, n, |k, run| {
+            for j in 0..run.len() {
+                let (w_i, w_o) = run.pair(j);
                 let valid = w_i.z >= INVALID_Z && w_o.z >= INVALID_Z;
                 visit(k + j, valid.then_some((w_i, w_o)));
             }
-            k += run;
-            ind += run;
+        });
+    }
+
+    /// Calls `visit(k, run)` for the runs of consecutive φd bins (one (θh, θd) each) that
+    /// make up the `n` bins from `start` ([`Runs`]).
+    #[inline(always)]
+    pub fn visit_runs(start: usize, n: usize, mut visit: impl FnMut(usize, &Run)) {
+        let mut runs = Runs::new(start, n);
+        while let Some((k, run)) = runs.next_run() {
+            visit(k, run);
         }
     }
 
-    /// The pairs of one run of φd bins, coordinate by coordinate (wo.y is −wi.y).
-    struct RunPairs {
-        wi_x: [f64; N_PHI_D],
-        wi_y: [f64; N_PHI_D],
-        wi_z: [f64; N_PHI_D],
-        wo_x: [f64; N_PHI_D],
-        wo_z: [f64; N_PHI_D],
+    /// The runs of consecutive φd bins (one (θh, θd) each) that make up `n` bins from a
+    /// start: each holds the pairs of [`bin_directions`] bit for bit, as coordinate arrays,
+    /// invalid bins included (see [`Run::valid`]). A loop over them needs no closure, so it is
+    /// compiled with whatever instruction set its caller has (a closure left out of line is
+    /// not).
+    pub struct Runs {
+        run: Run,
+        k: usize,
+        ind: usize,
+        n: usize,
     }
 
-    impl Default for RunPairs {
+    impl Runs {
+        pub fn new(start: usize, n: usize) -> Runs {
+            Runs {
+                run: Run::default(),
+                k: 0,
+                ind: start,
+                n,
+            }
+        }
+
+        /// The next run and the place of its first bin (counting from 0), or None after the
+        /// last. The θ terms are loop constants of a run; its pairs are computed as separate
+        /// coordinate arrays (element-wise, so the compiler vectorises it; the same
+        /// operations per bin, so the same bits).
+        #[inline(always)]
+        pub fn next_run(&mut self) -> Option<(usize, &Run)> {
+            if self.k >= self.n {
+                return None;
+            }
+            let t = edge_trig();
+            let (i_h, i_d, i_phi) = unflat(self.ind);
+            let len = (N_PHI_D - i_phi).min(self.n - self.k);
+            self.run
+                .compute(t.theta_h[i_h], t.theta_d[i_d], &t.phi_d[i_phi..i_phi + len]);
+            let k = self.k;
+            self.k += len;
+            self.ind += len;
+            Some((k, &self.run))
+        }
+    }
+
+    /// The pairs of one run of φd bins, coordinate by coordinate.
+    pub struct Run {
+        len: usize,
+        pub wi_x: [f64; N_PHI_D],
+        pub wi_y: [f64; N_PHI_D],
+        pub wi_z: [f64; N_PHI_D],
+        pub wo_x: [f64; N_PHI_D],
+        /// −wi_y.
+        pub wo_y: [f64; N_PHI_D],
+        pub wo_z: [f64; N_PHI_D],
+    }
+
+    impl Default for Run {
         fn default() -> Self {
-            RunPairs {
+            Run {
+                len: 0,
                 wi_x: [0.0; N_PHI_D],
                 wi_y: [0.0; N_PHI_D],
                 wi_z: [0.0; N_PHI_D],
                 wo_x: [0.0; N_PHI_D],
+                wo_y: [0.0; N_PHI_D],
                 wo_z: [0.0; N_PHI_D],
             }
         }
     }
 
-    impl RunPairs {
+    impl Run {
+        /// Bins in the run (the first `len` of each array).
+        #[allow(clippy::len_without_is_empty)] // a run is never empty
+        pub fn len(&self) -> usize {
+            self.len
+        }
+
+        /// Whether bin `j` of the run is valid (its sample directions above [`INVALID_Z`]).
+        #[inline(always)]
+        pub fn valid(&self, j: usize) -> bool {
+            self.wi_z[j] >= INVALID_Z && self.wo_z[j] >= INVALID_Z
+        }
+
         #[inline(always)]
         fn compute(&mut self, trig_h: (f64, f64), trig_d: (f64, f64), trig_phi: &[(f64, f64)]) {
             let n = trig_phi.len().min(N_PHI_D);
+            self.len = n;
             let (wi_x, wi_y, wi_z) = (
                 &mut self.wi_x[..n],
                 &mut self.wi_y[..n],
                 &mut self.wi_z[..n],
             );
-            let (wo_x, wo_z) = (&mut self.wo_x[..n], &mut self.wo_z[..n]);
+            let (wo_x, wo_y, wo_z) = (
+                &mut self.wo_x[..n],
+                &mut self.wo_y[..n],
+                &mut self.wo_z[..n],
+            );
             for j in 0..n {
                 let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi[j]);
                 (wi_x[j], wi_y[j], wi_z[j]) = (w_i.x, w_i.y, w_i.z);
-                (wo_x[j], wo_z[j]) = (w_o.x, w_o.z);
+                (wo_x[j], wo_y[j], wo_z[j]) = (w_o.x, w_o.y, w_o.z);
             }
         }
 
@@ -276,7 +339,7 @@ pub mod merl {
         fn pair(&self, j: usize) -> (DVec3, DVec3) {
             (
                 DVec3::new(self.wi_x[j], self.wi_y[j], self.wi_z[j]),
-                DVec3::new(self.wo_x[j], -self.wi_y[j], self.wo_z[j]),
+                DVec3::new(self.wo_x[j], self.wo_y[j], self.wo_z[j]),
             )
         }
     }

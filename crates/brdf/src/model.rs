@@ -208,6 +208,25 @@ pub trait FastBrdf: Send + Sync {
         self.eval_batch_f32(wi, wo, components, out);
     }
 
+    /// Whether [`Self::eval_coords_f32`] is implemented.
+    fn takes_coords(&self) -> bool {
+        false
+    }
+
+    /// [`Self::eval_batch_f32`] of pairs given as coordinate arrays (`wi[0]` holds the x of
+    /// every wi, and so on), `out.len()` pairs: the MERL-layout driver hands its runs over this
+    /// way, without packing vectors. The same values, bit for bit, as the vectors give. A
+    /// kernel without it ([`Self::takes_coords`] false) writes nothing.
+    fn eval_coords_f32(
+        &self,
+        wi: [&[f64]; 3],
+        wo: [&[f64]; 3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let _ = (wi, wo, components, out);
+    }
+
     /// Builds what this request's f32 path tabulates, on the thread pool, before a parallel
     /// evaluation starts (a model whose tables cost milliseconds would otherwise build them
     /// in the first chunk while the other threads wait). By default nothing.

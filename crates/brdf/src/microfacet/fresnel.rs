@@ -171,6 +171,20 @@ impl FastFresnel for DielectricWideF32 {
     }
 }
 
+/// F ≡ 1: every channel's f0 is 1 (a perfect mirror), where both forms above give exactly 1
+/// at every angle; nothing is computed per pair.
+#[derive(Clone, Copy, Debug)]
+pub struct FresnelOneF32;
+
+impl FastFresnel for FresnelOneF32 {
+    const USES_ONE_MINUS_C: bool = false;
+
+    #[inline(always)]
+    fn eval(&self, _c2: f32, _one_minus_c: f32) -> f32 {
+        1.0
+    }
+}
+
 /// [`schlick`] in f32, from m = 1 − c formed in f64 by the caller: with f0 → 0 the value is
 /// (1 − c)⁵ alone, which needs m's relative digits.
 #[derive(Clone, Copy, Debug)]

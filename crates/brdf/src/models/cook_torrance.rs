@@ -10,11 +10,11 @@
 //!
 //! The pieces, f64 and f32 forms, live in [`crate::microfacet`]; this file combines them.
 
-use super::fast_block::{self, BLOCK};
+use super::fast_block::{self, Coordinates, PairSource, Vectors, BLOCK};
 use crate::mapping::Mapping;
 use crate::microfacet::beckmann::{Beckmann, BeckmannF32};
 use crate::microfacet::fresnel::{
-    schlick, Dielectric, DielectricF32, DielectricWideF32, FastFresnel, SchlickF32,
+    schlick, Dielectric, DielectricF32, DielectricWideF32, FastFresnel, FresnelOneF32, SchlickF32,
 };
 use crate::microfacet::ggx::{Ggx, GgxF32};
 use crate::microfacet::shadowing::{
@@ -286,6 +286,8 @@ impl Brdf for Prepared {
 /// The f32 Fresnel of the three channels, the form chosen per request.
 #[derive(Clone, Copy, Debug)]
 enum FresnelF32 {
+    /// f0 = 1 in every channel: F ≡ 1 in either form.
+    One([FresnelOneF32; 3]),
     /// Every channel has η² − 1 within the one-division form's range.
     Dielectric([DielectricF32; 3]),
     Wide([DielectricWideF32; 3]),
@@ -329,6 +331,7 @@ impl FastParams {
         };
         let one_division = dielectric.map(|d| DielectricF32::new(&d));
         let fresnel = match (fres, one_division) {
+            _ if f0 == [1.0; 3] => FresnelF32::One([FresnelOneF32; 3]),
             (Fres::Schlick, _) => FresnelF32::Schlick(f0.map(SchlickF32::new)),
             (Fres::Dielectric, [Some(r), Some(g), Some(b)]) => FresnelF32::Dielectric([r, g, b]),
             (Fres::Dielectric, _) => {
@@ -385,15 +388,14 @@ impl Block {
 }
 
 #[inline(always)]
-fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
+fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource>(
     dist: &D,
-    wi: &[DVec3],
-    wo: &[DVec3],
+    pairs: S,
     b: &mut Block,
 ) {
-    let n = wi.len().min(wo.len()).min(BLOCK);
+    let n = pairs.len().min(BLOCK);
     for k in 0..n {
-        let (a, c) = (wi[k], wo[k]);
+        let (a, c) = pairs.pair(k);
         let hx = a.x + c.x;
         let hy = a.y + c.y;
         let hz = a.z + c.z;
@@ -465,18 +467,17 @@ fn stage_value<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO
 
 /// The f32 loop of one combination of pieces.
 #[inline(always)]
-fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO: bool>(
+fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource, const MONO: bool>(
     dist: &D,
     fresnel: &[F; 3],
     ks: [f32; 3],
-    wi: &[DVec3],
-    wo: &[DVec3],
+    pairs: S,
     diffuse: [f32; 3],
     out: &mut [[f32; 3]],
 ) {
     let mut b = Block::new();
-    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
-        stage_geometry::<D, G, F>(dist, wi, wo, &mut b);
+    for (pairs, out) in fast_block::source_blocks(pairs, out) {
+        stage_geometry::<D, G, F, S>(dist, pairs, &mut b);
         stage_value::<D, G, F, MONO>(dist, fresnel, ks, out.len(), &mut b);
         fast_block::write_rows(out, diffuse, &b.spec);
     }
@@ -484,79 +485,87 @@ fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO: bool>(
 
 impl FastParams {
     /// The specular loop over a batch, with the pieces of this request, built for `isa`.
-    fn eval_specular(
+    fn eval_specular<S: PairSource>(
         &self,
         isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
+        pairs: S,
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match self.dist {
-            Dist::Beckmann => self.with_distribution(&self.beckmann, isa, wi, wo, diffuse, out),
-            Dist::Ggx => self.with_distribution(&self.ggx, isa, wi, wo, diffuse, out),
+            Dist::Beckmann => self.with_distribution(&self.beckmann, isa, pairs, diffuse, out),
+            Dist::Ggx => self.with_distribution(&self.ggx, isa, pairs, diffuse, out),
         }
     }
 
-    fn with_distribution<D: FastDistribution>(
+    fn with_distribution<D: FastDistribution, S: PairSource>(
         &self,
         dist: &D,
         isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
+        pairs: S,
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match self.geom {
-            Geom::VCavity => self.with_shadowing::<D, VCavity>(dist, isa, wi, wo, diffuse, out),
+            Geom::VCavity => self.with_shadowing::<D, VCavity, S>(dist, isa, pairs, diffuse, out),
             Geom::Smith => {
-                self.with_shadowing::<D, SmithCorrelated>(dist, isa, wi, wo, diffuse, out)
+                self.with_shadowing::<D, SmithCorrelated, S>(dist, isa, pairs, diffuse, out)
             }
             Geom::SmithSeparable => {
-                self.with_shadowing::<D, SmithSeparable>(dist, isa, wi, wo, diffuse, out)
+                self.with_shadowing::<D, SmithSeparable, S>(dist, isa, pairs, diffuse, out)
             }
         }
     }
 
-    fn with_shadowing<D: FastDistribution, G: FastShadowing>(
+    fn with_shadowing<D: FastDistribution, G: FastShadowing, S: PairSource>(
         &self,
         dist: &D,
         isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
+        pairs: S,
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match &self.fresnel {
+            FresnelF32::One(f) => self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out),
             FresnelF32::Dielectric(f) => {
-                self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out)
+                self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out)
             }
-            FresnelF32::Wide(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
-            FresnelF32::Schlick(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
+            FresnelF32::Wide(f) => self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out),
+            FresnelF32::Schlick(f) => {
+                self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out)
+            }
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn with_all<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
+    fn with_all<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource>(
         &self,
         dist: &D,
         fresnel: &[F; 3],
         isa: Isa,
-        wi: &[DVec3],
-        wo: &[DVec3],
+        pairs: S,
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         let ks = self.ks;
         if self.mono {
             simd::dispatch(isa, || {
-                run::<D, G, F, true>(dist, fresnel, ks, wi, wo, diffuse, out)
+                run::<D, G, F, S, true>(dist, fresnel, ks, pairs, diffuse, out)
             })
         } else {
             simd::dispatch(isa, || {
-                run::<D, G, F, false>(dist, fresnel, ks, wi, wo, diffuse, out)
+                run::<D, G, F, S, false>(dist, fresnel, ks, pairs, diffuse, out)
             })
         }
+    }
+
+    /// The row of every pair: the diffuse term alone when no specular is asked for.
+    fn eval<S: PairSource>(&self, pairs: S, components: Components, out: &mut [[f32; 3]]) {
+        let diffuse = fast_block::gated(components, Component::Diffuse, self.kd_pi);
+        if !components.has(Component::Specular) {
+            out.fill(diffuse);
+            return;
+        }
+        self.eval_specular(self.isa, pairs, diffuse, out);
     }
 }
 
@@ -568,13 +577,21 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let p = &self.fast;
-        let diffuse = fast_block::gated(components, Component::Diffuse, p.kd_pi);
-        if !components.has(Component::Specular) {
-            out.fill(diffuse);
-            return;
-        }
-        p.eval_specular(p.isa, wi, wo, diffuse, out);
+        self.fast.eval(Vectors { wi, wo }, components, out);
+    }
+
+    fn takes_coords(&self) -> bool {
+        true
+    }
+
+    fn eval_coords_f32(
+        &self,
+        wi: [&[f64]; 3],
+        wo: [&[f64]; 3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        self.fast.eval(Coordinates { wi, wo }, components, out);
     }
 }
 
@@ -593,7 +610,12 @@ mod tests {
             for dist in ["beckmann", "ggx"] {
                 for geom in ["v_cavity", "smith", "smith_separable"] {
                     for fres in ["dielectric", "schlick"] {
-                        for f0 in [[0.04; 3], [0.0, 0.3, 1.0], [1.0 - 1e-9, 0.5, 0.02]] {
+                        for f0 in [
+                            [0.04; 3],
+                            [0.0, 0.3, 1.0],
+                            [1.0 - 1e-9, 0.5, 0.02],
+                            [1.0; 3],
+                        ] {
                             for roughness in [1e-4, 0.05, 0.7, 2.0] {
                                 let mut params = Params::defaults(INFO.parameters);
                                 params.set("distribution", ParamValue::Enum(dist));
@@ -608,7 +630,7 @@ mod tests {
                                 let label = format!("{dist} {geom} {fres} {f0:?} {roughness}");
                                 let run =
                                     |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                                        fast.eval_specular(isa, wi, wo, fast.kd_pi, out)
+                                        fast.eval_specular(isa, Vectors { wi, wo }, fast.kd_pi, out)
                                     };
                                 let w = fast_block::check_kernel(&label, isa, &brdf, comps, &run);
                                 worst = worst.max(w);

@@ -93,6 +93,92 @@ pub(crate) fn blocks<'a>(
         .map(|((wi, wo), out)| (wi, wo, out))
 }
 
+/// Direction pairs as a kernel reads them, pair by pair: vectors ([`Vectors`]) or coordinate
+/// arrays ([`Coordinates`]); a kernel generic over it is one definition for both.
+pub(crate) trait PairSource: Copy {
+    fn len(&self) -> usize;
+    /// The pairs `start..start + n` (within the source).
+    fn slice(self, start: usize, n: usize) -> Self;
+    fn pair(&self, k: usize) -> (DVec3, DVec3);
+}
+
+/// Pairs as vectors.
+#[derive(Clone, Copy)]
+pub(crate) struct Vectors<'a> {
+    pub wi: &'a [DVec3],
+    pub wo: &'a [DVec3],
+}
+
+impl PairSource for Vectors<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.wi.len().min(self.wo.len())
+    }
+
+    #[inline(always)]
+    fn slice(self, start: usize, n: usize) -> Self {
+        Vectors {
+            wi: &self.wi[start..start + n],
+            wo: &self.wo[start..start + n],
+        }
+    }
+
+    #[inline(always)]
+    fn pair(&self, k: usize) -> (DVec3, DVec3) {
+        (self.wi[k], self.wo[k])
+    }
+}
+
+/// Pairs as coordinate arrays: `wi[0]` holds the x of every wi, and so on.
+#[derive(Clone, Copy)]
+pub(crate) struct Coordinates<'a> {
+    pub wi: [&'a [f64]; 3],
+    pub wo: [&'a [f64]; 3],
+}
+
+impl PairSource for Coordinates<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.wi
+            .iter()
+            .chain(&self.wo)
+            .map(|c| c.len())
+            .min()
+            .unwrap_or(0)
+    }
+
+    #[inline(always)]
+    fn slice(self, start: usize, n: usize) -> Self {
+        Coordinates {
+            wi: self.wi.map(|c| &c[start..start + n]),
+            wo: self.wo.map(|c| &c[start..start + n]),
+        }
+    }
+
+    #[inline(always)]
+    fn pair(&self, k: usize) -> (DVec3, DVec3) {
+        let [ix, iy, iz] = self.wi;
+        let [ox, oy, oz] = self.wo;
+        (
+            DVec3::new(ix[k], iy[k], iz[k]),
+            DVec3::new(ox[k], oy[k], oz[k]),
+        )
+    }
+}
+
+/// [`blocks`] of any [`PairSource`].
+#[inline(always)]
+pub(crate) fn source_blocks<'a, S: PairSource + 'a>(
+    pairs: S,
+    out: &'a mut [[f32; 3]],
+) -> impl Iterator<Item = (S, &'a mut [[f32; 3]])> {
+    let n = pairs.len().min(out.len());
+    out[..n]
+        .chunks_mut(BLOCK)
+        .enumerate()
+        .map(move |(b, out)| (pairs.slice(b * BLOCK, out.len()), out))
+}
+
 /// A model's per-block lobe for [`per_block_lobe`]: a type rather than a closure where the
 /// model's loop runs through [`crate::simd::dispatch`]. `#[inline(always)]` applies to a
 /// method but not to a closure, and only code inlined into the dispatch takes its instruction
