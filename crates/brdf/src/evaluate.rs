@@ -586,13 +586,20 @@ mod tests {
     /// MERL-layout tables through a kernel that takes coordinate arrays equal, bit for bit,
     /// the same tables through its vectors (packed pairs, the other driver path), invalid bins
     /// zero in both: at the first bins, and at the last ones (θh near 90°, where runs hold
-    /// invalid bins), with and without cosine weighting, for each cook_torrance combination.
+    /// invalid bins), with and without cosine weighting, for every model whose kernel takes
+    /// coordinates (at its defaults) and each cook_torrance combination.
     #[test]
     fn merl_runs_as_coordinates_equal_packed_vectors() {
+        let mut cases = Vec::new();
+        for model in crate::models::MODELS {
+            let brdf = model
+                .prepare(&Params::defaults(model.info().parameters))
+                .unwrap();
+            if brdf.fast().is_some_and(|f| f.takes_coords()) {
+                cases.push((model.info().name.to_string(), *model, brdf));
+            }
+        }
         let model = crate::models::find("cook_torrance").unwrap();
-        let n = crate::geometry::merl::LEN;
-        let ranges = [0..2 * CHUNK + 100, n - 3 * CHUNK - 7..n];
-        let mut checked = 0;
         for dist in ["beckmann", "ggx"] {
             for geom in ["v_cavity", "smith", "smith_separable"] {
                 for (fres, f0) in [("dielectric", [0.04, 0.5, 1.0]), ("schlick", [1.0; 3])] {
@@ -604,47 +611,54 @@ mod tests {
                     params.set("roughness", ParamValue::Scalar(0.2));
                     let brdf = model.prepare(&params).unwrap();
                     assert!(brdf.fast().unwrap().takes_coords());
-                    let vectors = VectorsOnly(brdf.as_ref());
-                    for cosine_weighted in [false, true] {
-                        let options = EvalOptions {
-                            components: model.info().all_components(),
-                            cosine_weighted,
-                            precision: Precision::Fast,
-                        };
-                        for range in ranges.clone() {
-                            let table = |b: &dyn Brdf| {
-                                let mut out = vec![MaybeUninit::<f32>::uninit(); 3 * range.len()];
-                                let w = evaluate_range_uninit(
-                                    b,
-                                    &Directions::Merl,
-                                    &options,
-                                    range.clone(),
-                                    &mut out,
-                                    &AtomicBool::new(false),
-                                )
-                                .unwrap();
-                                assert!(w.all_finite);
-                                // SAFETY: on Ok every element was written.
-                                out.iter()
-                                    .map(|v| unsafe { v.assume_init() })
-                                    .collect::<Vec<_>>()
-                            };
-                            let (coords, packed) = (table(brdf.as_ref()), table(&vectors));
-                            for (k, (c, p)) in coords.iter().zip(&packed).enumerate() {
-                                assert_eq!(
-                                    c.to_bits(),
-                                    p.to_bits(),
-                                    "{dist} {geom} {fres} weighted {cosine_weighted}: element {k} of {range:?}"
-                                );
-                            }
-                            checked += packed.iter().filter(|v| **v > 0.0).count();
-                        }
+                    cases.push((format!("cook_torrance {dist} {geom} {fres}"), model, brdf));
+                }
+            }
+        }
+        assert!(cases.iter().any(|(label, ..)| label == "lambert"));
+        let n = crate::geometry::merl::LEN;
+        let ranges = [0..2 * CHUNK + 100, n - 3 * CHUNK - 7..n];
+        let mut checked = 0;
+        for (label, model, brdf) in &cases {
+            let vectors = VectorsOnly(brdf.as_ref());
+            for cosine_weighted in [false, true] {
+                let options = EvalOptions {
+                    components: model.info().all_components(),
+                    cosine_weighted,
+                    precision: Precision::Fast,
+                };
+                for range in ranges.clone() {
+                    let table = |b: &dyn Brdf| {
+                        let mut out = vec![MaybeUninit::<f32>::uninit(); 3 * range.len()];
+                        let w = evaluate_range_uninit(
+                            b,
+                            &Directions::Merl,
+                            &options,
+                            range.clone(),
+                            &mut out,
+                            &AtomicBool::new(false),
+                        )
+                        .unwrap();
+                        assert!(w.all_finite);
+                        // SAFETY: on Ok every element was written.
+                        out.iter()
+                            .map(|v| unsafe { v.assume_init() })
+                            .collect::<Vec<_>>()
+                    };
+                    let (coords, packed) = (table(brdf.as_ref()), table(&vectors));
+                    for (k, (c, p)) in coords.iter().zip(&packed).enumerate() {
+                        assert_eq!(
+                            c.to_bits(),
+                            p.to_bits(),
+                            "{label} weighted {cosine_weighted}: element {k} of {range:?}"
+                        );
                     }
+                    checked += packed.iter().filter(|v| **v > 0.0).count();
                 }
             }
         }
         // Most of the compared values are nonzero (the test compares values, not zeros).
-        assert!(checked > 12 * 4 * 3 * CHUNK, "{checked}");
+        assert!(checked > cases.len() * 4 * 3 * CHUNK, "{checked}");
     }
 
     /// Ranges starting at multiples of [`CHUNK`] (of one chunk, of two, and the uneven rest)

@@ -60,6 +60,17 @@ impl Brdf for Prepared {
     }
 }
 
+impl Prepared {
+    /// The constant row: no direction is read.
+    fn fill(&self, components: Components, out: &mut [[f32; 3]]) {
+        out.fill(super::fast_block::gated(
+            components,
+            Component::Diffuse,
+            self.value_f32,
+        ));
+    }
+}
+
 impl FastBrdf for Prepared {
     fn eval_batch_f32(
         &self,
@@ -68,10 +79,20 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        out.fill(super::fast_block::gated(
-            components,
-            Component::Diffuse,
-            self.value_f32,
-        ));
+        self.fill(components, out);
+    }
+
+    fn takes_coords(&self) -> bool {
+        true
+    }
+
+    fn eval_coords_f32(
+        &self,
+        _wi: [&[f64]; 3],
+        _wo: [&[f64]; 3],
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        self.fill(components, out);
     }
 }
