@@ -5,7 +5,9 @@
 //! f16), channels last, so a response buffer is written once and never copied (nor zeroed
 //! first: [`evaluate_uninit`]). Per chunk, the pairs above the horizon are packed as the
 //! direction set hands them out, only they reach the model, and one store pass weights,
-//! converts, checks finiteness and writes zeros below the horizon.
+//! converts, checks finiteness and writes zeros below the horizon. The MERL layout goes to
+//! a kernel that takes coordinate arrays ([`FastBrdf::takes_coords`]) run by run instead,
+//! without packing ([`eval_merl_chunk`]).
 
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;
