@@ -67,17 +67,14 @@ impl IntoResponse for Encoded {
         h.insert(SERVER_TIMING, server_timing(self.eval_ms, self.encode_ms));
         for (name, value) in self.headers {
             // The text becomes the value as it is (checked, not copied).
+            // Fixed text is referred to, not copied; either is checked as `from_str` checks.
             let value = match value {
-                // Fixed text is referred to, not copied (`from_static` would panic on a
-                // byte a header may not hold, so those are checked first, as `from_str`
-                // checks them).
-                Cow::Borrowed(text) if text.bytes().all(header_byte) => {
-                    HeaderValue::from_static(text)
+                Cow::Borrowed(text) => {
+                    HeaderValue::from_maybe_shared(Bytes::from_static(text.as_bytes()))
                 }
-                Cow::Borrowed(_) => HeaderValue::from_static("invalid"),
-                Cow::Owned(text) => HeaderValue::try_from(text)
-                    .unwrap_or_else(|_| HeaderValue::from_static("invalid")),
-            };
+                Cow::Owned(text) => HeaderValue::try_from(text),
+            }
+            .unwrap_or_else(|_| HeaderValue::from_static("invalid"));
             h.insert(HeaderName::from_static(name), value);
         }
         resp
@@ -105,11 +102,6 @@ fn push_millis(out: &mut String, ms: f64) {
     } else {
         write!(out, "{ms:.3}")
     };
-}
-
-/// A byte `HeaderValue::from_static` takes: visible ASCII, space or tab.
-fn header_byte(b: u8) -> bool {
-    b == b'\t' || (32..127).contains(&b)
 }
 
 /// A header value from text the server wrote (never from raw client input).

@@ -169,7 +169,7 @@ fn encode_albedo(
 
 /// The metadata of albedo answers as headers (the per-point lists stay out: clients limit
 /// header line lengths).
-fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, HeaderText)> {
+fn albedo_headers(table: &AlbedoTable, descr: &'static str) -> Vec<(&'static str, HeaderText)> {
     let mut meta = serde_json::to_value(table).unwrap_or_default();
     if let Some(o) = meta.as_object_mut() {
         for k in ["values", "errors", "theta_o", "phi_o"] {
@@ -177,10 +177,10 @@ fn albedo_headers(table: &AlbedoTable, descr: &str) -> Vec<(&'static str, Header
         }
     }
     vec![
-        ("x-model", table.model.to_string().into()),
+        ("x-model", table.model.into()),
         ("x-shape", encode::join(&table.shape).into()),
-        ("x-dtype", descr.to_string().into()),
-        ("x-channels", "r,g,b".to_string().into()),
+        ("x-dtype", descr.into()),
+        ("x-channels", "r,g,b".into()),
         ("x-components", table.components.join(",").into()),
         ("x-precision", table.precision.to_string().into()),
         (

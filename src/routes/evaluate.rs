@@ -266,16 +266,13 @@ impl Serialize for ComponentNames {
 fn components_text(c: Components) -> HeaderText {
     let mut names = c.iter().map(|c| c.name());
     match (names.next(), names.next()) {
-        (None, _) => "".into(),
         (Some(one), None) => one.into(),
-        (Some(first), Some(second)) => {
-            let mut text = format!("{first},{second}");
-            for name in names {
-                text.push(',');
-                text.push_str(name);
-            }
-            text.into()
-        }
+        _ => c
+            .iter()
+            .map(|c| c.name())
+            .collect::<Vec<_>>()
+            .join(",")
+            .into(),
     }
 }
 

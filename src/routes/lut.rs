@@ -216,10 +216,10 @@ fn lut_headers(table: &LutTable) -> Vec<(&'static str, HeaderText)> {
         other => other.to_string(),
     };
     let mut h = vec![
-        ("x-lut-kind", table.kind.name().to_string().into()),
-        ("x-model", table.model.to_string().into()),
+        ("x-lut-kind", table.kind.name().into()),
+        ("x-model", table.model.into()),
         ("x-shape", encode::join(&table.shape).into()),
-        ("x-dtype", table.dtype.descr().to_string().into()),
+        ("x-dtype", table.dtype.descr().into()),
         ("x-channels", table.channels.join(",").into()),
         ("x-texel", text(&meta["axes"][0]["texel"]).into()),
         (
@@ -236,10 +236,7 @@ fn lut_headers(table: &LutTable) -> Vec<(&'static str, HeaderText)> {
         ("x-max-error", format!("{:e}", table.max_error).into()),
     ];
     if let Some(r) = rough {
-        h.push((
-            "x-roughness-param",
-            r.param.unwrap_or("").to_string().into(),
-        ));
+        h.push(("x-roughness-param", r.param.unwrap_or("").into()));
         let mapping = meta["axes"]
             .as_array()
             .and_then(|a| a.iter().find(|x| x["name"] == "roughness"))

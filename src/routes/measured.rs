@@ -154,13 +154,13 @@ fn encode_answer(
 ) -> Result<Encoded, Failure> {
     let t1 = Instant::now();
     let mut headers = vec![
-        ("x-model", MEASURED.to_string().into()),
-        ("x-precision", "reference".to_string().into()),
+        ("x-model", MEASURED.into()),
+        ("x-precision", "reference".into()),
         ("x-cosine-weighted", a.cosine_weighted.to_string().into()),
-        ("x-directions", a.kind.to_string().into()),
+        ("x-directions", a.kind.into()),
         ("x-shape", encode::join(&a.shape).into()),
-        ("x-channels", "r,g,b".to_string().into()),
-        ("x-interpolation", a.interpolation.name().to_string().into()),
+        ("x-channels", "r,g,b".into()),
+        ("x-interpolation", a.interpolation.name().into()),
         ("x-unmeasured", a.unmeasured.len().to_string().into()),
     ];
     let values = a.values.len() as u64;
@@ -191,10 +191,7 @@ fn encode_answer(
                     encode_ms: ms_since(t1),
                 },
             };
-            headers.push((
-                "x-dtype",
-                dtype.unwrap_or(Dtype::F64).descr().to_string().into(),
-            ));
+            headers.push(("x-dtype", dtype.unwrap_or(Dtype::F64).descr().into()));
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
@@ -203,12 +200,12 @@ fn encode_answer(
             for &i in &a.unmeasured {
                 v[3 * i..3 * i + 3].fill(-1.0);
             }
-            headers.push(("x-dtype", dtype.descr().to_string().into()));
+            headers.push(("x-dtype", dtype.descr().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
                     "content-disposition",
-                    "attachment; filename=\"measured.npy\"".to_string().into(),
+                    "attachment; filename=\"measured.npy\"".into(),
                 ));
             }
             if dtype == Dtype::F64 {

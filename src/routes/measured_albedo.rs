@@ -187,17 +187,17 @@ fn encode_answer(
     let max_error = errors.iter().fold(0.0f64, |m, e| m.max(*e));
     let max_share = shares.iter().fold(0.0f64, |m, e| m.max(*e));
     let mut headers = vec![
-        ("x-model", MEASURED.to_string().into()),
+        ("x-model", MEASURED.into()),
         ("x-shape", encode::join(&meta.shape).into()),
-        ("x-channels", "r,g,b".to_string().into()),
-        ("x-precision", "reference".to_string().into()),
+        ("x-channels", "r,g,b".into()),
+        ("x-precision", "reference".into()),
         ("x-max-error", format!("{max_error:e}").into()),
         ("x-max-unmeasured-share", format!("{max_share}").into()),
     ];
     let count = values.len() as u64;
     let body = match format {
         Format::Json => {
-            headers.push(("x-dtype", Dtype::F64.descr().to_string().into()));
+            headers.push(("x-dtype", Dtype::F64.descr().into()));
             let answer = JsonAnswer {
                 meta: &meta,
                 values,
@@ -213,7 +213,7 @@ fn encode_answer(
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
-            headers.push(("x-dtype", dtype.descr().to_string().into()));
+            headers.push(("x-dtype", dtype.descr().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((

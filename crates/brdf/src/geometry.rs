@@ -213,22 +213,12 @@ pub mod merl {
         n: usize,
         mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
     ) {
-        visit_runs(start, n, |k, run| {
-            for j in 0..run.len() {
-                let (w_i, w_o) = run.pair(j);
-                let valid = w_i.z >= INVALID_Z && w_o.z >= INVALID_Z;
-                visit(k + j, valid.then_some((w_i, w_o)));
-            }
-        });
-    }
-
-    /// Calls `visit(k, run)` for the runs of consecutive φd bins (one (θh, θd) each) that
-    /// make up the `n` bins from `start` ([`Runs`]).
-    #[inline(always)]
-    pub fn visit_runs(start: usize, n: usize, mut visit: impl FnMut(usize, &Run)) {
         let mut runs = Runs::new(start, n);
         while let Some((k, run)) = runs.next_run() {
-            visit(k, run);
+            for j in 0..run.len() {
+                let (w_i, w_o) = run.pair(j);
+                visit(k + j, run.valid(j).then_some((w_i, w_o)));
+            }
         }
     }
 

@@ -85,12 +85,7 @@ pub(crate) fn blocks<'a>(
     wo: &'a [DVec3],
     out: &'a mut [[f32; 3]],
 ) -> impl Iterator<Item = (&'a [DVec3], &'a [DVec3], &'a mut [[f32; 3]])> {
-    let n = wi.len().min(wo.len()).min(out.len());
-    wi[..n]
-        .chunks(BLOCK)
-        .zip(wo[..n].chunks(BLOCK))
-        .zip(out[..n].chunks_mut(BLOCK))
-        .map(|((wi, wo), out)| (wi, wo, out))
+    source_blocks(Vectors { wi, wo }, out).map(|(Vectors { wi, wo }, out)| (wi, wo, out))
 }
 
 /// Direction pairs as a kernel reads them, pair by pair: vectors ([`Vectors`]) or coordinate
