@@ -246,15 +246,14 @@ pub fn evaluate_range_uninit<E: Element>(
         Precision::Reference => None,
         Precision::Fast => Some(brdf.fast().ok_or(EvalError::FastUnsupported)?),
     };
-    // The MERL layout's runs go to a kernel that takes coordinate arrays as they are made.
-    let merl_coords =
-        matches!(directions, Directions::Merl) && fast.is_some_and(|f| f.takes_coords());
+    // The MERL layout's runs go to a kernel that takes them as they are made.
+    let merl_runs = matches!(directions, Directions::Merl) && fast.is_some_and(|f| f.takes_runs());
     let run = |(c, chunk): (usize, &mut [MaybeUninit<E>])| -> Result<bool, EvalError> {
         if cancel.load(Ordering::Relaxed) {
             return Err(EvalError::Cancelled);
         }
         let start = pairs.start + c * CHUNK;
-        if let (Some(f), true) = (fast, merl_coords) {
+        if let (Some(f), true) = (fast, merl_runs) {
             return Ok(eval_merl_chunk(f, options, start, chunk));
         }
         Ok(SCRATCH.with_borrow_mut(|scratch| {
@@ -329,12 +328,12 @@ fn eval_chunk<E: Element>(
     }
 }
 
-/// [`eval_chunk`] of MERL-layout bins through a kernel that takes coordinate arrays
-/// ([`FastBrdf::takes_coords`]): each run of φd bins goes to the kernel as the direction set
-/// computes it, floored, with no vectors packed. Invalid bins are evaluated with the others
-/// (a kernel that takes coordinates is cheap per pair; their rows are never used) and
-/// written as zeros. The values are those of [`eval_chunk`] bit for bit: the same pairs, the
-/// same floor and weight, and a kernel that gives the same bits from either form.
+/// [`eval_chunk`] of MERL-layout bins through a kernel that takes runs
+/// ([`FastBrdf::takes_runs`]): each run of φd bins goes to the kernel as the direction set
+/// computes it, floored, with no vectors packed, and the kernel computes what depends on θh
+/// and θd once per run. Invalid bins are evaluated with the others (their rows are never used)
+/// and written as zeros. A run where the cosine floor moves a valid bin's direction (so its
+/// pairs no longer share the run's half vector exactly) goes to the vector kernel instead.
 fn eval_merl_chunk<E: Element>(
     fast: &dyn FastBrdf,
     options: &EvalOptions,
@@ -353,45 +352,105 @@ fn merl_chunk_body<E: Element>(
     start: usize,
     chunk: &mut [MaybeUninit<E>],
 ) -> bool {
-    use crate::geometry::merl::{Runs, N_PHI_D};
+    use crate::geometry::merl::{RunPairs, Runs, INVALID_Z, N_PHI_D};
     let len = chunk.len() / 3;
     let (mut z_i, mut z_o) = ([0.0f64; N_PHI_D], [0.0f64; N_PHI_D]);
     let mut vals = [[0.0f32; 3]; N_PHI_D];
-    let zero = [E::from_f64(0.0); 3];
     let mut finite = true;
     let mut runs = Runs::new(start, len);
     while let Some((k, run)) = runs.next_run() {
         let n = run.len();
+        // The valid bins of a run are one interval (wi_z grows with φd and wo_z falls): the
+        // bins after those with wi_z too low and before those with wo_z too low. Taken as such
+        // only when every bin in it is valid and no other is (the counts agree); then only
+        // those bins reach the kernel. Counts rather than searches: integer sums vectorise.
+        let (mut valid, mut low_i, mut low_o) = (0usize, 0usize, 0usize);
         for j in 0..n {
-            z_i[j] = run.wi_z[j].max(COS_MIN);
-            z_o[j] = run.wo_z[j].max(COS_MIN);
+            valid += usize::from(run.valid(j));
+            low_i += usize::from(run.wi_z[j] < INVALID_Z);
+            low_o += usize::from(run.wo_z[j] < INVALID_Z);
         }
-        fast.eval_coords_f32(
-            [&run.wi_x[..n], &run.wi_y[..n], &z_i[..n]],
-            [&run.wo_x[..n], &run.wo_y[..n], &z_o[..n]],
-            options.components,
-            &mut vals[..n],
-        );
-        for (j, px) in chunk[3 * k..3 * (k + n)].chunks_exact_mut(3).enumerate() {
-            let v = if run.valid(j) {
-                // True cos θi for cosine weighting, before the floor.
+        let (lo, hi) = (low_i, n.saturating_sub(low_o).max(low_i));
+        let mut inside = 0usize;
+        for j in lo..hi {
+            inside += usize::from(run.valid(j));
+        }
+        let interval = hi - lo == valid && inside == valid;
+        let (lo, hi) = if interval { (lo, hi) } else { (0, n) };
+        let m = hi - lo;
+        // The floor, where a direction needs it (the arrays as made otherwise).
+        let (wi_z, wo_z) = (&run.wi_z[lo..hi], &run.wo_z[lo..hi]);
+        let mut below = 0usize;
+        for (&a, &b) in wi_z.iter().zip(wo_z) {
+            below += usize::from((a < COS_MIN) | (b < COS_MIN));
+        }
+        let mut floored = false;
+        let (wi_z, wo_z) = if below == 0 {
+            (wi_z, wo_z)
+        } else {
+            for j in 0..m {
+                z_i[j] = wi_z[j].max(COS_MIN);
+                z_o[j] = wo_z[j].max(COS_MIN);
+                floored |= run.valid(lo + j) & ((wi_z[j] < COS_MIN) | (wo_z[j] < COS_MIN));
+            }
+            (&z_i[..m], &z_o[..m])
+        };
+        let pairs = RunPairs {
+            wi: [&run.wi_x[lo..hi], &run.wi_y[lo..hi], wi_z],
+            wo: [&run.wo_x[lo..hi], &run.wo_y[lo..hi], wo_z],
+            theta_h: run.theta_h,
+            theta_d: run.theta_d,
+            phi_start: run.phi_start + lo,
+        };
+        let vals = &mut vals[..m];
+        if floored {
+            let (wi, wo): (Vec<DVec3>, Vec<DVec3>) = (0..m).map(|j| pairs.pair(j)).unzip();
+            fast.eval_batch_f32(&wi, &wo, options.components, vals);
+        } else {
+            fast.eval_run_f32(pairs, options.components, vals);
+        }
+        // Weighted by the true cos θi (before the floor), and zero for an invalid bin (whose
+        // row may hold anything); then converted element by element.
+        let rows = &mut chunk[3 * k..3 * (k + n)];
+        if interval {
+            if options.cosine_weighted {
+                for (row, &z) in vals.iter_mut().zip(&run.wi_z[lo..hi]) {
+                    *row = row.map(|v| v * z as f32);
+                }
+            }
+            let (head, rest) = rows.split_at_mut(3 * lo);
+            let (kept, tail) = rest.split_at_mut(3 * m);
+            let zero = MaybeUninit::new(E::from_f64(0.0));
+            head.fill(zero);
+            tail.fill(zero);
+            finite &= store_flat(kept, vals.as_flattened());
+        } else {
+            for (j, row) in vals.iter_mut().enumerate() {
                 let w = if options.cosine_weighted {
                     run.wi_z[j] as f32
                 } else {
                     1.0
                 };
-                let v = vals[j].map(|v| E::from_f32(v * w));
-                finite &= v[0].is_finite() & v[1].is_finite() & v[2].is_finite();
-                v
-            } else {
-                zero
-            };
-            for (o, v) in px.iter_mut().zip(v) {
-                o.write(v);
+                let valid = run.valid(j);
+                *row = row.map(|v| if valid { v * w } else { 0.0 });
             }
+            finite &= store_flat(rows, vals.as_flattened());
         }
     }
     finite
+}
+
+/// Writes `vals` converted into `out` (the same length), element by element so that the loop
+/// vectorises; whether every value is finite after the conversion.
+#[inline(always)]
+fn store_flat<E: Element>(out: &mut [MaybeUninit<E>], vals: &[f32]) -> bool {
+    let mut bad = 0u32;
+    for (o, &v) in out.iter_mut().zip(vals) {
+        let e = E::from_f32(v);
+        bad |= u32::from(!e.is_finite());
+        o.write(e);
+    }
+    bad == 0
 }
 
 /// Writes every pixel of `chunk`: `value(j)` at `slot[j]` (increasing), zeros elsewhere.
@@ -554,7 +613,7 @@ mod tests {
         }
     }
 
-    /// A model seen through its vector kernel only (`takes_coords` false), so that the driver
+    /// A model seen through its vector kernel only (`takes_runs` false), so that the driver
     /// packs vectors for it: the other path of a MERL-layout table.
     struct VectorsOnly<'a>(&'a dyn Brdf);
 
@@ -585,19 +644,20 @@ mod tests {
         }
     }
 
-    /// MERL-layout tables through a kernel that takes coordinate arrays equal, bit for bit,
-    /// the same tables through its vectors (packed pairs, the other driver path), invalid bins
-    /// zero in both: at the first bins, and at the last ones (θh near 90°, where runs hold
-    /// invalid bins), with and without cosine weighting, for every model whose kernel takes
-    /// coordinates (at its defaults) and each cook_torrance combination.
+    /// MERL-layout tables through a kernel that takes runs agree with the same tables through
+    /// its vectors (packed pairs, the other driver path; both are held to 1e-5 of the reference
+    /// in `tests/fast_accuracy.rs`) to 2e-6 relative wherever either exceeds 1e-30, and every
+    /// invalid bin is zero in both: at the first bins, and at the last ones (θh near 90°, where
+    /// runs hold invalid bins), with and without cosine weighting, for every model whose kernel
+    /// takes runs (at its defaults) and each cook_torrance combination.
     #[test]
-    fn merl_runs_as_coordinates_equal_packed_vectors() {
+    fn merl_runs_agree_with_packed_vectors() {
         let mut cases = Vec::new();
         for model in crate::models::MODELS {
             let brdf = model
                 .prepare(&Params::defaults(model.info().parameters))
                 .unwrap();
-            if brdf.fast().is_some_and(|f| f.takes_coords()) {
+            if brdf.fast().is_some_and(|f| f.takes_runs()) {
                 cases.push((model.info().name.to_string(), *model, brdf));
             }
         }
@@ -612,7 +672,7 @@ mod tests {
                     params.set("f0", ParamValue::Rgb(f0));
                     params.set("roughness", ParamValue::Scalar(0.2));
                     let brdf = model.prepare(&params).unwrap();
-                    assert!(brdf.fast().unwrap().takes_coords());
+                    assert!(brdf.fast().unwrap().takes_runs());
                     cases.push((format!("cook_torrance {dist} {geom} {fres}"), model, brdf));
                 }
             }
@@ -647,13 +707,17 @@ mod tests {
                             .map(|v| unsafe { v.assume_init() })
                             .collect::<Vec<_>>()
                     };
-                    let (coords, packed) = (table(brdf.as_ref()), table(&vectors));
-                    for (k, (c, p)) in coords.iter().zip(&packed).enumerate() {
-                        assert_eq!(
-                            c.to_bits(),
-                            p.to_bits(),
-                            "{label} weighted {cosine_weighted}: element {k} of {range:?}"
-                        );
+                    let (runs, packed) = (table(brdf.as_ref()), table(&vectors));
+                    for (k, (r, p)) in runs.iter().zip(&packed).enumerate() {
+                        let at =
+                            format!("{label} weighted {cosine_weighted}: element {k} of {range:?}");
+                        let bin = range.start + k / 3;
+                        if crate::geometry::merl::bin_directions(bin).is_none() {
+                            assert_eq!((r.to_bits(), p.to_bits()), (0, 0), "{at}");
+                        } else if r.abs().max(p.abs()) > 1e-30 {
+                            let rel = f64::from((r - p).abs() / p.abs().max(r.abs()));
+                            assert!(rel <= 2e-6, "{at}: {r:e} against {p:e}");
+                        }
                     }
                     checked += packed.iter().filter(|v| **v > 0.0).count();
                 }

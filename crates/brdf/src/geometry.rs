@@ -258,6 +258,7 @@ pub mod merl {
             let len = (N_PHI_D - i_phi).min(self.n - self.k);
             self.run
                 .compute(t.theta_h[i_h], t.theta_d[i_d], &t.phi_d[i_phi..i_phi + len]);
+            self.run.phi_start = i_phi;
             let k = self.k;
             self.k += len;
             self.ind += len;
@@ -268,6 +269,11 @@ pub mod merl {
     /// The pairs of one run of φd bins, coordinate by coordinate.
     pub struct Run {
         len: usize,
+        /// sin and cos of the run's θh and θd (lower edges), which all its bins share.
+        pub theta_h: (f64, f64),
+        pub theta_d: (f64, f64),
+        /// The φd index of its first bin.
+        pub phi_start: usize,
         pub wi_x: [f64; N_PHI_D],
         pub wi_y: [f64; N_PHI_D],
         pub wi_z: [f64; N_PHI_D],
@@ -281,6 +287,9 @@ pub mod merl {
         fn default() -> Self {
             Run {
                 len: 0,
+                theta_h: (0.0, 1.0),
+                theta_d: (0.0, 1.0),
+                phi_start: 0,
                 wi_x: [0.0; N_PHI_D],
                 wi_y: [0.0; N_PHI_D],
                 wi_z: [0.0; N_PHI_D],
@@ -301,13 +310,15 @@ pub mod merl {
         /// Whether bin `j` of the run is valid (its sample directions above [`INVALID_Z`]).
         #[inline(always)]
         pub fn valid(&self, j: usize) -> bool {
-            self.wi_z[j] >= INVALID_Z && self.wo_z[j] >= INVALID_Z
+            (self.wi_z[j] >= INVALID_Z) & (self.wo_z[j] >= INVALID_Z)
         }
 
         #[inline(always)]
         fn compute(&mut self, trig_h: (f64, f64), trig_d: (f64, f64), trig_phi: &[(f64, f64)]) {
             let n = trig_phi.len().min(N_PHI_D);
             self.len = n;
+            self.theta_h = trig_h;
+            self.theta_d = trig_d;
             let (wi_x, wi_y, wi_z) = (
                 &mut self.wi_x[..n],
                 &mut self.wi_y[..n],
@@ -330,6 +341,72 @@ pub mod merl {
             (
                 DVec3::new(self.wi_x[j], self.wi_y[j], self.wi_z[j]),
                 DVec3::new(self.wo_x[j], self.wo_y[j], self.wo_z[j]),
+            )
+        }
+    }
+
+    /// One run as a kernel reads it ([`crate::model::FastBrdf::eval_run_f32`]): its pairs as
+    /// coordinate arrays (`wi[0]` holds the x of every wi, and so on; z floored by the caller)
+    /// and the half and difference angles every pair of the run shares, so that what depends
+    /// on them alone (a distribution of θh, a Fresnel factor of θd) is computed once per run.
+    #[derive(Clone, Copy)]
+    pub struct RunPairs<'a> {
+        pub wi: [&'a [f64]; 3],
+        pub wo: [&'a [f64]; 3],
+        /// sin and cos of θh and of θd.
+        pub theta_h: (f64, f64),
+        pub theta_d: (f64, f64),
+        /// The φd index of the first pair.
+        pub phi_start: usize,
+    }
+
+    impl RunPairs<'_> {
+        /// Pairs in the run (the shortest array).
+        #[allow(clippy::len_without_is_empty)]
+        pub fn len(&self) -> usize {
+            self.wi
+                .iter()
+                .chain(&self.wo)
+                .map(|c| c.len())
+                .min()
+                .unwrap_or(0)
+        }
+
+        pub fn tan2_theta_h(&self) -> f64 {
+            let (s, c) = self.theta_h;
+            s * s / (c * c)
+        }
+
+        /// cos θd = wi·h = wo·h.
+        pub fn cos_theta_d(&self) -> f64 {
+            self.theta_d.1
+        }
+
+        /// The unnormalised half vector H = wi + wo = 2 cos θd h, h = (sin θh, 0, cos θh).
+        pub fn half_vector(&self) -> DVec3 {
+            let ((s, c), cd) = (self.theta_h, self.theta_d.1);
+            DVec3::new(2.0 * cd * s, 0.0, 2.0 * cd * c)
+        }
+
+        /// The pair whose wi is pair `j`'s wo mirrored in y, up to rounding, when the run holds
+        /// it: bin φd's wo is bin (π − φd)'s wi with y negated (`pair_from_trig`: cos φd changes
+        /// sign, sin φd does not), so a function of a direction's z and x² + y² takes the same
+        /// value at both and is computed once.
+        #[inline(always)]
+        pub fn mirror(&self, j: usize) -> Option<usize> {
+            let k = self.phi_start + j;
+            let mirrored = N_PHI_D.checked_sub(k)?.checked_sub(self.phi_start)?;
+            (k > 0 && mirrored < self.len()).then_some(mirrored)
+        }
+
+        /// Pair `j` as vectors.
+        #[inline(always)]
+        pub fn pair(&self, j: usize) -> (DVec3, DVec3) {
+            let [ix, iy, iz] = self.wi;
+            let [ox, oy, oz] = self.wo;
+            (
+                DVec3::new(ix[j], iy[j], iz[j]),
+                DVec3::new(ox[j], oy[j], oz[j]),
             )
         }
     }

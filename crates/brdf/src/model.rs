@@ -1,5 +1,6 @@
 //! The one trait every model implements, and the description each model publishes.
 
+use crate::geometry::merl::RunPairs;
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::quadrature::Lobe;
 use glam::DVec3;
@@ -208,23 +209,18 @@ pub trait FastBrdf: Send + Sync {
         self.eval_batch_f32(wi, wo, components, out);
     }
 
-    /// Whether [`Self::eval_coords_f32`] is implemented.
-    fn takes_coords(&self) -> bool {
+    /// Whether [`Self::eval_run_f32`] is implemented.
+    fn takes_runs(&self) -> bool {
         false
     }
 
-    /// [`Self::eval_batch_f32`] of pairs given as coordinate arrays (`wi[0]` holds the x of
-    /// every wi, and so on), `out.len()` pairs: the MERL-layout driver hands its runs over this
-    /// way, without packing vectors. The same values, bit for bit, as the vectors give. A
-    /// kernel without it ([`Self::takes_coords`] false) writes nothing.
-    fn eval_coords_f32(
-        &self,
-        wi: [&[f64]; 3],
-        wo: [&[f64]; 3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
-        let _ = (wi, wo, components, out);
+    /// [`Self::eval_batch_f32`] of one run of the MERL layout (`out.len()` pairs that share θh
+    /// and θd, [`crate::geometry::merl::RunPairs`]): the MERL driver hands its runs over this
+    /// way, without packing vectors, and a model computes what depends on θh and θd alone
+    /// once per run. Held to the same `fast` contract against the reference as the vector
+    /// path, not to its bits. A kernel without it ([`Self::takes_runs`] false) writes nothing.
+    fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        let _ = (run, components, out);
     }
 
     /// Builds what this request's f32 path tabulates, on the thread pool, before a parallel

@@ -11,7 +11,10 @@
 #[path = "../benches/support/mod.rs"]
 mod support;
 
-use brdf::{evaluate_into, Directions, EvalOptions, Precision};
+use brdf::geometry::merl;
+use brdf::{evaluate_into, evaluate_range_uninit, Directions, EvalOptions, Precision};
+use std::mem::MaybeUninit;
+use std::ops::Range;
 use std::sync::atomic::AtomicBool;
 
 const SEED: u64 = 0x5EED_0004;
@@ -20,20 +23,81 @@ const RANDOM_SETS: usize = 16;
 const BOUND: f64 = 1e-5;
 const FLOOR: f64 = 1e-30;
 
-fn eval(brdf: &dyn brdf::Brdf, dirs: &Directions, opts: &EvalOptions) -> Vec<f64> {
-    let mut out = vec![0.0f64; 3 * dirs.len()];
-    evaluate_into(brdf, dirs, opts, &mut out, &AtomicBool::new(false)).expect("evaluates");
-    out
+/// The pairs a check runs over: a set of pairs, or runs of the MERL layout (whose fast path
+/// computes what depends on θh and θd once per run).
+enum Checked {
+    Pairs(Directions),
+    Merl(Vec<Range<usize>>),
+}
+
+impl Checked {
+    fn accuracy_pairs() -> Checked {
+        let (wi, wo) = support::accuracy_pairs(SEED + 1, PAIRS);
+        Checked::Pairs(Directions::Pairs { wi, wo })
+    }
+
+    /// Whole runs of φd bins at θh and θd from normal to grazing (rows where many bins are
+    /// invalid, and the lower-edge bins where a direction is under the cosine floor,
+    /// included).
+    fn merl_runs() -> Checked {
+        let mut ranges = Vec::new();
+        for i_h in [0, 1, 5, 20, 45, 63, 80, 89] {
+            for i_d in [0, 1, 10, 30, 45, 60, 80, 88, 89] {
+                let start = merl::flat(i_h, i_d, 0);
+                ranges.push(start..start + merl::N_PHI_D);
+            }
+        }
+        Checked::Merl(ranges)
+    }
+
+    fn eval(&self, brdf: &dyn brdf::Brdf, opts: &EvalOptions) -> Vec<f64> {
+        let cancel = AtomicBool::new(false);
+        match self {
+            Checked::Pairs(dirs) => {
+                let mut out = vec![0.0f64; 3 * dirs.len()];
+                evaluate_into(brdf, dirs, opts, &mut out, &cancel).expect("evaluates");
+                out
+            }
+            Checked::Merl(ranges) => {
+                let mut all = Vec::new();
+                for range in ranges {
+                    let mut out = vec![MaybeUninit::<f64>::uninit(); 3 * range.len()];
+                    let dirs = Directions::Merl;
+                    evaluate_range_uninit(brdf, &dirs, opts, range.clone(), &mut out, &cancel)
+                        .expect("evaluates");
+                    // SAFETY: on Ok every element was written.
+                    all.extend(out.iter().map(|v| unsafe { v.assume_init() }));
+                }
+                all
+            }
+        }
+    }
+
+    /// Pair `k` of the checked set, for a report.
+    fn describe(&self, k: usize) -> String {
+        match self {
+            Checked::Pairs(Directions::Pairs { wi, wo }) => format!("wi {} wo {}", wi[k], wo[k]),
+            Checked::Pairs(_) => format!("pair {k}"),
+            Checked::Merl(ranges) => {
+                let ind = ranges[k / merl::N_PHI_D].start + k % merl::N_PHI_D;
+                format!("MERL bin {:?}", merl::unflat(ind))
+            }
+        }
+    }
 }
 
 #[test]
 fn fast_is_within_1e_5_of_reference_for_every_model_and_variant() {
-    check_every_variant(|variant, params| {
-        let brdf = variant
-            .prepare(params)
-            .expect("catalogue values are accepted");
-        Some((brdf, variant.model.info().all_components()))
-    });
+    check_every_variant(
+        &Checked::accuracy_pairs(),
+        RANDOM_SETS,
+        |variant, params| {
+            let brdf = variant
+                .prepare(params)
+                .expect("catalogue values are accepted");
+            Some((brdf, variant.model.info().all_components()))
+        },
+    );
 }
 
 /// The same contract for the F ≡ 1 specular terms the LUTs integrate with the fast path
@@ -41,29 +105,43 @@ fn fast_is_within_1e_5_of_reference_for_every_model_and_variant() {
 /// Fresnel factor there).
 #[test]
 fn unit_fresnel_specular_terms_are_within_1e_5_of_their_reference() {
-    check_every_variant(|variant, params| {
-        let support = variant.model.lut_support()?;
-        let brdf = (support.unit_fresnel_specular)(params).expect("catalogue values are accepted");
-        Some((brdf, brdf::Components::of(&[brdf::Component::Specular])))
+    check_every_variant(
+        &Checked::accuracy_pairs(),
+        RANDOM_SETS,
+        |variant, params| {
+            let support = variant.model.lut_support()?;
+            let brdf =
+                (support.unit_fresnel_specular)(params).expect("catalogue values are accepted");
+            Some((brdf, brdf::Components::of(&[brdf::Component::Specular])))
+        },
+    );
+}
+
+/// The same contract over runs of the MERL layout, where the fast path takes each run with its
+/// shared θh and θd.
+#[test]
+fn fast_merl_runs_are_within_1e_5_of_reference_for_every_model_and_variant() {
+    check_every_variant(&Checked::merl_runs(), 4, |variant, params| {
+        let brdf = variant
+            .prepare(params)
+            .expect("catalogue values are accepted");
+        Some((brdf, variant.model.info().all_components()))
     });
 }
 
-/// Every variant's parameter sets through `build` (None: the variant is skipped), fast
-/// against reference over the accuracy pairs.
+/// Every variant's parameter sets (`random` of them drawn at random) through `build` (None:
+/// the variant is skipped), fast against reference over `checked`.
 fn check_every_variant(
+    checked: &Checked,
+    random: usize,
     build: impl Fn(&support::Variant, &brdf::Params) -> Option<(Box<dyn brdf::Brdf>, brdf::Components)>,
 ) {
-    let (wi, wo) = support::accuracy_pairs(SEED + 1, PAIRS);
-    let dirs = Directions::Pairs {
-        wi: wi.clone(),
-        wo: wo.clone(),
-    };
     let mut report = Vec::new();
     let mut failures = Vec::new();
     for variant in support::all_variants() {
         let mut worst = (0.0f64, String::new());
         let mut counted = 0usize;
-        for (set, params) in support::param_sets(&variant, SEED + 2, RANDOM_SETS) {
+        for (set, params) in support::param_sets(&variant, SEED + 2, random) {
             let Some((brdf, comps)) = build(&variant, &params) else {
                 continue;
             };
@@ -73,8 +151,8 @@ fn check_every_variant(
                 precision,
             };
             let Some(_) = brdf.fast() else { continue };
-            let r = eval(brdf.as_ref(), &dirs, &opts(Precision::Reference));
-            let f = eval(brdf.as_ref(), &dirs, &opts(Precision::Fast));
+            let r = checked.eval(brdf.as_ref(), &opts(Precision::Reference));
+            let f = checked.eval(brdf.as_ref(), &opts(Precision::Fast));
             for (i, (r, f)) in r.iter().zip(&f).enumerate() {
                 assert!(
                     f.is_finite(),
@@ -89,11 +167,10 @@ fn check_every_variant(
                         worst = (
                             rel,
                             format!(
-                                "{set} pair {} ch {}: reference {r:e}, fast {f:e}, wi {} wo {}",
+                                "{set} pair {} ch {}: reference {r:e}, fast {f:e}, {}",
                                 i / 3,
                                 i % 3,
-                                wi[i / 3],
-                                wo[i / 3]
+                                checked.describe(i / 3)
                             ),
                         );
                     }

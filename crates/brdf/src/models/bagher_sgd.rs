@@ -15,6 +15,7 @@
 //! [`crate::microfacet::sgd_smith::G1Table`], ≤ 1e-13 of the quadrature).
 
 use super::fast_block::{self, DispatchedFast, BLOCK};
+use crate::geometry::merl::{RunPairs, N_PHI_D};
 use crate::mapping::Mapping;
 use crate::microfacet::fresnel_bagher::BagherFresnel;
 use crate::microfacet::sgd::{DHead, Sgd, SgdF32};
@@ -589,6 +590,81 @@ impl Prepared {
     }
 }
 
+impl Prepared {
+    /// The rows of a MERL run ([`FastBrdf::eval_run_f32`]): ρs·F·D of each channel depends on
+    /// θh and θd alone, so it is one f64 constant per run, from the reference's own pieces;
+    /// per pair only each channel's G1(wi)·G1(wo)/(π cos θi cos θo) is left, from the same f32
+    /// G1 fills as the vector path.
+    #[inline(always)]
+    fn run_loop<S: FastG1>(
+        &self,
+        shadowing: &[S; 3],
+        run: RunPairs<'_>,
+        components: Components,
+        out: &mut [[f32; 3]],
+    ) {
+        let t = self.fast_tables();
+        let diffuse = fast_block::gated(components, Component::Diffuse, t.diffuse);
+        let n = run.len().min(out.len());
+        let live: [bool; 3] = std::array::from_fn(|ch| t.rho_s[ch] != 0.0);
+        if !components.has(Component::Specular) || live == [false; 3] {
+            out[..n].fill(diffuse);
+            return;
+        }
+        let (tan2, cos_d) = (run.tan2_theta_h(), run.cos_theta_d());
+        let amp: [f32; 3] = std::array::from_fn(|i| {
+            let ch = &self.channels[i];
+            let amplitude = ch.rho_s * ch.fresnel.eval(cos_d) * ch.sgd.d(tan2);
+            fast_block::run_amplitude(if live[i] { amplitude } else { 0.0 })
+        });
+        let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
+        // The directions whose G1 is computed, as x² + y² and z: every wi, then each wo whose
+        // mirror wi is not in the run ([`RunPairs::mirror`]; a wo and its mirror wi have the
+        // same G1); `wo_at` is where each pair's wo G1 is found.
+        let mut r2 = [0.0f64; 2 * N_PHI_D];
+        let mut z = [1.0f64; 2 * N_PHI_D];
+        let mut wo_at = [0usize; N_PHI_D];
+        for j in 0..n {
+            (r2[j], z[j]) = (ix[j] * ix[j] + iy[j] * iy[j], iz[j]);
+        }
+        let mut count = n;
+        for (j, at) in wo_at[..n].iter_mut().enumerate() {
+            *at = run.mirror(j).unwrap_or_else(|| {
+                (r2[count], z[count]) = (ox[j] * ox[j] + oy[j] * oy[j], oz[j]);
+                count += 1;
+                count - 1
+            });
+        }
+        // G1 of each channel at those directions, in blocks whose unused slots stay at normal
+        // incidence (so that stale angles cost nothing).
+        let normal = S::direction_quantity(0.0, 1.0);
+        let mut dir = [normal; 2 * BLOCK];
+        let mut block_g = [[1.0f32; 2 * BLOCK]; 3];
+        let mut g = [[1.0f32; 2 * N_PHI_D]; 3];
+        for start in (0..count).step_by(2 * BLOCK) {
+            let m = (count - start).min(2 * BLOCK);
+            for ((d, &r2), &z) in dir.iter_mut().zip(&r2[start..start + m]).zip(&z[start..]) {
+                *d = S::direction_quantity(r2, z);
+            }
+            dir[m..].fill(normal);
+            S::fill_channels(shadowing, live, &dir, &mut block_g);
+            for (g, block_g) in g.iter_mut().zip(&block_g) {
+                g[start..start + m].copy_from_slice(&block_g[..m]);
+            }
+        }
+        let mut inv_norm = [0.0f32; N_PHI_D];
+        for ((v, &z_i), &z_o) in inv_norm[..n].iter_mut().zip(iz).zip(oz) {
+            *v = (FRAC_1_PI / (z_i * z_o)) as f32;
+        }
+        for (j, row) in out[..n].iter_mut().enumerate() {
+            *row = std::array::from_fn(|ch| {
+                let q = g[ch][j] * g[ch][wo_at[j]] * inv_norm[j];
+                fast_block::run_value(diffuse[ch], amp[ch], q)
+            });
+        }
+    }
+}
+
 /// The specular value of one channel over a block: first an f64 loop for what forms a
 /// difference (F, which cancels near its zero, and the head of the D exponent), then an f32
 /// loop for the rest of D and the product.
@@ -618,6 +694,19 @@ fn specular_channel<Q>(t: &FastTables, ch: usize, block: &mut Block<Q>) {
 impl DispatchedFast for Prepared {
     fn isa(&self) -> Isa {
         self.fast_tables().isa
+    }
+
+    const TAKES_RUNS: bool = true;
+
+    #[inline(always)]
+    fn run_body(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        match &self.fast_tables().g1 {
+            FastG1s::Fitted(g1) => self.run_loop(g1, run, components, out),
+            FastG1s::Smith(g1) => {
+                let tables = LazyMTable::for_loop(g1, None);
+                self.run_loop(&tables, run, components, out)
+            }
+        }
     }
 
     /// The Smith tables of the three channels, their nodes computed on the pool's threads.

@@ -10,7 +10,8 @@
 //!
 //! The pieces, f64 and f32 forms, live in [`crate::microfacet`]; this file combines them.
 
-use super::fast_block::{self, Coordinates, PairSource, Vectors, BLOCK};
+use super::fast_block::{self, BLOCK};
+use crate::geometry::merl::RunPairs;
 use crate::mapping::Mapping;
 use crate::microfacet::beckmann::{Beckmann, BeckmannF32};
 use crate::microfacet::fresnel::{
@@ -388,14 +389,15 @@ impl Block {
 }
 
 #[inline(always)]
-fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource>(
+fn stage_geometry<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
     dist: &D,
-    pairs: S,
+    wi: &[DVec3],
+    wo: &[DVec3],
     b: &mut Block,
 ) {
-    let n = pairs.len().min(BLOCK);
+    let n = wi.len().min(wo.len()).min(BLOCK);
     for k in 0..n {
-        let (a, c) = pairs.pair(k);
+        let (a, c) = (wi[k], wo[k]);
         let hx = a.x + c.x;
         let hy = a.y + c.y;
         let hz = a.z + c.z;
@@ -467,17 +469,18 @@ fn stage_value<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO
 
 /// The f32 loop of one combination of pieces.
 #[inline(always)]
-fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource, const MONO: bool>(
+fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, const MONO: bool>(
     dist: &D,
     fresnel: &[F; 3],
     ks: [f32; 3],
-    pairs: S,
+    wi: &[DVec3],
+    wo: &[DVec3],
     diffuse: [f32; 3],
     out: &mut [[f32; 3]],
 ) {
     let mut b = Block::new();
-    for (pairs, out) in fast_block::source_blocks(pairs, out) {
-        stage_geometry::<D, G, F, S>(dist, pairs, &mut b);
+    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
+        stage_geometry::<D, G, F>(dist, wi, wo, &mut b);
         stage_value::<D, G, F, MONO>(dist, fresnel, ks, out.len(), &mut b);
         fast_block::write_rows(out, diffuse, &b.spec);
     }
@@ -485,87 +488,90 @@ fn run<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource, con
 
 impl FastParams {
     /// The specular loop over a batch, with the pieces of this request, built for `isa`.
-    fn eval_specular<S: PairSource>(
+    fn eval_specular(
         &self,
         isa: Isa,
-        pairs: S,
+        wi: &[DVec3],
+        wo: &[DVec3],
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match self.dist {
-            Dist::Beckmann => self.with_distribution(&self.beckmann, isa, pairs, diffuse, out),
-            Dist::Ggx => self.with_distribution(&self.ggx, isa, pairs, diffuse, out),
+            Dist::Beckmann => self.with_distribution(&self.beckmann, isa, wi, wo, diffuse, out),
+            Dist::Ggx => self.with_distribution(&self.ggx, isa, wi, wo, diffuse, out),
         }
     }
 
-    fn with_distribution<D: FastDistribution, S: PairSource>(
+    fn with_distribution<D: FastDistribution>(
         &self,
         dist: &D,
         isa: Isa,
-        pairs: S,
+        wi: &[DVec3],
+        wo: &[DVec3],
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match self.geom {
-            Geom::VCavity => self.with_shadowing::<D, VCavity, S>(dist, isa, pairs, diffuse, out),
+            Geom::VCavity => self.with_shadowing::<D, VCavity>(dist, isa, wi, wo, diffuse, out),
             Geom::Smith => {
-                self.with_shadowing::<D, SmithCorrelated, S>(dist, isa, pairs, diffuse, out)
+                self.with_shadowing::<D, SmithCorrelated>(dist, isa, wi, wo, diffuse, out)
             }
             Geom::SmithSeparable => {
-                self.with_shadowing::<D, SmithSeparable, S>(dist, isa, pairs, diffuse, out)
+                self.with_shadowing::<D, SmithSeparable>(dist, isa, wi, wo, diffuse, out)
             }
         }
     }
 
-    fn with_shadowing<D: FastDistribution, G: FastShadowing, S: PairSource>(
+    fn with_shadowing<D: FastDistribution, G: FastShadowing>(
         &self,
         dist: &D,
         isa: Isa,
-        pairs: S,
+        wi: &[DVec3],
+        wo: &[DVec3],
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         match &self.fresnel {
-            FresnelF32::One(f) => self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out),
+            FresnelF32::One(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
             FresnelF32::Dielectric(f) => {
-                self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out)
+                self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out)
             }
-            FresnelF32::Wide(f) => self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out),
-            FresnelF32::Schlick(f) => {
-                self.with_all::<D, G, _, S>(dist, f, isa, pairs, diffuse, out)
-            }
+            FresnelF32::Wide(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
+            FresnelF32::Schlick(f) => self.with_all::<D, G, _>(dist, f, isa, wi, wo, diffuse, out),
         }
     }
 
-    fn with_all<D: FastDistribution, G: FastShadowing, F: FastFresnel, S: PairSource>(
+    #[allow(clippy::too_many_arguments)]
+    fn with_all<D: FastDistribution, G: FastShadowing, F: FastFresnel>(
         &self,
         dist: &D,
         fresnel: &[F; 3],
         isa: Isa,
-        pairs: S,
+        wi: &[DVec3],
+        wo: &[DVec3],
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
         let ks = self.ks;
         if self.mono {
             simd::dispatch(isa, || {
-                run::<D, G, F, S, true>(dist, fresnel, ks, pairs, diffuse, out)
+                run::<D, G, F, true>(dist, fresnel, ks, wi, wo, diffuse, out)
             })
         } else {
             simd::dispatch(isa, || {
-                run::<D, G, F, S, false>(dist, fresnel, ks, pairs, diffuse, out)
+                run::<D, G, F, false>(dist, fresnel, ks, wi, wo, diffuse, out)
             })
         }
     }
 
     /// The row of every pair: the diffuse term alone when no specular is asked for.
-    fn eval<S: PairSource>(&self, pairs: S, components: Components, out: &mut [[f32; 3]]) {
+    fn eval(&self, wi: &[DVec3], wo: &[DVec3], components: Components, out: &mut [[f32; 3]]) {
         let diffuse = fast_block::gated(components, Component::Diffuse, self.kd_pi);
         if !components.has(Component::Specular) {
             out.fill(diffuse);
             return;
         }
-        self.eval_specular(self.isa, pairs, diffuse, out);
+        self.eval_specular(self.isa, wi, wo, diffuse, out);
     }
 }
 
@@ -577,21 +583,123 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        self.fast.eval(Vectors { wi, wo }, components, out);
+        self.fast.eval(wi, wo, components, out);
     }
 
-    fn takes_coords(&self) -> bool {
+    fn takes_runs(&self) -> bool {
         true
     }
 
-    fn eval_coords_f32(
+    /// D and F are functions of θh and θd alone, so along a run ks·F·D per channel is one
+    /// constant, from the reference's own f64 pieces; per pair only G/(4 cos θi cos θo) is
+    /// left, from the f32 shadowing piece ([`run_rows`], [`fast_block::run_row`]).
+    fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        let diffuse = fast_block::gated(components, Component::Diffuse, self.fast.kd_pi);
+        if !components.has(Component::Specular) {
+            out.fill(diffuse);
+            return;
+        }
+        let tan2 = run.tan2_theta_h();
+        let d = match self.dist {
+            Dist::Beckmann => self.beckmann.d(tan2),
+            Dist::Ggx => self.ggx.d(tan2),
+        };
+        let c = run.cos_theta_d();
+        let amp: [f64; 3] = std::array::from_fn(|ch| self.ks[ch] * self.fresnel(ch, c) * d);
+        let fast = &self.fast;
+        match (self.dist, self.geom) {
+            (Dist::Beckmann, Geom::VCavity) => {
+                fast.run_in::<_, VCavity>(&fast.beckmann, run, amp, diffuse, out)
+            }
+            (Dist::Beckmann, Geom::Smith) => {
+                fast.run_in::<_, SmithCorrelated>(&fast.beckmann, run, amp, diffuse, out)
+            }
+            (Dist::Beckmann, Geom::SmithSeparable) => {
+                fast.run_in::<_, SmithSeparable>(&fast.beckmann, run, amp, diffuse, out)
+            }
+            (Dist::Ggx, Geom::VCavity) => {
+                fast.run_in::<_, VCavity>(&fast.ggx, run, amp, diffuse, out)
+            }
+            (Dist::Ggx, Geom::Smith) => {
+                fast.run_in::<_, SmithCorrelated>(&fast.ggx, run, amp, diffuse, out)
+            }
+            (Dist::Ggx, Geom::SmithSeparable) => {
+                fast.run_in::<_, SmithSeparable>(&fast.ggx, run, amp, diffuse, out)
+            }
+        }
+    }
+}
+
+impl FastParams {
+    /// The rows of a MERL run, diffuse + amp·G/(4 cos θi cos θo), built for this request's
+    /// instruction set.
+    fn run_in<D: FastDistribution, G: FastShadowing>(
         &self,
-        wi: [&[f64]; 3],
-        wo: [&[f64]; 3],
-        components: Components,
+        dist: &D,
+        run: RunPairs<'_>,
+        amp: [f64; 3],
+        diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
-        self.fast.eval(Coordinates { wi, wo }, components, out);
+        simd::dispatch(self.isa, || run_rows::<D, G>(dist, run, amp, diffuse, out))
+    }
+}
+
+#[inline(always)]
+fn run_rows<D: FastDistribution, G: FastShadowing>(
+    dist: &D,
+    run: RunPairs<'_>,
+    amp: [f64; 3],
+    diffuse: [f32; 3],
+    out: &mut [[f32; 3]],
+) {
+    let n = run.len().min(out.len());
+    let h = run.half_vector();
+    let (hz, len2) = (h.z as f32, h.length_squared() as f32);
+    let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
+    let (ix, iy, iz, ox, oy, oz) = (&ix[..n], &iy[..n], &iz[..n], &ox[..n], &oy[..n], &oz[..n]);
+    let amp = amp.map(fast_block::run_amplitude);
+    // Blocks of f32 quantities (cos θi, cos θo, x² + y² of each), each rounded once from f64,
+    // then the value over a block in f32 lanes; a block's unused slots hold normal incidence.
+    let mut q = [[0.0f32; BLOCK]; 4];
+    let mut s = [0.0f32; BLOCK];
+    for start in (0..n).step_by(BLOCK) {
+        let m = (n - start).min(BLOCK);
+        let (ix, iy, iz) = (
+            &ix[start..start + m],
+            &iy[start..start + m],
+            &iz[start..start + m],
+        );
+        let (ox, oy, oz) = (
+            &ox[start..start + m],
+            &oy[start..start + m],
+            &oz[start..start + m],
+        );
+        for j in 0..m {
+            q[0][j] = iz[j] as f32;
+            q[1][j] = oz[j] as f32;
+            q[2][j] = (ix[j] * ix[j] + iy[j] * iy[j]) as f32;
+            q[3][j] = (ox[j] * ox[j] + oy[j] * oy[j]) as f32;
+        }
+        if m < BLOCK {
+            for (a, v) in q.iter_mut().zip([1.0, 1.0, 0.0, 0.0]) {
+                a[m..].fill(v);
+            }
+        }
+        for j in 0..BLOCK {
+            let pair = PairF32 {
+                cos_i: q[0][j],
+                cos_o: q[1][j],
+                sin2_i: q[2][j],
+                sin2_o: q[3][j],
+                hz,
+                len2,
+            };
+            s[j] = G::g_over(dist, &pair);
+        }
+        for (row, &g) in out[start..start + m].iter_mut().zip(&s) {
+            *row = fast_block::run_row(diffuse, amp, g);
+        }
     }
 }
 
@@ -630,7 +738,7 @@ mod tests {
                                 let label = format!("{dist} {geom} {fres} {f0:?} {roughness}");
                                 let run =
                                     |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                                        fast.eval_specular(isa, Vectors { wi, wo }, fast.kd_pi, out)
+                                        fast.eval_specular(isa, wi, wo, fast.kd_pi, out)
                                     };
                                 let w = fast_block::check_kernel(&label, isa, &brdf, comps, &run);
                                 worst = worst.max(w);

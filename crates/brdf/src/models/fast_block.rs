@@ -9,6 +9,7 @@
 //! vectorisable (no trait objects, no per-pair branch on a variant or component set).
 
 use super::F32_LOBE_BIAS;
+use crate::geometry::merl::RunPairs;
 use crate::model::FastBrdf;
 use crate::model::{Component, Components};
 use crate::simd::{self, Isa};
@@ -85,93 +86,12 @@ pub(crate) fn blocks<'a>(
     wo: &'a [DVec3],
     out: &'a mut [[f32; 3]],
 ) -> impl Iterator<Item = (&'a [DVec3], &'a [DVec3], &'a mut [[f32; 3]])> {
-    source_blocks(Vectors { wi, wo }, out).map(|(Vectors { wi, wo }, out)| (wi, wo, out))
-}
-
-/// Direction pairs as a kernel reads them, pair by pair: vectors ([`Vectors`]) or coordinate
-/// arrays ([`Coordinates`]); a kernel generic over it is one definition for both.
-pub(crate) trait PairSource: Copy {
-    fn len(&self) -> usize;
-    /// The pairs `start..start + n` (within the source).
-    fn slice(self, start: usize, n: usize) -> Self;
-    fn pair(&self, k: usize) -> (DVec3, DVec3);
-}
-
-/// Pairs as vectors.
-#[derive(Clone, Copy)]
-pub(crate) struct Vectors<'a> {
-    pub wi: &'a [DVec3],
-    pub wo: &'a [DVec3],
-}
-
-impl PairSource for Vectors<'_> {
-    #[inline(always)]
-    fn len(&self) -> usize {
-        self.wi.len().min(self.wo.len())
-    }
-
-    #[inline(always)]
-    fn slice(self, start: usize, n: usize) -> Self {
-        Vectors {
-            wi: &self.wi[start..start + n],
-            wo: &self.wo[start..start + n],
-        }
-    }
-
-    #[inline(always)]
-    fn pair(&self, k: usize) -> (DVec3, DVec3) {
-        (self.wi[k], self.wo[k])
-    }
-}
-
-/// Pairs as coordinate arrays: `wi[0]` holds the x of every wi, and so on.
-#[derive(Clone, Copy)]
-pub(crate) struct Coordinates<'a> {
-    pub wi: [&'a [f64]; 3],
-    pub wo: [&'a [f64]; 3],
-}
-
-impl PairSource for Coordinates<'_> {
-    #[inline(always)]
-    fn len(&self) -> usize {
-        self.wi
-            .iter()
-            .chain(&self.wo)
-            .map(|c| c.len())
-            .min()
-            .unwrap_or(0)
-    }
-
-    #[inline(always)]
-    fn slice(self, start: usize, n: usize) -> Self {
-        Coordinates {
-            wi: self.wi.map(|c| &c[start..start + n]),
-            wo: self.wo.map(|c| &c[start..start + n]),
-        }
-    }
-
-    #[inline(always)]
-    fn pair(&self, k: usize) -> (DVec3, DVec3) {
-        let [ix, iy, iz] = self.wi;
-        let [ox, oy, oz] = self.wo;
-        (
-            DVec3::new(ix[k], iy[k], iz[k]),
-            DVec3::new(ox[k], oy[k], oz[k]),
-        )
-    }
-}
-
-/// [`blocks`] of any [`PairSource`].
-#[inline(always)]
-pub(crate) fn source_blocks<'a, S: PairSource + 'a>(
-    pairs: S,
-    out: &'a mut [[f32; 3]],
-) -> impl Iterator<Item = (S, &'a mut [[f32; 3]])> {
-    let n = pairs.len().min(out.len());
-    out[..n]
-        .chunks_mut(BLOCK)
-        .enumerate()
-        .map(move |(b, out)| (pairs.slice(b * BLOCK, out.len()), out))
+    let n = wi.len().min(wo.len()).min(out.len());
+    wi[..n]
+        .chunks(BLOCK)
+        .zip(wo[..n].chunks(BLOCK))
+        .zip(out[..n].chunks_mut(BLOCK))
+        .map(|((wi, wo), out)| (wi, wo, out))
 }
 
 /// A model's per-block lobe for [`per_block_lobe`]: a type rather than a closure where the
@@ -273,6 +193,16 @@ pub(crate) trait DispatchedFast: Send + Sync {
     /// [`FastBrdf::warm_up`]; by default nothing.
     fn warm_up(&self) {}
 
+    /// Whether [`Self::run_body`] is implemented ([`FastBrdf::takes_runs`]).
+    const TAKES_RUNS: bool = false;
+
+    /// The body of [`FastBrdf::eval_run_f32`], built for [`Self::isa`]; by default nothing.
+    /// `#[inline(always)]` where overridden.
+    #[inline(always)]
+    fn run_body(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        let _ = (run, components, out);
+    }
+
     /// The body built for `isa`.
     fn fast_for(
         &self,
@@ -313,6 +243,40 @@ impl<T: DispatchedFast> FastBrdf for T {
     fn warm_up(&self) {
         DispatchedFast::warm_up(self);
     }
+
+    fn takes_runs(&self) -> bool {
+        Self::TAKES_RUNS
+    }
+
+    fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        simd::dispatch(self.isa(), || self.run_body(run, components, out));
+    }
+}
+
+/// The scale of a run form's per-run amplitude (a product of factors that depend on θh and θd
+/// alone, formed in f64): the row is ((amplitude·scale)·q)·(1/scale) in f32 for the per-pair
+/// factor q, so that an amplitude below f32's range (a sharp lobe's far tail) still meets a
+/// large q (up to ~1e12 at the cosine floor). An amplitude still below f32's range when
+/// scaled (< 3e-48) gives a value below 1e-35, under the `fast` contract's floor; a scaled
+/// product stays below ~1e35 for every catalogue range.
+pub(crate) const RUN_AMP_SCALE: f32 = (1u64 << 32) as f32;
+
+/// A per-run amplitude, scaled by [`RUN_AMP_SCALE`] and rounded once to f32.
+#[inline(always)]
+pub(crate) fn run_amplitude(amplitude: f64) -> f32 {
+    (amplitude * f64::from(RUN_AMP_SCALE)) as f32
+}
+
+/// diffuse + amplitude·q for an amplitude from [`run_amplitude`].
+#[inline(always)]
+pub(crate) fn run_value(diffuse: f32, scaled_amp: f32, q: f32) -> f32 {
+    diffuse + (scaled_amp * q) * RUN_AMP_SCALE.recip()
+}
+
+/// [`run_value`] of each channel with one q.
+#[inline(always)]
+pub(crate) fn run_row(diffuse: [f32; 3], scaled_amp: [f32; 3], q: f32) -> [f32; 3] {
+    std::array::from_fn(|ch| run_value(diffuse[ch], scaled_amp[ch], q))
 }
 
 /// For the kernel tests of a [`DispatchedFast`] model: [`check_kernel`] over labelled prepared

@@ -1,6 +1,7 @@
 //! Lambertian diffuse reflection: f = ρ/π (J. H. Lambert, *Photometria*, 1760;
 //! `docs/models/lambert.md`).
 
+use crate::geometry::merl::RunPairs;
 use crate::model::{Brdf, Component, Components, FastBrdf, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, Params};
 use glam::DVec3;
@@ -82,17 +83,11 @@ impl FastBrdf for Prepared {
         self.fill(components, out);
     }
 
-    fn takes_coords(&self) -> bool {
+    fn takes_runs(&self) -> bool {
         true
     }
 
-    fn eval_coords_f32(
-        &self,
-        _wi: [&[f64]; 3],
-        _wo: [&[f64]; 3],
-        components: Components,
-        out: &mut [[f32; 3]],
-    ) {
+    fn eval_run_f32(&self, _run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
         self.fill(components, out);
     }
 }
