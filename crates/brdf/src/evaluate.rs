@@ -364,22 +364,26 @@ fn merl_chunk_body<E: Element>(
         // bins after those with wi_z too low and before those with wo_z too low. Taken as such
         // only when every bin in it is valid and no other is (the counts agree); then only
         // those bins reach the kernel. Counts rather than searches: integer sums vectorise.
-        let (mut valid, mut low_i, mut low_o) = (0usize, 0usize, 0usize);
-        for j in 0..n {
-            valid += usize::from(run.valid(j));
-            low_i += usize::from(run.wi_z[j] < INVALID_Z);
-            low_o += usize::from(run.wo_z[j] < INVALID_Z);
+        let (wi_z, wo_z) = (&run.wi_z[..n], &run.wo_z[..n]);
+        let valid_in = |lo: usize, hi: usize| {
+            let mut count = 0usize;
+            for (&a, &b) in wi_z[lo..hi].iter().zip(&wo_z[lo..hi]) {
+                count += usize::from((a >= INVALID_Z) & (b >= INVALID_Z));
+            }
+            count
+        };
+        let (mut low_i, mut low_o) = (0usize, 0usize);
+        for (&a, &b) in wi_z.iter().zip(wo_z) {
+            low_i += usize::from(a < INVALID_Z);
+            low_o += usize::from(b < INVALID_Z);
         }
         let (lo, hi) = (low_i, n.saturating_sub(low_o).max(low_i));
-        let mut inside = 0usize;
-        for j in lo..hi {
-            inside += usize::from(run.valid(j));
-        }
-        let interval = hi - lo == valid && inside == valid;
+        let valid = valid_in(0, n);
+        let interval = hi - lo == valid && valid_in(lo, hi) == valid;
         let (lo, hi) = if interval { (lo, hi) } else { (0, n) };
         let m = hi - lo;
         // The floor, where a direction needs it (the arrays as made otherwise).
-        let (wi_z, wo_z) = (&run.wi_z[lo..hi], &run.wo_z[lo..hi]);
+        let (wi_z, wo_z) = (&wi_z[lo..hi], &wo_z[lo..hi]);
         let mut below = 0usize;
         for (&a, &b) in wi_z.iter().zip(wo_z) {
             below += usize::from((a < COS_MIN) | (b < COS_MIN));

@@ -177,7 +177,9 @@ pub mod merl {
     struct EdgeTrig {
         theta_h: Vec<(f64, f64)>,
         theta_d: Vec<(f64, f64)>,
-        phi_d: Vec<(f64, f64)>,
+        /// sin and cos of φd as two arrays, so that a run reads them in vector lanes.
+        sin_phi_d: Vec<f64>,
+        cos_phi_d: Vec<f64>,
     }
 
     fn edge_trig() -> &'static EdgeTrig {
@@ -189,8 +191,11 @@ pub mod merl {
             theta_d: (0..N_THETA_D)
                 .map(|j| lower_edge_angles(0, j, 0).1.sin_cos())
                 .collect(),
-            phi_d: (0..N_PHI_D)
-                .map(|k| lower_edge_angles(0, 0, k).2.sin_cos())
+            sin_phi_d: (0..N_PHI_D)
+                .map(|k| lower_edge_angles(0, 0, k).2.sin())
+                .collect(),
+            cos_phi_d: (0..N_PHI_D)
+                .map(|k| lower_edge_angles(0, 0, k).2.cos())
                 .collect(),
         })
     }
@@ -256,8 +261,12 @@ pub mod merl {
             let t = edge_trig();
             let (i_h, i_d, i_phi) = unflat(self.ind);
             let len = (N_PHI_D - i_phi).min(self.n - self.k);
-            self.run
-                .compute(t.theta_h[i_h], t.theta_d[i_d], &t.phi_d[i_phi..i_phi + len]);
+            self.run.compute(
+                t.theta_h[i_h],
+                t.theta_d[i_d],
+                &t.sin_phi_d[i_phi..i_phi + len],
+                &t.cos_phi_d[i_phi..i_phi + len],
+            );
             self.run.phi_start = i_phi;
             let k = self.k;
             self.k += len;
@@ -314,8 +323,15 @@ pub mod merl {
         }
 
         #[inline(always)]
-        fn compute(&mut self, trig_h: (f64, f64), trig_d: (f64, f64), trig_phi: &[(f64, f64)]) {
-            let n = trig_phi.len().min(N_PHI_D);
+        fn compute(
+            &mut self,
+            trig_h: (f64, f64),
+            trig_d: (f64, f64),
+            sin_phi: &[f64],
+            cos_phi: &[f64],
+        ) {
+            let n = sin_phi.len().min(cos_phi.len()).min(N_PHI_D);
+            let (sin_phi, cos_phi) = (&sin_phi[..n], &cos_phi[..n]);
             self.len = n;
             self.theta_h = trig_h;
             self.theta_d = trig_d;
@@ -330,7 +346,7 @@ pub mod merl {
                 &mut self.wo_z[..n],
             );
             for j in 0..n {
-                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, trig_phi[j]);
+                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, (sin_phi[j], cos_phi[j]));
                 (wi_x[j], wi_y[j], wi_z[j]) = (w_i.x, w_i.y, w_i.z);
                 (wo_x[j], wo_y[j], wo_z[j]) = (w_o.x, w_o.y, w_o.z);
             }
