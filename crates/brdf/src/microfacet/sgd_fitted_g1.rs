@@ -428,6 +428,14 @@ const AT_ONE: f32 = 1.0;
 const IN_F32: f32 = 0.0;
 const IN_F64: f32 = -1.0;
 
+/// [`AT_ONE`] where `at_one`, else [`IN_F64`] where `in_f64`, else [`IN_F32`], as arithmetic on
+/// the two masks (a select chain from f64 compares to f32 values is left scalar).
+const _: () = assert!(IN_F32 == 0.0);
+#[inline(always)]
+fn class_of(at_one: bool, in_f64: bool) -> f32 {
+    f32::from(u8::from(at_one)) * AT_ONE + f32::from(u8::from(!at_one & in_f64)) * IN_F64
+}
+
 /// The last step of both f32 forms: 1, the f32 value (at most 1), or −1 where the f64 form
 /// must be used (flagged, G1 < 0.1 or NaN).
 #[inline(always)]
@@ -472,13 +480,7 @@ fn fitted_table<const N: usize>(
     let mut class = [0.0f32; N];
     // Vectorised in f64: 1 below the window, the f64 form above θc.
     for (cj, &theta) in class.iter_mut().zip(a) {
-        *cj = if theta <= table.own_lo {
-            AT_ONE
-        } else if theta > pv.theta_c {
-            IN_F64
-        } else {
-            IN_F32
-        };
+        *cj = class_of(theta <= table.own_lo, theta > pv.theta_c);
     }
     // Scalar: the look-up.
     for ((gj, &ij), &tj) in g.iter_mut().zip(idx).zip(tau) {
