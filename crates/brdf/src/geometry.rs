@@ -404,15 +404,24 @@ pub mod merl {
             DVec3::new(2.0 * cd * s, 0.0, 2.0 * cd * c)
         }
 
-        /// The pair whose wi is pair `j`'s wo mirrored in y, up to rounding, when the run holds
-        /// it: bin φd's wo is bin (π − φd)'s wi with y negated (`pair_from_trig`: cos φd changes
-        /// sign, sin φd does not), so a function of a direction's z and x² + y² takes the same
-        /// value at both and is computed once.
-        #[inline(always)]
-        pub fn mirror(&self, j: usize) -> Option<usize> {
-            let k = self.phi_start + j;
-            let mirrored = N_PHI_D.checked_sub(k)?.checked_sub(self.phi_start)?;
-            (k > 0 && mirrored < self.len()).then_some(mirrored)
+        /// The pairs whose wo is, up to rounding, another pair's wi mirrored in y, and where
+        /// that pair is: bin φd's wo is bin (π − φd)'s wi with y negated (`pair_from_trig`: cos
+        /// φd changes sign, sin φd does not), so a function of a direction's z and x² + y²
+        /// takes the same value at both and is computed once. For j in the range returned,
+        /// pair j's wo is pair `c − j`'s wi, c the second value.
+        pub fn mirrored(&self) -> (std::ops::Range<usize>, usize) {
+            let n = self.len();
+            // j's mirror is c − j, c = N_PHI_D − 2 φ_start; it is in the run for
+            // c − n < j ≤ c, and bin φd = 0 has none (π is not a bin).
+            let c = N_PHI_D as i64 - 2 * self.phi_start as i64;
+            let lo = (c - n as i64 + 1)
+                .max(i64::from(self.phi_start == 0))
+                .max(0);
+            let hi = (c + 1).min(n as i64);
+            if hi <= lo {
+                return (0..0, 0);
+            }
+            (lo as usize..hi as usize, c as usize)
         }
 
         /// Pair `j` as vectors.
@@ -502,5 +511,52 @@ mod tests {
         assert!((hd.theta_d - 0.9).abs() < 1e-14);
         assert!((hd.phi_d - 2.1).abs() < 1e-14);
         assert!(hd.phi_h.abs() < 1e-14);
+    }
+
+    /// `RunPairs::mirrored`: for runs cut anywhere (as chunk boundaries cut them), every pair
+    /// in the range has its wo equal, up to rounding, to the named pair's wi with y negated,
+    /// and no pair outside it has its mirror bin (π − φd) in the run.
+    #[test]
+    fn mirrored_pairs_are_the_mirror_bins() {
+        use merl::{flat, RunPairs, Runs, N_PHI_D};
+        let mut checked = 0;
+        for (i_h, i_d) in [(1, 1), (20, 45), (63, 30), (89, 89)] {
+            for (first, len) in [
+                (0, N_PHI_D),
+                (68, N_PHI_D - 68),
+                (0, 100),
+                (30, 90),
+                (91, 1),
+            ] {
+                let mut runs = Runs::new(flat(i_h, i_d, first), len);
+                let (_, run) = runs.next_run().unwrap();
+                assert_eq!((run.phi_start, run.len()), (first, len));
+                let pairs = RunPairs {
+                    wi: [&run.wi_x[..len], &run.wi_y[..len], &run.wi_z[..len]],
+                    wo: [&run.wo_x[..len], &run.wo_y[..len], &run.wo_z[..len]],
+                    theta_h: run.theta_h,
+                    theta_d: run.theta_d,
+                    phi_start: run.phi_start,
+                };
+                let (range, c) = pairs.mirrored();
+                for j in 0..len {
+                    let k = first + j;
+                    let mirror_in_run = k > 0 && (first..first + len).contains(&(N_PHI_D - k));
+                    assert_eq!(
+                        range.contains(&j),
+                        mirror_in_run,
+                        "{i_h} {i_d} {first} {len} {j}"
+                    );
+                    if range.contains(&j) {
+                        let (_, wo) = pairs.pair(j);
+                        let (wi, _) = pairs.pair(c - j);
+                        let d = (wo - DVec3::new(wi.x, -wi.y, wi.z)).abs().max_element();
+                        assert!(d < 1e-15, "{i_h} {i_d} {first} {len} {j}: {d:e}");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 500, "{checked}");
     }
 }

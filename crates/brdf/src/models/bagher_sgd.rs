@@ -618,22 +618,19 @@ impl Prepared {
             fast_block::run_amplitude(if live[i] { amplitude } else { 0.0 })
         });
         let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
-        // The directions whose G1 is computed, as x² + y² and z: every wi, then each wo whose
-        // mirror wi is not in the run ([`RunPairs::mirror`]; a wo and its mirror wi have the
-        // same G1); `wo_at` is where each pair's wo G1 is found.
+        // The directions whose G1 is computed, as x² + y² and z: every wi, then the wo of the
+        // pairs outside `mirrored` (a wo and its mirror wi have the same G1,
+        // [`RunPairs::mirrored`]).
+        let (mirrored, c) = run.mirrored();
         let mut r2 = [0.0f64; 2 * N_PHI_D];
         let mut z = [1.0f64; 2 * N_PHI_D];
-        let mut wo_at = [0usize; N_PHI_D];
         for j in 0..n {
             (r2[j], z[j]) = (ix[j] * ix[j] + iy[j] * iy[j], iz[j]);
         }
         let mut count = n;
-        for (j, at) in wo_at[..n].iter_mut().enumerate() {
-            *at = run.mirror(j).unwrap_or_else(|| {
-                (r2[count], z[count]) = (ox[j] * ox[j] + oy[j] * oy[j], oz[j]);
-                count += 1;
-                count - 1
-            });
+        for j in (0..mirrored.start).chain(mirrored.end..n) {
+            (r2[count], z[count]) = (ox[j] * ox[j] + oy[j] * oy[j], oz[j]);
+            count += 1;
         }
         // G1 of each channel at those directions, in blocks whose unused slots stay at normal
         // incidence (so that stale angles cost nothing).
@@ -656,11 +653,28 @@ impl Prepared {
         for ((v, &z_i), &z_o) in inv_norm[..n].iter_mut().zip(iz).zip(oz) {
             *v = (FRAC_1_PI / (z_i * z_o)) as f32;
         }
+        // Per channel G1(wi)·G1(wo)/(π cos θi cos θo): wo's G1 from the mirrors, reversed,
+        // and from the extra directions after the wi's.
+        let mut q = [[0.0f32; N_PHI_D]; 3];
+        for (q, g) in q.iter_mut().zip(&g) {
+            let (g_i, extra) = g.split_at(n);
+            let mut g_o = [0.0f32; N_PHI_D];
+            let (head, rest) = g_o[..n].split_at_mut(mirrored.start);
+            let (middle, tail) = rest.split_at_mut(mirrored.len());
+            head.copy_from_slice(&extra[..head.len()]);
+            tail.copy_from_slice(&extra[head.len()..head.len() + tail.len()]);
+            if !middle.is_empty() {
+                let from = &g_i[c + 1 - mirrored.end..=c - mirrored.start];
+                for (o, &v) in middle.iter_mut().zip(from.iter().rev()) {
+                    *o = v;
+                }
+            }
+            for (((q, &a), &b), &w) in q[..n].iter_mut().zip(g_i).zip(&g_o[..n]).zip(&inv_norm) {
+                *q = a * b * w;
+            }
+        }
         for (j, row) in out[..n].iter_mut().enumerate() {
-            *row = std::array::from_fn(|ch| {
-                let q = g[ch][j] * g[ch][wo_at[j]] * inv_norm[j];
-                fast_block::run_value(diffuse[ch], amp[ch], q)
-            });
+            *row = std::array::from_fn(|ch| fast_block::run_value(diffuse[ch], amp[ch], q[ch][j]));
         }
     }
 }
