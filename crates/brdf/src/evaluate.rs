@@ -6,8 +6,9 @@
 //! first: [`evaluate_uninit`]). Per chunk, the pairs above the horizon are packed as the
 //! direction set hands them out, only they reach the model, and one store pass weights,
 //! converts, checks finiteness and writes zeros below the horizon. The MERL layout goes to
-//! a kernel that takes coordinate arrays ([`FastBrdf::takes_coords`]) run by run instead,
-//! without packing ([`eval_merl_chunk`]).
+//! a kernel that takes its runs of φd bins ([`FastBrdf::takes_runs`]) instead: each run's
+//! valid bins as coordinate arrays, without packing, with the θh and θd they share
+//! ([`eval_merl_chunk`]).
 
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;

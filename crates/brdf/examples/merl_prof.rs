@@ -1,0 +1,67 @@
+//! One model's `fast` MERL-layout table (1,458,000 pairs, f32, no cosine weighting) computed
+//! `ROUNDS` times on one thread, for a profiler or an instruction counter to watch
+//! (`perf record`, `valgrind --tool=cachegrind`): the loop does nothing else. `case` is the
+//! case of issue 12 (cook_torrance ggx / smith_separable / F = 1); any other name is that
+//! model at its defaults. Prints the mean wall time per table.
+//!
+//! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS]`.
+
+use brdf::directions::Directions;
+use brdf::geometry::merl;
+use brdf::params::ParamValue;
+use brdf::{evaluate_into, EvalOptions, Precision};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let name = args.first().map_or("case", String::as_str);
+    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100);
+    let model_name = if name == "case" {
+        "cook_torrance"
+    } else {
+        name
+    };
+    let Some(model) = brdf::models::find(model_name) else {
+        eprintln!("no model named {model_name}");
+        std::process::exit(2);
+    };
+    let mut params = brdf::Params::defaults(model.info().parameters);
+    if name == "case" {
+        params.set("distribution", ParamValue::Enum("ggx"));
+        params.set("geometry", ParamValue::Enum("smith_separable"));
+        params.set("roughness", ParamValue::Scalar(0.3));
+        params.set("f0", ParamValue::Scalar(1.0));
+        params.set("kd", ParamValue::Scalar(0.0));
+        params.set("ks", ParamValue::Scalar(1.0));
+    }
+    let brdf = model
+        .prepare(&params)
+        .expect("catalogue defaults are accepted");
+    let options = EvalOptions {
+        components: model.info().all_components(),
+        cosine_weighted: false,
+        precision: Precision::Fast,
+    };
+    let mut out = vec![0.0f32; 3 * merl::LEN];
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    let cancel = AtomicBool::new(false);
+    let start = Instant::now();
+    one.install(|| {
+        for _ in 0..rounds {
+            evaluate_into(
+                brdf.as_ref(),
+                &Directions::Merl,
+                &options,
+                &mut out,
+                &cancel,
+            )
+            .expect("the table evaluates");
+        }
+    });
+    let per_table = start.elapsed().as_secs_f64() / rounds.max(1) as f64;
+    println!("{name}: {:.2} ms per table", 1e3 * per_table);
+}
