@@ -1,10 +1,10 @@
 //! One model's `fast` MERL-layout table (1,458,000 pairs, f32, no cosine weighting) computed
-//! `ROUNDS` times on one thread, for a profiler or an instruction counter to watch
+//! `ROUNDS` times on `THREADS` threads (default one), for a profiler or an instruction counter to watch
 //! (`perf record`, `valgrind --tool=cachegrind`): the loop does nothing else. `case` is the
 //! case of issue 12 (cook_torrance ggx / smith_separable / F = 1); any other name is that
 //! model at its defaults. Prints the mean wall time per table.
 //!
-//! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS]`.
+//! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS] [THREADS]`.
 
 use brdf::directions::Directions;
 use brdf::geometry::merl;
@@ -17,6 +17,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let name = args.first().map_or("case", String::as_str);
     let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100);
+    let threads: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
     let model_name = if name == "case" {
         "cook_torrance"
     } else {
@@ -44,13 +45,13 @@ fn main() {
         precision: Precision::Fast,
     };
     let mut out = vec![0.0f32; 3 * merl::LEN];
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
         .build()
-        .expect("a one-thread pool");
+        .expect("a thread pool");
     let cancel = AtomicBool::new(false);
     let start = Instant::now();
-    one.install(|| {
+    pool.install(|| {
         for _ in 0..rounds {
             evaluate_into(
                 brdf.as_ref(),

@@ -509,6 +509,7 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::directions::AnglePairsInput;
+    use crate::model::Component;
     use crate::params::{ParamValue, Params};
 
     /// Pairs above, at and below the horizon, grazing and at the cosine floor, in a set longer
@@ -654,7 +655,8 @@ mod tests {
     /// in `tests/fast_accuracy.rs`) to 2e-6 relative wherever either exceeds 1e-30, and every
     /// invalid bin is zero in both: at the first bins, and at the last ones (θh near 90°, where
     /// runs hold invalid bins), with and without cosine weighting, for every model whose kernel
-    /// takes runs (at its defaults) and each cook_torrance combination.
+    /// takes runs (at its defaults), each cook_torrance combination and guo_retro's lobe widths
+    /// with component sets whose stages differ.
     #[test]
     fn merl_runs_agree_with_packed_vectors() {
         let mut cases = Vec::new();
@@ -663,7 +665,24 @@ mod tests {
                 .prepare(&Params::defaults(model.info().parameters))
                 .unwrap();
             if brdf.fast().is_some_and(|f| f.takes_runs()) {
-                cases.push((model.info().name.to_string(), *model, brdf));
+                let all = model.info().all_components();
+                cases.push((model.info().name.to_string(), brdf, all));
+            }
+        }
+        // guo_retro's two lobe widths, and component sets whose stages differ.
+        let guo = crate::models::find("guo_retro").unwrap();
+        for width in ["derived", "as_ported"] {
+            let mut params = Params::defaults(guo.info().parameters);
+            params.set("lobe_width", ParamValue::Enum(width));
+            params.set("alpha", ParamValue::Scalar(0.05));
+            for set in [
+                &[Component::Specular, Component::Retro, Component::Diffuse][..],
+                &[Component::Retro],
+                &[Component::Specular, Component::Diffuse],
+            ] {
+                let comps = set.iter().fold(Components::NONE, |c, &k| c.with(k));
+                let brdf = guo.prepare(&params).unwrap();
+                cases.push((format!("guo_retro {width} {set:?}"), brdf, comps));
             }
         }
         let model = crate::models::find("cook_torrance").unwrap();
@@ -678,7 +697,8 @@ mod tests {
                     params.set("roughness", ParamValue::Scalar(0.2));
                     let brdf = model.prepare(&params).unwrap();
                     assert!(brdf.fast().unwrap().takes_runs());
-                    cases.push((format!("cook_torrance {dist} {geom} {fres}"), model, brdf));
+                    let all = model.info().all_components();
+                    cases.push((format!("cook_torrance {dist} {geom} {fres}"), brdf, all));
                 }
             }
         }
@@ -686,11 +706,11 @@ mod tests {
         let n = crate::geometry::merl::LEN;
         let ranges = [0..2 * CHUNK + 100, n - 3 * CHUNK - 7..n];
         let mut checked = 0;
-        for (label, model, brdf) in &cases {
+        for (label, brdf, components) in &cases {
             let vectors = VectorsOnly(brdf.as_ref());
             for cosine_weighted in [false, true] {
                 let options = EvalOptions {
-                    components: model.info().all_components(),
+                    components: *components,
                     cosine_weighted,
                     precision: Precision::Fast,
                 };

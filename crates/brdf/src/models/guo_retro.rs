@@ -14,7 +14,8 @@
 //!
 //! with T = 1 − F. Not reciprocal: E, θt and α_o depend on wi only.
 
-use super::fast_block::{self, BLOCK};
+use super::fast_block::BLOCK;
+use crate::geometry::merl::RunPairs;
 use crate::mapping::Mapping;
 use crate::microfacet::beckmann::{self, Beckmann};
 use crate::microfacet::corner_cube;
@@ -25,6 +26,7 @@ use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, Mod
 use crate::params::{ParamError, ParamSpec, Params};
 use crate::simd::{self, Isa};
 use glam::DVec3;
+use std::cell::RefCell;
 use std::f64::consts::PI;
 
 pub struct GuoRetro;
@@ -483,73 +485,205 @@ fn era_table_padded() -> &'static [f64; corner_cube::ENTRIES + 1] {
     })
 }
 
-/// Stage 1: the f64 geometry of one block, rounded once.
+/// Where a kernel's pairs come from: packed vectors, or one run of the MERL layout with the
+/// angles its pairs share. Each fills stage 1's per-pair f64 geometry of a block; the rest of
+/// the kernel is the same for both.
+trait Pairs: Copy {
+    fn len(&self) -> usize;
+
+    /// Stage 1a for the pairs `start..start + n` (n ≤ [`BLOCK`]): the block's cosines, sines,
+    /// η ct and the two lobes' exponents, rounded once.
+    fn geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+        &self,
+        p: &FastConstants,
+        start: usize,
+        n: usize,
+        b: &mut Block,
+    );
+}
+
+/// α_o⁻² = num/den of the retro lobe, from ci and η ct (den is 1 for `derived`).
 #[inline(always)]
-fn stage_geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+fn inv_alpha_o2_parts<const AS_PORTED: bool>(
     p: &FastConstants,
-    wi: &[DVec3],
-    wo: &[DVec3],
-    b: &mut Block,
-) {
-    // E(θt) enters both the retro and the diffuse term.
-    let trans = RETRO || DIFF;
-    let n = wi.len().min(wo.len()).min(BLOCK);
-    for k in 0..n {
-        let (a, c) = (wi[k], wo[k]);
-        let sin2_i = a.x * a.x + a.y * a.y;
-        let sin2_o = c.x * c.x + c.y * c.y;
-        b.ci[k] = a.z as f32;
-        b.co[k] = c.z as f32;
-        b.sin2_o[k] = sin2_o.max(1e-18) as f32;
-        b.sin2_i_f64[k] = sin2_i;
-        // η ct (θt, T, G1(θt) and α_o need it; the specular term alone does not).
-        let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
-        b.eta_ct_f64[k] = eta_ct;
-        b.eta_ct[k] = eta_ct as f32;
-        // The specular and retro quotients share one f64 division: q = 1/(Hz² · (wi·wo)² den).
-        let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
-        let s2 = hx * hx + hy * hy;
-        let hz2 = hz * hz;
-        let spec_den = if SPEC { hz2 } else { 1.0 };
-        let ci = a.z;
-        let cos_p = a.dot(c);
-        // Floored so that the product stays normal; below the floor the lobe is cut anyway
-        // (the exponent is then > 1e100).
-        let cos_p2 = (cos_p * cos_p).max(1e-150);
-        // α_o⁻² = num/den.
-        let (num, den) = if AS_PORTED {
-            let ct = eta_ct * p.inv_eta;
-            let s = ci + eta_ct;
-            (ct * ci, p.lobe_k * s * s * (ct + ci))
-        } else {
-            let s = eta_ct + ci;
-            (ci * s * s * p.lobe_k, 1.0)
-        };
-        let retro_den = if RETRO { cos_p2 * den } else { 1.0 };
-        let q = 1.0 / (spec_den * retro_den);
-        if SPEC {
-            // The exponent reaches 104: it needs tan²θh to ~1e-9, so divide in f64.
-            let tan2_h = s2 * retro_den * q;
-            let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
-            b.eh_hi[k] = hi;
-            b.eh_lo[k] = lo;
-            b.one_th[k] = (1.0 + tan2_h.min(1e10)) as f32;
-            b.len2[k] = (s2 + hz2) as f32;
-        }
-        if RETRO {
-            // r = 1/((wi·wo)² den).
-            let r = spec_den * q;
-            let cross2 = a.cross(c).length_squared();
-            let e = cross2 * num * r;
-            let (hi, lo) = split_exponent(if cos_p > 0.0 { e } else { f64::INFINITY });
-            b.ep_hi[k] = hi;
-            b.ep_lo[k] = lo;
-            // 1 + tan²θ′ = (|wi × wo|² + (wi·wo)²)/(wi·wo)².
-            b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
-            b.inv_alpha_o2[k] = if AS_PORTED { num * (cos_p2 * r) } else { num } as f32;
+    ci: f64,
+    eta_ct: f64,
+) -> (f64, f64) {
+    if AS_PORTED {
+        let ct = eta_ct * p.inv_eta;
+        let s = ci + eta_ct;
+        (ct * ci, p.lobe_k * s * s * (ct + ci))
+    } else {
+        let s = eta_ct + ci;
+        (ci * s * s * p.lobe_k, 1.0)
+    }
+}
+
+/// The pairs as vectors.
+#[derive(Clone, Copy)]
+struct Vectors<'a> {
+    wi: &'a [DVec3],
+    wo: &'a [DVec3],
+}
+
+impl Pairs for Vectors<'_> {
+    fn len(&self) -> usize {
+        self.wi.len().min(self.wo.len())
+    }
+
+    #[inline(always)]
+    fn geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+        &self,
+        p: &FastConstants,
+        start: usize,
+        n: usize,
+        b: &mut Block,
+    ) {
+        // E(θt) enters both the retro and the diffuse term.
+        let trans = RETRO || DIFF;
+        let (wi, wo) = (&self.wi[start..start + n], &self.wo[start..start + n]);
+        for k in 0..n.min(BLOCK) {
+            let (a, c) = (wi[k], wo[k]);
+            let sin2_i = a.x * a.x + a.y * a.y;
+            let sin2_o = c.x * c.x + c.y * c.y;
+            b.ci[k] = a.z as f32;
+            b.co[k] = c.z as f32;
+            b.sin2_o[k] = sin2_o.max(1e-18) as f32;
+            b.sin2_i_f64[k] = sin2_i;
+            // η ct (θt, T, G1(θt) and α_o need it; the specular term alone does not).
+            let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
+            b.eta_ct_f64[k] = eta_ct;
+            b.eta_ct[k] = eta_ct as f32;
+            // The specular and retro quotients share one f64 division: q = 1/(Hz² · (wi·wo)² den).
+            let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
+            let s2 = hx * hx + hy * hy;
+            let hz2 = hz * hz;
+            let spec_den = if SPEC { hz2 } else { 1.0 };
+            let cos_p = a.dot(c);
+            // Floored so that the product stays normal; below the floor the lobe is cut anyway
+            // (the exponent is then > 1e100).
+            let cos_p2 = (cos_p * cos_p).max(1e-150);
+            let (num, den) = inv_alpha_o2_parts::<AS_PORTED>(p, a.z, eta_ct);
+            let retro_den = if RETRO { cos_p2 * den } else { 1.0 };
+            let q = 1.0 / (spec_den * retro_den);
+            if SPEC {
+                // The exponent reaches 104: it needs tan²θh to ~1e-9, so divide in f64.
+                let tan2_h = s2 * retro_den * q;
+                let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
+                b.eh_hi[k] = hi;
+                b.eh_lo[k] = lo;
+                b.one_th[k] = (1.0 + tan2_h.min(1e10)) as f32;
+                b.len2[k] = (s2 + hz2) as f32;
+            }
+            if RETRO {
+                // r = 1/((wi·wo)² den).
+                let r = spec_den * q;
+                let cross2 = a.cross(c).length_squared();
+                let e = cross2 * num * r;
+                let (hi, lo) = split_exponent(if cos_p > 0.0 { e } else { f64::INFINITY });
+                b.ep_hi[k] = hi;
+                b.ep_lo[k] = lo;
+                // 1 + tan²θ′ = (|wi × wo|² + (wi·wo)²)/(wi·wo)².
+                b.one_tp[k] = ((cross2 + cos_p2) * den * r).min(1e10) as f32;
+                b.inv_alpha_o2[k] = if AS_PORTED { num * (cos_p2 * r) } else { num } as f32;
+            }
         }
     }
-    // A separate loop, so that the long dependent chain of θt overlaps between iterations.
+}
+
+/// One run of the MERL layout ([`RunPairs`]): θh and θd are the run's, so tan²θh (the
+/// specular exponent), |H|² and the angle 2θd between wi and wo (tan²θ′ of the retro lobe)
+/// are formed once per run; per pair are only what depends on the directions' own polar
+/// angles (η ct, α_o, and in later stages θt, E, T and G1).
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    pairs: RunPairs<'a>,
+    /// The specular exponent (hi, lo), 1 + tan²θh and |H|² of every pair.
+    spec: (f32, f32, f32, f32),
+    /// tan²θ′ = tan²(2θd) (∞ when 2θd ≥ 90°, where the lobe is cut) and 1 + tan²θ′.
+    tan2_p: f64,
+    one_tp: f32,
+}
+
+impl<'a> Run<'a> {
+    fn new(p: &FastConstants, pairs: RunPairs<'a>) -> Self {
+        let tan2_h = pairs.tan2_theta_h();
+        let (hi, lo) = split_exponent(tan2_h * p.inv_alpha2);
+        let len2 = pairs.half_vector().length_squared();
+        let (sd, cd) = pairs.theta_d;
+        // cos 2θd and sin² 2θd without cancellation.
+        let cos_p = (cd - sd) * (cd + sd);
+        let sin_p = 2.0 * sd * cd;
+        let tan2_p = if cos_p > 0.0 {
+            sin_p * sin_p / (cos_p * cos_p)
+        } else {
+            f64::INFINITY
+        };
+        Run {
+            pairs,
+            spec: (hi, lo, (1.0 + tan2_h.min(1e10)) as f32, len2 as f32),
+            tan2_p,
+            one_tp: (1.0 + tan2_p).min(1e10) as f32,
+        }
+    }
+}
+
+impl Pairs for Run<'_> {
+    fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    #[inline(always)]
+    fn geometry<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+        &self,
+        p: &FastConstants,
+        start: usize,
+        n: usize,
+        b: &mut Block,
+    ) {
+        let trans = RETRO || DIFF;
+        let n = n.min(BLOCK);
+        let range = start..start + n;
+        let ([ix, iy, iz], [ox, oy, oz]) = (self.pairs.wi, self.pairs.wo);
+        let (ix, iy, iz) = (&ix[range.clone()], &iy[range.clone()], &iz[range.clone()]);
+        let (ox, oy, oz) = (&ox[range.clone()], &oy[range.clone()], &oz[range]);
+        for k in 0..n {
+            let ci = iz[k];
+            let sin2_i = ix[k] * ix[k] + iy[k] * iy[k];
+            let sin2_o = ox[k] * ox[k] + oy[k] * oy[k];
+            b.ci[k] = ci as f32;
+            b.co[k] = oz[k] as f32;
+            b.sin2_o[k] = sin2_o.max(1e-18) as f32;
+            b.sin2_i_f64[k] = sin2_i;
+            let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
+            b.eta_ct_f64[k] = eta_ct;
+            b.eta_ct[k] = eta_ct as f32;
+            if SPEC {
+                let (hi, lo, one_th, len2) = self.spec;
+                b.eh_hi[k] = hi;
+                b.eh_lo[k] = lo;
+                b.one_th[k] = one_th;
+                b.len2[k] = len2;
+            }
+            if RETRO {
+                let (num, den) = inv_alpha_o2_parts::<AS_PORTED>(p, ci, eta_ct);
+                let inv_alpha_o2 = if AS_PORTED { num / den } else { num };
+                let (hi, lo) = split_exponent(self.tan2_p * inv_alpha_o2);
+                b.ep_hi[k] = hi;
+                b.ep_lo[k] = lo;
+                b.one_tp[k] = self.one_tp;
+                b.inv_alpha_o2[k] = inv_alpha_o2 as f32;
+            }
+        }
+    }
+}
+
+/// Stage 1b: sin θi and, with the retro or diffuse term (`trans`, a constant where inlined), θt and E(θt) of the block's
+/// first `n` pairs, from stage 1a's f64 sin²θi and η ct. Loops of their own, so that the long
+/// dependent chain of θt overlaps between iterations.
+#[inline(always)]
+fn stage_era(p: &FastConstants, trans: bool, n: usize, b: &mut Block) {
+    let n = n.min(BLOCK);
     for k in 0..n {
         let sin2_i = b.sin2_i_f64[k];
         let sin_i = sin2_i.sqrt();
@@ -696,20 +830,22 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
 }
 
 #[inline(always)]
-fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+fn run<S: Pairs, const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
     p: &FastConstants,
-    wi: &[DVec3],
-    wo: &[DVec3],
+    pairs: S,
+    b: &mut Block,
     out: &mut [[f32; 3]],
 ) {
-    let mut b = Block::new();
     let scale = if DIFF { p.diffuse_scale } else { [0.0; 3] };
-    for (wi, wo, out) in fast_block::blocks(wi, wo, out) {
-        stage_geometry::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, &mut b);
+    let n = pairs.len().min(out.len());
+    for (start, out) in (0..n).step_by(BLOCK).zip(out[..n].chunks_mut(BLOCK)) {
+        let m = out.len();
+        pairs.geometry::<SPEC, RETRO, DIFF, AS_PORTED>(p, start, m, b);
+        stage_era(p, RETRO || DIFF, m, b);
         if SPEC || RETRO {
-            stage_shadowing::<SPEC, RETRO>(p, out.len(), &mut b);
+            stage_shadowing::<SPEC, RETRO>(p, m, b);
         }
-        stage_value::<SPEC, RETRO, DIFF>(p, out.len(), &mut b);
+        stage_value::<SPEC, RETRO, DIFF>(p, m, b);
         for (k, o) in out.iter_mut().enumerate() {
             let (s, d) = (b.surface[k], b.diffuse[k]);
             *o = [s + scale[0] * d, s + scale[1] * d, s + scale[2] * d];
@@ -717,37 +853,63 @@ fn run<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: b
     }
 }
 
-type Kernel = fn(Isa, &FastConstants, &[DVec3], &[DVec3], &mut [[f32; 3]]);
+type Kernel<S> = fn(Isa, &FastConstants, S, &mut Block, &mut [[f32; 3]]);
 
 /// One component set's loop, built for `isa`.
-fn run_for<const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS_PORTED: bool>(
+fn run_for<
+    S: Pairs,
+    const SPEC: bool,
+    const RETRO: bool,
+    const DIFF: bool,
+    const AS_PORTED: bool,
+>(
     isa: Isa,
     p: &FastConstants,
-    wi: &[DVec3],
-    wo: &[DVec3],
+    pairs: S,
+    b: &mut Block,
     out: &mut [[f32; 3]],
 ) {
-    simd::dispatch(isa, || run::<SPEC, RETRO, DIFF, AS_PORTED>(p, wi, wo, out));
+    simd::dispatch(isa, || {
+        run::<S, SPEC, RETRO, DIFF, AS_PORTED>(p, pairs, b, out)
+    });
 }
 
-fn kernel_for<const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel {
+fn kernel_for<S: Pairs, const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel<S> {
     match (spec, retro, diff) {
-        (true, true, true) => run_for::<true, true, true, AS_PORTED>,
-        (true, true, false) => run_for::<true, true, false, AS_PORTED>,
-        (true, false, true) => run_for::<true, false, true, AS_PORTED>,
-        (true, false, false) => run_for::<true, false, false, AS_PORTED>,
-        (false, true, true) => run_for::<false, true, true, AS_PORTED>,
-        (false, true, false) => run_for::<false, true, false, AS_PORTED>,
-        (false, false, true) => run_for::<false, false, true, AS_PORTED>,
+        (true, true, true) => run_for::<S, true, true, true, AS_PORTED>,
+        (true, true, false) => run_for::<S, true, true, false, AS_PORTED>,
+        (true, false, true) => run_for::<S, true, false, true, AS_PORTED>,
+        (true, false, false) => run_for::<S, true, false, false, AS_PORTED>,
+        (false, true, true) => run_for::<S, false, true, true, AS_PORTED>,
+        (false, true, false) => run_for::<S, false, true, false, AS_PORTED>,
+        (false, false, true) => run_for::<S, false, false, true, AS_PORTED>,
         (false, false, false) => |_, _, _, _, out| out.fill([0.0; 3]),
     }
 }
 
-/// The loop for one lobe width and component set (chosen once per batch).
-fn kernel(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool) -> Kernel {
+/// The loop for one lobe width and component set (chosen once per batch or run).
+fn kernel<S: Pairs>(lobe_width: LobeWidth, spec: bool, retro: bool, diff: bool) -> Kernel<S> {
     match lobe_width {
-        LobeWidth::Derived => kernel_for::<false>(spec, retro, diff),
-        LobeWidth::AsPorted => kernel_for::<true>(spec, retro, diff),
+        LobeWidth::Derived => kernel_for::<S, false>(spec, retro, diff),
+        LobeWidth::AsPorted => kernel_for::<S, true>(spec, retro, diff),
+    }
+}
+
+thread_local! {
+    /// Each thread's block buffers: a MERL table hands over one run (about a hundred pairs)
+    /// at a time, and buffers made per call (8 KiB, zeroed) cost more than the run's
+    /// geometry stage.
+    static BLOCK_BUFFERS: RefCell<Block> = RefCell::new(Block::new());
+}
+
+impl Prepared {
+    /// This request's loop for `components` over `pairs`, in this thread's block buffers.
+    fn eval_pairs<S: Pairs>(&self, pairs: S, components: Components, out: &mut [[f32; 3]]) {
+        let spec = components.has(Component::Specular) && self.ks > 0.0;
+        let retro = components.has(Component::Retro);
+        let diff = components.has(Component::Diffuse);
+        let kernel = kernel::<S>(self.lobe_width, spec, retro, diff);
+        BLOCK_BUFFERS.with_borrow_mut(|b| kernel(self.fast.isa, &self.fast, pairs, b, out));
     }
 }
 
@@ -759,12 +921,24 @@ impl FastBrdf for Prepared {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        let spec = components.has(Component::Specular) && self.ks > 0.0;
-        let retro = components.has(Component::Retro);
-        let diff = components.has(Component::Diffuse);
-        let kernel = kernel(self.lobe_width, spec, retro, diff);
         let n = wi.len().min(wo.len()).min(out.len());
-        kernel(self.fast.isa, &self.fast, &wi[..n], &wo[..n], &mut out[..n]);
+        let pairs = Vectors {
+            wi: &wi[..n],
+            wo: &wo[..n],
+        };
+        self.eval_pairs(pairs, components, &mut out[..n]);
+    }
+
+    fn takes_runs(&self) -> bool {
+        true
+    }
+
+    /// The same stages as the vector form, with what a run's pairs share formed once
+    /// ([`Run`]).
+    fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        let n = run.len().min(out.len());
+        let run = Run::new(&self.fast, run);
+        self.eval_pairs(run, components, &mut out[..n]);
     }
 }
 
@@ -855,11 +1029,12 @@ mod tests {
                             }
                         }
                         let label = format!("{name} α {alpha} η {eta} F≡1 {unit_fresnel} {comps}");
-                        let kernel = kernel(lobe_width, spec, retro, diff);
                         let run = |isa, wi: &[DVec3], wo: &[DVec3], out: &mut [[f32; 3]]| {
-                            kernel(isa, &brdf.fast, wi, wo, out)
+                            let kernel = kernel::<Vectors>(lobe_width, spec, retro, diff);
+                            kernel(isa, &brdf.fast, Vectors { wi, wo }, &mut Block::new(), out)
                         };
-                        let w = fast_block::check_kernel(&label, isa, &brdf, set, &run);
+                        let w =
+                            super::super::fast_block::check_kernel(&label, isa, &brdf, set, &run);
                         worst = worst.max(w);
                     }
                 }
