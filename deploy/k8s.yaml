@@ -76,6 +76,9 @@ spec:
             # Repeated /v1/lut and /v1/albedo answers are kept in this many bytes per pod.
             - name: REFLECTANCE_CACHE_BYTES
               value: "67108864"
+            # Table buffers kept for reuse after their answers are sent.
+            - name: REFLECTANCE_BUFFER_POOL_BYTES
+              value: "67108864"
           resources:
             requests:
               cpu: "1"
@@ -83,7 +86,7 @@ spec:
             limits:
               cpu: "2"
               # REFLECTANCE_MEMORY_BUDGET_BYTES (640 MiB) + REFLECTANCE_CACHE_BYTES (64 MiB)
-              # + the process (~50 MB) + headroom.
+              # + REFLECTANCE_BUFFER_POOL_BYTES (64 MiB) + the process (~50 MB) + headroom.
               memory: 1Gi
           livenessProbe:
             httpGet:

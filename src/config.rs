@@ -47,6 +47,9 @@ pub const DEFAULT_STREAM_BYTES: u64 = 32 * 1024 * 1024;
 /// 64 MiB: a few hundred default tables (a 128 × 128 DFG table in f16 is 64 KiB as `.npy`,
 /// about 0.5 MB as JSON).
 pub const DEFAULT_CACHE_BYTES: u64 = 64 * 1024 * 1024;
+/// Default bytes of idle table buffers kept for reuse (`--buffer-pool-bytes`): two MERL
+/// tables of f32, or one of f64 (the `.binary` format's).
+pub const DEFAULT_BUFFER_POOL_BYTES: u64 = 64 * 1024 * 1024;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LogFormat {
@@ -147,6 +150,12 @@ pub struct Config {
     #[arg(long, env = "REFLECTANCE_CACHE_BYTES", default_value_t = DEFAULT_CACHE_BYTES)]
     pub cache_bytes: u64,
 
+    /// Bytes of table buffers (of 1 MiB and more) kept after their answers are sent, for the
+    /// next tables to write into instead of fresh memory (whose page faults cost a MERL table
+    /// a third of its evaluation time); 0 turns it off. Counted apart from the memory budget.
+    #[arg(long, env = "REFLECTANCE_BUFFER_POOL_BYTES", default_value_t = DEFAULT_BUFFER_POOL_BYTES)]
+    pub buffer_pool_bytes: u64,
+
     /// Milliseconds that in-flight requests get after SIGTERM (after the drain delay) before
     /// their work is cancelled and the process exits.
     #[arg(long, env = "REFLECTANCE_SHUTDOWN_GRACE_MS", default_value_t = DEFAULT_SHUTDOWN_GRACE_MS)]
@@ -230,6 +239,7 @@ impl Default for Config {
             memory_budget_bytes: DEFAULT_MEMORY_BUDGET_BYTES,
             stream_bytes: DEFAULT_STREAM_BYTES,
             cache_bytes: DEFAULT_CACHE_BYTES,
+            buffer_pool_bytes: DEFAULT_BUFFER_POOL_BYTES,
             shutdown_grace_ms: DEFAULT_SHUTDOWN_GRACE_MS,
             auth_tokens_file: None,
             auth_tokens: Vec::new(),

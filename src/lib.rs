@@ -6,6 +6,7 @@ pub mod access_log;
 pub mod answer;
 pub mod app;
 pub mod auth;
+pub mod buffers;
 pub mod cache;
 pub mod cli;
 pub mod config;

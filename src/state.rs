@@ -1,6 +1,7 @@
 //! The state every handler shares: settings, metrics, the evaluation slots and the
 //! draining flag.
 
+use crate::buffers::BufferPool;
 use crate::cache::AnswerCache;
 use crate::config::Config;
 use crate::connections::Connections;
@@ -23,6 +24,8 @@ pub struct AppState {
     pub memory: Arc<Semaphore>,
     /// Answers of `/v1/lut` and `/v1/albedo` kept for repeated requests.
     pub cache: AnswerCache,
+    /// Table buffers kept for reuse ([`crate::buffers`]).
+    pub buffers: Arc<BufferPool>,
     /// Set on SIGTERM/Ctrl-C: `/readyz` answers 503 from then on.
     pub draining: AtomicBool,
     /// The open connections (the listener admits them).
@@ -40,6 +43,7 @@ impl AppState {
             memory: Arc::new(Semaphore::new(units as usize)),
             metrics: Metrics::default(),
             cache: AnswerCache::new(config.cache_bytes),
+            buffers: Arc::new(BufferPool::new(config.buffer_pool_bytes)),
             slots,
             draining: AtomicBool::new(false),
             connections: Connections::new(config.max_connections),

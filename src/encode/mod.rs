@@ -12,24 +12,8 @@ pub mod npy;
 use crate::pool::Failure;
 use crate::problem::Problem;
 use brdf::Dtype;
-use bytes::Bytes;
 use half::f16;
 use serde::Serialize;
-
-/// A table buffer whose bytes become a response body without a copy.
-pub struct PodBytes<E: bytemuck::Pod>(pub Vec<E>);
-
-impl<E: bytemuck::Pod> AsRef<[u8]> for PodBytes<E> {
-    fn as_ref(&self) -> &[u8] {
-        bytemuck::cast_slice(&self.0)
-    }
-}
-
-impl<E: bytemuck::Pod + Send + Sync> PodBytes<E> {
-    pub fn into_bytes(self) -> Bytes {
-        Bytes::from_owner(self)
-    }
-}
 
 /// JSON `values` of any element type, written through serde_json's float formatting without
 /// building intermediate values.
@@ -55,7 +39,9 @@ impl Serialize for JsonValues<'_, f16> {
 
 /// An element type of tables: how the core writes it (and checks it finite), how it is sent,
 /// and its dtype.
-pub trait TableElement: brdf::evaluate::Element + bytemuck::Pod + Send + Sync + 'static {
+pub trait TableElement:
+    brdf::evaluate::Element + crate::buffers::Shelved + Send + Sync + 'static
+{
     const DTYPE: Dtype;
 }
 

@@ -9,7 +9,8 @@
 //! `--stream-bytes` (but MERL files) are streamed in pieces instead ([`super::evaluate_stream`]).
 
 use crate::answer::{ms_since, Encoded, HeaderText, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
-use crate::encode::{self, merl, npy, JsonValues, PodBytes, TableElement};
+use crate::buffers::{BufferPool, PooledBytes};
+use crate::encode::{self, merl, npy, JsonValues, TableElement};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
 use crate::pool::{self, Failure, Lane, Placement};
@@ -25,6 +26,7 @@ use serde::Serialize;
 use std::cell::Cell;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 impl Endpoint for EvaluateRequest {
@@ -69,8 +71,9 @@ pub async fn evaluate(
         Placement::Pool(Lane::Interactive)
     };
     let started = Instant::now();
+    let buffers = st.buffers.clone();
     let encoded = pool::run(&st, "evaluation", placement, move |cancel| {
-        compute(job, format, cancel)
+        compute(job, format, &buffers, cancel)
     })
     .await
     .map_err(|p| p.timed(ms_since(started)))?;
@@ -167,15 +170,20 @@ fn admit_cost(st: &SharedState, job: &EvaluateJob) -> Result<(), Problem> {
         .with_errors(vec![FieldError::new("/directions", detail)]))
 }
 
-fn compute(job: EvaluateJob, format: Format, cancel: &AtomicBool) -> Result<Encoded, Failure> {
+fn compute(
+    job: EvaluateJob,
+    format: Format,
+    buffers: &Arc<BufferPool>,
+    cancel: &AtomicBool,
+) -> Result<Encoded, Failure> {
     match (format, job.dtype) {
-        (Format::Json, None | Some(Dtype::F64)) => json_answer::<f64>(job, cancel),
-        (Format::Json, Some(Dtype::F32)) => json_answer::<f32>(job, cancel),
-        (Format::Json, Some(Dtype::F16)) => json_answer::<half::f16>(job, cancel),
-        (Format::Merl, _) => merl_answer(job, cancel),
-        (_, Some(Dtype::F64)) => binary_answer::<f64>(job, format, cancel),
-        (_, None | Some(Dtype::F32)) => binary_answer::<f32>(job, format, cancel),
-        (_, Some(Dtype::F16)) => binary_answer::<half::f16>(job, format, cancel),
+        (Format::Json, None | Some(Dtype::F64)) => json_answer::<f64>(job, buffers, cancel),
+        (Format::Json, Some(Dtype::F32)) => json_answer::<f32>(job, buffers, cancel),
+        (Format::Json, Some(Dtype::F16)) => json_answer::<half::f16>(job, buffers, cancel),
+        (Format::Merl, _) => merl_answer(job, buffers, cancel),
+        (_, Some(Dtype::F64)) => binary_answer::<f64>(job, format, buffers, cancel),
+        (_, None | Some(Dtype::F32)) => binary_answer::<f32>(job, format, buffers, cancel),
+        (_, Some(Dtype::F16)) => binary_answer::<half::f16>(job, format, buffers, cancel),
     }
 }
 
@@ -193,17 +201,18 @@ fn eval_error(e: EvalError) -> Failure {
 }
 
 /// Evaluates the pairs `pairs` (all of them for a whole answer, a piece of a streamed one)
-/// into a fresh buffer with `pre` leading elements left for a preamble. The table is written
-/// into the buffer's spare capacity (no zeroing pass first), and its values are checked for
-/// finiteness as the driver stores them.
+/// into a buffer from `buffers` with `pre` leading elements left for a preamble. The table is
+/// written into the buffer's spare capacity (no zeroing pass first), and its values are
+/// checked for finiteness as the driver stores them.
 pub(super) fn eval_buffer<E: TableElement>(
     job: &EvaluateJob,
     pairs: Range<usize>,
     pre: usize,
+    buffers: &BufferPool,
     cancel: &AtomicBool,
 ) -> Result<Vec<E>, Failure> {
     let n = 3 * pairs.len();
-    let mut buf = Vec::with_capacity(pre + n);
+    let mut buf = buffers.take(pre + n);
     buf.resize(pre, E::default());
     let written = brdf::evaluate_range_uninit(
         job.brdf.as_ref(),
@@ -313,6 +322,7 @@ pub(super) fn describe(
 fn binary_answer<E: TableElement>(
     job: EvaluateJob,
     format: Format,
+    buffers: &Arc<BufferPool>,
     cancel: &AtomicBool,
 ) -> Result<Encoded, Failure> {
     let dtype = E::DTYPE;
@@ -323,12 +333,12 @@ fn binary_answer<E: TableElement>(
     };
     let pre = preamble.len() / std::mem::size_of::<E>();
     let t0 = Instant::now();
-    let mut buf = eval_buffer::<E>(&job, 0..job.directions.len(), pre, cancel)?;
+    let mut buf = eval_buffer::<E>(&job, 0..job.directions.len(), pre, buffers, cancel)?;
     let eval_ms = ms_since(t0);
     let t1 = Instant::now();
     npy::write_preamble(&mut buf, &preamble);
     let values = (buf.len() - pre) as u64;
-    let body = PodBytes(buf).into_bytes();
+    let body = PooledBytes::into_bytes(buf, buffers.clone());
     let mut headers = describe(&job, &shape, dtype.descr());
     if format == Format::Npy {
         headers.push((
@@ -346,12 +356,18 @@ fn binary_answer<E: TableElement>(
     })
 }
 
-fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure> {
+fn merl_answer(
+    job: EvaluateJob,
+    buffers: &BufferPool,
+    cancel: &AtomicBool,
+) -> Result<Encoded, Failure> {
     let t0 = Instant::now();
-    let buf = eval_buffer::<f64>(&job, 0..job.directions.len(), 0, cancel)?;
+    let buf = eval_buffer::<f64>(&job, 0..job.directions.len(), 0, buffers, cancel)?;
     let eval_ms = ms_since(t0);
     let t1 = Instant::now();
     let bytes = merl::encode(&buf);
+    let values = buf.len() as u64;
+    buffers.give(buf);
     let mut headers = describe(&job, &table_shape(&job), Dtype::F64.descr());
     headers.push(("x-merl-scale", merl::SCALE_HEADER.into()));
     headers.push((
@@ -364,7 +380,7 @@ fn merl_answer(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure
         headers,
         eval_ms,
         encode_ms: ms_since(t1),
-        values: buf.len() as u64,
+        values,
     })
 }
 
@@ -470,13 +486,17 @@ impl<V: Serialize> Serialize for JsonAnswer<'_, V> {
     }
 }
 
-fn json_answer<E>(job: EvaluateJob, cancel: &AtomicBool) -> Result<Encoded, Failure>
+fn json_answer<E>(
+    job: EvaluateJob,
+    buffers: &BufferPool,
+    cancel: &AtomicBool,
+) -> Result<Encoded, Failure>
 where
     E: TableElement,
     for<'a> JsonValues<'a, E>: Serialize,
 {
     let t0 = Instant::now();
-    let buf = eval_buffer::<E>(&job, 0..job.directions.len(), 0, cancel)?;
+    let buf = eval_buffer::<E>(&job, 0..job.directions.len(), 0, buffers, cancel)?;
     let eval_ms = ms_since(t0);
     let clock = EncodeClock {
         start: Instant::now(),
@@ -495,12 +515,14 @@ where
     // About 20 bytes per value.
     let mut out = Vec::with_capacity(512 + 20 * buf.len());
     serde_json::to_writer(&mut out, &answer).map_err(|e| encode::failed(&e.to_string()))?;
+    let values = buf.len() as u64;
+    buffers.give(buf);
     Ok(Encoded {
         body: Bytes::from(out),
         content_type: Format::Json.media_type(),
         headers,
         eval_ms,
         encode_ms: clock.measured.get(),
-        values: buf.len() as u64,
+        values,
     })
 }

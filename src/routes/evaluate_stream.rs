@@ -10,7 +10,8 @@
 
 use super::evaluate::{admit, describe, eval_buffer, table_shape, JsonMeta, Timing};
 use crate::answer::{header_value, METADATA_BYTES, SERVER_TIMING};
-use crate::encode::{self, npy, JsonValues, PodBytes, TableElement};
+use crate::buffers::{BufferPool, PooledBytes};
+use crate::encode::{self, npy, JsonValues, TableElement};
 use crate::format::Format;
 use crate::pool::{self, Failure, Lane, SlotWait};
 use crate::problem::Problem;
@@ -200,6 +201,7 @@ where
         let left = st
             .deadline()
             .saturating_sub(Duration::from_nanos(totals.busy_ns.load(Ordering::Relaxed)));
+        let buffers = st.buffers.clone();
         Box::pin(async move {
             let t0 = Instant::now();
             let out = pool::run_in(
@@ -208,7 +210,7 @@ where
                 Lane::Interactive,
                 slot,
                 left,
-                move |cancel| encode_piece::<E>(&job, format, pairs, lead, cancel),
+                move |cancel| encode_piece::<E>(&job, format, pairs, lead, &buffers, cancel),
             )
             .await;
             add(&totals.busy_ns, t0.elapsed());
@@ -261,6 +263,7 @@ fn encode_piece<E>(
     format: Format,
     pairs: Range<usize>,
     lead: Vec<u8>,
+    buffers: &Arc<BufferPool>,
     cancel: &AtomicBool,
 ) -> Result<Encoded, Failure>
 where
@@ -271,18 +274,18 @@ where
     let t0 = Instant::now();
     if format != Format::Json {
         let pre = lead.len() / std::mem::size_of::<E>();
-        let mut buf = eval_buffer::<E>(job, pairs, pre, cancel)?;
+        let mut buf = eval_buffer::<E>(job, pairs, pre, buffers, cancel)?;
         let eval = t0.elapsed();
         npy::write_preamble(&mut buf, &lead);
         let values = (buf.len() - pre) as u64;
         return Ok(Encoded {
-            bytes: PodBytes(buf).into_bytes(),
+            bytes: PooledBytes::into_bytes(buf, buffers.clone()),
             eval,
             encode: Duration::ZERO,
             values,
         });
     }
-    let buf = eval_buffer::<E>(job, pairs, 0, cancel)?;
+    let buf = eval_buffer::<E>(job, pairs, 0, buffers, cancel)?;
     let eval = t0.elapsed();
     let t1 = Instant::now();
     // About 20 bytes per value.
@@ -297,11 +300,13 @@ where
         out[at] = b',';
     }
     out.pop();
+    let values = buf.len() as u64;
+    buffers.give(buf);
     Ok(Encoded {
         bytes: Bytes::from(out),
         eval,
         encode: t1.elapsed(),
-        values: buf.len() as u64,
+        values,
     })
 }
 

@@ -99,6 +99,24 @@ pub async fn metrics(State(st): State<SharedState>) -> Response {
             cache_bytes,
         ),
         (
+            "reflectance_buffer_pool_reused_total",
+            "counter",
+            "Table buffers taken from the buffer pool instead of fresh memory.",
+            st.buffers.reused.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_buffer_pool_allocated_total",
+            "counter",
+            "Table buffers of the pool's sizes allocated fresh because it held none that fit.",
+            st.buffers.allocated.load(Ordering::Relaxed),
+        ),
+        (
+            "reflectance_buffer_pool_idle_bytes",
+            "gauge",
+            "Bytes of idle table buffers the pool holds now (at most --buffer-pool-bytes).",
+            st.buffers.idle_bytes(),
+        ),
+        (
             "reflectance_answer_memory_bytes",
             "gauge",
             "Bytes of the memory budget held by answers in flight.",
