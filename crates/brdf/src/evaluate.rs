@@ -5,10 +5,11 @@
 //! f16), channels last, so a response buffer is written once and never copied (nor zeroed
 //! first: [`evaluate_uninit`]). Per chunk, the pairs above the horizon are packed as the
 //! direction set hands them out, only they reach the model, and one store pass weights,
-//! converts, checks finiteness and writes zeros below the horizon. The MERL layout goes to
-//! a kernel that takes its runs of φd bins ([`FastBrdf::takes_runs`]) instead: each run's
-//! valid bins as coordinate arrays, without packing, with the θh and θd they share
-//! ([`eval_merl_chunk`]).
+//! converts, checks finiteness and writes zeros below the horizon. A `fast` MERL table goes
+//! by runs of φd bins instead ([`eval_merl_chunk`], compiled for the widest instruction set):
+//! to a kernel that takes runs ([`FastBrdf::takes_runs`]), each run's valid bins as
+//! coordinate arrays, without packing, with the θh and θd they share; to any other, packed
+//! as vectors per run.
 
 use crate::directions::Directions;
 use crate::geometry::COS_MIN;
@@ -247,8 +248,9 @@ pub fn evaluate_range_uninit<E: Element>(
         Precision::Reference => None,
         Precision::Fast => Some(brdf.fast().ok_or(EvalError::FastUnsupported)?),
     };
-    // The MERL layout's runs go to a kernel that takes them as they are made.
-    let merl_runs = matches!(directions, Directions::Merl) && fast.is_some_and(|f| f.takes_runs());
+    // The MERL layout's runs go to the fast kernel as they are made (as runs where it takes
+    // them, else as vectors packed per run).
+    let merl_runs = matches!(directions, Directions::Merl) && fast.is_some();
     let run = |(c, chunk): (usize, &mut [MaybeUninit<E>])| -> Result<bool, EvalError> {
         if cancel.load(Ordering::Relaxed) {
             return Err(EvalError::Cancelled);
@@ -329,12 +331,13 @@ fn eval_chunk<E: Element>(
     }
 }
 
-/// [`eval_chunk`] of MERL-layout bins through a kernel that takes runs
-/// ([`FastBrdf::takes_runs`]): each run of φd bins goes to the kernel as the direction set
-/// computes it, floored, with no vectors packed, and the kernel computes what depends on θh
-/// and θd once per run. Invalid bins are evaluated with the others (their rows are never used)
-/// and written as zeros. A run where the cosine floor moves a valid bin's direction (so its
-/// pairs no longer share the run's half vector exactly) goes to the vector kernel instead.
+/// [`eval_chunk`] of MERL-layout bins through a fast kernel, one run of φd bins at a time: a
+/// kernel that takes runs ([`FastBrdf::takes_runs`]) gets each as the direction set computes
+/// it, floored, with no vectors packed, and computes what depends on θh and θd once per run;
+/// any other gets the run's pairs packed as vectors. Invalid bins are evaluated with the
+/// others (their rows are never used) and written as zeros. A run where the cosine floor moves
+/// a valid bin's direction (so its pairs no longer share the run's half vector exactly) goes
+/// to the vector kernel in any case.
 fn eval_merl_chunk<E: Element>(
     fast: &dyn FastBrdf,
     options: &EvalOptions,
@@ -343,7 +346,11 @@ fn eval_merl_chunk<E: Element>(
 ) -> bool {
     // The directions and the store compiled for the widest instruction set too (the same
     // operations, so the same bits; the kernel dispatches on its own).
-    simd::dispatch(Isa::best(), || merl_chunk_body(fast, options, start, chunk))
+    simd::dispatch(
+        Isa::best(),
+        #[inline(always)]
+        || merl_chunk_body(fast, options, start, chunk),
+    )
 }
 
 #[inline(always)]
@@ -356,7 +363,9 @@ fn merl_chunk_body<E: Element>(
     use crate::geometry::merl::{RunPairs, Runs, INVALID_Z, N_PHI_D};
     let len = chunk.len() / 3;
     let (mut z_i, mut z_o) = ([0.0f64; N_PHI_D], [0.0f64; N_PHI_D]);
+    let (mut wi, mut wo) = ([DVec3::ZERO; N_PHI_D], [DVec3::ZERO; N_PHI_D]);
     let mut vals = [[0.0f32; 3]; N_PHI_D];
+    let takes_runs = fast.takes_runs();
     let mut finite = true;
     let mut runs = Runs::new(start, len);
     while let Some((k, run)) = runs.next_run() {
@@ -408,9 +417,12 @@ fn merl_chunk_body<E: Element>(
             phi_start: run.phi_start + lo,
         };
         let vals = &mut vals[..m];
-        if floored {
-            let (wi, wo): (Vec<DVec3>, Vec<DVec3>) = (0..m).map(|j| pairs.pair(j)).unzip();
-            fast.eval_batch_f32(&wi, &wo, options.components, vals);
+        if floored || !takes_runs {
+            let (wi, wo) = (&mut wi[..m], &mut wo[..m]);
+            for (j, (a, b)) in wi.iter_mut().zip(wo.iter_mut()).enumerate() {
+                (*a, *b) = pairs.pair(j);
+            }
+            fast.eval_batch_f32(wi, wo, options.components, vals);
         } else {
             fast.eval_run_f32(pairs, options.components, vals);
         }

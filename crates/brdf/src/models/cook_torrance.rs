@@ -554,13 +554,17 @@ impl FastParams {
     ) {
         let ks = self.ks;
         if self.mono {
-            simd::dispatch(isa, || {
-                run::<D, G, F, true>(dist, fresnel, ks, wi, wo, diffuse, out)
-            })
+            simd::dispatch(
+                isa,
+                #[inline(always)]
+                || run::<D, G, F, true>(dist, fresnel, ks, wi, wo, diffuse, out),
+            )
         } else {
-            simd::dispatch(isa, || {
-                run::<D, G, F, false>(dist, fresnel, ks, wi, wo, diffuse, out)
-            })
+            simd::dispatch(
+                isa,
+                #[inline(always)]
+                || run::<D, G, F, false>(dist, fresnel, ks, wi, wo, diffuse, out),
+            )
         }
     }
 
@@ -641,7 +645,11 @@ impl FastParams {
         diffuse: [f32; 3],
         out: &mut [[f32; 3]],
     ) {
-        simd::dispatch(self.isa, || run_rows::<D, G>(dist, run, amp, diffuse, out))
+        simd::dispatch(
+            self.isa,
+            #[inline(always)]
+            || run_rows::<D, G>(dist, run, amp, diffuse, out),
+        )
     }
 }
 

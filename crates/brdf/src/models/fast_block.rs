@@ -212,7 +212,11 @@ pub(crate) trait DispatchedFast: Send + Sync {
         components: Components,
         out: &mut [[f32; 3]],
     ) {
-        simd::dispatch(isa, || self.fast_body(wi, wo, components, out));
+        simd::dispatch(
+            isa,
+            #[inline(always)]
+            || self.fast_body(wi, wo, components, out),
+        );
     }
 }
 
@@ -235,9 +239,11 @@ impl<T: DispatchedFast> FastBrdf for T {
         channel: usize,
         out: &mut [[f32; 3]],
     ) {
-        simd::dispatch(self.isa(), || {
-            self.fast_channel_body(wi, wo, components, channel, out)
-        });
+        simd::dispatch(
+            self.isa(),
+            #[inline(always)]
+            || self.fast_channel_body(wi, wo, components, channel, out),
+        );
     }
 
     fn warm_up(&self) {
@@ -249,7 +255,11 @@ impl<T: DispatchedFast> FastBrdf for T {
     }
 
     fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
-        simd::dispatch(self.isa(), || self.run_body(run, components, out));
+        simd::dispatch(
+            self.isa(),
+            #[inline(always)]
+            || self.run_body(run, components, out),
+        );
     }
 }
 

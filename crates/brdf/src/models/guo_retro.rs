@@ -869,9 +869,11 @@ fn run_for<
     b: &mut Block,
     out: &mut [[f32; 3]],
 ) {
-    simd::dispatch(isa, || {
-        run::<S, SPEC, RETRO, DIFF, AS_PORTED>(p, pairs, b, out)
-    });
+    simd::dispatch(
+        isa,
+        #[inline(always)]
+        || run::<S, SPEC, RETRO, DIFF, AS_PORTED>(p, pairs, b, out),
+    );
 }
 
 fn kernel_for<S: Pairs, const AS_PORTED: bool>(spec: bool, retro: bool, diff: bool) -> Kernel<S> {
