@@ -500,6 +500,23 @@ trait Pairs: Copy {
         n: usize,
         b: &mut Block,
     );
+
+    /// What the specular term of every pair shares, when it does; else stage 2b forms each
+    /// pair's.
+    #[inline(always)]
+    fn spec_once(&self) -> Option<SpecOnce> {
+        None
+    }
+}
+
+/// The specular factors a run's pairs share, each formed as stage 2b forms it per pair (the
+/// same bits): the exponent's head (which says whether the lobe is cut), the Beckmann shape
+/// ([`beckmann::shape_f32_split`]) and the Fresnel factor's numerator and denominator.
+#[derive(Clone, Copy)]
+struct SpecOnce {
+    head: f32,
+    shape: f32,
+    fresnel: (f32, f32),
 }
 
 /// α_o⁻² = num/den of the retro lobe, from ci and η ct (den is 1 for `derived`).
@@ -591,15 +608,16 @@ impl Pairs for Vectors<'_> {
     }
 }
 
-/// One run of the MERL layout ([`RunPairs`]): θh and θd are the run's, so tan²θh (the
-/// specular exponent), |H|² and the angle 2θd between wi and wo (tan²θ′ of the retro lobe)
-/// are formed once per run; per pair are only what depends on the directions' own polar
-/// angles (η ct, α_o, and in later stages θt, E, T and G1).
+/// One run of the MERL layout ([`RunPairs`]): θh and θd are the run's, so the specular
+/// term's Beckmann shape and Fresnel factor (from tan²θh and |H|²) and the angle 2θd between
+/// wi and wo (tan²θ′ of the retro lobe) are formed once per run; per pair are only what
+/// depends on the directions' own polar angles (η ct, α_o, and in later stages θt, E, T and
+/// G1).
 #[derive(Clone, Copy)]
 struct Run<'a> {
     pairs: RunPairs<'a>,
-    /// The specular exponent (hi, lo), 1 + tan²θh and |H|² of every pair.
-    spec: (f32, f32, f32, f32),
+    /// The specular factors of every pair.
+    spec: SpecOnce,
     /// tan²θ′ = tan²(2θd) (∞ when 2θd ≥ 90°, where the lobe is cut) and 1 + tan²θ′.
     tan2_p: f64,
     one_tp: f32,
@@ -619,9 +637,19 @@ impl<'a> Run<'a> {
         } else {
             f64::INFINITY
         };
+        let (one_th, len2) = ((1.0 + tan2_h.min(1e10)) as f32, len2 as f32);
+        let fresnel = if p.unit_fresnel {
+            (1.0, 1.0)
+        } else {
+            dielectric_f32_parts(p.eta2_minus_1_f32, 0.25 * len2)
+        };
         Run {
             pairs,
-            spec: (hi, lo, (1.0 + tan2_h.min(1e10)) as f32, len2 as f32),
+            spec: SpecOnce {
+                head: hi,
+                shape: beckmann::shape_f32_split(hi, lo, one_th),
+                fresnel,
+            },
             tan2_p,
             one_tp: (1.0 + tan2_p).min(1e10) as f32,
         }
@@ -631,6 +659,11 @@ impl<'a> Run<'a> {
 impl Pairs for Run<'_> {
     fn len(&self) -> usize {
         self.pairs.len()
+    }
+
+    #[inline(always)]
+    fn spec_once(&self) -> Option<SpecOnce> {
+        Some(self.spec)
     }
 
     #[inline(always)]
@@ -658,13 +691,7 @@ impl Pairs for Run<'_> {
             let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
             b.eta_ct_f64[k] = eta_ct;
             b.eta_ct[k] = eta_ct as f32;
-            if SPEC {
-                let (hi, lo, one_th, len2) = self.spec;
-                b.eh_hi[k] = hi;
-                b.eh_lo[k] = lo;
-                b.one_th[k] = one_th;
-                b.len2[k] = len2;
-            }
+
             if RETRO {
                 let (num, den) = inv_alpha_o2_parts::<AS_PORTED>(p, ci, eta_ct);
                 let inv_alpha_o2 = if AS_PORTED { num / den } else { num };
@@ -789,6 +816,7 @@ fn stage_shadowing_inner<const SPEC: bool, const RETRO: bool, const LAMBDA_T: bo
 fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
     p: &FastConstants,
     n: usize,
+    spec_once: Option<SpecOnce>,
     b: &mut Block,
 ) {
     let n = n.min(BLOCK);
@@ -796,7 +824,10 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
         let (ci, co) = (b.ci[k], b.co[k]);
         // F ≡ 1 is a request-wide constant: a select, not a branch per pair.
         let (f_num, f_den) = if SPEC && !p.unit_fresnel {
-            dielectric_f32_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k])
+            match spec_once {
+                Some(once) => once.fresnel,
+                None => dielectric_f32_parts(p.eta2_minus_1_f32, 0.25 * b.len2[k]),
+            }
         } else {
             (1.0, 1.0)
         };
@@ -811,8 +842,13 @@ fn stage_value<const SPEC: bool, const RETRO: bool, const DIFF: bool>(
         let d = 1.0 / (f_den * t_den * g_den);
         let mut surface = 0.0f32;
         if SPEC {
-            let hi = b.eh_hi[k];
-            let shape = beckmann::shape_f32_split(hi, b.eh_lo[k], b.one_th[k]);
+            let (hi, shape) = match spec_once {
+                Some(once) => (once.head, once.shape),
+                None => {
+                    let hi = b.eh_hi[k];
+                    (hi, beckmann::shape_f32_split(hi, b.eh_lo[k], b.one_th[k]))
+                }
+            };
             let v = shape * p.spec_k * (f_num * b.g_pt[k] * (t_den * d));
             surface += if hi > -1000.0 { v } else { 0.0 };
         }
@@ -845,7 +881,7 @@ fn run<S: Pairs, const SPEC: bool, const RETRO: bool, const DIFF: bool, const AS
         if SPEC || RETRO {
             stage_shadowing::<SPEC, RETRO>(p, m, b);
         }
-        stage_value::<SPEC, RETRO, DIFF>(p, m, b);
+        stage_value::<SPEC, RETRO, DIFF>(p, m, pairs.spec_once(), b);
         for (k, o) in out.iter_mut().enumerate() {
             let (s, d) = (b.surface[k], b.diffuse[k]);
             *o = [s + scale[0] * d, s + scale[1] * d, s + scale[2] * d];
