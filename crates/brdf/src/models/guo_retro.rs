@@ -276,6 +276,8 @@ impl Prepared {
 // (2) one straight-line f32 loop (selects only, `f32_math` special functions) for G1 ×3,
 //     Fresnel, the transmittances and the products;
 // (3) the rows. The requested components are const generics, chosen once per call.
+// The pairs come as packed vectors or as a MERL run ([`Pairs`]); a run forms what its pairs
+// share (the specular shape and Fresnel factor, the retro lobe's tan²θ′) once.
 
 /// The lobes are evaluated as e^(F32_LOBE_BIAS − e) (see [`super::F32_LOBE_BIAS`]), cut at
 /// e > `EXP_CUT`: the argument stays in [−84, 20], so the f32 exponential is a normal number
