@@ -631,8 +631,8 @@ mod tests {
         }
     }
 
-    /// A model seen through its vector kernel only (`takes_runs` false), so that the driver
-    /// packs vectors for it: the other path of a MERL-layout table.
+    /// A model seen through its vector kernel only (`takes_runs` false), so that the MERL
+    /// driver packs each run's pairs as vectors for it: the driver's other branch.
     struct VectorsOnly<'a>(&'a dyn Brdf);
 
     impl FastBrdf for VectorsOnly<'_> {
@@ -663,12 +663,12 @@ mod tests {
     }
 
     /// MERL-layout tables through a kernel that takes runs agree with the same tables through
-    /// its vectors (packed pairs, the other driver path; both are held to 1e-5 of the reference
-    /// in `tests/fast_accuracy.rs`) to 2e-6 relative wherever either exceeds 1e-30, and every
-    /// invalid bin is zero in both: at the first bins, and at the last ones (θh near 90°, where
-    /// runs hold invalid bins), with and without cosine weighting, for every model whose kernel
-    /// takes runs (at its defaults), each cook_torrance combination and guo_retro's lobe widths
-    /// with component sets whose stages differ.
+    /// its vectors (each run's pairs packed, the driver's other branch; both are held to 1e-5
+    /// of the reference in `tests/fast_accuracy.rs`) to 2e-6 relative wherever either exceeds
+    /// 1e-30, and every invalid bin is zero in both: at the first bins, and at the last ones
+    /// (θh near 90°, where runs hold invalid bins), with and without cosine weighting, for
+    /// every model whose kernel takes runs (at its defaults), each cook_torrance combination
+    /// and guo_retro's lobe widths with component sets whose stages differ.
     #[test]
     fn merl_runs_agree_with_packed_vectors() {
         let mut cases = Vec::new();
