@@ -418,6 +418,20 @@ impl Block {
     }
 }
 
+impl Block {
+    /// Stage 1a's per-pair polar quantities of pair k: cos θi, cos θo, sin²θi, sin²θo and
+    /// η ct, all formed in f64 by the caller.
+    #[inline(always)]
+    fn put_polar(&mut self, k: usize, [ci, co, sin2_i, sin2_o, eta_ct]: [f64; 5]) {
+        self.ci[k] = ci as f32;
+        self.co[k] = co as f32;
+        self.sin2_o[k] = sin2_o.max(1e-18) as f32;
+        self.sin2_i_f64[k] = sin2_i;
+        self.eta_ct_f64[k] = eta_ct;
+        self.eta_ct[k] = eta_ct as f32;
+    }
+}
+
 /// bias − e as an f32 pair hi + lo (exact to ~1e-15), or the cut sentinel when e > `EXP_CUT`.
 #[inline(always)]
 fn split_exponent(e: f64) -> (f32, f32) {
@@ -565,14 +579,9 @@ impl Pairs for Vectors<'_> {
             let (a, c) = (wi[k], wo[k]);
             let sin2_i = a.x * a.x + a.y * a.y;
             let sin2_o = c.x * c.x + c.y * c.y;
-            b.ci[k] = a.z as f32;
-            b.co[k] = c.z as f32;
-            b.sin2_o[k] = sin2_o.max(1e-18) as f32;
-            b.sin2_i_f64[k] = sin2_i;
             // η ct (θt, T, G1(θt) and α_o need it; the specular term alone does not).
             let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
-            b.eta_ct_f64[k] = eta_ct;
-            b.eta_ct[k] = eta_ct as f32;
+            b.put_polar(k, [a.z, c.z, sin2_i, sin2_o, eta_ct]);
             // The specular and retro quotients share one f64 division: q = 1/(Hz² · (wi·wo)² den).
             let (hx, hy, hz) = (a.x + c.x, a.y + c.y, a.z + c.z);
             let s2 = hx * hx + hy * hy;
@@ -686,13 +695,8 @@ impl Pairs for Run<'_> {
             let ci = iz[k];
             let sin2_i = ix[k] * ix[k] + iy[k] * iy[k];
             let sin2_o = ox[k] * ox[k] + oy[k] * oy[k];
-            b.ci[k] = ci as f32;
-            b.co[k] = oz[k] as f32;
-            b.sin2_o[k] = sin2_o.max(1e-18) as f32;
-            b.sin2_i_f64[k] = sin2_i;
             let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
-            b.eta_ct_f64[k] = eta_ct;
-            b.eta_ct[k] = eta_ct as f32;
+            b.put_polar(k, [ci, oz[k], sin2_i, sin2_o, eta_ct]);
 
             if RETRO {
                 let (num, den) = inv_alpha_o2_parts::<AS_PORTED>(p, ci, eta_ct);
