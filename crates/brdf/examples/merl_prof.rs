@@ -4,7 +4,10 @@
 //! case of issue 12 (cook_torrance ggx / smith_separable / F = 1); any other name is that
 //! model at its defaults. Prints the mean wall time per table.
 //!
-//! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS] [THREADS]`.
+//! With `fresh` as a fourth argument the model is prepared again for every table, as the
+//! server does per request (so what a model builds per request is in the time).
+//!
+//! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS] [THREADS] [fresh]`.
 
 use brdf::directions::Directions;
 use brdf::geometry::merl;
@@ -18,6 +21,7 @@ fn main() {
     let name = args.first().map_or("case", String::as_str);
     let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(100);
     let threads: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let fresh = args.get(3).is_some_and(|s| s == "fresh");
     let model_name = if name == "case" {
         "cook_torrance"
     } else {
@@ -36,9 +40,12 @@ fn main() {
         params.set("kd", ParamValue::Scalar(0.0));
         params.set("ks", ParamValue::Scalar(1.0));
     }
-    let brdf = model
-        .prepare(&params)
-        .expect("catalogue defaults are accepted");
+    let prepare = || {
+        model
+            .prepare(&params)
+            .expect("catalogue defaults are accepted")
+    };
+    let mut brdf = prepare();
     let options = EvalOptions {
         components: model.info().all_components(),
         cosine_weighted: false,
@@ -53,6 +60,9 @@ fn main() {
     let start = Instant::now();
     pool.install(|| {
         for _ in 0..rounds {
+            if fresh {
+                brdf = prepare();
+            }
             evaluate_into(
                 brdf.as_ref(),
                 &Directions::Merl,

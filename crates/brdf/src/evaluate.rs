@@ -12,11 +12,13 @@
 //! as vectors per run.
 
 use crate::directions::Directions;
+use crate::geometry::merl::{Run, RunPairs, Runs, INVALID_Z, N_PHI_D};
 use crate::geometry::COS_MIN;
 use crate::model::{Brdf, Components, FastBrdf};
 use crate::simd::{self, Isa};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::cell::RefCell;
 use std::mem::MaybeUninit;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -346,11 +348,39 @@ fn eval_merl_chunk<E: Element>(
 ) -> bool {
     // The directions and the store compiled for the widest instruction set too (the same
     // operations, so the same bits; the kernel dispatches on its own).
-    simd::dispatch(
-        Isa::best(),
-        #[inline(always)]
-        || merl_chunk_body(fast, options, start, chunk),
-    )
+    // Borrowed outside the dispatch, so that the body stays inlined in it.
+    MERL_ARRAYS.with_borrow_mut(|arrays| {
+        simd::dispatch(
+            Isa::best(),
+            #[inline(always)]
+            || merl_chunk_body(fast, options, start, chunk, arrays),
+        )
+    })
+}
+
+/// The working arrays of [`merl_chunk_body`], kept per thread (zeroing 22 KiB for every chunk
+/// of 2,048 pairs was a tenth of the driver's time). Each is written before it is read.
+struct MerlArrays {
+    run: Run,
+    /// The floored z of a run's wi and wo, where a direction needs the floor.
+    z_i: [f64; N_PHI_D],
+    z_o: [f64; N_PHI_D],
+    /// A run's pairs as vectors, for a kernel that takes no runs.
+    wi: [DVec3; N_PHI_D],
+    wo: [DVec3; N_PHI_D],
+    /// The kernel's rows.
+    vals: [[f32; 3]; N_PHI_D],
+}
+
+thread_local! {
+    static MERL_ARRAYS: RefCell<MerlArrays> = RefCell::new(MerlArrays {
+        run: Run::default(),
+        z_i: [0.0; N_PHI_D],
+        z_o: [0.0; N_PHI_D],
+        wi: [DVec3::ZERO; N_PHI_D],
+        wo: [DVec3::ZERO; N_PHI_D],
+        vals: [[0.0; 3]; N_PHI_D],
+    });
 }
 
 #[inline(always)]
@@ -359,15 +389,20 @@ fn merl_chunk_body<E: Element>(
     options: &EvalOptions,
     start: usize,
     chunk: &mut [MaybeUninit<E>],
+    arrays: &mut MerlArrays,
 ) -> bool {
-    use crate::geometry::merl::{RunPairs, Runs, INVALID_Z, N_PHI_D};
     let len = chunk.len() / 3;
-    let (mut z_i, mut z_o) = ([0.0f64; N_PHI_D], [0.0f64; N_PHI_D]);
-    let (mut wi, mut wo) = ([DVec3::ZERO; N_PHI_D], [DVec3::ZERO; N_PHI_D]);
-    let mut vals = [[0.0f32; 3]; N_PHI_D];
+    let MerlArrays {
+        run,
+        z_i,
+        z_o,
+        wi,
+        wo,
+        vals,
+    } = arrays;
     let takes_runs = fast.takes_runs();
     let mut finite = true;
-    let mut runs = Runs::new(start, len);
+    let mut runs = Runs::new(run, start, len);
     while let Some((k, run)) = runs.next_run() {
         let n = run.len();
         // The valid bins of a run are one interval (wi_z grows with φd and wo_z falls): the

@@ -218,7 +218,8 @@ pub mod merl {
         n: usize,
         mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
     ) {
-        let mut runs = Runs::new(start, n);
+        let mut run = Run::default();
+        let mut runs = Runs::new(&mut run, start, n);
         while let Some((k, run)) = runs.next_run() {
             for j in 0..run.len() {
                 let (w_i, w_o) = run.pair(j);
@@ -232,17 +233,19 @@ pub mod merl {
     /// invalid bins included (see [`Run::valid`]). A loop over them needs no closure, so it is
     /// compiled with whatever instruction set its caller has (a closure left out of line is
     /// not).
-    pub struct Runs {
-        run: Run,
+    /// The run is computed into a [`Run`] the caller lends, so that a caller making many
+    /// can keep one (its arrays are 8.6 KiB).
+    pub struct Runs<'a> {
+        run: &'a mut Run,
         k: usize,
         ind: usize,
         n: usize,
     }
 
-    impl Runs {
-        pub fn new(start: usize, n: usize) -> Runs {
+    impl<'a> Runs<'a> {
+        pub fn new(run: &'a mut Run, start: usize, n: usize) -> Runs<'a> {
             Runs {
-                run: Run::default(),
+                run,
                 k: 0,
                 ind: start,
                 n,
@@ -271,7 +274,7 @@ pub mod merl {
             let k = self.k;
             self.k += len;
             self.ind += len;
-            Some((k, &self.run))
+            Some((k, &*self.run))
         }
     }
 
@@ -518,8 +521,9 @@ mod tests {
     /// and no pair outside it has its mirror bin (π − φd) in the run.
     #[test]
     fn mirrored_pairs_are_the_mirror_bins() {
-        use merl::{flat, RunPairs, Runs, N_PHI_D};
+        use merl::{flat, Run, RunPairs, Runs, N_PHI_D};
         let mut checked = 0;
+        let mut scratch = Run::default();
         for (i_h, i_d) in [(1, 1), (20, 45), (63, 30), (89, 89)] {
             for (first, len) in [
                 (0, N_PHI_D),
@@ -528,7 +532,7 @@ mod tests {
                 (30, 90),
                 (91, 1),
             ] {
-                let mut runs = Runs::new(flat(i_h, i_d, first), len);
+                let mut runs = Runs::new(&mut scratch, flat(i_h, i_d, first), len);
                 let (_, run) = runs.next_run().unwrap();
                 assert_eq!((run.phi_start, run.len()), (first, len));
                 let pairs = RunPairs {

@@ -24,8 +24,9 @@ use crate::microfacet::sgd_smith::{mu_of, G1Table, LazyMTable, SgdSmith};
 use crate::microfacet::{Distribution, FastG1, HalfVector};
 use crate::model::{Brdf, Component, Components, FastBrdf, LutSupport, Model, ModelInfo};
 use crate::params::{ParamError, ParamSpec, ParamValue, Params};
-use crate::simd::Isa;
+use crate::simd::{self, Isa};
 use glam::DVec3;
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
 use std::sync::{Mutex, OnceLock};
@@ -601,6 +602,7 @@ impl Prepared {
         shadowing: &[S; 3],
         run: RunPairs<'_>,
         components: Components,
+        arrays: &mut RunArrays,
         out: &mut [[f32; 3]],
     ) {
         let t = self.fast_tables();
@@ -622,8 +624,14 @@ impl Prepared {
         // pairs outside `mirrored` (a wo and its mirror wi have the same G1,
         // [`RunPairs::mirrored`]).
         let (mirrored, c) = run.mirrored();
-        let mut r2 = [0.0f64; 2 * N_PHI_D];
-        let mut z = [1.0f64; 2 * N_PHI_D];
+        let RunArrays {
+            r2,
+            z,
+            g,
+            inv_norm,
+            q,
+            g_o,
+        } = arrays;
         for j in 0..n {
             (r2[j], z[j]) = (ix[j] * ix[j] + iy[j] * iy[j], iz[j]);
         }
@@ -637,7 +645,6 @@ impl Prepared {
         let normal = S::direction_quantity(0.0, 1.0);
         let mut dir = [normal; 2 * BLOCK];
         let mut block_g = [[1.0f32; 2 * BLOCK]; 3];
-        let mut g = [[1.0f32; 2 * N_PHI_D]; 3];
         for start in (0..count).step_by(2 * BLOCK) {
             let m = (count - start).min(2 * BLOCK);
             for ((d, &r2), &z) in dir.iter_mut().zip(&r2[start..start + m]).zip(&z[start..]) {
@@ -649,16 +656,13 @@ impl Prepared {
                 g[start..start + m].copy_from_slice(&block_g[..m]);
             }
         }
-        let mut inv_norm = [0.0f32; N_PHI_D];
         for ((v, &z_i), &z_o) in inv_norm[..n].iter_mut().zip(iz).zip(oz) {
             *v = (FRAC_1_PI / (z_i * z_o)) as f32;
         }
         // Per channel G1(wi)·G1(wo)/(π cos θi cos θo): wo's G1 from the mirrors, reversed,
         // and from the extra directions after the wi's.
-        let mut q = [[0.0f32; N_PHI_D]; 3];
-        for (q, g) in q.iter_mut().zip(&g) {
+        for (q, g) in q.iter_mut().zip(g.iter()) {
             let (g_i, extra) = g.split_at(n);
-            let mut g_o = [0.0f32; N_PHI_D];
             let (head, rest) = g_o[..n].split_at_mut(mirrored.start);
             let (middle, tail) = rest.split_at_mut(mirrored.len());
             head.copy_from_slice(&extra[..head.len()]);
@@ -669,7 +673,7 @@ impl Prepared {
                     *o = v;
                 }
             }
-            for (((q, &a), &b), &w) in q[..n].iter_mut().zip(g_i).zip(&g_o[..n]).zip(&inv_norm) {
+            for (((q, &a), &b), &w) in q[..n].iter_mut().zip(g_i).zip(&g_o[..n]).zip(&*inv_norm) {
                 *q = a * b * w;
             }
         }
@@ -677,6 +681,36 @@ impl Prepared {
             *row = std::array::from_fn(|ch| fast_block::run_value(diffuse[ch], amp[ch], q[ch][j]));
         }
     }
+}
+
+/// The working arrays of [`Prepared::run_loop`] (every one written before it is read, up to a
+/// run's length), kept per thread: zeroing them for every run of 180 pairs cost as much as
+/// one of its loops.
+struct RunArrays {
+    /// x² + y² and z of the directions whose G1 is computed (the wi, then the unmirrored wo).
+    r2: [f64; 2 * N_PHI_D],
+    z: [f64; 2 * N_PHI_D],
+    /// G1 of each channel at those directions.
+    g: [[f32; 2 * N_PHI_D]; 3],
+    /// 1/(π cos θi cos θo) per pair.
+    inv_norm: [f32; N_PHI_D],
+    /// G1(wi)·G1(wo)/(π cos θi cos θo) per channel and pair.
+    q: [[f32; N_PHI_D]; 3],
+    /// G1(wo) of the current channel per pair.
+    g_o: [f32; N_PHI_D],
+}
+
+thread_local! {
+    static RUN_ARRAYS: RefCell<RunArrays> = const {
+        RefCell::new(RunArrays {
+            r2: [0.0; 2 * N_PHI_D],
+            z: [1.0; 2 * N_PHI_D],
+            g: [[1.0; 2 * N_PHI_D]; 3],
+            inv_norm: [0.0; N_PHI_D],
+            q: [[0.0; N_PHI_D]; 3],
+            g_o: [0.0; N_PHI_D],
+        })
+    };
 }
 
 /// The specular value of one channel over a block: first an f64 loop for what forms a
@@ -712,15 +746,23 @@ impl DispatchedFast for Prepared {
 
     const TAKES_RUNS: bool = true;
 
-    #[inline(always)]
-    fn run_body(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
-        match &self.fast_tables().g1 {
-            FastG1s::Fitted(g1) => self.run_loop(g1, run, components, out),
-            FastG1s::Smith(g1) => {
-                let tables = LazyMTable::for_loop(g1, None);
-                self.run_loop(&tables, run, components, out)
-            }
-        }
+    /// The run loop of this request's shadowing, in this thread's [`RunArrays`] (borrowed
+    /// outside the dispatch: a borrow's closure inside it would be compiled apart, for the
+    /// baseline).
+    fn run_for(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+        RUN_ARRAYS.with_borrow_mut(|arrays| {
+            simd::dispatch(
+                self.isa(),
+                #[inline(always)]
+                || match &self.fast_tables().g1 {
+                    FastG1s::Fitted(g1) => self.run_loop(g1, run, components, arrays, out),
+                    FastG1s::Smith(g1) => {
+                        let tables = LazyMTable::for_loop(g1, None);
+                        self.run_loop(&tables, run, components, arrays, out)
+                    }
+                },
+            )
+        });
     }
 
     /// The Smith tables of the three channels, their nodes computed on the pool's threads.

@@ -193,13 +193,13 @@ pub(crate) trait DispatchedFast: Send + Sync {
     /// [`FastBrdf::warm_up`]; by default nothing.
     fn warm_up(&self) {}
 
-    /// Whether [`Self::run_body`] is implemented ([`FastBrdf::takes_runs`]).
+    /// Whether [`Self::run_for`] is implemented ([`FastBrdf::takes_runs`]).
     const TAKES_RUNS: bool = false;
 
-    /// The body of [`FastBrdf::eval_run_f32`], built for [`Self::isa`]; by default nothing.
-    /// `#[inline(always)]` where overridden.
-    #[inline(always)]
-    fn run_body(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
+    /// [`FastBrdf::eval_run_f32`]: where implemented, its body run through
+    /// [`simd::dispatch`] with [`Self::isa`] (and whatever it keeps per thread borrowed
+    /// outside the dispatch, so that the body stays inlined there); by default nothing.
+    fn run_for(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
         let _ = (run, components, out);
     }
 
@@ -255,11 +255,7 @@ impl<T: DispatchedFast> FastBrdf for T {
     }
 
     fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
-        simd::dispatch(
-            self.isa(),
-            #[inline(always)]
-            || self.run_body(run, components, out),
-        );
+        self.run_for(run, components, out);
     }
 }
 
