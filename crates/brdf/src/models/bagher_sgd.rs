@@ -29,6 +29,7 @@ use glam::DVec3;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 pub struct BagherSgd;
@@ -450,6 +451,9 @@ struct FastTables {
     g1: FastG1s,
     /// The instruction set the loops run with, chosen once here.
     isa: Isa,
+    /// Unique to these tables (so to one request): what a thread keeps between runs is
+    /// keyed by it ([`RunArrays::last_d`]).
+    id: u64,
 }
 
 impl FastTables {
@@ -468,9 +472,12 @@ impl FastTables {
                 Shadowing::Smith => FastG1s::Smith(ch.each_ref().map(|c| LazyMTable::new(c.smith))),
             },
             isa: Isa::best(),
+            id: NEXT_TABLES_ID.fetch_add(1, Ordering::Relaxed),
         }
     }
 }
+
+static NEXT_TABLES_ID: AtomicU64 = AtomicU64::new(0);
 
 /// The direction quantities of one block: formed in f64 from the pairs, then kept in the
 /// precision each loop needs, structure of arrays so that every loop is element-wise (f32
@@ -614,9 +621,20 @@ impl Prepared {
             return;
         }
         let (tan2, cos_d) = (run.tan2_theta_h(), run.cos_theta_d());
+        // D depends on θh alone, and a thread's runs come in order of θh: each D is taken
+        // from the last run's where that was this request's at the same θh.
+        let key = (t.id, tan2.to_bits());
+        let d = match arrays.last_d {
+            Some((k, d)) if k == key => d,
+            _ => {
+                let d = self.channels.each_ref().map(|ch| ch.sgd.d(tan2));
+                arrays.last_d = Some((key, d));
+                d
+            }
+        };
         let amp: [f32; 3] = std::array::from_fn(|i| {
             let ch = &self.channels[i];
-            let amplitude = ch.rho_s * ch.fresnel.eval(cos_d) * ch.sgd.d(tan2);
+            let amplitude = ch.rho_s * ch.fresnel.eval(cos_d) * d[i];
             fast_block::run_amplitude(if live[i] { amplitude } else { 0.0 })
         });
         let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
@@ -631,6 +649,7 @@ impl Prepared {
             inv_norm,
             q,
             g_o,
+            ..
         } = arrays;
         for j in 0..n {
             (r2[j], z[j]) = (ix[j] * ix[j] + iy[j] * iy[j], iz[j]);
@@ -698,6 +717,9 @@ struct RunArrays {
     q: [[f32; N_PHI_D]; 3],
     /// G1(wo) of the current channel per pair.
     g_o: [f32; N_PHI_D],
+    /// The D of each channel at the last run's θh, with the request ([`FastTables::id`]) and
+    /// the bits of tan²θh it is for.
+    last_d: Option<((u64, u64), [f64; 3])>,
 }
 
 thread_local! {
@@ -709,6 +731,7 @@ thread_local! {
             inv_norm: [0.0; N_PHI_D],
             q: [[0.0; N_PHI_D]; 3],
             g_o: [0.0; N_PHI_D],
+            last_d: None,
         })
     };
 }
@@ -815,6 +838,65 @@ mod tests {
         let input = vec![("shadowing", &sh), ("k", &k)];
         let params = Params::resolve(INFO.parameters, input).expect("valid");
         prepare_concrete(&params).expect("valid")
+    }
+
+    /// A thread keeps the last run's D ([`RunArrays::last_d`]) between requests: a request
+    /// that follows another at the same θh (the first 90 runs of the layout, θh = 0, on this
+    /// thread) gets its own. Its MERL runs agree with its vector path (the same f32 pieces,
+    /// pair by pair) within 2e-6, where another request's D would be off by far more.
+    #[test]
+    fn a_run_after_another_request_at_the_same_theta_h_has_its_own_d() {
+        use crate::directions::Directions;
+        use crate::evaluate::{evaluate_range_uninit, EvalOptions, Precision};
+        use crate::geometry::merl::bin_directions;
+        use std::mem::MaybeUninit;
+        use std::sync::atomic::AtomicBool;
+        let alpha = |a: f64| {
+            let input = ParamInput::Array(vec![a; 3]);
+            let params = Params::resolve(INFO.parameters, vec![("alpha", &input)]).unwrap();
+            prepare_concrete(&params).unwrap()
+        };
+        let options = EvalOptions {
+            components: INFO.all_components(),
+            cosine_weighted: false,
+            precision: Precision::Fast,
+        };
+        // 1,800 pairs, fewer than a chunk: evaluated on this thread.
+        let bins = 0..1800;
+        let mut checked = 0;
+        for brdf in [alpha(0.05), alpha(0.5), alpha(0.05)] {
+            let mut table = vec![MaybeUninit::<f32>::uninit(); 3 * bins.len()];
+            let cancel = AtomicBool::new(false);
+            evaluate_range_uninit(
+                &brdf,
+                &Directions::Merl,
+                &options,
+                bins.clone(),
+                &mut table,
+                &cancel,
+            )
+            .unwrap();
+            for bin in bins.clone() {
+                let Some((wi, wo)) = bin_directions(bin) else {
+                    continue;
+                };
+                let mut row = [[0.0f32; 3]];
+                brdf.fast()
+                    .unwrap()
+                    .eval_batch_f32(&[wi], &[wo], options.components, &mut row);
+                for ch in 0..3 {
+                    // SAFETY: an `Ok` evaluation has written every element.
+                    let got = unsafe { table[3 * bin + ch].assume_init() };
+                    let want = row[0][ch];
+                    assert!(
+                        (got - want).abs() <= 2e-6 * want.abs(),
+                        "bin {bin} ch {ch}: run {got} vector {want}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 3000, "{checked}");
     }
 
     /// Both shadowings at a gentle, the default and a very steep fitted fall-off
