@@ -659,21 +659,17 @@ impl Prepared {
             (r2[count], z[count]) = (ox[j] * ox[j] + oy[j] * oy[j], oz[j]);
             count += 1;
         }
-        // G1 of each channel at those directions, in blocks whose unused slots stay at normal
-        // incidence (so that stale angles cost nothing).
-        let normal = S::direction_quantity(0.0, 1.0);
-        let mut dir = [normal; 2 * BLOCK];
-        let mut block_g = [[1.0f32; 2 * BLOCK]; 3];
-        for start in (0..count).step_by(2 * BLOCK) {
-            let m = (count - start).min(2 * BLOCK);
-            for ((d, &r2), &z) in dir.iter_mut().zip(&r2[start..start + m]).zip(&z[start..]) {
-                *d = S::direction_quantity(r2, z);
-            }
-            dir[m..].fill(normal);
-            S::fill_channels(shadowing, live, &dir, &mut block_g);
-            for (g, block_g) in g.iter_mut().zip(&block_g) {
-                g[start..start + m].copy_from_slice(&block_g[..m]);
-            }
+        // G1 of each channel at those directions, in blocks of 2·BLOCK and, for what is
+        // left, of a quarter of that (a run has up to 360 directions, and every lane of a
+        // block is computed).
+        let mut start = 0;
+        while start < count {
+            let left = count - start;
+            start += if left > 3 * BLOCK / 2 {
+                fill_span::<S, { 2 * BLOCK }>(shadowing, live, (&r2[..], &z[..]), start, left, g)
+            } else {
+                fill_span::<S, { BLOCK / 2 }>(shadowing, live, (&r2[..], &z[..]), start, left, g)
+            };
         }
         for ((v, &z_i), &z_o) in inv_norm[..n].iter_mut().zip(iz).zip(oz) {
             *v = (FRAC_1_PI / (z_i * z_o)) as f32;
@@ -700,6 +696,32 @@ impl Prepared {
             *row = std::array::from_fn(|ch| fast_block::run_value(diffuse[ch], amp[ch], q[ch][j]));
         }
     }
+}
+
+/// G1 of each channel at directions `start..` (at most N of the `left` there, given as x² + y²
+/// and z) into `g`, in one block of N lanes whose unused slots hold normal incidence (so that
+/// stale angles cost nothing); returns N.
+#[inline(always)]
+fn fill_span<S: FastG1, const N: usize>(
+    shadowing: &[S; 3],
+    live: [bool; 3],
+    (r2, z): (&[f64], &[f64]),
+    start: usize,
+    left: usize,
+    g: &mut [[f32; 2 * N_PHI_D]; 3],
+) -> usize {
+    let m = left.min(N);
+    let normal = S::direction_quantity(0.0, 1.0);
+    let mut dir = [normal; N];
+    for ((d, &r2), &z) in dir.iter_mut().zip(&r2[start..start + m]).zip(&z[start..]) {
+        *d = S::direction_quantity(r2, z);
+    }
+    let mut block_g = [[1.0f32; N]; 3];
+    S::fill_channels(shadowing, live, &dir, &mut block_g);
+    for (g, block_g) in g.iter_mut().zip(&block_g) {
+        g[start..start + m].copy_from_slice(&block_g[..m]);
+    }
+    N
 }
 
 /// The working arrays of [`Prepared::run_loop`] (every one written before it is read, up to a
