@@ -487,67 +487,20 @@ fn fitted_table<const N: usize>(
     tau: &[f32; N],
     g: &mut [f32; N],
 ) {
+    let last = G1_TABLE_INTERVALS - 1;
     let mut class = [0.0f32; N];
     // Vectorised in f64: 1 below the window, the f64 form above θc.
     for (cj, &theta) in class.iter_mut().zip(a) {
         *cj = class_of(theta <= table.own_lo, theta > pv.theta_c);
     }
-    table_cubic(&table.coeffs, idx, tau, g);
+    // Scalar: the look-up.
+    for ((gj, &ij), &tj) in g.iter_mut().zip(idx).zip(tau) {
+        let c = table.coeffs[(ij as usize).min(last)];
+        *gj = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
+    }
     // Vectorised in f32.
     for (gj, &cj) in g.iter_mut().zip(&class) {
         *gj = settle(cj, *gj);
-    }
-}
-
-/// The cubic of each direction's interval (`idx`, clamped to the table) at its τ. On x86-64
-/// four directions at a time: their rows loaded whole and transposed in registers (eight
-/// shuffles), where a load per lane and coefficient costs four times the instructions; then
-/// the same operations as the scalar form (no FMA), so the same bits. Elsewhere, and for a
-/// remainder, direction by direction.
-#[inline(always)]
-fn table_cubic<const N: usize>(
-    coeffs: &[[f32; 4]; G1_TABLE_INTERVALS],
-    idx: &[u32; N],
-    tau: &[f32; N],
-    g: &mut [f32; N],
-) {
-    let row = |j: usize| &coeffs[(idx[j] as usize).min(G1_TABLE_INTERVALS - 1)];
-    #[allow(unused_mut)]
-    let mut done = 0;
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{
-            _mm_add_ps, _mm_loadu_ps, _mm_movehl_ps, _mm_movelh_ps, _mm_mul_ps, _mm_storeu_ps,
-            _mm_unpackhi_ps, _mm_unpacklo_ps,
-        };
-        while done + 4 <= N {
-            let j = done;
-            let (t, out) = (&tau[j..j + 4], &mut g[j..j + 4]);
-            // SAFETY: SSE is part of every x86-64 target; each load reads a whole `[f32; 4]`
-            // or four elements of a slice of four, and the store writes the four of `out`
-            // (unaligned access being what these intrinsics do).
-            unsafe {
-                let r0 = _mm_loadu_ps(row(j).as_ptr());
-                let r1 = _mm_loadu_ps(row(j + 1).as_ptr());
-                let r2 = _mm_loadu_ps(row(j + 2).as_ptr());
-                let r3 = _mm_loadu_ps(row(j + 3).as_ptr());
-                let (lo01, lo23) = (_mm_unpacklo_ps(r0, r1), _mm_unpacklo_ps(r2, r3));
-                let (hi01, hi23) = (_mm_unpackhi_ps(r0, r1), _mm_unpackhi_ps(r2, r3));
-                let c0 = _mm_movelh_ps(lo01, lo23);
-                let c1 = _mm_movehl_ps(lo23, lo01);
-                let c2 = _mm_movelh_ps(hi01, hi23);
-                let c3 = _mm_movehl_ps(hi23, hi01);
-                let t = _mm_loadu_ps(t.as_ptr());
-                let inner = _mm_add_ps(c2, _mm_mul_ps(t, c3));
-                let inner = _mm_add_ps(c1, _mm_mul_ps(t, inner));
-                _mm_storeu_ps(out.as_mut_ptr(), _mm_add_ps(c0, _mm_mul_ps(t, inner)));
-            }
-            done += 4;
-        }
-    }
-    for j in done..N {
-        let (c, tj) = (row(j), tau[j]);
-        g[j] = c[0] + tj * (c[1] + tj * (c[2] + tj * c[3]));
     }
 }
 
@@ -691,30 +644,5 @@ mod tests {
             }
         }
         assert!(worst < 1e-6, "worst relative error {worst:e}");
-    }
-
-    /// The look-up's cubic, four directions at a time in registers and one at a time for a
-    /// remainder (N = 7 takes both), against the cubic written out per direction: the same
-    /// bits, for every interval (indices past the last are clamped to it).
-    #[test]
-    fn table_cubic_is_the_cubic_per_direction() {
-        let mut coeffs = Box::new([[0.0f32; 4]; G1_TABLE_INTERVALS]);
-        for (i, c) in coeffs.iter_mut().enumerate() {
-            let x = i as f32 / G1_TABLE_INTERVALS as f32;
-            *c = [1.0 - x, -0.5 * x, 0.25 + x * x, -0.125 * x];
-        }
-        const N: usize = 7;
-        for start in (0..G1_TABLE_INTERVALS as u32 + 14).step_by(N) {
-            let idx: [u32; N] = std::array::from_fn(|j| start + j as u32);
-            let tau: [f32; N] = std::array::from_fn(|j| (j as f32 + 0.5) / N as f32);
-            let mut g = [0.0f32; N];
-            table_cubic(&coeffs, &idx, &tau, &mut g);
-            for j in 0..N {
-                let c = coeffs[(idx[j] as usize).min(G1_TABLE_INTERVALS - 1)];
-                let t = tau[j];
-                let want = c[0] + t * (c[1] + t * (c[2] + t * c[3]));
-                assert_eq!(g[j].to_bits(), want.to_bits(), "interval {} τ {t}", idx[j]);
-            }
-        }
     }
 }
