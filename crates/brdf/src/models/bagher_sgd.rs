@@ -863,8 +863,8 @@ mod tests {
     }
 
     /// A thread keeps the last run's D ([`RunArrays::last_d`]) between requests: a request
-    /// that follows another at the same θh (the first 90 runs of the layout, θh = 0, on this
-    /// thread) gets its own. Its MERL runs agree with its vector path (the same f32 pieces,
+    /// that follows another at the same θh (the layout's first ten runs, all at θh = 0, on
+    /// this thread) gets its own. Its MERL runs agree with its vector path (the same f32 pieces,
     /// pair by pair) within 2e-6, where another request's D would be off by far more.
     #[test]
     fn a_run_after_another_request_at_the_same_theta_h_has_its_own_d() {
