@@ -12,7 +12,7 @@
 //! as vectors per run.
 
 use crate::directions::Directions;
-use crate::geometry::merl::{Run, RunPairs, Runs, INVALID_Z, N_PHI_D};
+use crate::geometry::merl::{Run, Runs, INVALID_Z, N_PHI_D};
 use crate::geometry::COS_MIN;
 use crate::model::{Brdf, Components, FastBrdf};
 use crate::simd::{self, Isa};
@@ -402,55 +402,48 @@ fn merl_chunk_body<E: Element>(
     } = arrays;
     let takes_runs = fast.takes_runs();
     let mut finite = true;
-    let mut runs = Runs::new(run, start, len);
+    let mut runs = Runs::new(run, start, len, takes_runs && fast.run_reads_sin2());
     while let Some((k, run)) = runs.next_run() {
         let n = run.len();
         // The valid bins of a run are one interval (wi_z grows with φd and wo_z falls): the
         // bins after those with wi_z too low and before those with wo_z too low. Taken as such
         // only when every bin in it is valid and no other is (the counts agree); then only
-        // those bins reach the kernel. Counts rather than searches: integer sums vectorise.
+        // those bins reach the kernel. Counts rather than searches: integer sums vectorise,
+        // and the fill took all but one of them ([`RunCounts`]).
+        let counts = run.counts;
         let (wi_z, wo_z) = (&run.wi_z[..n], &run.wo_z[..n]);
-        let valid_in = |lo: usize, hi: usize| {
+        let (lo, hi) = (
+            counts.low_i,
+            n.saturating_sub(counts.low_o).max(counts.low_i),
+        );
+        let interval = hi - lo == counts.valid && {
             let mut count = 0usize;
             for (&a, &b) in wi_z[lo..hi].iter().zip(&wo_z[lo..hi]) {
                 count += usize::from((a >= INVALID_Z) & (b >= INVALID_Z));
             }
-            count
+            count == counts.valid
         };
-        let (mut low_i, mut low_o) = (0usize, 0usize);
-        for (&a, &b) in wi_z.iter().zip(wo_z) {
-            low_i += usize::from(a < INVALID_Z);
-            low_o += usize::from(b < INVALID_Z);
-        }
-        let (lo, hi) = (low_i, n.saturating_sub(low_o).max(low_i));
-        let valid = valid_in(0, n);
-        let interval = hi - lo == valid && valid_in(lo, hi) == valid;
         let (lo, hi) = if interval { (lo, hi) } else { (0, n) };
         let m = hi - lo;
-        // The floor, where a direction needs it (the arrays as made otherwise).
+        // The floor, where a direction needs it (the arrays as made otherwise): in the
+        // interval every bin is valid; over the whole run, invalid bins count too.
         let (wi_z, wo_z) = (&wi_z[lo..hi], &wo_z[lo..hi]);
-        let mut below = 0usize;
-        for (&a, &b) in wi_z.iter().zip(wo_z) {
-            below += usize::from((a < COS_MIN) | (b < COS_MIN));
-        }
-        let mut floored = false;
+        let below = if interval {
+            counts.below_valid
+        } else {
+            counts.below
+        };
+        let floored = counts.below_valid > 0;
         let (wi_z, wo_z) = if below == 0 {
             (wi_z, wo_z)
         } else {
             for j in 0..m {
                 z_i[j] = wi_z[j].max(COS_MIN);
                 z_o[j] = wo_z[j].max(COS_MIN);
-                floored |= run.valid(lo + j) & ((wi_z[j] < COS_MIN) | (wo_z[j] < COS_MIN));
             }
             (&z_i[..m], &z_o[..m])
         };
-        let pairs = RunPairs {
-            wi: [&run.wi_x[lo..hi], &run.wi_y[lo..hi], wi_z],
-            wo: [&run.wo_x[lo..hi], &run.wo_y[lo..hi], wo_z],
-            theta_h: run.theta_h,
-            theta_d: run.theta_d,
-            phi_start: run.phi_start + lo,
-        };
+        let pairs = run.pairs(lo, hi, wi_z, wo_z);
         let vals = &mut vals[..m];
         if floored || !takes_runs {
             let (wi, wo) = (&mut wi[..m], &mut wo[..m]);

@@ -219,7 +219,7 @@ pub mod merl {
         mut visit: impl FnMut(usize, Option<(DVec3, DVec3)>),
     ) {
         let mut run = Run::default();
-        let mut runs = Runs::new(&mut run, start, n);
+        let mut runs = Runs::new(&mut run, start, n, false);
         while let Some((k, run)) = runs.next_run() {
             for j in 0..run.len() {
                 let (w_i, w_o) = run.pair(j);
@@ -234,7 +234,9 @@ pub mod merl {
     /// compiled with whatever instruction set its caller has (a closure left out of line is
     /// not).
     /// The run is computed into a [`Run`] the caller lends, so that a caller making many
-    /// can keep one (its arrays are 8.6 KiB).
+    /// can keep one (its arrays are 5.8 KiB). The sin² arrays are filled only when asked for
+    /// (`sin2`): a kernel of constants along a run reads only the cosines, and the fill's
+    /// stores are most of the driver's time.
     pub struct Runs<'a> {
         run: &'a mut Run,
         k: usize,
@@ -243,7 +245,8 @@ pub mod merl {
     }
 
     impl<'a> Runs<'a> {
-        pub fn new(run: &'a mut Run, start: usize, n: usize) -> Runs<'a> {
+        pub fn new(run: &'a mut Run, start: usize, n: usize, sin2: bool) -> Runs<'a> {
+            run.with_r2 = sin2;
             Runs {
                 run,
                 k: 0,
@@ -278,7 +281,10 @@ pub mod merl {
         }
     }
 
-    /// The pairs of one run of φd bins, coordinate by coordinate.
+    /// The pairs of one run of φd bins, as the polar quantities a kernel of isotropic pieces
+    /// reads: each direction's z and x² + y² (kept, not 1 − z², which loses its digits near
+    /// the normal). The x and y themselves are stored by nobody: [`Run::pair`] computes them
+    /// again from the run's angles, with the same operations as the fill, so the same bits.
     pub struct Run {
         len: usize,
         /// sin and cos of the run's θh and θd (lower edges), which all its bins share.
@@ -286,13 +292,32 @@ pub mod merl {
         pub theta_d: (f64, f64),
         /// The φd index of its first bin.
         pub phi_start: usize,
-        pub wi_x: [f64; N_PHI_D],
-        pub wi_y: [f64; N_PHI_D],
+        /// sin and cos of each bin's φd.
+        sin_phi: &'static [f64],
+        cos_phi: &'static [f64],
         pub wi_z: [f64; N_PHI_D],
-        pub wo_x: [f64; N_PHI_D],
-        /// −wi_y.
-        pub wo_y: [f64; N_PHI_D],
         pub wo_z: [f64; N_PHI_D],
+        /// x² + y² of each wi and wo: sin²θi and sin²θo, when the run was asked for them
+        /// ([`Runs::new`]).
+        pub wi_r2: [f64; N_PHI_D],
+        pub wo_r2: [f64; N_PHI_D],
+        with_r2: bool,
+        /// Counts over the run's bins, taken as they are filled.
+        pub counts: RunCounts,
+    }
+
+    /// What the MERL driver asks of a run's z before it evaluates it, counted in the fill's
+    /// own loop (integer sums beside the stores) rather than in passes of their own.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+    pub struct RunCounts {
+        /// Bins with wi_z, and with wo_z, below [`INVALID_Z`].
+        pub low_i: usize,
+        pub low_o: usize,
+        /// Valid bins ([`Run::valid`]).
+        pub valid: usize,
+        /// Bins with wi_z or wo_z below [`COS_MIN`], and those of them that are valid.
+        pub below: usize,
+        pub below_valid: usize,
     }
 
     impl Default for Run {
@@ -302,12 +327,14 @@ pub mod merl {
                 theta_h: (0.0, 1.0),
                 theta_d: (0.0, 1.0),
                 phi_start: 0,
-                wi_x: [0.0; N_PHI_D],
-                wi_y: [0.0; N_PHI_D],
+                sin_phi: &[],
+                cos_phi: &[],
                 wi_z: [0.0; N_PHI_D],
-                wo_x: [0.0; N_PHI_D],
-                wo_y: [0.0; N_PHI_D],
                 wo_z: [0.0; N_PHI_D],
+                wi_r2: [0.0; N_PHI_D],
+                wo_r2: [0.0; N_PHI_D],
+                with_r2: false,
+                counts: RunCounts::default(),
             }
         }
     }
@@ -330,48 +357,103 @@ pub mod merl {
             &mut self,
             trig_h: (f64, f64),
             trig_d: (f64, f64),
-            sin_phi: &[f64],
-            cos_phi: &[f64],
+            sin_phi: &'static [f64],
+            cos_phi: &'static [f64],
         ) {
             let n = sin_phi.len().min(cos_phi.len()).min(N_PHI_D);
             let (sin_phi, cos_phi) = (&sin_phi[..n], &cos_phi[..n]);
             self.len = n;
             self.theta_h = trig_h;
             self.theta_d = trig_d;
-            let (wi_x, wi_y, wi_z) = (
-                &mut self.wi_x[..n],
-                &mut self.wi_y[..n],
-                &mut self.wi_z[..n],
-            );
-            let (wo_x, wo_y, wo_z) = (
-                &mut self.wo_x[..n],
-                &mut self.wo_y[..n],
-                &mut self.wo_z[..n],
-            );
-            for j in 0..n {
-                let (w_i, w_o) = pair_from_trig(trig_h, trig_d, (sin_phi[j], cos_phi[j]));
-                (wi_x[j], wi_y[j], wi_z[j]) = (w_i.x, w_i.y, w_i.z);
-                (wo_x[j], wo_y[j], wo_z[j]) = (w_o.x, w_o.y, w_o.z);
+            (self.sin_phi, self.cos_phi) = (sin_phi, cos_phi);
+            let (wi_z, wo_z) = (&mut self.wi_z[..n], &mut self.wo_z[..n]);
+            let mut counts = RunCounts::default();
+            let mut count = |a: f64, b: f64| {
+                let (low_i, low_o) = (a < INVALID_Z, b < INVALID_Z);
+                let valid = !(low_i | low_o);
+                let below = (a < COS_MIN) | (b < COS_MIN);
+                counts.low_i += usize::from(low_i);
+                counts.low_o += usize::from(low_o);
+                counts.valid += usize::from(valid);
+                counts.below += usize::from(below);
+                counts.below_valid += usize::from(below & valid);
+            };
+            if self.with_r2 {
+                let (wi_r2, wo_r2) = (&mut self.wi_r2[..n], &mut self.wo_r2[..n]);
+                for j in 0..n {
+                    let (w_i, w_o) = pair_from_trig(trig_h, trig_d, (sin_phi[j], cos_phi[j]));
+                    (wi_z[j], wo_z[j]) = (w_i.z, w_o.z);
+                    wi_r2[j] = w_i.x * w_i.x + w_i.y * w_i.y;
+                    wo_r2[j] = w_o.x * w_o.x + w_o.y * w_o.y;
+                    count(w_i.z, w_o.z);
+                }
+            } else {
+                for j in 0..n {
+                    let (w_i, w_o) = pair_from_trig(trig_h, trig_d, (sin_phi[j], cos_phi[j]));
+                    (wi_z[j], wo_z[j]) = (w_i.z, w_o.z);
+                    count(w_i.z, w_o.z);
+                }
             }
+            self.counts = counts;
         }
 
+        /// Bin `j`'s pair, bit for bit the fill's (and [`bin_directions`]').
         #[inline(always)]
-        fn pair(&self, j: usize) -> (DVec3, DVec3) {
-            (
-                DVec3::new(self.wi_x[j], self.wi_y[j], self.wi_z[j]),
-                DVec3::new(self.wo_x[j], self.wo_y[j], self.wo_z[j]),
+        pub fn pair(&self, j: usize) -> (DVec3, DVec3) {
+            pair_from_trig(
+                self.theta_h,
+                self.theta_d,
+                (self.sin_phi[j], self.cos_phi[j]),
             )
+        }
+
+        /// The run's bins `lo..hi` as a kernel reads them, with the z of wi and wo given
+        /// (the run's own, or floored by the caller). Without sin² ([`Runs::new`]) its sin²
+        /// arrays are empty: a kernel that reads them anyway fails loudly, never on stale values.
+        pub fn pairs<'a>(
+            &'a self,
+            lo: usize,
+            hi: usize,
+            wi_z: &'a [f64],
+            wo_z: &'a [f64],
+        ) -> RunPairs<'a> {
+            RunPairs {
+                wi_z,
+                wo_z,
+                wi_r2: if self.with_r2 {
+                    &self.wi_r2[lo..hi]
+                } else {
+                    &[]
+                },
+                wo_r2: if self.with_r2 {
+                    &self.wo_r2[lo..hi]
+                } else {
+                    &[]
+                },
+                sin_phi: &self.sin_phi[lo..hi],
+                cos_phi: &self.cos_phi[lo..hi],
+                theta_h: self.theta_h,
+                theta_d: self.theta_d,
+                phi_start: self.phi_start + lo,
+            }
         }
     }
 
-    /// One run as a kernel reads it ([`crate::model::FastBrdf::eval_run_f32`]): its pairs as
-    /// coordinate arrays (`wi[0]` holds the x of every wi, and so on; z floored by the caller)
-    /// and the half and difference angles every pair of the run shares, so that what depends
-    /// on them alone (a distribution of θh, a Fresnel factor of θd) is computed once per run.
+    /// One run as a kernel reads it ([`crate::model::FastBrdf::eval_run_f32`]): each pair's
+    /// z and x² + y² of wi and wo as arrays (z floored by the caller), and the half and
+    /// difference angles every pair of the run shares, so that what depends on them alone (a
+    /// distribution of θh, a Fresnel factor of θd) is computed once per run. Isotropic pieces
+    /// read nothing else; [`RunPairs::pair`] gives the whole vectors.
     #[derive(Clone, Copy)]
     pub struct RunPairs<'a> {
-        pub wi: [&'a [f64]; 3],
-        pub wo: [&'a [f64]; 3],
+        pub wi_z: &'a [f64],
+        pub wo_z: &'a [f64],
+        /// x² + y² (sin²θ) of each wi and wo.
+        pub wi_r2: &'a [f64],
+        pub wo_r2: &'a [f64],
+        /// sin and cos of each pair's φd ([`RunPairs::pair`]).
+        sin_phi: &'a [f64],
+        cos_phi: &'a [f64],
         /// sin and cos of θh and of θd.
         pub theta_h: (f64, f64),
         pub theta_d: (f64, f64),
@@ -383,9 +465,8 @@ pub mod merl {
         /// Pairs in the run (the shortest array).
         #[allow(clippy::len_without_is_empty)]
         pub fn len(&self) -> usize {
-            self.wi
+            [self.wi_z, self.wo_z, self.sin_phi, self.cos_phi]
                 .iter()
-                .chain(&self.wo)
                 .map(|c| c.len())
                 .min()
                 .unwrap_or(0)
@@ -427,15 +508,17 @@ pub mod merl {
             (lo as usize..hi as usize, c as usize)
         }
 
-        /// Pair `j` as vectors.
+        /// Pair `j` as vectors: x and y as the run's fill computes them, z from the arrays
+        /// (so floored where the caller floored it).
         #[inline(always)]
         pub fn pair(&self, j: usize) -> (DVec3, DVec3) {
-            let [ix, iy, iz] = self.wi;
-            let [ox, oy, oz] = self.wo;
-            (
-                DVec3::new(ix[j], iy[j], iz[j]),
-                DVec3::new(ox[j], oy[j], oz[j]),
-            )
+            let (mut wi, mut wo) = pair_from_trig(
+                self.theta_h,
+                self.theta_d,
+                (self.sin_phi[j], self.cos_phi[j]),
+            );
+            (wi.z, wo.z) = (self.wi_z[j], self.wo_z[j]);
+            (wi, wo)
         }
     }
 
@@ -516,6 +599,46 @@ mod tests {
         assert!(hd.phi_h.abs() < 1e-14);
     }
 
+    /// Every run of the layout, cut as chunk boundaries cut them: the fill's arrays and counts
+    /// are those of [`merl::bin_directions`]' pairs bit for bit (z, and x² + y² from its x and
+    /// y), with and without the sin² arrays, and the counts match a direct count.
+    #[test]
+    fn run_arrays_and_counts_are_the_bins() {
+        use merl::{Run, RunCounts, Runs, INVALID_Z, LEN};
+        let mut scratch = Run::default();
+        // Chunks of 2,000 bins (not a multiple of a run), and the whole layout in one.
+        for (chunk, sin2) in [(2_000, true), (LEN, false)] {
+            let mut start = 0;
+            while start < LEN {
+                let n = chunk.min(LEN - start);
+                let mut runs = Runs::new(&mut scratch, start, n, sin2);
+                while let Some((k, run)) = runs.next_run() {
+                    let mut want = RunCounts::default();
+                    for j in 0..run.len() {
+                        let (i, l, m) = merl::unflat(start + k + j);
+                        let (th, td, pd) = merl::lower_edge_angles(i, l, m);
+                        let (wi, wo) = half_diff_to_std(th, td, pd);
+                        assert_eq!((run.wi_z[j], run.wo_z[j]), (wi.z, wo.z));
+                        if sin2 {
+                            assert_eq!(run.wi_r2[j], wi.x * wi.x + wi.y * wi.y);
+                            assert_eq!(run.wo_r2[j], wo.x * wo.x + wo.y * wo.y);
+                        }
+                        assert_eq!(run.pair(j), (wi, wo));
+                        let valid = wi.z >= INVALID_Z && wo.z >= INVALID_Z;
+                        let below = wi.z < COS_MIN || wo.z < COS_MIN;
+                        want.low_i += usize::from(wi.z < INVALID_Z);
+                        want.low_o += usize::from(wo.z < INVALID_Z);
+                        want.valid += usize::from(valid);
+                        want.below += usize::from(below);
+                        want.below_valid += usize::from(below && valid);
+                    }
+                    assert_eq!(run.counts, want, "run at bin {}", start + k);
+                }
+                start += n;
+            }
+        }
+    }
+
     /// `RunPairs::mirrored`: for runs cut anywhere (as chunk boundaries cut them), every pair
     /// in the range has its wo equal, up to rounding, to the named pair's wi with y negated,
     /// and no pair outside it has its mirror bin (π − φd) in the run.
@@ -532,16 +655,10 @@ mod tests {
                 (30, 90),
                 (91, 1),
             ] {
-                let mut runs = Runs::new(&mut scratch, flat(i_h, i_d, first), len);
+                let mut runs = Runs::new(&mut scratch, flat(i_h, i_d, first), len, true);
                 let (_, run) = runs.next_run().unwrap();
                 assert_eq!((run.phi_start, run.len()), (first, len));
-                let pairs = RunPairs {
-                    wi: [&run.wi_x[..len], &run.wi_y[..len], &run.wi_z[..len]],
-                    wo: [&run.wo_x[..len], &run.wo_y[..len], &run.wo_z[..len]],
-                    theta_h: run.theta_h,
-                    theta_d: run.theta_d,
-                    phi_start: run.phi_start,
-                };
+                let pairs = run.pairs(0, len, &run.wi_z[..len], &run.wo_z[..len]);
                 let (range, c) = pairs.mirrored();
                 for j in 0..len {
                     let k = first + j;

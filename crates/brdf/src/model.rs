@@ -214,6 +214,12 @@ pub trait FastBrdf: Send + Sync {
         false
     }
 
+    /// Whether [`Self::eval_run_f32`] reads the runs' sin² arrays
+    /// ([`RunPairs`]`::wi_r2`, `wo_r2`); the driver fills them only then.
+    fn run_reads_sin2(&self) -> bool {
+        true
+    }
+
     /// [`Self::eval_batch_f32`] of one run of the MERL layout (`out.len()` pairs that share θh
     /// and θd, [`crate::geometry::merl::RunPairs`]): the MERL driver hands its runs over this
     /// way, without packing vectors, and a model computes what depends on θh and θd alone

@@ -637,7 +637,8 @@ impl Prepared {
             let amplitude = ch.rho_s * ch.fresnel.eval(cos_d) * d[i];
             fast_block::run_amplitude(if live[i] { amplitude } else { 0.0 })
         });
-        let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
+        let (iz, oz) = (&run.wi_z[..n], &run.wo_z[..n]);
+        let (ir2, or2) = (&run.wi_r2[..n], &run.wo_r2[..n]);
         // The directions whose G1 is computed, as x² + y² and z: every wi, then the wo of the
         // pairs outside `mirrored` (a wo and its mirror wi have the same G1,
         // [`RunPairs::mirrored`]).
@@ -652,11 +653,11 @@ impl Prepared {
             ..
         } = arrays;
         for j in 0..n {
-            (r2[j], z[j]) = (ix[j] * ix[j] + iy[j] * iy[j], iz[j]);
+            (r2[j], z[j]) = (ir2[j], iz[j]);
         }
         let mut count = n;
         for j in (0..mirrored.start).chain(mirrored.end..n) {
-            (r2[count], z[count]) = (ox[j] * ox[j] + oy[j] * oy[j], oz[j]);
+            (r2[count], z[count]) = (or2[j], oz[j]);
             count += 1;
         }
         // G1 of each channel at those directions, in blocks of 2·BLOCK and, for what is

@@ -664,8 +664,12 @@ fn run_rows<D: FastDistribution, G: FastShadowing>(
     let n = run.len().min(out.len());
     let h = run.half_vector();
     let (hz, len2) = (h.z as f32, h.length_squared() as f32);
-    let ([ix, iy, iz], [ox, oy, oz]) = (run.wi, run.wo);
-    let (ix, iy, iz, ox, oy, oz) = (&ix[..n], &iy[..n], &iz[..n], &ox[..n], &oy[..n], &oz[..n]);
+    let (iz, oz, ir2, or2) = (
+        &run.wi_z[..n],
+        &run.wo_z[..n],
+        &run.wi_r2[..n],
+        &run.wo_r2[..n],
+    );
     let amp = amp.map(fast_block::run_amplitude);
     // Blocks of f32 quantities (cos θi, cos θo, x² + y² of each), each rounded once from f64,
     // then the value over a block in f32 lanes; a block's unused slots hold normal incidence.
@@ -673,21 +677,14 @@ fn run_rows<D: FastDistribution, G: FastShadowing>(
     let mut s = [0.0f32; BLOCK];
     for start in (0..n).step_by(BLOCK) {
         let m = (n - start).min(BLOCK);
-        let (ix, iy, iz) = (
-            &ix[start..start + m],
-            &iy[start..start + m],
-            &iz[start..start + m],
-        );
-        let (ox, oy, oz) = (
-            &ox[start..start + m],
-            &oy[start..start + m],
-            &oz[start..start + m],
-        );
+        let range = start..start + m;
+        let (iz, oz) = (&iz[range.clone()], &oz[range.clone()]);
+        let (ir2, or2) = (&ir2[range.clone()], &or2[range]);
         for j in 0..m {
             q[0][j] = iz[j] as f32;
             q[1][j] = oz[j] as f32;
-            q[2][j] = (ix[j] * ix[j] + iy[j] * iy[j]) as f32;
-            q[3][j] = (ox[j] * ox[j] + oy[j] * oy[j]) as f32;
+            q[2][j] = ir2[j] as f32;
+            q[3][j] = or2[j] as f32;
         }
         if m < BLOCK {
             for (a, v) in q.iter_mut().zip([1.0, 1.0, 0.0, 0.0]) {

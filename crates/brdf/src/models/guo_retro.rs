@@ -688,13 +688,12 @@ impl Pairs for Run<'_> {
         let trans = RETRO || DIFF;
         let n = n.min(BLOCK);
         let range = start..start + n;
-        let ([ix, iy, iz], [ox, oy, oz]) = (self.pairs.wi, self.pairs.wo);
-        let (ix, iy, iz) = (&ix[range.clone()], &iy[range.clone()], &iz[range.clone()]);
-        let (ox, oy, oz) = (&ox[range.clone()], &oy[range.clone()], &oz[range]);
+        let pairs = &self.pairs;
+        let (iz, oz) = (&pairs.wi_z[range.clone()], &pairs.wo_z[range.clone()]);
+        let (ir2, or2) = (&pairs.wi_r2[range.clone()], &pairs.wo_r2[range]);
         for k in 0..n {
             let ci = iz[k];
-            let sin2_i = ix[k] * ix[k] + iy[k] * iy[k];
-            let sin2_o = ox[k] * ox[k] + oy[k] * oy[k];
+            let (sin2_i, sin2_o) = (ir2[k], or2[k]);
             let eta_ct = if trans { (p.eta2 - sin2_i).sqrt() } else { 1.0 };
             b.put_polar(k, [ci, oz[k], sin2_i, sin2_o, eta_ct]);
 

@@ -87,6 +87,11 @@ impl FastBrdf for Prepared {
         true
     }
 
+    /// A constant along every run: the cosines (validity, weighting) are all the driver needs.
+    fn run_reads_sin2(&self) -> bool {
+        false
+    }
+
     fn eval_run_f32(&self, _run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
         self.fill(components, out);
     }
