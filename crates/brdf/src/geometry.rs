@@ -644,7 +644,7 @@ mod tests {
     /// and no pair outside it has its mirror bin (π − φd) in the run.
     #[test]
     fn mirrored_pairs_are_the_mirror_bins() {
-        use merl::{flat, Run, RunPairs, Runs, N_PHI_D};
+        use merl::{flat, Run, Runs, N_PHI_D};
         let mut checked = 0;
         let mut scratch = Run::default();
         for (i_h, i_d) in [(1, 1), (20, 45), (63, 30), (89, 89)] {
