@@ -7,9 +7,9 @@
 //! direction set hands them out, only they reach the model, and one store pass weights,
 //! converts, checks finiteness and writes zeros below the horizon. A `fast` MERL table goes
 //! by runs of φd bins instead ([`eval_merl_chunk`], compiled for the widest instruction set):
-//! to a kernel that takes runs ([`FastBrdf::takes_runs`]), each run's valid bins as
-//! coordinate arrays, without packing, with the θh and θd they share; to any other, packed
-//! as vectors per run.
+//! to a kernel that takes runs ([`FastBrdf::takes_runs`]), each run's valid bins as arrays of
+//! each direction's z and x² + y², without packing, with the θh and θd they share; to any
+//! other, packed as vectors per run.
 
 use crate::directions::Directions;
 use crate::geometry::merl::{Run, Runs, INVALID_Z, N_PHI_D};
@@ -405,35 +405,45 @@ fn merl_chunk_body<E: Element>(
     let mut runs = Runs::new(run, start, len, takes_runs && fast.run_reads_sin2());
     while let Some((k, run)) = runs.next_run() {
         let n = run.len();
-        // The valid bins of a run are one interval (wi_z grows with φd and wo_z falls): the
-        // bins after those with wi_z too low and before those with wo_z too low. Taken as such
-        // only when every bin in it is valid and no other is (the counts agree); then only
-        // those bins reach the kernel. Counts rather than searches: integer sums vectorise,
-        // and the fill took all but one of them ([`RunCounts`]).
-        let counts = run.counts;
+        // A run with no direction below the floor (most of them) is valid throughout and
+        // needs no floor: the fill counted that. Otherwise its valid bins are one interval
+        // (wi_z grows with φd and wo_z falls): the bins after those with wi_z too low and
+        // before those with wo_z too low, taken as such only when every bin in it is valid
+        // and no other is (the counts agree); then only those bins reach the kernel. Counts
+        // rather than searches: integer sums vectorise.
         let (wi_z, wo_z) = (&run.wi_z[..n], &run.wo_z[..n]);
-        let (lo, hi) = (
-            counts.low_i,
-            n.saturating_sub(counts.low_o).max(counts.low_i),
-        );
-        let interval = hi - lo == counts.valid && {
-            let mut count = 0usize;
-            for (&a, &b) in wi_z[lo..hi].iter().zip(&wo_z[lo..hi]) {
-                count += usize::from((a >= INVALID_Z) & (b >= INVALID_Z));
-            }
-            count == counts.valid
-        };
-        let (lo, hi) = if interval { (lo, hi) } else { (0, n) };
-        let m = hi - lo;
-        // The floor, where a direction needs it (the arrays as made otherwise): in the
-        // interval every bin is valid; over the whole run, invalid bins count too.
-        let (wi_z, wo_z) = (&wi_z[lo..hi], &wo_z[lo..hi]);
-        let below = if interval {
-            counts.below_valid
+        let (interval, lo, hi, below, floored) = if run.below == 0 {
+            (true, 0, n, 0, false)
         } else {
-            counts.below
+            let valid_in = |lo: usize, hi: usize| {
+                let mut count = 0usize;
+                for (&a, &b) in wi_z[lo..hi].iter().zip(&wo_z[lo..hi]) {
+                    count += usize::from((a >= INVALID_Z) & (b >= INVALID_Z));
+                }
+                count
+            };
+            let (mut low_i, mut low_o) = (0usize, 0usize);
+            for (&a, &b) in wi_z.iter().zip(wo_z) {
+                low_i += usize::from(a < INVALID_Z);
+                low_o += usize::from(b < INVALID_Z);
+            }
+            let (lo, hi) = (low_i, n.saturating_sub(low_o).max(low_i));
+            let valid = valid_in(0, n);
+            let interval = hi - lo == valid && valid_in(lo, hi) == valid;
+            let (lo, hi) = if interval { (lo, hi) } else { (0, n) };
+            // The directions below the floor, in the bins that reach the kernel, and whether a
+            // valid bin is among them.
+            let (mut below, mut floored) = (0usize, false);
+            for j in lo..hi {
+                let low = (wi_z[j] < COS_MIN) | (wo_z[j] < COS_MIN);
+                below += usize::from(low);
+                floored |= low & run.valid(j);
+            }
+            (interval, lo, hi, below, floored)
         };
-        let floored = counts.below_valid > 0;
+        let m = hi - lo;
+        // The floor, where a direction needs it (the arrays as made otherwise).
+        let (wi_z, wo_z) = (&wi_z[lo..hi], &wo_z[lo..hi]);
         let (wi_z, wo_z) = if below == 0 {
             (wi_z, wo_z)
         } else {

@@ -229,12 +229,12 @@ pub mod merl {
     }
 
     /// The runs of consecutive φd bins (one (θh, θd) each) that make up `n` bins from a
-    /// start: each holds the pairs of [`bin_directions`] bit for bit, as coordinate arrays,
-    /// invalid bins included (see [`Run::valid`]). A loop over them needs no closure, so it is
-    /// compiled with whatever instruction set its caller has (a closure left out of line is
-    /// not).
+    /// start: each holds the pairs of [`bin_directions`] bit for bit, as arrays of each
+    /// direction's z and x² + y² ([`Run`]), invalid bins included (see [`Run::valid`]). A
+    /// loop over them needs no closure, so it is compiled with whatever instruction set its
+    /// caller has (a closure left out of line is not).
     /// The run is computed into a [`Run`] the caller lends, so that a caller making many
-    /// can keep one (its arrays are 5.8 KiB). The sin² arrays are filled only when asked for
+    /// can keep one (its arrays are 5.6 KiB). The sin² arrays are filled only when asked for
     /// (`sin2`): a kernel of constants along a run reads only the cosines, and the fill's
     /// stores are most of the driver's time.
     pub struct Runs<'a> {
@@ -256,9 +256,9 @@ pub mod merl {
         }
 
         /// The next run and the place of its first bin (counting from 0), or None after the
-        /// last. The θ terms are loop constants of a run; its pairs are computed as separate
-        /// coordinate arrays (element-wise, so the compiler vectorises it; the same
-        /// operations per bin, so the same bits).
+        /// last. The θ terms are loop constants of a run; its arrays are computed
+        /// element-wise (so the compiler vectorises it; the same operations per bin, so the
+        /// same bits).
         #[inline(always)]
         pub fn next_run(&mut self) -> Option<(usize, &Run)> {
             if self.k >= self.n {
@@ -302,22 +302,10 @@ pub mod merl {
         pub wi_r2: [f64; N_PHI_D],
         pub wo_r2: [f64; N_PHI_D],
         with_r2: bool,
-        /// Counts over the run's bins, taken as they are filled.
-        pub counts: RunCounts,
-    }
-
-    /// What the MERL driver asks of a run's z before it evaluates it, counted in the fill's
-    /// own loop (integer sums beside the stores) rather than in passes of their own.
-    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-    pub struct RunCounts {
-        /// Bins with wi_z, and with wo_z, below [`INVALID_Z`].
-        pub low_i: usize,
-        pub low_o: usize,
-        /// Valid bins ([`Run::valid`]).
-        pub valid: usize,
-        /// Bins with wi_z or wo_z below [`COS_MIN`], and those of them that are valid.
+        /// The bins with wi_z or wo_z below [`COS_MIN`] (counted as they are filled): with
+        /// none, every bin is valid and no direction is floored, which a driver need not check
+        /// again.
         pub below: usize,
-        pub below_valid: usize,
     }
 
     impl Default for Run {
@@ -334,7 +322,7 @@ pub mod merl {
                 wi_r2: [0.0; N_PHI_D],
                 wo_r2: [0.0; N_PHI_D],
                 with_r2: false,
-                counts: RunCounts::default(),
+                below: 0,
             }
         }
     }
@@ -367,17 +355,8 @@ pub mod merl {
             self.theta_d = trig_d;
             (self.sin_phi, self.cos_phi) = (sin_phi, cos_phi);
             let (wi_z, wo_z) = (&mut self.wi_z[..n], &mut self.wo_z[..n]);
-            let mut counts = RunCounts::default();
-            let mut count = |a: f64, b: f64| {
-                let (low_i, low_o) = (a < INVALID_Z, b < INVALID_Z);
-                let valid = !(low_i | low_o);
-                let below = (a < COS_MIN) | (b < COS_MIN);
-                counts.low_i += usize::from(low_i);
-                counts.low_o += usize::from(low_o);
-                counts.valid += usize::from(valid);
-                counts.below += usize::from(below);
-                counts.below_valid += usize::from(below & valid);
-            };
+            let mut below = 0usize;
+            let mut count = |a: f64, b: f64| below += usize::from((a < COS_MIN) | (b < COS_MIN));
             if self.with_r2 {
                 let (wi_r2, wo_r2) = (&mut self.wi_r2[..n], &mut self.wo_r2[..n]);
                 for j in 0..n {
@@ -394,7 +373,7 @@ pub mod merl {
                     count(w_i.z, w_o.z);
                 }
             }
-            self.counts = counts;
+            self.below = below;
         }
 
         /// Bin `j`'s pair, bit for bit the fill's (and [`bin_directions`]').
@@ -599,13 +578,15 @@ mod tests {
         assert!(hd.phi_h.abs() < 1e-14);
     }
 
-    /// Every run of the layout, cut as chunk boundaries cut them: the fill's arrays and counts
-    /// are those of [`merl::bin_directions`]' pairs bit for bit (z, and x² + y² from its x and
-    /// y), with and without the sin² arrays, and the counts match a direct count.
+    /// Every run of the layout, cut as chunk boundaries cut them: the fill's arrays are those
+    /// of [`merl::bin_directions`]' pairs bit for bit (z, and x² + y² from its x and y), with
+    /// and without the sin² arrays, and its count of directions below the floor is a direct
+    /// count.
     #[test]
     fn run_arrays_and_counts_are_the_bins() {
-        use merl::{Run, RunCounts, Runs, INVALID_Z, LEN};
+        use merl::{Run, Runs, LEN};
         let mut scratch = Run::default();
+        let (mut runs_below, mut runs_seen) = (0, 0);
         // Chunks of 2,000 bins (not a multiple of a run), and the whole layout in one.
         for (chunk, sin2) in [(2_000, true), (LEN, false)] {
             let mut start = 0;
@@ -613,7 +594,7 @@ mod tests {
                 let n = chunk.min(LEN - start);
                 let mut runs = Runs::new(&mut scratch, start, n, sin2);
                 while let Some((k, run)) = runs.next_run() {
-                    let mut want = RunCounts::default();
+                    let mut below = 0;
                     for j in 0..run.len() {
                         let (i, l, m) = merl::unflat(start + k + j);
                         let (th, td, pd) = merl::lower_edge_angles(i, l, m);
@@ -624,19 +605,17 @@ mod tests {
                             assert_eq!(run.wo_r2[j], wo.x * wo.x + wo.y * wo.y);
                         }
                         assert_eq!(run.pair(j), (wi, wo));
-                        let valid = wi.z >= INVALID_Z && wo.z >= INVALID_Z;
-                        let below = wi.z < COS_MIN || wo.z < COS_MIN;
-                        want.low_i += usize::from(wi.z < INVALID_Z);
-                        want.low_o += usize::from(wo.z < INVALID_Z);
-                        want.valid += usize::from(valid);
-                        want.below += usize::from(below);
-                        want.below_valid += usize::from(below && valid);
+                        below += usize::from(wi.z < COS_MIN || wo.z < COS_MIN);
                     }
-                    assert_eq!(run.counts, want, "run at bin {}", start + k);
+                    assert_eq!(run.below, below, "run at bin {}", start + k);
+                    runs_below += usize::from(below > 0);
+                    runs_seen += 1;
                 }
                 start += n;
             }
         }
+        // Both kinds of run are there (the layout's grazing runs and the others).
+        assert!(runs_below > 0 && runs_below < runs_seen);
     }
 
     /// `RunPairs::mirrored`: for runs cut anywhere (as chunk boundaries cut them), every pair
