@@ -90,8 +90,8 @@ fn pair_from_trig(
         sin_d * sin_phi,
         cos_d * cos_h - dx * sin_h,
     );
-    // wi·h with h = (sin θh, 0, cos θh).
-    let twice_dot = 2.0 * (wi.x * sin_h + wi.z * cos_h);
+    // wi·h = cos θd with h = (sin θh, 0, cos θh): wi is d turned by θh, and d·z = cos θd.
+    let twice_dot = 2.0 * cos_d;
     let wo = DVec3::new(twice_dot * sin_h - wi.x, -wi.y, twice_dot * cos_h - wi.z);
     (wi, wo)
 }
