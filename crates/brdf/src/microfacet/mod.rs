@@ -166,6 +166,12 @@ pub trait FastG1: Send + Sync {
     /// G1 for each quantity of `quantity`.
     fn fill<const N: usize>(&self, quantity: &[Self::Quantity; N], g1: &mut [f32; N]);
 
+    /// A cos θ at and above which [`FastG1::fill`] gives exactly 1, where the form has such a
+    /// range (a fitted fall-off below its onset): directions there need no fill.
+    fn unit_from_cos(&self) -> Option<f64> {
+        None
+    }
+
     /// G1 of the `live` channels of a three-channel model for each quantity (the others'
     /// rows are left as they are). Each channel alone by default; a form whose channels share
     /// work per direction overrides it, with the same values as [`FastG1::fill`].
@@ -202,6 +208,10 @@ impl<T: FastG1> FastG1 for &T {
     #[inline(always)]
     fn fill<const N: usize>(&self, quantity: &[Self::Quantity; N], g1: &mut [f32; N]) {
         (**self).fill(quantity, g1);
+    }
+
+    fn unit_from_cos(&self) -> Option<f64> {
+        (**self).unit_from_cos()
     }
 }
 

@@ -402,6 +402,17 @@ impl FastG1 for FittedG1F32 {
         self.f64_where_flagged(a, g);
     }
 
+    /// Inactive: 1 everywhere. Tabulated: 1 below the table's window (the fill's class
+    /// [`AT_ONE`], θ ≤ its lower end); 1e-9 rad inside that, so that the test on cos θ holds
+    /// whatever the rounding of the fill's own θ (within a few 1e-16 of atan2).
+    fn unit_from_cos(&self) -> Option<f64> {
+        if !self.pivot.active {
+            return Some(f64::NEG_INFINITY);
+        }
+        let theta = self.table.as_ref()?.own_lo - 1e-9;
+        (theta > 0.0).then(|| theta.cos())
+    }
+
     /// On a shared grid ([`FittedG1F32::for_channels`]) each direction is located once for
     /// the channels tabulated on it; the others are filled alone.
     #[inline(always)]
@@ -644,5 +655,56 @@ mod tests {
             }
         }
         assert!(worst < 1e-6, "worst relative error {worst:e}");
+    }
+
+    /// `unit_from_cos`: every direction at or above the cos θ it gives fills to exactly 1
+    /// (the fill's own θ from x² + y² and z, 20,000 directions from there to the normal, the
+    /// first ones at the bound itself), for the default fits, a gentle one and a sharp one; a
+    /// fit the fill leaves untabulated has none, and an inactive one is 1 everywhere.
+    #[test]
+    fn unit_from_cos_bounds_the_ones() {
+        let mut checked = 0;
+        for (lambda, c, k, theta0) in [
+            (2.7548, 9.46481e-08, 23.8811, -0.303345),
+            (2.94348, 1.10733e-07, 24.2972, -0.267019),
+            (2.7548, 9.46481e-08, 900.0, 0.2),
+            (1e8, 4.69e130, 53.4, -0.38),
+        ] {
+            let fast = FittedG1F32::new(&FittedG1::new(lambda, c, k, theta0));
+            let Some(z_one) = fast.unit_from_cos() else {
+                continue;
+            };
+            // The bound is not trivially low: within 0.2 rad beyond it the fill falls below 1.
+            let theta_one = z_one.acos();
+            let beyond: [f64; 64] =
+                std::array::from_fn(|j| theta_one + 0.2 * (j + 1) as f64 / 64.0);
+            let mut g_beyond = [0.0f32; 64];
+            fast.fill(&beyond, &mut g_beyond);
+            assert!(
+                g_beyond.iter().any(|&v| v < 1.0),
+                "fit {lambda} {k}: {g_beyond:?}"
+            );
+            const N: usize = 100;
+            for chunk in 0..200 {
+                let quantity: [f64; N] = std::array::from_fn(|j| {
+                    let theta = theta_one * (1.0 - (chunk * N + j) as f64 / (200 * N) as f64);
+                    let (s, z) = theta.sin_cos();
+                    FittedG1F32::direction_quantity(s * s, z.max(z_one))
+                });
+                let mut g = [0.0f32; N];
+                fast.fill(&quantity, &mut g);
+                assert!(g.iter().all(|&v| v == 1.0), "fit {lambda} {k}: {g:?}");
+                checked += N;
+            }
+        }
+        assert!(
+            checked >= 40_000,
+            "at least two fits with a bound: {checked}"
+        );
+        // A fit whose fill is analytic (no table) gives no bound; an inactive one gives all.
+        let untabulated = FittedG1F32::new(&FittedG1::new(2.7548, 9.46481e-08, 0.5, -0.303345));
+        assert!(untabulated.table.is_none() && untabulated.unit_from_cos().is_none());
+        let inactive = FittedG1F32::new(&FittedG1::new(0.0, 1.0, 3.0, 0.0));
+        assert_eq!(inactive.unit_from_cos(), Some(f64::NEG_INFINITY));
     }
 }

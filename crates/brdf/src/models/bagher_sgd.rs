@@ -639,7 +639,7 @@ impl Prepared {
         });
         let (iz, oz) = (&run.wi_z[..n], &run.wo_z[..n]);
         let (ir2, or2) = (&run.wi_r2[..n], &run.wo_r2[..n]);
-        // The directions whose G1 is computed, as x² + y² and z: every wi, then the wo of the
+        // The directions whose G1 is computed, as x² + y² and z: the wi, then the wo of the
         // pairs outside `mirrored` (a wo and its mirror wi have the same G1,
         // [`RunPairs::mirrored`]).
         let (mirrored, c) = run.mirrored();
@@ -652,10 +652,25 @@ impl Prepared {
             g_o,
             ..
         } = arrays;
-        for j in 0..n {
+        // The wi at the end of the run whose G1 is 1 in every live channel (wi_z grows with
+        // φd, so they are a suffix, found from the end) need no fill: the directions filled
+        // are the wi before them, then the unmirrored wo.
+        let unit_from = live
+            .iter()
+            .zip(shadowing)
+            .filter(|(l, _)| **l)
+            .map(|(_, s)| s.unit_from_cos())
+            .try_fold(f64::NEG_INFINITY, |m, c| c.map(|c| m.max(c)));
+        let mut need = n;
+        if let Some(unit_from) = unit_from {
+            while need > 0 && iz[need - 1] >= unit_from {
+                need -= 1;
+            }
+        }
+        for j in 0..need {
             (r2[j], z[j]) = (ir2[j], iz[j]);
         }
-        let mut count = n;
+        let mut count = need;
         for j in (0..mirrored.start).chain(mirrored.end..n) {
             (r2[count], z[count]) = (or2[j], oz[j]);
             count += 1;
@@ -671,6 +686,11 @@ impl Prepared {
             } else {
                 fill_span::<S, { BLOCK / 2 }>(shadowing, live, (&r2[..], &z[..]), start, left, g)
             };
+        }
+        // Then the wo's after the n wi, and 1 for the wi that needed no fill.
+        for g in g.iter_mut() {
+            g.copy_within(need..count, n);
+            g[need..n].fill(1.0);
         }
         for ((v, &z_i), &z_o) in inv_norm[..n].iter_mut().zip(iz).zip(oz) {
             *v = (FRAC_1_PI / (z_i * z_o)) as f32;
