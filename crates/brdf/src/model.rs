@@ -58,6 +58,10 @@ impl Components {
         Components(self.0 | c.bit())
     }
 
+    pub fn without(self, c: Component) -> Components {
+        Components(self.0 & !c.bit())
+    }
+
     pub fn is_empty(self) -> bool {
         self.0 == 0
     }

@@ -981,6 +981,14 @@ impl FastBrdf for Prepared {
     fn eval_run_f32(&self, run: RunPairs<'_>, components: Components, out: &mut [[f32; 3]]) {
         let n = run.len().min(out.len());
         let run = Run::new(&self.fast, run);
+        // With 2θd ≥ 90° the retro lobe is cut for every pair of the run (wi·wo = cos 2θd ≤
+        // 0; [`Prepared::retro_lobe`] is 0 there, and so is the vector form's term), so the
+        // run's loop leaves it out: about half the layout's runs.
+        let components = if run.tan2_p.is_infinite() {
+            components.without(Component::Retro)
+        } else {
+            components
+        };
         self.eval_pairs(run, components, &mut out[..n]);
     }
 }
