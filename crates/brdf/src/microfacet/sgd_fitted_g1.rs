@@ -659,8 +659,9 @@ mod tests {
 
     /// `unit_from_cos`: every direction at or above the cos θ it gives fills to exactly 1
     /// (the fill's own θ from x² + y² and z, 20,000 directions from there to the normal, the
-    /// first ones at the bound itself), for the default fits, a gentle one and a sharp one; a
-    /// fit the fill leaves untabulated has none, and an inactive one is 1 everywhere.
+    /// first ones at the bound itself), for two channels' default fits and two sharper ones
+    /// (those the fill tabulates, at least two); a fit the fill leaves untabulated has no
+    /// bound, and an inactive one is 1 everywhere.
     #[test]
     fn unit_from_cos_bounds_the_ones() {
         let mut checked = 0;
