@@ -171,12 +171,13 @@ pub const MAX_SIZE: u64 = 1024;
 /// `azimuthal_nodes`' default: 64 × 32 nodes over h.
 pub const DEFAULT_RULE: Rule = Rule::new(64, 32);
 pub const DEFAULT_MU_NODES: usize = 32;
-/// The first rule of every texel's ladder under a tolerance (checked against 32 × 8 and
-/// 16 × 16). The ladder ends where the texel's work would pass its budget
+/// The first rule of every texel's ladder under a tolerance (checked against 32 × 4 and
+/// 16 × 8), with at least [`texel::V_CAVITY_MIN_AZIMUTHAL`] azimuthal nodes for a V-cavity
+/// lobe. The ladder ends where the texel's work would pass its budget
 /// ([`texel::TEXEL_BUDGET`], [`texel::DEFAULT_TEXEL_BUDGET`] for the default tolerance).
-/// Not fewer than 8 azimuthal nodes: with 4, the kink of V-cavity shadowing let 64 × 4 and
-/// 64 × 8 agree by chance on a texel 3.3e-4 off (Beckmann, roughness 0.9, μ = 0.81).
-pub const LADDER_START: Rule = Rule::new(16, 8);
+/// Four azimuthal nodes: the smooth lobes' rings need few (the default GGX table's texels
+/// settle at 4 or 6; from 8, 1.4× the evaluations for the same tolerance).
+pub const LADDER_START: Rule = Rule::new(16, 4);
 
 /// The tolerance of a request that gives no `accuracy`: what its storage can show. f16: half
 /// the f16 step just below 1 (2⁻¹¹/2 ≈ 2.4e-4), so integration error never moves a value by
@@ -701,7 +702,9 @@ fn ladder_evaluations(accuracy: Accuracy, lobes: u64, default_accuracy: bool) ->
     match accuracy {
         Accuracy::Nodes(rule) => lobes * texel::fixed_bound(rule),
         Accuracy::Tolerance(_) => {
-            texel_budget(default_accuracy).max(lobes * texel::fixed_bound(LADDER_START))
+            // The first rule of a V-cavity lobe, the largest a ladder starts from.
+            let first = Rule::new(LADDER_START.radial, texel::V_CAVITY_MIN_AZIMUTHAL);
+            texel_budget(default_accuracy).max(lobes * texel::fixed_bound(first))
         }
     }
 }

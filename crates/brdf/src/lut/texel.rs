@@ -482,6 +482,20 @@ pub fn texel_lobe(
     }
 }
 
+/// The fewest azimuthal nodes a V-cavity lobe's ladder starts from: with 4, the kink of
+/// V-cavity shadowing let 64 × 4 and 64 × 8 agree by chance on a texel 3.3e-4 off
+/// (Beckmann, roughness 0.9, μ = 0.81).
+pub const V_CAVITY_MIN_AZIMUTHAL: usize = 8;
+
+/// The first rule of `eval`'s ladder from the plan's `start`: at least
+/// [`V_CAVITY_MIN_AZIMUTHAL`] azimuthal nodes for a V-cavity lobe.
+fn lobe_start(eval: &LobeEval<'_>, start: Rule) -> Rule {
+    match eval.lobe() {
+        Lobe::VCavity(_) => Rule::new(start.radial, start.azimuthal.max(V_CAVITY_MIN_AZIMUTHAL)),
+        _ => start,
+    }
+}
+
 /// A lobe of a row's texels and the stored channels its two parts make.
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
@@ -590,7 +604,8 @@ pub fn row_lobes(
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
         // the whole row ([`next_start`]).
-        let mut start = plan.start;
+        let floor = lobe_start(lobes[lobe].0, plan.start);
+        let mut start = floor;
         for &i in checked_at.iter().rev() {
             let t = solve(
                 lobe,
@@ -600,7 +615,7 @@ pub fn row_lobes(
                     ..first_plan
                 },
             )?;
-            start = next_start(&t, plan.start);
+            start = next_start(&t, floor);
             texels[i] = Some(t);
         }
         out.push(texels);
