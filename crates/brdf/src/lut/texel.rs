@@ -586,7 +586,7 @@ pub fn row_lobes(
     };
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
-    for lobe in 0..lobes.len() {
+    for (lobe, &(eval, _)) in lobes.iter().enumerate() {
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             let solved: Vec<TexelLobe> = checked_at
@@ -604,7 +604,7 @@ pub fn row_lobes(
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
         // the whole row ([`next_start`]).
-        let floor = lobe_start(lobes[lobe].0, plan.start);
+        let floor = lobe_start(eval, plan.start);
         let mut start = floor;
         for &i in checked_at.iter().rev() {
             let t = solve(
