@@ -266,8 +266,12 @@ enum Radial<'a> {
     /// t = cos²β on [0, 1] (dω = dt dψ / (2 cos β)).
     CosSquared,
     /// u = sin²(πt/2), tan²θh = D⁻¹(u): D cos θh dωh = area·du dφ/(2π). The sin² map keeps
-    /// both ends of u smooth (√u and √(1 − u) are analytic in t).
-    InverseCdf(&'a dyn Distribution),
+    /// both ends of u smooth (√u and √(1 − u) are analytic in t). `v_cavity`: the lobe has
+    /// V-cavity kinks, whose panels take the lower floors of [`panel_nodes`].
+    InverseCdf {
+        d: &'a dyn Distribution,
+        v_cavity: bool,
+    },
     /// β on panels [0, w], [w, 2w], [2w, 4w], … up to `max`.
     Graded { width: f64, max: f64 },
 }
@@ -298,7 +302,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
                 });
             }
         }
-        Radial::InverseCdf(d) => {
+        Radial::InverseCdf { d, v_cavity } => {
             let area = d.projected_area();
             let kinks = &memo.kink_edges;
             let cdf_edges = memo.cdf_edges.get_or_insert_with(|| {
@@ -313,7 +317,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
             // grazing light enters, in a sliver of u next to 1.
             let mut edges = vec![0.0];
             edges.extend(cdf_edges.iter().copied().filter(|&e| e <= u_end));
-            let mut tail = 0.125;
+            let mut tail = 1.0 - TAIL_START;
             while tail >= 1e-9 {
                 if 1.0 - tail < u_end {
                     edges.push(1.0 - tail);
@@ -328,7 +332,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
                 if hi <= lo || hi.is_nan() || lo.is_nan() {
                     continue;
                 }
-                let k = panel_nodes(n, hi - lo, u_end, count);
+                let k = panel_nodes(n, hi - lo, u_end, count, lo >= TAIL_START, v_cavity);
                 let gl = GaussLegendre::get(k);
                 let map = panel_sin_cos(k);
                 for ((_, w), &(s, c)) in gl.on(0.0, 1.0).zip(map.iter()) {
@@ -396,13 +400,28 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
 }
 
 /// Nodes for an inverse-CDF panel holding `len` of the total `total` probability: its share of
-/// `n`, but at least n/8 (a thin panel can still hold the lobe's shoulder or the grazing part
-/// of its tail); halving n halves every panel, so the error estimate compares like with like.
-fn panel_nodes(n: usize, len: f64, total: f64, panels: usize) -> usize {
+/// `n`, but at least a floor (a thin panel can still hold the lobe's shoulder or the grazing
+/// part of its tail): n/4, and n/3 on the geometric tail panels (`tail`, beyond
+/// [`TAIL_START`]), where a heavy-tailed D (GGX) keeps the light from grazing directions. With
+/// n/8 on every panel the ladder had to raise n for the tail's sake over the whole lobe: the
+/// default GGX DFG table took 1.6× the evaluations for the same tolerance. A V-cavity lobe
+/// keeps n/8 (n/4 with two panels or fewer): its kinks add panels, and with the higher floors
+/// its f32 default table ran out of budget on a third of its rows. Doubling n doubles every
+/// panel, so the error estimate compares like with like.
+fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavity: bool) -> usize {
     let share = (n as f64 * len / total.max(1e-300)).ceil() as usize;
-    let floor = if panels <= 2 { n / 4 } else { n / 8 };
+    let floor = match (v_cavity, tail && panels > 2) {
+        (true, _) if panels <= 2 => n / 4,
+        (true, _) => n / 8,
+        (false, true) => n / 3,
+        (false, false) => n / 4,
+    };
     share.max(floor).clamp(1, n.max(1))
 }
+
+/// Where the geometric grading of an inverse-CDF rule's tail starts, in u (its panels end at
+/// 1 − 8⁻ᵏ).
+const TAIL_START: f64 = 0.875;
 
 /// The u of the polar angle θ: the inverse of the distribution's ring map where it has one,
 /// else its CDF (closed form, or by bisection on the sampler, monotone in u).
@@ -477,7 +496,8 @@ fn layout<'a>(lobe: &Lobe<'a>, u: DVec3) -> Option<(Space, Radial<'a>)> {
             },
         ),
         Lobe::Diffuse => (Space::Direct { axis: DVec3::Z }, Radial::CosSquared),
-        Lobe::Microfacet(d) | Lobe::VCavity(d) => (Space::Half, Radial::InverseCdf(d)),
+        Lobe::Microfacet(d) => (Space::Half, Radial::InverseCdf { d, v_cavity: false }),
+        Lobe::VCavity(d) => (Space::Half, Radial::InverseCdf { d, v_cavity: true }),
         Lobe::Peaked { axis, width } => match axis {
             LobeAxis::Mirror => (
                 Space::Direct {
@@ -1112,12 +1132,12 @@ impl RingMemo {
 /// An upper bound of the rings (outer nodes) of a rule with `radial` outer nodes, for the
 /// lobes tables integrate ([`Lobe::Microfacet`], [`Lobe::Diffuse`]) and graded ones: an
 /// inverse-CDF rule has at most 15 panels (0, two horizon edges, [`MAX_KINK_EDGES`] kink
-/// edges, 9 tail edges), each with its share of the nodes rounded up or its floor (n/8 with 3
-/// or more panels, n/4 with 2); a graded rule at most [`MAX_PANELS`] panels of at least 2
-/// nodes.
+/// edges, 9 tail edges), each with its share of the nodes rounded up (n + 15 together) or its
+/// floor (at most n/3, [`panel_nodes`]); a graded rule at most [`MAX_PANELS`] panels of at
+/// least 2 nodes.
 pub fn max_rings(radial: usize) -> usize {
     const PANELS: usize = 11 + MAX_KINK_EDGES;
-    let inverse_cdf = radial + PANELS + (PANELS * radial).div_ceil(8);
+    let inverse_cdf = radial + PANELS + PANELS * (radial / 3);
     let graded = (radial + 33).max(66);
     inverse_cdf.max(graded)
 }
@@ -1253,7 +1273,7 @@ pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
         let phi_sum: f64 = gl_phi.on(0.0, 2.0 * PI).map(|(_, w)| w).sum();
         // Rings from the sampler: weight = dωh/(dt dφ); the integrand is D cos θh.
         for ring in rings(
-            Radial::InverseCdf(d),
+            Radial::InverseCdf { d, v_cavity: false },
             rule.radial,
             FRAC_PI_2,
             FRAC_PI_2,
@@ -1321,7 +1341,7 @@ pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Est
         let factor = if symmetric { 2.0 } else { 1.0 };
         let mut sum = 0.0;
         for ring in rings(
-            Radial::InverseCdf(d),
+            Radial::InverseCdf { d, v_cavity: false },
             rule.radial,
             FRAC_PI_2 - theta_u,
             FRAC_PI_2,

@@ -792,9 +792,9 @@ fn max_cost_weights_evaluations_by_the_model() {
     let mut ct = base(LutKind::Dfg, "cook_torrance");
     ct.size = Some(vec![4, 3]);
     ct.accuracy = nodes(Rule::new(16, 8));
-    // The ring bound max(n + 15 + ⌈15n/8⌉, n + 33, 66): 66 rings for n = 16, 107 for n = 32;
-    // 12 texels × (66·8 + 107·8 + 66·16) evaluations.
-    let count = 12.0 * (66.0 * 8.0 + 107.0 * 8.0 + 66.0 * 16.0);
+    // The ring bound max(n + 15 + 15·⌊n/3⌋, n + 33, 66): 106 rings for n = 16, 197 for
+    // n = 32; 12 texels × (106·8 + 197·8 + 106·16) evaluations.
+    let count = 12.0 * (106.0 * 8.0 + 197.0 * 8.0 + 106.0 * 16.0);
     assert_eq!(ct.validate().expect("valid").max_cost(), count);
     let mut sgd = ct.clone();
     sgd.model = "bagher_sgd".into();

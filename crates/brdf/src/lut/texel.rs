@@ -621,7 +621,11 @@ pub fn row_lobes(
         out.push(texels);
     }
     if plan.tolerance.is_some() {
-        second_pass(&mut out, wos, plan, first_plan.budget, &solve)?;
+        let shares: Vec<f64> = lobes
+            .iter()
+            .map(|&(eval, _)| unchecked_share(eval))
+            .collect();
+        second_pass(&mut out, wos, plan, first_plan.budget, &shares, &solve)?;
     }
     // The texels between the checked ones, at the row's widest rule.
     let mut rows = Vec::with_capacity(lobes.len());
@@ -649,25 +653,32 @@ pub fn row_lobes(
     Some(rows)
 }
 
-/// What an unchecked texel may cost, as a part of the share of the checked texel whose rule
-/// it takes: the ladder admits a rule R = n × m only when its step bound, 5·r·m + 66·m with
-/// r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's share, and one
-/// evaluation of R places at most (2.875·n + 16)·m nodes ([`rule_bound`]), which is below
-/// 0.6 of the step bound when the rule before placed its nominal rings (every rule whose
-/// lobe the horizon does not end early). The first pass's rules fit its budget the same way,
-/// which is below any share the second pass gives.
-const UNCHECKED_SHARE: f64 = 0.6;
+/// What an unchecked texel of `eval` may cost, as a part of the share of the checked texel
+/// whose rule it takes: the ladder admits a rule R = n × m only when its step bound,
+/// 5·r·m + 66·m with r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's
+/// share, and one evaluation of R places at most (6·n + 15)·m nodes for a smooth microfacet
+/// lobe (the floors of `quadrature::panel_nodes`, [`rule_bound`]), below 1.2 times the step
+/// bound, and (2.875·n + 16)·m for the others, below 0.6 of it, when the rule before placed its
+/// nominal rings (every rule whose lobe the horizon does not end early). The first pass's
+/// rules fit its budget the same way, which is below any share the second pass gives.
+fn unchecked_share(eval: &LobeEval<'_>) -> f64 {
+    match eval.lobe() {
+        Lobe::Microfacet(_) => 1.2,
+        _ => 0.6,
+    }
+}
 
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
 /// converged start again from where they stopped, in parallel, each with an equal share of
-/// what the first pass left of the row's budget. Every unchecked texel counts as
-/// [`UNCHECKED_SHARE`] of a share: it takes the row's widest rule, whose work is at most that
-/// part of what the texel that reached it was allowed.
+/// what the first pass left of the row's budget. Every unchecked texel counts as its lobe's
+/// [`unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes the row's widest
+/// rule, whose work is at most that part of what the texel that reached it was allowed.
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
     plan: Plan,
     first_budget: u64,
+    unchecked_shares: &[f64],
     solve: &S,
 ) -> Option<()>
 where
@@ -681,10 +692,14 @@ where
     if failed.is_empty() {
         return Some(());
     }
-    let unchecked = out.iter().flatten().filter(|t| t.is_none()).count() as u64;
+    let unchecked: f64 = out
+        .iter()
+        .zip(unchecked_shares)
+        .map(|(texels, share)| share * texels.iter().filter(|t| t.is_none()).count() as f64)
+        .sum();
     let spent: u64 = out.iter().flatten().flatten().map(|t| t.evaluations).sum();
     let left = (wos.len() as u64 * plan.budget).saturating_sub(spent);
-    let share = (left as f64 / (failed.len() as f64 + UNCHECKED_SHARE * unchecked as f64)) as u64;
+    let share = (left as f64 / (failed.len() as f64 + unchecked)) as u64;
     if share <= first_budget {
         return Some(());
     }
