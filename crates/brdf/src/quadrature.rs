@@ -289,7 +289,8 @@ struct Ring {
 /// beyond `partial` are only partly above the horizon and rings beyond `end` not at all. The
 /// ring integral has an algebraic kink at each, so both are panel edges.
 fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMemo) -> Vec<Ring> {
-    let mut out = Vec::new();
+    // Room for the most rings the rule can place: no reallocation while placing them.
+    let mut out = Vec::with_capacity(max_rings(n));
     match radial {
         Radial::CosSquared => {
             let gl = GaussLegendre::get(n);
