@@ -6,6 +6,7 @@ WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY crates ./crates
 COPY src ./src
+COPY build.rs ./
 COPY openapi ./openapi
 RUN cargo build --release --locked
 

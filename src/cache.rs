@@ -17,28 +17,44 @@ use std::sync::Arc;
 use tokio::sync::OwnedSemaphorePermit;
 
 /// How long clients and shared caches may keep an answer. The same request to the same
-/// version always gives the same table, and a new version changes every ETag.
+/// build always gives the same table, and another build changes every ETag ([`BUILD`]).
 const CACHE_CONTROL: &str = "public, max-age=86400";
 
-/// The name of an answer: 128 bits of SHA-256 over the service version, the route, the answer
-/// format and the request body in canonical form (object keys sorted, no whitespace).
+/// What names the build in every ETag: the service version, the git commit if the build was
+/// given one, and the hash of the sources and `Cargo.lock` (`build.rs`), so that code that
+/// computes different tables never shares an ETag with the code before it, even at the same
+/// version and without a commit.
+const BUILD: [&str; 3] = [
+    env!("CARGO_PKG_VERSION"),
+    match option_env!("REFLECTANCE_GIT_COMMIT") {
+        Some(commit) => commit,
+        None => "",
+    },
+    env!("REFLECTANCE_SOURCE_HASH"),
+];
+
+/// The name of an answer: 128 bits of SHA-256 over the build ([`BUILD`]), the route, the
+/// answer format and the request body in canonical form (object keys sorted, no whitespace).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct AnswerKey([u8; 16]);
 
 impl AnswerKey {
     /// The key of a parsed JSON body (None if it is not JSON, which never reaches a handler).
     pub fn of(path: &str, format: Format, body: &[u8]) -> Option<AnswerKey> {
+        AnswerKey::of_build(&BUILD, path, format, body)
+    }
+
+    /// [`AnswerKey::of`] for the build named by `build`.
+    fn of_build(build: &[&str], path: &str, format: Format, body: &[u8]) -> Option<AnswerKey> {
         let value: serde_json::Value = serde_json::from_slice(body).ok()?;
         let mut canonical = String::with_capacity(body.len());
         write_canonical(&value, &mut canonical);
         let mut h = Sha256::new();
-        for part in [
-            env!("CARGO_PKG_VERSION"),
-            option_env!("REFLECTANCE_GIT_COMMIT").unwrap_or(""),
-            path,
-            format.name(),
-            &canonical,
-        ] {
+        for part in build
+            .iter()
+            .copied()
+            .chain([path, format.name(), canonical.as_str()])
+        {
             h.update(part.as_bytes());
             h.update([0u8]);
         }
@@ -275,6 +291,23 @@ mod tests {
             br#"{"model":"ward","size":[8,8]}"#,
         );
         assert!(a != c && a != d && a != e && d != e);
+    }
+
+    /// Another build of the same version (other sources, no commit given) names every answer
+    /// differently; the source hash is there (16 hex digits from `build.rs`).
+    #[test]
+    fn another_build_is_another_answer() {
+        let body = br#"{"kind":"dfg","model":"cook_torrance"}"#;
+        let at = |hash: &str| {
+            AnswerKey::of_build(&[BUILD[0], "", hash], "/v1/lut", Format::Json, body).unwrap()
+        };
+        assert_ne!(at("0123456789abcdef"), at("0123456789abcdee"));
+        assert_eq!(BUILD[2].len(), 16);
+        assert!(BUILD[2].bytes().all(|b| b.is_ascii_hexdigit()));
+        assert_eq!(
+            AnswerKey::of("/v1/lut", Format::Json, body),
+            AnswerKey::of_build(&BUILD, "/v1/lut", Format::Json, body)
+        );
     }
 
     #[test]
