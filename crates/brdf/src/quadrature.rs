@@ -413,11 +413,14 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
 /// panel, so the error estimate compares like with like.
 fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavity: bool) -> usize {
     let share = (n as f64 * len / total.max(1e-300)).ceil() as usize;
-    let floor = match (v_cavity, tail && panels > 2) {
-        (true, _) if panels <= 2 => n / 4,
-        (true, _) => n / 8,
-        (false, true) => n / 3,
-        (false, false) => n / 4,
+    let floor = if panels <= 2 {
+        n / 4
+    } else if v_cavity {
+        n / 8
+    } else if tail {
+        n / 3
+    } else {
+        n / 4
     };
     share.max(floor).clamp(1, n.max(1))
 }
