@@ -13,10 +13,11 @@
 //! Accuracy: a tolerance (by default the one the storage dtype can show, [`default_tolerance`])
 //! picks the rule per checked texel, refining from [`LADDER_START`] the dimension (radial or
 //! azimuthal) that limits until the texel's estimate meets it; `nodes` fixes the rule. A
-//! checked texel's value is checked against the rules that double one dimension each
-//! ([`texel::texel_lobe`]), which makes the estimate close to the true error; on a wide row
-//! only texels 1/32 apart in μ (and all below μ = 0.05) are checked, and the ones between take
-//! the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
+//! checked texel's value is checked against the rules that refine one dimension each
+//! (doubled, or the ladder's next rung for a smooth microfacet lobe, [`texel::texel_lobe`]),
+//! which makes the estimate close to the true error; on a wide row only texels 1/32 apart in
+//! μ (1/16 for a smooth microfacet lobe) and π/32 apart in θo (and all below μ = 0.05) are
+//! checked, and the ones between take the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
 //! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
 //! f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
@@ -437,13 +438,15 @@ const ROW_ORDER: &str = "row 0 holds the smallest roughness coordinate and comes
 const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector through the inverse \
      CDF of D cos(theta_h), azimuth on the arc above the horizon (half the plane of incidence, \
      doubled); per checked texel the radial or the azimuthal nodes, whichever limits, grow from \
-     16x8 (or the neighbouring checked texel's rule) through 16, 24, 32, 48, 64, ... until the \
-     texel's estimate meets the tolerance (or the rule is fixed by `nodes`); checked are the \
-     texels at most 1/32 apart in mu from mu = 1, the first and every one below mu = 0.05 (all \
-     of a row of at most 63); the texels between take the row's widest rule (the largest of \
-     its checked texels' in each dimension)";
-const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(2n, m) - I(n, m)| + \
-     4 |I(n, 2m) - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), plus 2e-5 \
+     16x4 (16x8 for a V-cavity lobe; or the neighbouring checked texel's rule) through 16, 24, \
+     32, 48, 64, ... until the texel's estimate meets the tolerance (or the rule is fixed by \
+     `nodes`); checked are the texels at most 1/32 apart in mu from mu = 1 (1/16 for a smooth \
+     microfacet lobe) and at most pi/32 apart in theta_o, the first and every one below \
+     mu = 0.05 (all of a row of at most 63); the texels between take the row's widest rule \
+     (the largest of its checked texels' in each dimension)";
+const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(n', m) - I(n, m)| + \
+     4 |I(n, m') - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), n' = 2n and \
+     m' = 2m (for a smooth microfacet lobe the next rung of 16, 24, 32, 48, ...), plus 2e-5 \
      times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \
      and over the table; of the values before rounding to the dtype (which adds at most half \
      its step)";

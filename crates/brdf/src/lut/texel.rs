@@ -8,7 +8,8 @@
 //! − I(R)| per stored channel. A product rule's error is close to the sum of its two
 //! one-dimensional errors, and each doubled rule is more accurate than R in the dimension it
 //! doubles, so each difference is close to that dimension's error of R: the estimate is tight,
-//! and the factors cover what the doubled rules still miss. A tolerance refines the dimension whose
+//! and the factors cover what the doubled rules still miss. A smooth microfacet lobe checks
+//! against the next rungs of its ladder instead ([`check_rules`]). A tolerance refines the dimension whose
 //! difference is larger (GGX lobes need radial nodes, V-cavity shadowing azimuthal ones), so
 //! each texel gets the shape of rule its integrand asks for.
 
@@ -344,6 +345,26 @@ fn azimuthal_doubled(r: Rule) -> Rule {
     Rule::new(r.radial, r.azimuthal * 2)
 }
 
+/// The two rules `rule`'s estimate compares it with, radial first: one dimension doubled
+/// each, or for a smooth microfacet lobe ([`Lobe::Microfacet`]) one dimension grown to the
+/// next rung of the ladder ([`grow`]: 16 → 24 → 32). After the inverse CDF its integrand is
+/// analytic in both variables, so Gauss–Legendre's error falls geometrically and the next
+/// rung is already far more accurate than `rule`; when the tolerance is not met, the rule
+/// the ladder climbs to is one of them, computed already. Either is at most the doubled rule,
+/// so the work bounds of doubled checks hold ([`fixed_bound`], the ladder's step). Lobes whose
+/// integrands have kinks (V-cavity's min, the horizon of a graded rule) keep doubling: with
+/// the next rung, `low_microfacet` at 8 × 4 and the `guo_retro` retro lobe at 32 × 16 came
+/// out below their true errors (0.78 and 0.75 of them).
+fn check_rules(eval: &LobeEval<'_>, rule: Rule) -> [Rule; 2] {
+    match eval.lobe() {
+        Lobe::Microfacet(_) => [
+            Rule::new(grow(rule.radial), rule.azimuthal),
+            Rule::new(rule.radial, grow(rule.azimuthal)),
+        ],
+        _ => [radial_doubled(rule), azimuthal_doubled(rule)],
+    }
+}
+
 /// An upper bound of the evaluations of a fixed rule with its estimate.
 pub fn fixed_bound(rule: Rule) -> u64 {
     rule_bound(rule) + rule_bound(radial_doubled(rule)) + rule_bound(azimuthal_doubled(rule))
@@ -414,8 +435,9 @@ pub fn texel_lobe(
     let mut rule = plan.start;
     loop {
         let value = at(rule, &mut done, &mut spent)?;
-        let radial = at(radial_doubled(rule), &mut done, &mut spent)?;
-        let azimuthal = at(azimuthal_doubled(rule), &mut done, &mut spent)?;
+        let [radial_check, azimuthal_check] = check_rules(eval, rule);
+        let radial = at(radial_check, &mut done, &mut spent)?;
+        let azimuthal = at(azimuthal_check, &mut done, &mut spent)?;
         let (v, r, a) = (
             stored(value.value),
             stored(radial.value),
@@ -462,9 +484,10 @@ pub fn texel_lobe(
         } else {
             Rule::new(rule.radial, grow(rule.azimuthal))
         };
-        // The step's work (the new rule and its two checks), bounded from the rings `rule`
-        // placed: k times the radial nodes place at most k times the rings plus two per panel
-        // (every panel's share and floor scale by k, each rounded up).
+        // The step's work (the new rule and its two checks, bounded as doubled ones,
+        // [`check_rules`]), from the rings `rule` placed: k times the radial nodes place at
+        // most k times the rings plus two per panel (every panel's share and floor scale by
+        // k, each rounded up).
         let step = if value.rings == NO_RINGS {
             rule_bound(next)
                 + rule_bound(radial_doubled(next))
@@ -500,9 +523,10 @@ fn lobe_start(eval: &LobeEval<'_>, start: Rule) -> Rule {
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
 /// Along a row, the texels at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
-/// μ = 1), the first, and every texel below [`DENSE_BELOW_MU`] pick their rules with their
-/// own estimates (the ladder and its two checks, about five times a rule's work); the
-/// texels between take the row's widest rule (the largest of its checked texels' in each
+/// μ = 1; [`MICROFACET_CHECKS_PER_ROW`] for a smooth microfacet lobe) and at most
+/// [`CHECK_MAX_ANGLE`] apart in θo, the first, and every texel below [`DENSE_BELOW_MU`] pick
+/// their rules with their own estimates (the ladder and its two checks, three to five times
+/// a rule's work); the texels between take the row's widest rule (the largest of its checked texels' in each
 /// dimension), without checks of their own, and the row's estimate is the largest of its
 /// checked texels'. A texel's error at a fixed rule can change by 100× between neighbouring μ
 /// where the rule is coarse (measured: `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to
@@ -513,22 +537,52 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 /// (`tests/lut.rs`).
 pub const CHECKS_PER_ROW: usize = 32;
 
+/// [`CHECKS_PER_ROW`] for a smooth microfacet lobe ([`Lobe::Microfacet`]), with the
+/// [`CHECK_MAX_ANGLE`] spacing: 29 checked texels of a 128-texel row instead of 41 (38
+/// before the angle step), which alone took 13 % off the default GGX table's evaluations. With 8 per row the `guo_retro` f32 default
+/// table's first row was 3.1× over its estimate just above [`DENSE_BELOW_MU`].
+pub const MICROFACET_CHECKS_PER_ROW: usize = 16;
+
+/// The largest step in θo = acos μ between checked texels ([`CHECKS_PER_ROW`]), π/32: evenly
+/// spaced μ are far apart in angle near μ = 1 (the last two texels of 128 are 7.2° apart),
+/// where the horizon edges of the half-vector rings (π/4 ± θo/2) move with θo. With 16 per
+/// row and no such step, a `bagher_sgd` Smith albedo texel at μ = 0.97 was over its row's
+/// estimate.
+pub const CHECK_MAX_ANGLE: f64 = std::f64::consts::PI / 32.0;
+
 /// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
 pub const DENSE_BELOW_MU: f64 = 0.05;
 
-/// The step between checked texels of a row of `n` ([`CHECKS_PER_ROW`]).
-fn check_stride(n: usize) -> usize {
-    (n / CHECKS_PER_ROW).max(1)
+/// The checks per row of `eval`'s lobe ([`CHECKS_PER_ROW`]).
+fn checks_per_row(eval: &LobeEval<'_>) -> usize {
+    match eval.lobe() {
+        Lobe::Microfacet(_) => MICROFACET_CHECKS_PER_ROW,
+        _ => CHECKS_PER_ROW,
+    }
 }
 
-/// The indices of the checked texels of a row (views `wos`, in order of μ), increasing
-/// ([`CHECKS_PER_ROW`]).
-fn checked_texels(wos: &[DVec3]) -> Vec<usize> {
+/// The indices of the checked texels of a row (views `wos`, in order of μ), increasing, with
+/// `per_row` checks ([`CHECKS_PER_ROW`]).
+fn checked_texels(wos: &[DVec3], per_row: usize) -> Vec<usize> {
     let n = wos.len();
-    let stride = check_stride(n);
-    (0..n)
-        .filter(|&i| i == 0 || (n - 1 - i).is_multiple_of(stride) || wos[i].z < DENSE_BELOW_MU)
-        .collect()
+    let stride = (n / per_row).max(1);
+    let theta = |i: usize| wos[i].z.clamp(-1.0, 1.0).acos();
+    let mut out = Vec::new();
+    // From the last texel down: a texel is checked when the one below it would be more than
+    // the angle step from the last checked.
+    let mut last_theta = f64::NAN;
+    for i in (0..n).rev() {
+        let checked = i == 0
+            || (n - 1 - i).is_multiple_of(stride)
+            || wos[i].z < DENSE_BELOW_MU
+            || theta(i - 1) - last_theta > CHECK_MAX_ANGLE;
+        if checked {
+            out.push(i);
+            last_theta = theta(i);
+        }
+    }
+    out.reverse();
+    out
 }
 
 /// A texel between two checked ones (`below`, `above` in μ), at `rule` (the row's widest,
@@ -576,7 +630,6 @@ pub fn row_lobes(
         let (eval, stored) = lobes[lobe];
         texel_lobe(eval, wo, plan, stored, cancel)
     };
-    let checked_at = checked_texels(wos);
     let first_plan = match plan.tolerance {
         Some(_) => Plan {
             budget: plan.budget / (2 * lobes.len() as u64).max(1),
@@ -587,6 +640,7 @@ pub fn row_lobes(
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for (lobe, &(eval, _)) in lobes.iter().enumerate() {
+        let checked_at = checked_texels(wos, checks_per_row(eval));
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             let solved: Vec<TexelLobe> = checked_at
@@ -729,4 +783,57 @@ where
         out[l][i] = Some(t);
     }
     Some(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The views of a row of `n` texels, μ = i/(n − 1) as `lut` places them.
+    fn row_views(n: usize) -> Vec<DVec3> {
+        (0..n)
+            .map(|i| crate::lut::view(i as f64 / (n - 1) as f64))
+            .collect()
+    }
+
+    /// The checked texels keep every spacing [`checked_texels`] promises: the first, the
+    /// last and all below [`DENSE_BELOW_MU`], at most n/per_row texels apart, and at most
+    /// [`CHECK_MAX_ANGLE`] apart in θo unless neighbours.
+    #[test]
+    fn checked_texels_keep_their_spacings() {
+        for per_row in [CHECKS_PER_ROW, MICROFACET_CHECKS_PER_ROW] {
+            let wos = row_views(128);
+            let checked = checked_texels(&wos, per_row);
+            assert_eq!(checked.first(), Some(&0));
+            assert_eq!(checked.last(), Some(&127));
+            let theta = |i: usize| wos[i].z.acos();
+            for pair in checked.windows(2) {
+                let (i, j) = (pair[0], pair[1]);
+                assert!(j - i <= 128 / per_row, "{per_row}: {i} to {j}");
+                assert!(
+                    j == i + 1 || theta(i) - theta(j) <= CHECK_MAX_ANGLE,
+                    "{per_row}: {i} to {j}, {} rad",
+                    theta(i) - theta(j)
+                );
+            }
+            for (i, wo) in wos.iter().enumerate() {
+                if wo.z < DENSE_BELOW_MU {
+                    assert!(checked.contains(&i), "{per_row}: {i} (μ = {})", wo.z);
+                }
+            }
+        }
+    }
+
+    /// The counts for a 128-texel row, from an independent count of the same spacing rules
+    /// (a few lines of Python over μ = i/127): 41 at 32 per row, 29 at 16; and a row of
+    /// fewer texels than checks is checked everywhere.
+    #[test]
+    fn checked_texels_of_a_full_row() {
+        assert_eq!(checked_texels(&row_views(128), CHECKS_PER_ROW).len(), 41);
+        assert_eq!(
+            checked_texels(&row_views(128), MICROFACET_CHECKS_PER_ROW).len(),
+            29
+        );
+        assert_eq!(checked_texels(&row_views(16), CHECKS_PER_ROW).len(), 16);
+    }
 }
