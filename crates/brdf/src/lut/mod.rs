@@ -16,10 +16,10 @@
 //! checked texel's value is checked against the rules that refine one dimension each
 //! (doubled, or the ladder's next rung for a smooth microfacet lobe, [`texel::texel_lobe`]),
 //! which makes the estimate close to the true error; on a wide row only texels 1/32 apart in
-//! μ (1/16 for a smooth microfacet lobe) and π/32 apart in θo (and all below μ = 0.05) are
-//! checked, and the ones between take the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of at least
-//! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
-//! f64). Which model a table can be made of, and how, each model declares itself
+//! μ (for a smooth microfacet lobe 1/16, and π/32 in θo) and all below μ = 0.05 are checked,
+//! and the ones between take the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of
+//! at least [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation
+//! (summed in f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
 
 pub mod texel;
@@ -440,8 +440,8 @@ const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector thro
      doubled); per checked texel the radial or the azimuthal nodes, whichever limits, grow from \
      16x4 (16x8 for a V-cavity lobe; or the neighbouring checked texel's rule) through 16, 24, \
      32, 48, 64, ... until the texel's estimate meets the tolerance (or the rule is fixed by \
-     `nodes`); checked are the texels at most 1/32 apart in mu from mu = 1 (1/16 for a smooth \
-     microfacet lobe) and at most pi/32 apart in theta_o, the first and every one below \
+     `nodes`); checked are the texels at most 1/32 apart in mu from mu = 1 (for a smooth \
+     microfacet lobe 1/16, and at most pi/32 apart in theta_o), the first and every one below \
      mu = 0.05 (all of a row of at most 63); the texels between take the row's widest rule \
      (the largest of its checked texels' in each dimension)";
 const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(n', m) - I(n, m)| + \

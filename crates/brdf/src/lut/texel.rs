@@ -523,11 +523,10 @@ fn lobe_start(eval: &LobeEval<'_>, start: Rule) -> Rule {
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
 /// Along a row, the texels at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
-/// μ = 1; [`MICROFACET_CHECKS_PER_ROW`] for a smooth microfacet lobe) and at most
-/// [`CHECK_MAX_ANGLE`] apart in θo, the first, and every texel below [`DENSE_BELOW_MU`] pick
-/// their rules with their own estimates (the ladder and its two checks, three to five times
-/// a rule's work); the texels between take the row's widest rule (the largest of its checked texels' in each
-/// dimension), without checks of their own, and the row's estimate is the largest of its
+/// μ = 1; for a smooth microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
+/// below [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
+/// checks, three to five times a rule's work); the texels between take the row's widest rule
+/// (the largest of its checked texels' in each dimension), without checks of their own, and the row's estimate is the largest of its
 /// checked texels'. A texel's error at a fixed rule can change by 100× between neighbouring μ
 /// where the rule is coarse (measured: `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to
 /// 1.3e-4 within four texels, as the horizon panels move), so a texel between does not take
@@ -537,35 +536,51 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 /// (`tests/lut.rs`).
 pub const CHECKS_PER_ROW: usize = 32;
 
-/// [`CHECKS_PER_ROW`] for a smooth microfacet lobe ([`Lobe::Microfacet`]), with the
-/// [`CHECK_MAX_ANGLE`] spacing: 29 checked texels of a 128-texel row instead of 41 (38
-/// before the angle step), which alone took 13 % off the default GGX table's evaluations. With 8 per row the `guo_retro` f32 default
-/// table's first row was 3.1× over its estimate just above [`DENSE_BELOW_MU`].
-pub const MICROFACET_CHECKS_PER_ROW: usize = 16;
+/// How a lobe's checked texels are spaced along a row ([`CHECKS_PER_ROW`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CheckSpacing {
+    /// Checks per row: at most n/`per_row` texels apart, counted from the last.
+    pub per_row: usize,
+    /// The largest step in θo = acos μ between checked texels that are not neighbours.
+    pub max_angle: f64,
+}
 
-/// The largest step in θo = acos μ between checked texels ([`CHECKS_PER_ROW`]), π/32: evenly
-/// spaced μ are far apart in angle near μ = 1 (the last two texels of 128 are 7.2° apart),
-/// where the horizon edges of the half-vector rings (π/4 ± θo/2) move with θo. With 16 per
-/// row and no such step, a `bagher_sgd` Smith albedo texel at μ = 0.97 was over its row's
-/// estimate.
-pub const CHECK_MAX_ANGLE: f64 = std::f64::consts::PI / 32.0;
+/// The spacing of every lobe but a smooth microfacet one ([`CHECKS_PER_ROW`]; no step in
+/// angle).
+pub const DEFAULT_CHECKS: CheckSpacing = CheckSpacing {
+    per_row: CHECKS_PER_ROW,
+    max_angle: f64::INFINITY,
+};
+
+/// The spacing of a smooth microfacet lobe ([`Lobe::Microfacet`]): 16 per row and at most
+/// π/32 apart in θo, 29 checked texels of a 128-texel row instead of 38 (13 % fewer
+/// evaluations for the default GGX table with doubled checks). Evenly spaced μ are far apart
+/// in angle near μ = 1 (the last two texels of 128 are 7.2° apart), where the horizon edges
+/// of the half-vector rings (π/4 ± θo/2) move with θo: with 16 per row and no step in angle,
+/// a `bagher_sgd` Smith albedo texel at μ = 0.97 was over its row's f32 default estimate.
+/// With 8 per row and the step, the `guo_retro` f32 default table's first row was 3.1× over
+/// its estimate just above [`DENSE_BELOW_MU`].
+pub const MICROFACET_CHECKS: CheckSpacing = CheckSpacing {
+    per_row: 16,
+    max_angle: std::f64::consts::PI / 32.0,
+};
 
 /// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
 pub const DENSE_BELOW_MU: f64 = 0.05;
 
-/// The checks per row of `eval`'s lobe ([`CHECKS_PER_ROW`]).
-fn checks_per_row(eval: &LobeEval<'_>) -> usize {
+/// The spacing of `eval`'s checked texels.
+fn check_spacing(eval: &LobeEval<'_>) -> CheckSpacing {
     match eval.lobe() {
-        Lobe::Microfacet(_) => MICROFACET_CHECKS_PER_ROW,
-        _ => CHECKS_PER_ROW,
+        Lobe::Microfacet(_) => MICROFACET_CHECKS,
+        _ => DEFAULT_CHECKS,
     }
 }
 
-/// The indices of the checked texels of a row (views `wos`, in order of μ), increasing, with
-/// `per_row` checks ([`CHECKS_PER_ROW`]).
-fn checked_texels(wos: &[DVec3], per_row: usize) -> Vec<usize> {
+/// The indices of the checked texels of a row (views `wos`, in order of μ), increasing
+/// ([`CHECKS_PER_ROW`]).
+fn checked_texels(wos: &[DVec3], spacing: CheckSpacing) -> Vec<usize> {
     let n = wos.len();
-    let stride = (n / per_row).max(1);
+    let stride = (n / spacing.per_row).max(1);
     let theta = |i: usize| wos[i].z.clamp(-1.0, 1.0).acos();
     let mut out = Vec::new();
     // From the last texel down: a texel is checked when the one below it would be more than
@@ -575,7 +590,7 @@ fn checked_texels(wos: &[DVec3], per_row: usize) -> Vec<usize> {
         let checked = i == 0
             || (n - 1 - i).is_multiple_of(stride)
             || wos[i].z < DENSE_BELOW_MU
-            || theta(i - 1) - last_theta > CHECK_MAX_ANGLE;
+            || theta(i - 1) - last_theta > spacing.max_angle;
         if checked {
             out.push(i);
             last_theta = theta(i);
@@ -640,7 +655,7 @@ pub fn row_lobes(
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for (lobe, &(eval, _)) in lobes.iter().enumerate() {
-        let checked_at = checked_texels(wos, checks_per_row(eval));
+        let checked_at = checked_texels(wos, check_spacing(eval));
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             let solved: Vec<TexelLobe> = checked_at
@@ -798,12 +813,13 @@ mod tests {
 
     /// The checked texels keep every spacing [`checked_texels`] promises: the first, the
     /// last and all below [`DENSE_BELOW_MU`], at most n/per_row texels apart, and at most
-    /// [`CHECK_MAX_ANGLE`] apart in θo unless neighbours.
+    /// the step in θo apart unless neighbours.
     #[test]
     fn checked_texels_keep_their_spacings() {
-        for per_row in [CHECKS_PER_ROW, MICROFACET_CHECKS_PER_ROW] {
+        for spacing in [DEFAULT_CHECKS, MICROFACET_CHECKS] {
+            let per_row = spacing.per_row;
             let wos = row_views(128);
-            let checked = checked_texels(&wos, per_row);
+            let checked = checked_texels(&wos, spacing);
             assert_eq!(checked.first(), Some(&0));
             assert_eq!(checked.last(), Some(&127));
             let theta = |i: usize| wos[i].z.acos();
@@ -811,7 +827,7 @@ mod tests {
                 let (i, j) = (pair[0], pair[1]);
                 assert!(j - i <= 128 / per_row, "{per_row}: {i} to {j}");
                 assert!(
-                    j == i + 1 || theta(i) - theta(j) <= CHECK_MAX_ANGLE,
+                    j == i + 1 || theta(i) - theta(j) <= spacing.max_angle,
                     "{per_row}: {i} to {j}, {} rad",
                     theta(i) - theta(j)
                 );
@@ -825,15 +841,12 @@ mod tests {
     }
 
     /// The counts for a 128-texel row, from an independent count of the same spacing rules
-    /// (a few lines of Python over μ = i/127): 41 at 32 per row, 29 at 16; and a row of
-    /// fewer texels than checks is checked everywhere.
+    /// (a few lines of Python over μ = i/127): 38 at 32 per row, 29 at 16 per row with the
+    /// π/32 step; and a row of fewer texels than checks is checked everywhere.
     #[test]
     fn checked_texels_of_a_full_row() {
-        assert_eq!(checked_texels(&row_views(128), CHECKS_PER_ROW).len(), 41);
-        assert_eq!(
-            checked_texels(&row_views(128), MICROFACET_CHECKS_PER_ROW).len(),
-            29
-        );
-        assert_eq!(checked_texels(&row_views(16), CHECKS_PER_ROW).len(), 16);
+        assert_eq!(checked_texels(&row_views(128), DEFAULT_CHECKS).len(), 38);
+        assert_eq!(checked_texels(&row_views(128), MICROFACET_CHECKS).len(), 29);
+        assert_eq!(checked_texels(&row_views(16), DEFAULT_CHECKS).len(), 16);
     }
 }
