@@ -589,11 +589,12 @@ fn row_error_estimates_are_honest_and_tight() {
 }
 
 /// The same on full-width rows (128 texels), where only some texels check their rules and the
-/// others take the row's widest (`lut::texel::CHECKS_PER_ROW`): at fixed rules on two rows,
-/// and at the default tolerances of f32 (1e-5, f64 evaluation) and f16 (2.4e-4, the `fast`
-/// evaluation) on eight (where texels pick different rules; at a texel's neighbours' rules
-/// instead of the widest, `cook_torrance` GGX rows near roughness 0.7 were 13× over their
-/// estimates near μ = 1).
+/// others take the row's widest or, for a smooth microfacet lobe, that of their nearest
+/// checked texels (`lut::texel::CHECKS_PER_ROW`): at fixed rules on two rows, and at the
+/// default tolerances of f32 (1e-5, f64 evaluation) and f16 (2.4e-4, the `fast` evaluation)
+/// on eight (where texels pick different rules; at a texel's two neighbours' rules instead
+/// of the widest, with checks 1/32 apart in μ only, `cook_torrance` GGX rows near roughness
+/// 0.7 were 13× over their estimates near μ = 1).
 #[test]
 fn row_error_estimates_hold_where_texels_share_checks() {
     assert_row_estimates_honest(&honesty_cases([128, 2]), &fixed_honesty_rules());

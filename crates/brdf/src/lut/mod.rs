@@ -17,7 +17,8 @@
 //! (doubled, or the ladder's next rung for a smooth microfacet lobe, [`texel::texel_lobe`]),
 //! which makes the estimate close to the true error; on a wide row only texels 1/32 apart in
 //! μ (for a smooth microfacet lobe 1/16, and π/32 in θo) and all below μ = 0.05 are checked,
-//! and the ones between take the row's widest rule ([`texel::CHECKS_PER_ROW`]). Tolerances of
+//! and the ones between take the row's widest rule (for a smooth microfacet lobe, their
+//! nearest checked texels', [`texel::CHECKS_PER_ROW`]). Tolerances of
 //! at least [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation
 //! (summed in f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
@@ -443,7 +444,8 @@ const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector thro
      `nodes`); checked are the texels at most 1/32 apart in mu from mu = 1 (for a smooth \
      microfacet lobe 1/16, and at most pi/32 apart in theta_o), the first and every one below \
      mu = 0.05 (all of a row of at most 63); the texels between take the row's widest rule \
-     (the largest of its checked texels' in each dimension)";
+     (the largest of its checked texels' in each dimension; for a smooth microfacet lobe the \
+     largest of the two nearest checked texels' on each side)";
 const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(n', m) - I(n, m)| + \
      4 |I(n, m') - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), n' = 2n and \
      m' = 2m (for a smooth microfacet lobe the next rung of 16, 24, 32, 48, ...), plus 2e-5 \

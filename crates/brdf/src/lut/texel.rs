@@ -526,12 +526,13 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 /// μ = 1; for a smooth microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
 /// below [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
 /// checks, three to five times a rule's work); the texels between take the row's widest rule
-/// (the largest of its checked texels' in each dimension), without checks of their own, and the row's estimate is the largest of its
-/// checked texels'. A texel's error at a fixed rule can change by 100× between neighbouring μ
-/// where the rule is coarse (measured: `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to
-/// 1.3e-4 within four texels, as the horizon panels move), so a texel between does not take
-/// its neighbours' rules but the widest, at which the row's hardest checked texel met the
-/// tolerance. Below [`DENSE_BELOW_MU`] horizon cuts move fast and every texel is checked.
+/// (the largest of its checked texels' in each dimension; for a smooth microfacet lobe that of
+/// its nearest checked texels, [`CheckSpacing::rule_from`]), without checks of their own, and
+/// the row's estimate is the largest of its checked texels'. A texel's error at a fixed rule
+/// can change by 100× between neighbouring μ where the rule is coarse (measured:
+/// `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to 1.3e-4 within four texels, as the
+/// horizon panels move), so a texel between does not take its two neighbours' rules but a
+/// wider one, at which a harder checked texel met the tolerance. Below [`DENSE_BELOW_MU`] horizon cuts move fast and every texel is checked.
 /// Tested against rules four times finer on full-width rows of every LUT model
 /// (`tests/lut.rs`).
 pub const CHECKS_PER_ROW: usize = 32;
@@ -543,6 +544,9 @@ pub struct CheckSpacing {
     pub per_row: usize,
     /// The largest step in θo = acos μ between checked texels that are not neighbours.
     pub max_angle: f64,
+    /// A texel between takes the largest rule (in each dimension) of the nearest this many
+    /// checked texels on each side; None: the row's widest.
+    pub rule_from: Option<usize>,
 }
 
 /// The spacing of every lobe but a smooth microfacet one ([`CHECKS_PER_ROW`]; no step in
@@ -550,6 +554,7 @@ pub struct CheckSpacing {
 pub const DEFAULT_CHECKS: CheckSpacing = CheckSpacing {
     per_row: CHECKS_PER_ROW,
     max_angle: f64::INFINITY,
+    rule_from: None,
 };
 
 /// The spacing of a smooth microfacet lobe ([`Lobe::Microfacet`]): 16 per row and at most
@@ -559,10 +564,14 @@ pub const DEFAULT_CHECKS: CheckSpacing = CheckSpacing {
 /// of the half-vector rings (π/4 ± θo/2) move with θo: with 16 per row and no step in angle,
 /// a `bagher_sgd` Smith albedo texel at μ = 0.97 was over its row's f32 default estimate.
 /// With 8 per row and the step, the `guo_retro` f32 default table's first row was 3.1× over
-/// its estimate just above [`DENSE_BELOW_MU`].
+/// its estimate just above [`DENSE_BELOW_MU`]. A texel between takes the largest rule of the
+/// two checked texels on each side, not the row's widest: most of a GGX row meets the
+/// tolerance at 16 × 4 while its grazing texels need 24 × 6 (7 % fewer evaluations for the
+/// default GGX table; every row still within its estimate, `bench/lut_rows_honest.py`).
 pub const MICROFACET_CHECKS: CheckSpacing = CheckSpacing {
     per_row: 16,
     max_angle: std::f64::consts::PI / 32.0,
+    rule_from: Some(2),
 };
 
 /// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
@@ -600,8 +609,8 @@ fn checked_texels(wos: &[DVec3], spacing: CheckSpacing) -> Vec<usize> {
     out
 }
 
-/// A texel between two checked ones (`below`, `above` in μ), at `rule` (the row's widest,
-/// [`CHECKS_PER_ROW`]) and with their larger estimate; None once `cancel` is raised.
+/// A texel between two checked ones (`below`, `above` in μ), at `rule` (the row's widest or
+/// its checked neighbours', [`CHECKS_PER_ROW`]) and with their larger estimate; None once `cancel` is raised.
 fn between_texel(
     eval: &LobeEval<'_>,
     wo: DVec3,
@@ -627,8 +636,9 @@ fn between_texel(
 /// `plan.budget`: every lobe of every checked texel first climbs with half of it divided by
 /// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
 /// those that have not converged start again, in parallel, each with an equal share of what
-/// is left (shared with the unchecked texels, which take the widest rule). The texels
-/// between are then computed at the row's widest rule ([`between_texel`]). Every
+/// is left (shared with the unchecked texels, which take at most the widest rule). The texels
+/// between are then computed at the row's widest rule or their checked neighbours'
+/// ([`CheckSpacing::rule_from`], [`between_texel`]). Every
 /// pass is deterministic, so a band of rows gives the same values as the whole table. None
 /// once `cancel` is raised.
 pub fn row_lobes(
@@ -696,15 +706,18 @@ pub fn row_lobes(
             .collect();
         second_pass(&mut out, wos, plan, first_plan.budget, &shares, &solve)?;
     }
-    // The texels between the checked ones, at the row's widest rule.
+    // The texels between the checked ones, at the row's widest rule or their checked
+    // neighbours' ([`CheckSpacing::rule_from`]).
     let mut rows = Vec::with_capacity(lobes.len());
     for (lobe, texels) in out.into_iter().enumerate() {
-        let widest = texels
-            .iter()
-            .flatten()
-            .map(|t| t.rule)
-            .reduce(|a, b| Rule::new(a.radial.max(b.radial), a.azimuthal.max(b.azimuthal)))
-            .unwrap_or(plan.start);
+        let eval = lobes[lobe].0;
+        let widest_of = |rules: &mut dyn Iterator<Item = Rule>| {
+            rules
+                .reduce(|a, b| Rule::new(a.radial.max(b.radial), a.azimuthal.max(b.azimuthal)))
+                .unwrap_or(plan.start)
+        };
+        let widest = widest_of(&mut texels.iter().flatten().map(|t| t.rule));
+        let rule_from = check_spacing(eval).rule_from;
         let filled: Vec<TexelLobe> = (0..wos.len())
             .into_par_iter()
             .map(|i| {
@@ -714,7 +727,19 @@ pub fn row_lobes(
                 // Texel 0 and the last are checked, so both neighbours exist.
                 let below = texels[..i].iter().rev().find_map(|t| *t)?;
                 let above = texels[i + 1..].iter().find_map(|t| *t)?;
-                between_texel(lobes[lobe].0, wos[i], widest, &below, &above, cancel)
+                let rule = match rule_from {
+                    Some(k) => widest_of(
+                        &mut texels[..i]
+                            .iter()
+                            .rev()
+                            .flatten()
+                            .take(k)
+                            .chain(texels[i + 1..].iter().flatten().take(k))
+                            .map(|t| t.rule),
+                    ),
+                    None => widest,
+                };
+                between_texel(eval, wos[i], rule, &below, &above, cancel)
             })
             .collect::<Option<_>>()?;
         rows.push(filled);
@@ -740,8 +765,9 @@ fn unchecked_share(eval: &LobeEval<'_>) -> f64 {
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
 /// converged start again from where they stopped, in parallel, each with an equal share of
 /// what the first pass left of the row's budget. Every unchecked texel counts as its lobe's
-/// [`unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes the row's widest
-/// rule, whose work is at most that part of what the texel that reached it was allowed.
+/// [`unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes at most the row's
+/// widest rule, whose work is at most that part of what the texel that reached it was
+/// allowed.
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
