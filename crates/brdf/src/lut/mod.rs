@@ -18,9 +18,9 @@
 //! which makes the estimate close to the true error; on a wide row only texels 1/32 apart in
 //! μ (for a smooth microfacet lobe 1/16, and π/32 in θo) and all below μ = 0.05 are checked,
 //! and the ones between take the row's widest rule (for a smooth microfacet lobe, their
-//! nearest checked texels', [`texel::CHECKS_PER_ROW`]). Tolerances of
-//! at least [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation
-//! (summed in f64). Which model a table can be made of, and how, each model declares itself
+//! nearest checked texels', [`texel::CHECKS_PER_ROW`]). Tolerances of at least
+//! [`texel::FAST_MIN_TOLERANCE`] integrate with the model's f32 `fast` evaluation (summed in
+//! f64). Which model a table can be made of, and how, each model declares itself
 //! ([`crate::model::LutSupport`]).
 
 pub mod texel;

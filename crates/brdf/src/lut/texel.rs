@@ -9,8 +9,8 @@
 //! one-dimensional errors, and each doubled rule is more accurate than R in the dimension it
 //! doubles, so each difference is close to that dimension's error of R: the estimate is tight,
 //! and the factors cover what the doubled rules still miss. A smooth microfacet lobe checks
-//! against the next rungs of its ladder instead ([`check_rules`]). A tolerance refines the dimension whose
-//! difference is larger (GGX lobes need radial nodes, V-cavity shadowing azimuthal ones), so
+//! against the next rungs of its ladder instead ([`check_rules`]). A tolerance refines the
+//! dimension whose difference is larger (GGX lobes need radial nodes, V-cavity shadowing azimuthal ones), so
 //! each texel gets the shape of rule its integrand asks for.
 
 use crate::evaluate::above_horizon;
@@ -532,7 +532,8 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 /// can change by 100× between neighbouring μ where the rule is coarse (measured:
 /// `cook_torrance` GGX near μ = 1 at 16 × 8, 1e-6 to 1.3e-4 within four texels, as the
 /// horizon panels move), so a texel between does not take its two neighbours' rules but a
-/// wider one, at which a harder checked texel met the tolerance. Below [`DENSE_BELOW_MU`] horizon cuts move fast and every texel is checked.
+/// wider one, at which a harder checked texel met the tolerance. Below [`DENSE_BELOW_MU`]
+/// horizon cuts move fast and every texel is checked.
 /// Tested against rules four times finer on full-width rows of every LUT model
 /// (`tests/lut.rs`).
 pub const CHECKS_PER_ROW: usize = 32;
@@ -610,7 +611,8 @@ fn checked_texels(wos: &[DVec3], spacing: CheckSpacing) -> Vec<usize> {
 }
 
 /// A texel between two checked ones (`below`, `above` in μ), at `rule` (the row's widest or
-/// its checked neighbours', [`CHECKS_PER_ROW`]) and with their larger estimate; None once `cancel` is raised.
+/// its checked neighbours', [`CHECKS_PER_ROW`]) and with their larger estimate; None once
+/// `cancel` is raised.
 fn between_texel(
     eval: &LobeEval<'_>,
     wo: DVec3,
