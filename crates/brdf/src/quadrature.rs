@@ -408,7 +408,7 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
 /// default GGX DFG table took 1.6× the evaluations for the same tolerance. A V-cavity lobe
 /// keeps n/8 (n/4 with two panels or fewer): its kinks add panels, and with the higher floors
 /// (and the larger share of a row's budget an unchecked texel then needs,
-/// `lut::texel::unchecked_share`) its f32 default table ran out of budget on a third of its
+/// `lut::texel::LobeRules::unchecked_share`) its f32 default table ran out of budget on a third of its
 /// rows (estimates up to 5.6e-4 against 1e-5). Doubling n doubles every
 /// panel, so the error estimate compares like with like.
 fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavity: bool) -> usize {

@@ -354,14 +354,69 @@ fn azimuthal_doubled(r: Rule) -> Rule {
 /// so the work bounds of doubled checks hold ([`fixed_bound`], the ladder's step). Lobes whose
 /// integrands have kinks (V-cavity's min, the horizon of a graded rule) keep doubling: with
 /// the next rung, `low_microfacet` at 8 × 4 and the `guo_retro` retro lobe at 32 × 16 came
-/// out below their true errors (0.78 and 0.75 of them).
-fn check_rules(eval: &LobeEval<'_>, rule: Rule) -> [Rule; 2] {
-    match eval.lobe() {
-        Lobe::Microfacet(_) => [
+/// out below their true errors (0.78 and 0.75 of them). Which a lobe uses:
+/// [`LobeRules::next_rung_checks`].
+fn check_rules(lobe: &LobeRules, rule: Rule) -> [Rule; 2] {
+    if lobe.next_rung_checks {
+        [
             Rule::new(grow(rule.radial), rule.azimuthal),
             Rule::new(rule.radial, grow(rule.azimuthal)),
-        ],
-        _ => [radial_doubled(rule), azimuthal_doubled(rule)],
+        ]
+    } else {
+        [radial_doubled(rule), azimuthal_doubled(rule)]
+    }
+}
+
+/// What differs between the kinds of lobe in how their texels pick and check rules, in one
+/// place: smooth microfacet lobes ([`Lobe::Microfacet`]), V-cavity ones ([`Lobe::VCavity`],
+/// whose shadowing has kinks) and the others (diffuse, peaked).
+#[derive(Clone, Copy, Debug)]
+struct LobeRules {
+    /// Checks against the ladder's next rungs, not doubled rules ([`check_rules`]).
+    next_rung_checks: bool,
+    /// Where along a row texels are checked ([`CheckSpacing`]).
+    spacing: CheckSpacing,
+    /// The fewest azimuthal nodes the ladder starts from ([`V_CAVITY_MIN_AZIMUTHAL`]).
+    min_azimuthal: usize,
+    /// What an unchecked texel may cost, as a part of the share of the checked texel whose
+    /// rule it takes: the ladder admits a rule R = n × m only when its step bound,
+    /// 5·r·m + 66·m with r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's
+    /// share, and one evaluation of R places at most (6·n + 15)·m nodes for a smooth
+    /// microfacet lobe (the floors of `quadrature::panel_nodes`, [`rule_bound`]), below 1.2
+    /// times the step bound, and (2.875·n + 16)·m for the others, below 0.6 of it, when the
+    /// rule before placed its nominal rings (every rule whose lobe the horizon does not end
+    /// early). The first pass's rules fit its budget the same way, which is below any share
+    /// the second pass gives ([`second_pass`]).
+    unchecked_share: f64,
+}
+
+impl LobeRules {
+    fn of(eval: &LobeEval<'_>) -> LobeRules {
+        match eval.lobe() {
+            Lobe::Microfacet(_) => LobeRules {
+                next_rung_checks: true,
+                spacing: MICROFACET_CHECKS,
+                min_azimuthal: 1,
+                unchecked_share: 1.2,
+            },
+            Lobe::VCavity(_) => LobeRules {
+                next_rung_checks: false,
+                spacing: DEFAULT_CHECKS,
+                min_azimuthal: V_CAVITY_MIN_AZIMUTHAL,
+                unchecked_share: 0.6,
+            },
+            _ => LobeRules {
+                next_rung_checks: false,
+                spacing: DEFAULT_CHECKS,
+                min_azimuthal: 1,
+                unchecked_share: 0.6,
+            },
+        }
+    }
+
+    /// The first rule of the ladder from the plan's `start`.
+    fn start(&self, start: Rule) -> Rule {
+        Rule::new(start.radial, start.azimuthal.max(self.min_azimuthal))
     }
 }
 
@@ -432,10 +487,11 @@ pub fn texel_lobe(
             0.0
         }
     };
+    let lobe_rules = LobeRules::of(eval);
     let mut rule = plan.start;
     loop {
         let value = at(rule, &mut done, &mut spent)?;
-        let [radial_check, azimuthal_check] = check_rules(eval, rule);
+        let [radial_check, azimuthal_check] = check_rules(&lobe_rules, rule);
         let radial = at(radial_check, &mut done, &mut spent)?;
         let azimuthal = at(azimuthal_check, &mut done, &mut spent)?;
         let (v, r, a) = (
@@ -510,15 +566,6 @@ pub fn texel_lobe(
 /// (Beckmann, roughness 0.9, μ = 0.81).
 pub const V_CAVITY_MIN_AZIMUTHAL: usize = 8;
 
-/// The first rule of `eval`'s ladder from the plan's `start`: at least
-/// [`V_CAVITY_MIN_AZIMUTHAL`] azimuthal nodes for a V-cavity lobe.
-fn lobe_start(eval: &LobeEval<'_>, start: Rule) -> Rule {
-    match eval.lobe() {
-        Lobe::VCavity(_) => Rule::new(start.radial, start.azimuthal.max(V_CAVITY_MIN_AZIMUTHAL)),
-        _ => start,
-    }
-}
-
 /// A lobe of a row's texels and the stored channels its two parts make.
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
@@ -577,14 +624,6 @@ pub const MICROFACET_CHECKS: CheckSpacing = CheckSpacing {
 
 /// Below this μ every texel of a row is checked ([`CHECKS_PER_ROW`]).
 pub const DENSE_BELOW_MU: f64 = 0.05;
-
-/// The spacing of `eval`'s checked texels.
-fn check_spacing(eval: &LobeEval<'_>) -> CheckSpacing {
-    match eval.lobe() {
-        Lobe::Microfacet(_) => MICROFACET_CHECKS,
-        _ => DEFAULT_CHECKS,
-    }
-}
 
 /// The indices of the checked texels of a row (views `wos`, in order of μ), increasing
 /// ([`CHECKS_PER_ROW`]).
@@ -667,7 +706,7 @@ pub fn row_lobes(
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for (lobe, &(eval, _)) in lobes.iter().enumerate() {
-        let checked_at = checked_texels(wos, check_spacing(eval));
+        let checked_at = checked_texels(wos, LobeRules::of(eval).spacing);
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             let solved: Vec<TexelLobe> = checked_at
@@ -685,7 +724,7 @@ pub fn row_lobes(
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
         // the whole row ([`next_start`]).
-        let floor = lobe_start(eval, plan.start);
+        let floor = LobeRules::of(eval).start(plan.start);
         let mut start = floor;
         for &i in checked_at.iter().rev() {
             let t = solve(
@@ -704,7 +743,7 @@ pub fn row_lobes(
     if plan.tolerance.is_some() {
         let shares: Vec<f64> = lobes
             .iter()
-            .map(|&(eval, _)| unchecked_share(eval))
+            .map(|&(eval, _)| LobeRules::of(eval).unchecked_share)
             .collect();
         second_pass(&mut out, wos, plan, first_plan.budget, &shares, &solve)?;
     }
@@ -719,7 +758,7 @@ pub fn row_lobes(
                 .unwrap_or(plan.start)
         };
         let widest = widest_of(&mut texels.iter().flatten().map(|t| t.rule));
-        let rule_from = check_spacing(eval).rule_from;
+        let rule_from = LobeRules::of(eval).spacing.rule_from;
         let filled: Vec<TexelLobe> = (0..wos.len())
             .into_par_iter()
             .map(|i| {
@@ -749,25 +788,10 @@ pub fn row_lobes(
     Some(rows)
 }
 
-/// What an unchecked texel of `eval` may cost, as a part of the share of the checked texel
-/// whose rule it takes: the ladder admits a rule R = n × m only when its step bound,
-/// 5·r·m + 66·m with r = ⌈k·(rings of the rule before)⌉ + 66 ≥ n + 66, fits the texel's
-/// share, and one evaluation of R places at most (6·n + 15)·m nodes for a smooth microfacet
-/// lobe (the floors of `quadrature::panel_nodes`, [`rule_bound`]), below 1.2 times the step
-/// bound, and (2.875·n + 16)·m for the others, below 0.6 of it, when the rule before placed its
-/// nominal rings (every rule whose lobe the horizon does not end early). The first pass's
-/// rules fit its budget the same way, which is below any share the second pass gives.
-fn unchecked_share(eval: &LobeEval<'_>) -> f64 {
-    match eval.lobe() {
-        Lobe::Microfacet(_) => 1.2,
-        _ => 0.6,
-    }
-}
-
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
 /// converged start again from where they stopped, in parallel, each with an equal share of
 /// what the first pass left of the row's budget. Every unchecked texel counts as its lobe's
-/// [`unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes at most the row's
+/// [`LobeRules::unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes at most the row's
 /// widest rule, whose work is at most that part of what the texel that reached it was
 /// allowed.
 fn second_pass<S>(
