@@ -216,6 +216,14 @@ impl Rule {
         }
     }
 
+    /// The larger node count in each dimension.
+    pub fn max(self, other: Rule) -> Rule {
+        Rule {
+            radial: self.radial.max(other.radial),
+            azimuthal: self.azimuthal.max(other.azimuthal),
+        }
+    }
+
     pub fn doubled(self) -> Rule {
         Rule {
             radial: self.radial * 2,

@@ -325,10 +325,7 @@ fn next_start(t: &TexelLobe, floor: Rule) -> Rule {
     } else {
         Rule::new(shrink(r.radial), r.azimuthal)
     };
-    Rule::new(
-        shrunk.radial.max(floor.radial),
-        shrunk.azimuthal.max(floor.azimuthal),
-    )
+    shrunk.max(floor)
 }
 
 /// A texel whose estimate is below this share of its tolerance lets the next one try a
@@ -696,6 +693,8 @@ pub fn row_lobes(
         let (eval, stored) = lobes[lobe];
         texel_lobe(eval, wo, plan, stored, cancel)
     };
+    // Each lobe's rules, once per row.
+    let lobe_rules: Vec<LobeRules> = lobes.iter().map(|&(eval, _)| LobeRules::of(eval)).collect();
     let first_plan = match plan.tolerance {
         Some(_) => Plan {
             budget: plan.budget / (2 * lobes.len() as u64).max(1),
@@ -705,8 +704,8 @@ pub fn row_lobes(
     };
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
-    for (lobe, &(eval, _)) in lobes.iter().enumerate() {
-        let checked_at = checked_texels(wos, LobeRules::of(eval).spacing);
+    for (lobe, rules) in lobe_rules.iter().enumerate() {
+        let checked_at = checked_texels(wos, rules.spacing);
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             let solved: Vec<TexelLobe> = checked_at
@@ -724,7 +723,7 @@ pub fn row_lobes(
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
         // grow as the texels get harder instead of carrying the grazing texel's rule over
         // the whole row ([`next_start`]).
-        let floor = LobeRules::of(eval).start(plan.start);
+        let floor = rules.start(plan.start);
         let mut start = floor;
         for &i in checked_at.iter().rev() {
             let t = solve(
@@ -741,10 +740,7 @@ pub fn row_lobes(
         out.push(texels);
     }
     if plan.tolerance.is_some() {
-        let shares: Vec<f64> = lobes
-            .iter()
-            .map(|&(eval, _)| LobeRules::of(eval).unchecked_share)
-            .collect();
+        let shares: Vec<f64> = lobe_rules.iter().map(|r| r.unchecked_share).collect();
         second_pass(&mut out, wos, plan, first_plan.budget, &shares, &solve)?;
     }
     // The texels between the checked ones, at the row's widest rule or their checked
@@ -752,13 +748,10 @@ pub fn row_lobes(
     let mut rows = Vec::with_capacity(lobes.len());
     for (lobe, texels) in out.into_iter().enumerate() {
         let eval = lobes[lobe].0;
-        let widest_of = |rules: &mut dyn Iterator<Item = Rule>| {
-            rules
-                .reduce(|a, b| Rule::new(a.radial.max(b.radial), a.azimuthal.max(b.azimuthal)))
-                .unwrap_or(plan.start)
-        };
+        let widest_of =
+            |rules: &mut dyn Iterator<Item = Rule>| rules.reduce(Rule::max).unwrap_or(plan.start);
         let widest = widest_of(&mut texels.iter().flatten().map(|t| t.rule));
-        let rule_from = LobeRules::of(eval).spacing.rule_from;
+        let rule_from = lobe_rules[lobe].spacing.rule_from;
         let filled: Vec<TexelLobe> = (0..wos.len())
             .into_par_iter()
             .map(|i| {
