@@ -296,9 +296,17 @@ struct Ring {
 /// The outer rule's rings. `partial` and `end` are polar angles of the outer variable: rings
 /// beyond `partial` are only partly above the horizon and rings beyond `end` not at all. The
 /// ring integral has an algebraic kink at each, so both are panel edges.
-fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMemo) -> Vec<Ring> {
+fn rings(
+    radial: Radial<'_>,
+    n: usize,
+    partial: f64,
+    end: f64,
+    memo: &mut RingMemo,
+    mut out: Vec<Ring>,
+) -> Vec<Ring> {
     // Room for the most rings the rule can place: no reallocation while placing them.
-    let mut out = Vec::with_capacity(max_rings(n));
+    out.clear();
+    out.reserve(max_rings(n));
     match radial {
         Radial::CosSquared => {
             let gl = GaussLegendre::get(n);
@@ -324,7 +332,9 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
             // (`RingMemo::kink_edges`), and a geometric grading of the tail in 1 − u (factors
             // of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the lobe, where
             // grazing light enters, in a sliver of u next to 1.
-            let mut edges = vec![0.0];
+            let edges = &mut memo.edges;
+            edges.clear();
+            edges.push(0.0);
             edges.extend(cdf_edges.iter().copied().filter(|&e| e <= u_end));
             let mut tail = 1.0 - TAIL_START;
             while tail >= 1e-9 {
@@ -335,9 +345,8 @@ fn rings(radial: Radial<'_>, n: usize, partial: f64, end: f64, memo: &mut RingMe
             }
             edges.sort_by(|a, b| a.total_cmp(b));
             edges.dedup();
-            let panels: Vec<(f64, f64)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
-            let count = panels.len();
-            for (lo, hi) in panels {
+            let count = edges.len() - 1;
+            for (lo, hi) in edges.windows(2).map(|w| (w[0], w[1])) {
                 if hi <= lo || hi.is_nan() || lo.is_nan() {
                     continue;
                 }
@@ -628,9 +637,15 @@ where
             // v above the horizon for every φ up to θh = π/4 − θu/2, for none beyond π/4 + θu/2.
             let (partial, end) = horizon_edges(space, u);
             let half_circle = half_circle_sin_cos(rule.azimuthal);
-            let mut arc_sin_cos = vec![(0.0, 0.0); rule.azimuthal];
-            // A cut arc's azimuths and weights (its pieces share the ring's nodes).
-            let (mut arc_phi, mut arc_w) = (vec![0.0; rule.azimuthal], vec![0.0; rule.azimuthal]);
+            // An arc's sines and cosines, and a cut arc's azimuths and weights (its pieces
+            // share the ring's nodes): buffers kept in the memo between rules.
+            let mut arcs = std::mem::take(&mut memo.arcs);
+            arcs.resize(rule.azimuthal);
+            let ArcBuffers {
+                sin_cos: arc_sin_cos,
+                phi: arc_phi,
+                weight: arc_w,
+            } = &mut arcs;
             let mut arc_pieces = [(0.0, 0.0, 0usize); 4];
             let v_cavity = matches!(lobe, Lobe::VCavity(_));
             if v_cavity && symmetric && !memo.kinks_found {
@@ -702,12 +717,13 @@ where
                     for (slot, x) in arc_sin_cos.iter_mut().zip(&gl_phi.nodes) {
                         *slot = sin_cos(mid + half * x);
                     }
-                    &arc_sin_cos
+                    &arc_sin_cos[..]
                 };
                 for (&sin_cos_phi, w) in sin_cos_phi.iter().zip(&gl_phi.weights) {
                     visit_half(u, ring, sin_cos_phi, half * w, ring_weight, visit);
                 }
             }
+            memo.arcs = arcs;
         }
     }
     Some(placed)
@@ -1112,15 +1128,52 @@ pub struct RingMemo {
     rings: Vec<(usize, Arc<Vec<Ring>>)>,
     /// Per ring of those (same order), the V-cavity cuts of its arc (None: no arc).
     cuts: Vec<(usize, Arc<Vec<Option<ArcCuts>>>)>,
+    /// Buffers, kept with their room from one direction to the next ([`RingMemo::reset`]):
+    /// a rule's panel edges, rings and arcs.
+    edges: Vec<f64>,
+    spare_rings: Vec<Vec<Ring>>,
+    arcs: ArcBuffers,
+}
+
+/// Per-node buffers of one ring's arc: its sines and cosines, and a cut arc's azimuths and
+/// weights.
+#[derive(Clone, Debug, Default)]
+struct ArcBuffers {
+    sin_cos: Vec<(f64, f64)>,
+    phi: Vec<f64>,
+    weight: Vec<f64>,
+}
+
+impl ArcBuffers {
+    /// `n` slots each (values left from an earlier arc are overwritten before they are read).
+    fn resize(&mut self, n: usize) {
+        self.sin_cos.resize(n, (0.0, 0.0));
+        self.phi.resize(n, 0.0);
+        self.weight.resize(n, 0.0);
+    }
 }
 
 impl RingMemo {
+    /// Starts a new lobe or direction, keeping the buffers' room (no allocation per texel).
+    pub fn reset(&mut self) {
+        self.cdf_edges = None;
+        self.kink_edges.clear();
+        self.kinks_found = false;
+        self.cuts.clear();
+        for (_, rings) in self.rings.drain(..) {
+            if let Ok(rings) = Arc::try_unwrap(rings) {
+                self.spare_rings.push(rings);
+            }
+        }
+    }
+
     /// The rings of `n` radial nodes, placed once.
     fn rings(&mut self, radial: Radial<'_>, n: usize, partial: f64, end: f64) -> Arc<Vec<Ring>> {
         if let Some((_, r)) = self.rings.iter().find(|(m, _)| *m == n) {
             return r.clone();
         }
-        let placed = Arc::new(rings(radial, n, partial, end, self));
+        let room = self.spare_rings.pop().unwrap_or_default();
+        let placed = Arc::new(rings(radial, n, partial, end, self, room));
         self.rings.push((n, placed.clone()));
         placed
     }
@@ -1292,6 +1345,7 @@ pub fn projected_area(d: &dyn Distribution, rule: Rule) -> Estimate {
             FRAC_PI_2,
             FRAC_PI_2,
             &mut RingMemo::default(),
+            Vec::new(),
         ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             sum += d.d(tan2) * ring.cos * ring.weight * phi_sum;
@@ -1327,6 +1381,7 @@ pub fn projected_area_direct(
             theta_max,
             theta_max,
             &mut RingMemo::default(),
+            Vec::new(),
         ) {
             if ring.cos <= 0.0 {
                 continue;
@@ -1360,6 +1415,7 @@ pub fn visible_projected_area(d: &dyn Distribution, u: DVec3, rule: Rule) -> Est
             FRAC_PI_2 - theta_u,
             FRAC_PI_2,
             &mut RingMemo::default(),
+            Vec::new(),
         ) {
             let tan2 = ring.sin * ring.sin / (ring.cos * ring.cos);
             let dval = d.d(tan2);

@@ -150,6 +150,16 @@ impl Default for Scratch {
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+    /// This thread's ring memo: its buffers keep their room from texel to texel.
+    static MEMO: RefCell<RingMemo> = RefCell::new(RingMemo::default());
+}
+
+/// Runs `f` with this thread's [`RingMemo`], reset: `f` integrates one lobe at one view.
+fn with_fresh_memo<R>(f: impl FnOnce(&mut RingMemo) -> R) -> R {
+    MEMO.with_borrow_mut(|memo| {
+        memo.reset();
+        f(memo)
+    })
 }
 
 impl Scratch {
@@ -464,15 +474,26 @@ pub fn texel_lobe(
     stored: &dyn Fn([f64; 2]) -> [f64; 2],
     cancel: &AtomicBool,
 ) -> Option<TexelLobe> {
+    with_fresh_memo(|memo| texel_ladder(eval, wo, plan, stored, cancel, memo))
+}
+
+/// [`texel_lobe`]'s ladder, its rules sharing `memo`.
+fn texel_ladder(
+    eval: &LobeEval<'_>,
+    wo: DVec3,
+    plan: Plan,
+    stored: &dyn Fn([f64; 2]) -> [f64; 2],
+    cancel: &AtomicBool,
+    memo: &mut RingMemo,
+) -> Option<TexelLobe> {
     // Every rule computed once: the ladder revisits checks as values.
     let mut done: Vec<(Rule, Sums)> = Vec::new();
     let mut spent = 0u64;
-    let mut memo = RingMemo::default();
     let mut at = |rule: Rule, done: &mut Vec<(Rule, Sums)>, spent: &mut u64| -> Option<Sums> {
         if let Some((_, s)) = done.iter().find(|(r, _)| *r == rule) {
             return Some(*s);
         }
-        let s = lobe_sums(eval, wo, rule, &mut memo, cancel)?;
+        let s = lobe_sums(eval, wo, rule, memo, cancel)?;
         *spent += s.evaluations;
         done.push((rule, s));
         Some(s)
@@ -657,7 +678,7 @@ fn between_texel(
     above: &TexelLobe,
     cancel: &AtomicBool,
 ) -> Option<TexelLobe> {
-    let sums = lobe_sums(eval, wo, rule, &mut RingMemo::default(), cancel)?;
+    let sums = with_fresh_memo(|memo| lobe_sums(eval, wo, rule, memo, cancel))?;
     Some(TexelLobe {
         value: sums.value,
         error: below.error.max(above.error),
