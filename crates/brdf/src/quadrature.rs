@@ -992,7 +992,8 @@ fn sin_cos(x: f64) -> (f64, f64) {
     // Round to nearest by adding and removing 1.5·2⁵² (exact for |k| < 2⁵¹): no library call,
     // so a ring's loop over its nodes stays inline and vectorises.
     const ROUND: f64 = 6_755_399_441_055_744.0;
-    let k = (x * std::f64::consts::FRAC_2_PI + ROUND) - ROUND;
+    let shifted = x * std::f64::consts::FRAC_2_PI + ROUND;
+    let k = shifted - ROUND;
     let r = (x - k * PIO2_HI) - k * PIO2_LO;
     let r2 = r * r;
     let mut s = 0.0;
@@ -1005,16 +1006,21 @@ fn sin_cos(x: f64) -> (f64, f64) {
     }
     let sin_r = r - r * r2 * s;
     let cos_r = 1.0 - r2 * c;
-    // The quadrant by selects, not a jump table: (s, c), (c, −s), (−s, −c), (−c, s).
-    let q = (k as i64) & 3;
+    // The quadrant k mod 4 is in the low bits of `shifted` (its last place is 1 and 1.5·2⁵² ≡
+    // 0 mod 4), so no float-to-integer conversion (AVX2 has none for f64 lanes); then
+    // selects and sign flips, not a jump table: (s, c), (c, −s), (−s, −c), (−c, s).
+    let q = shifted.to_bits() & 3;
     let (s_q, c_q) = if q & 1 == 1 {
         (cos_r, sin_r)
     } else {
         (sin_r, cos_r)
     };
-    let s_sign = if q >= 2 { -1.0 } else { 1.0 };
-    let c_sign = if q == 1 || q == 2 { -1.0 } else { 1.0 };
-    (s_sign * s_q, c_sign * c_q)
+    let s_flip = (q & 2) << 62;
+    let c_flip = ((q + 1) & 2) << 62;
+    (
+        f64::from_bits(s_q.to_bits() ^ s_flip),
+        f64::from_bits(c_q.to_bits() ^ c_flip),
+    )
 }
 
 /// (sin φ, cos φ) per node of a rule.
