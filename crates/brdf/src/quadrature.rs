@@ -329,19 +329,25 @@ fn rings(
             });
             let u_end = cdf_edges[1];
             // Breakpoints: the horizon transitions, the rings where an azimuth kink enters
-            // (`RingMemo::kink_edges`), and a geometric grading of the tail in 1 − u (factors
-            // of 8 down to 1e-9): heavy-tailed D (GGX) keep the far part of the lobe, where
-            // grazing light enters, in a sliver of u next to 1.
+            // (`RingMemo::kink_edges`), and the tail, [`TAIL_START`] to [`TAIL_END`]:
+            // heavy-tailed D (GGX) keep the far part of the lobe, where grazing light enters,
+            // in a sliver of u next to 1. The tail is one panel in ln(1 − u) where the ring map
+            // is analytic in it ([`Distribution::log_tail`]), else graded geometrically in
+            // 1 − u (factors of 8).
+            let log_tail = d.log_tail();
             let edges = &mut memo.edges;
             edges.clear();
             edges.push(0.0);
             edges.extend(cdf_edges.iter().copied().filter(|&e| e <= u_end));
             let mut tail = 1.0 - TAIL_START;
-            while tail >= 1e-9 {
-                if 1.0 - tail < u_end {
+            while tail >= 1.0 - TAIL_END {
+                if 1.0 - tail < u_end && (!log_tail || tail == 1.0 - TAIL_START) {
                     edges.push(1.0 - tail);
                 }
                 tail *= 0.125;
+            }
+            if log_tail && TAIL_END < u_end {
+                edges.push(TAIL_END);
             }
             edges.sort_by(|a, b| a.total_cmp(b));
             edges.dedup();
@@ -350,14 +356,30 @@ fn rings(
                 if hi <= lo || hi.is_nan() || lo.is_nan() {
                     continue;
                 }
-                let k = panel_nodes(n, hi - lo, u_end, count, lo >= TAIL_START, v_cavity);
+                let in_log_tail = log_tail && lo >= TAIL_START && hi <= TAIL_END;
+                // ln(1 − u) at the panel's ends, in the log tail.
+                let (s_lo, s_hi) = if in_log_tail {
+                    ((1.0 - lo).ln(), (1.0 - hi).ln())
+                } else {
+                    (0.0, 0.0)
+                };
+                let k = if in_log_tail {
+                    log_tail_nodes(n, s_lo - s_hi, u_end)
+                } else {
+                    panel_nodes(n, hi - lo, u_end, count, lo >= TAIL_START, v_cavity)
+                };
                 let gl = GaussLegendre::get(k);
                 let map = panel_sin_cos(k);
                 for ((_, w), &(s, c)) in gl.on(0.0, 1.0).zip(map.iter()) {
-                    // u = lo + (hi − lo) sin²(πt/2): nodes cluster at both panel ends, and
-                    // √u, √(1 − u) stay analytic in t on the outer panels.
-                    let u = lo + (hi - lo) * s * s;
-                    let du_dt = (hi - lo) * PI * s * c;
+                    // x = lo + (hi − lo) sin²(πt/2) for x = u, or x = ln(1 − u) in the log
+                    // tail: nodes cluster at both panel ends, where a horizon edge puts a
+                    // square-root kink, and √u, √(1 − u) stay analytic in t on the outer panels.
+                    let (u, du_dt) = if in_log_tail {
+                        let one_minus_u = (s_lo + (s_hi - s_lo) * s * s).exp();
+                        (1.0 - one_minus_u, one_minus_u * (s_lo - s_hi) * PI * s * c)
+                    } else {
+                        (lo + (hi - lo) * s * s, (hi - lo) * PI * s * c)
+                    };
                     let map = d.ring_map(u);
                     let tan2 = map.map_or_else(|| d.sample_tan2(u), |(tan2, _)| tan2);
                     let cos = 1.0 / (1.0 + tan2).sqrt();
@@ -442,9 +464,25 @@ fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavi
     share.max(floor).clamp(1, n.max(1))
 }
 
-/// Where the geometric grading of an inverse-CDF rule's tail starts, in u (its panels end at
-/// 1 − 8⁻ᵏ).
+/// Nodes for a panel of the log tail ([`Distribution::log_tail`]) spanning `len` of ln(1 − u),
+/// when the lobe's rings end at `u_end`: the panel's share of 3n/4 for the tail up to there, at
+/// least n/3, as a geometric tail panel's floor ([`panel_nodes`]). Nine geometric panels of
+/// n/3 each give the tail 3n; 3n/4 took the fewest evaluations for the default GGX DFG table
+/// (n/2 and n more). Shared over the whole tail instead of the part the horizon leaves, a
+/// near-normal view's tail (cut at θh ≈ π/4) kept n/4 nodes and its texels came out 3× less
+/// accurate than with geometric panels. Proportional to n, as [`panel_nodes`].
+fn log_tail_nodes(n: usize, len: f64, u_end: f64) -> usize {
+    let total = (1.0 - TAIL_START).ln() - (1.0 - u_end.min(TAIL_END)).ln();
+    let share = (0.75 * n as f64 * len / total).ceil() as usize;
+    share.max(n / 3).clamp(1, n.max(1))
+}
+
+/// Where the tail of an inverse-CDF rule starts, in u: its geometric panels end at 1 − 8⁻ᵏ.
 const TAIL_START: f64 = 0.875;
+
+/// Where the tail ends, in u: 1 − 8⁻⁹ (the last geometric edge above 1 − 1e-9); one more
+/// panel reaches u = 1.
+const TAIL_END: f64 = 1.0 - 7.450_580_596_923_828e-9;
 
 /// The u of the polar angle θ: the inverse of the distribution's ring map where it has one,
 /// else its CDF (closed form, or by bisection on the sampler, monotone in u).

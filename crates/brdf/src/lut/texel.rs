@@ -367,7 +367,14 @@ fn check_rules(lobe: &LobeRules, rule: Rule) -> [Rule; 2] {
     if lobe.next_rung_checks {
         [
             Rule::new(grow(rule.radial), rule.azimuthal),
-            Rule::new(rule.radial, grow(rule.azimuthal)),
+            Rule::new(
+                rule.radial,
+                if std::env::var_os("ADOUBLE").is_some() {
+                    2 * rule.azimuthal
+                } else {
+                    grow(rule.azimuthal)
+                },
+            ),
         ]
     } else {
         [radial_doubled(rule), azimuthal_doubled(rule)]
@@ -587,7 +594,8 @@ pub const V_CAVITY_MIN_AZIMUTHAL: usize = 8;
 /// A lobe of a row's texels and the stored channels its two parts make.
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
-/// Along a row, the texels at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
+/// Under a tolerance (a fixed rule checks every texel, [`row_lobes`]), along a row, the texels
+/// at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
 /// μ = 1; for a smooth microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
 /// below [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
 /// checks, three to five times a rule's work); the texels between take the row's widest rule
@@ -690,8 +698,8 @@ fn between_texel(
     })
 }
 
-/// Each lobe at every texel of a row (views `wos`). The checked texels ([`CHECKS_PER_ROW`])
-/// pick their rules; under a tolerance the checked texels' work is at most `wos.len()` ·
+/// Each lobe at every texel of a row (views `wos`). At a fixed rule every texel checks it.
+/// Under a tolerance the checked texels ([`CHECKS_PER_ROW`]) pick their rules; the checked texels' work is at most `wos.len()` ·
 /// `plan.budget`: every lobe of every checked texel first climbs with half of it divided by
 /// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
 /// those that have not converged start again, in parallel, each with an equal share of what
@@ -726,19 +734,21 @@ pub fn row_lobes(
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for (lobe, rules) in lobe_rules.iter().enumerate() {
-        let checked_at = checked_texels(wos, rules.spacing);
         let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
-            let solved: Vec<TexelLobe> = checked_at
+            // A fixed rule checks itself at every texel: its error jumps between neighbouring
+            // μ as the horizon panels' node counts step (`cook_torrance` GGX at 32 × 16 near
+            // μ = 1: 2e-9 to 3.7e-8 within two texels), so no checked texel vouches for the
+            // ones between. Its cost bound has always counted every texel's checks
+            // ([`fixed_bound`]).
+            let solved: Vec<Option<TexelLobe>> = wos
                 .par_iter()
-                .map(|&i| solve(lobe, wos[i], first_plan))
+                .map(|&wo| solve(lobe, wo, first_plan).map(Some))
                 .collect::<Option<_>>()?;
-            for (&i, t) in checked_at.iter().zip(solved) {
-                texels[i] = Some(t);
-            }
-            out.push(texels);
+            out.push(solved);
             continue;
         }
+        let checked_at = checked_texels(wos, rules.spacing);
         // Along the row from its last texel (μ = 1: no horizon cuts, the easiest integrand)
         // to its first (grazing): each texel starts from the rule its neighbour converged at
         // (neighbouring μ need similar rules), which skips most of the climb, and rules

@@ -50,6 +50,11 @@ impl Distribution for Ggx {
         Some((self.sample_tan2(u), self.r2 / (one_minus_u * one_minus_u)))
     }
 
+    /// tan²θh = α²u/(1 − u) = α²(e⁻ˢ − 1) with s = ln(1 − u): analytic in s.
+    fn log_tail(&self) -> bool {
+        true
+    }
+
     fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
         self.cdf_tan2(tan2_theta_h)
     }

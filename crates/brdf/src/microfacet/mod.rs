@@ -93,6 +93,16 @@ pub trait Distribution: Send + Sync {
         None
     }
 
+    /// Whether [`Self::ring_map`] is analytic in ln(1 − u) over the whole tail of the rings
+    /// (1 − u from 1/8 down to 7.5e-9): then quadrature covers the tail with one panel in
+    /// ln(1 − u) instead of nine geometric ones in u, a quarter fewer rings for the same
+    /// accuracy. True for a closed-form inverse CDF; an interpolated map (a grid of cubics)
+    /// has knots there, and with one panel across them its tables' error estimates fell
+    /// below their true errors.
+    fn log_tail(&self) -> bool {
+        false
+    }
+
     /// The inverse of [`Self::ring_map`] where that is Some: the u of a panel edge.
     fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
         let _ = tan2_theta_h;
