@@ -1756,6 +1756,26 @@ mod tests {
         assert!((s - 0.0).abs() < 1e-15 && (l - PI).abs() < 1e-15);
     }
 
+    /// D cos θh integrates to 1 over the hemisphere (the normalisation of
+    /// `docs/models/README.md`) through a coarse rule whose tail is one panel in ln(1 − u)
+    /// ([`Distribution::log_tail`]), from a narrow lobe to one wider than the hemisphere: the
+    /// panel's map and Jacobian are exact.
+    #[test]
+    fn log_tail_rules_integrate_d_cos_to_one() {
+        use crate::microfacet::ggx::Ggx;
+        let mut worst = 0.0f64;
+        for alpha in [1e-3, 0.05, 0.5, 1.0, 3.0] {
+            let ggx = Ggx::new(alpha);
+            assert!(ggx.log_tail());
+            for n in [16, 24] {
+                let area = projected_area(&ggx, Rule::new(n, 1)).value[0];
+                worst = worst.max((area - 1.0).abs());
+            }
+        }
+        // Measured 4.3e-7 at 16 radial nodes.
+        assert!(worst < 1e-6, "worst |area − 1| {worst:e}");
+    }
+
     #[test]
     fn cosine_integral_of_one_is_pi() {
         let u = DVec3::new(0.6, 0.0, 0.8);

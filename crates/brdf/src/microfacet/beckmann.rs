@@ -51,11 +51,6 @@ impl Distribution for Beckmann {
         Some((self.sample_tan2(u), r2 / (1.0 - u)))
     }
 
-    /// tan²θh = −α² ln(1 − u): linear in ln(1 − u).
-    fn log_tail(&self) -> bool {
-        true
-    }
-
     fn ring_map_inverse(&self, tan2_theta_h: f64) -> Option<f64> {
         self.cdf_tan2(tan2_theta_h)
     }
