@@ -364,7 +364,7 @@ fn rings(
                     (0.0, 0.0)
                 };
                 let k = if in_log_tail {
-                    log_tail_nodes(n, s_lo - s_hi, u_end)
+                    log_tail_nodes(n)
                 } else {
                     panel_nodes(n, hi - lo, u_end, count, lo >= TAIL_START, v_cavity)
                 };
@@ -464,17 +464,16 @@ fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavi
     share.max(floor).clamp(1, n.max(1))
 }
 
-/// Nodes for a panel of the log tail ([`Distribution::log_tail`]) spanning `len` of ln(1 − u),
-/// when the lobe's rings end at `u_end`: the panel's share of 3n/4 for the tail up to there, at
-/// least n/3, as a geometric tail panel's floor ([`panel_nodes`]). Nine geometric panels of
-/// n/3 each give the tail 3n; 3n/4 took the fewest evaluations for the default GGX DFG table
-/// (n/2 and n more). Shared over the whole tail instead of the part the horizon leaves, a
-/// near-normal view's tail (cut at θh ≈ π/4) kept n/4 nodes and its texels came out 3× less
-/// accurate than with geometric panels. Proportional to n, as [`panel_nodes`].
-fn log_tail_nodes(n: usize, len: f64, u_end: f64) -> usize {
-    let total = (1.0 - TAIL_START).ln() - (1.0 - u_end.min(TAIL_END)).ln();
-    let share = (0.75 * n as f64 * len / total).ceil() as usize;
-    share.max(n / 3).clamp(1, n.max(1))
+/// Nodes for a panel of the log tail ([`Distribution::log_tail`]): n/2, the tail's whole
+/// share when the horizon leaves it one panel. Nine geometric panels of n/3 each gave the tail
+/// 3n; the default GGX DFG tables took the fewest evaluations at n/2 per panel (f16: 3.68 M,
+/// against 3.98 M for a 3n/4 share of the tail by log length with at least n/3 per panel and
+/// 4.15 M for n/4 with n/3; f32: 6.85 M, 7.30 M and 8.07 M), every estimate honest. Sharing
+/// by length over the whole tail instead of the part the horizon leaves, a near-normal view's
+/// tail (cut at θh ≈ π/4) kept n/4 nodes and its texels came out 3× less accurate than with
+/// geometric panels. Proportional to n, as [`panel_nodes`].
+fn log_tail_nodes(n: usize) -> usize {
+    (n / 2).max(1)
 }
 
 /// Where the tail of an inverse-CDF rule starts, in u: its geometric panels end at 1 − 8⁻ᵏ.
@@ -1757,7 +1756,7 @@ mod tests {
     }
 
     /// D cos θh integrates to 1 over the hemisphere (the normalisation of
-    /// `docs/models/README.md`) through a coarse rule whose tail is one panel in ln(1 − u)
+    /// `docs/models/README.md`) through rules whose tail is one panel in ln(1 − u)
     /// ([`Distribution::log_tail`]), from a narrow lobe to one wider than the hemisphere: the
     /// panel's map and Jacobian are exact.
     #[test]
@@ -1767,13 +1766,14 @@ mod tests {
         for alpha in [1e-3, 0.05, 0.5, 1.0, 3.0] {
             let ggx = Ggx::new(alpha);
             assert!(ggx.log_tail());
-            for n in [16, 24] {
+            for n in [64, 128] {
                 let area = projected_area(&ggx, Rule::new(n, 1)).value[0];
                 worst = worst.max((area - 1.0).abs());
             }
         }
-        // Measured 4.3e-7 at 16 radial nodes.
-        assert!(worst < 1e-6, "worst |area − 1| {worst:e}");
+        // Measured 5.6e-16 (a coarse rule's log tail, n/2 nodes over nine decades of 1 − u,
+        // is good to 2e-4 at 16 nodes: the error estimates see that and refine).
+        assert!(worst < 1e-14, "worst |area − 1| {worst:e}");
     }
 
     #[test]

@@ -96,7 +96,7 @@ pub trait Distribution: Send + Sync {
     /// Whether quadrature covers the tail of the rings (1 − u from 1/8 down to 7.5e-9) with
     /// one panel in ln(1 − u) instead of nine geometric ones in u: fewer rings for the same
     /// accuracy where the ring map is analytic in ln(1 − u) and the tail spans the lobe's far
-    /// reach (GGX: θh up to atan(10⁴ α); the default GGX DFG table took 18 % fewer
+    /// reach (GGX: θh up to atan(10⁴ α); the default GGX DFG table took 24 % fewer
     /// evaluations). Not for an interpolated map (SGD, ABC: a grid of cubics has knots in
     /// the tail; `bagher_sgd` rows came out at 0.7 of their true errors), nor for Beckmann,
     /// whose tail ends at θh = atan(4.3 α): for a narrow lobe the horizon's edge falls inside
