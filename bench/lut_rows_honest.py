@@ -4,14 +4,15 @@
 For each table of `lut_speed.py` (`CASES`): the service's values before rounding (the
 `lut_table` example) against the same table at `lut_speed.py`'s truth rule (256 x 128, f64,
 `LUT_TRUTH_RULE`), row by row: whether each row's own estimate (`row_errors`) is at least its
-true error, and the spread of estimate / true. The test suite checks 8-row tables and
+true error and at most 10x it (where the true error exceeds 1e-9), and the spread of
+estimate / true. The test suite checks 8-row tables and
 `lut_speed.py` every 16th row; this checks all 128 rows, in half a minute to two minutes per
 table on two cores.
 
     python3 bench/lut_rows_honest.py [substring of a table name ...]
 
 Needs `cargo build --release -p brdf --example lut_table`. Exits 1 if a row's estimate is
-below its true error.
+below its true error or more than 10x it.
 """
 
 import os
@@ -36,14 +37,16 @@ def check(name, request, tmp):
     err = np.abs(v - t).max(axis=1)
     est = np.array(info["row_errors"])
     below = [j for j in range(rows) if est[j] < err[j]]
+    loose = [j for j in range(rows) if err[j] > 1e-9 and est[j] > 10 * err[j]]
     shown = err > 1e-9
     ratio = est[shown] / err[shown]
     print(f"{name}: {rows} rows, worst true error {err.max():.3e}, table estimate "
           f"{info['max_error']:.3e}, estimate/true per row {ratio.min():.2f}-{ratio.max():.2f}, "
-          f"rows below their true error: {len(below)}")
-    for j in below[:10]:
-        print(f"    row {j}: estimate {est[j]:.3e}, true {err[j]:.3e}")
-    return not below
+          f"rows below their true error: {len(below)}, over 10x it: {len(loose)}")
+    for j in (below + loose)[:10]:
+        print(f"    row {j} (parameter {info['row_params'][j]:.4g}, rule {info['row_rules'][j]}): "
+              f"estimate {est[j]:.3e}, true {err[j]:.3e}")
+    return not below and not loose
 
 
 def main():

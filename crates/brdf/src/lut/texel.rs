@@ -27,8 +27,10 @@ use std::sync::atomic::AtomicBool;
 pub const RADIAL_FACTOR: f64 = 2.0;
 /// The factor of the azimuthal difference: V-cavity shadowing has a kink on each ring (its
 /// min), where the error falls only algebraically and unevenly with the nodes; with 2 a
-/// texel of the default `cook_torrance` table was 1.6× under its true error.
-pub const AZIMUTHAL_FACTOR: f64 = 4.0;
+/// texel of the default `cook_torrance` table was 1.6× under its true error, and with 4 two
+/// rows of the whole default table came out at 10.9× and 11.8× their true errors
+/// (`bench/lut_rows_honest.py`; 3: 2.1–9.1×).
+pub const AZIMUTHAL_FACTOR: f64 = 3.0;
 
 /// Relative accuracy assumed for the f32 `fast` evaluation, per node (`docs/formats.md` §3:
 /// about 1e-5; twice that here): the estimate adds this times ∫ |f| cos θi dωi when the
