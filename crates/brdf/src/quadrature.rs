@@ -1178,6 +1178,12 @@ pub struct RingMemo {
     arcs: ArcBuffers,
 }
 
+/// The most ring vectors a [`RingMemo`] keeps for reuse, and the most rings each may hold
+/// room for (a 1024-node radial rule's bound, [`max_rings`]): at most 8 × 6,400 rings of
+/// 24 bytes, 1.2 MB per thread.
+const SPARE_RINGS: usize = 8;
+const SPARE_RING_ROOM: usize = 6_400;
+
 /// Per-node buffers of one ring's arc: its sines and cosines, and a cut arc's azimuths and
 /// weights.
 #[derive(Clone, Debug, Default)]
@@ -1204,8 +1210,12 @@ impl RingMemo {
         self.kinks_found = false;
         self.cuts.clear();
         for (_, rings) in self.rings.drain(..) {
+            // A few vectors of a table's usual size are kept; one of a huge rule is let go,
+            // so that what a thread keeps stays small.
             if let Ok(rings) = Arc::try_unwrap(rings) {
-                self.spare_rings.push(rings);
+                if self.spare_rings.len() < SPARE_RINGS && rings.capacity() <= SPARE_RING_ROOM {
+                    self.spare_rings.push(rings);
+                }
             }
         }
     }

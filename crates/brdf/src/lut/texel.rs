@@ -369,14 +369,7 @@ fn check_rules(lobe: &LobeRules, rule: Rule) -> [Rule; 2] {
     if lobe.next_rung_checks {
         [
             Rule::new(grow(rule.radial), rule.azimuthal),
-            Rule::new(
-                rule.radial,
-                if std::env::var_os("ADOUBLE").is_some() {
-                    2 * rule.azimuthal
-                } else {
-                    grow(rule.azimuthal)
-                },
-            ),
+            Rule::new(rule.radial, grow(rule.azimuthal)),
         ]
     } else {
         [radial_doubled(rule), azimuthal_doubled(rule)]
@@ -597,8 +590,8 @@ pub const V_CAVITY_MIN_AZIMUTHAL: usize = 8;
 pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] + Sync));
 
 /// Under a tolerance (a fixed rule checks every texel, [`row_lobes`]), along a row, the texels
-/// at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last,
-/// μ = 1; for a smooth microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
+/// at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last, μ = 1; for a smooth
+/// microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
 /// below [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
 /// checks, three to five times a rule's work); the texels between take the row's widest rule
 /// (the largest of its checked texels' in each dimension; for a smooth microfacet lobe that of
@@ -701,8 +694,9 @@ fn between_texel(
 }
 
 /// Each lobe at every texel of a row (views `wos`). At a fixed rule every texel checks it.
-/// Under a tolerance the checked texels ([`CHECKS_PER_ROW`]) pick their rules; the checked texels' work is at most `wos.len()` ·
-/// `plan.budget`: every lobe of every checked texel first climbs with half of it divided by
+/// Under a tolerance the checked texels ([`CHECKS_PER_ROW`]) pick their rules, and their work
+/// is at most `wos.len()` · `plan.budget`: every lobe of every checked texel first climbs with
+/// half of it divided by
 /// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
 /// those that have not converged start again, in parallel, each with an equal share of what
 /// is left (shared with the unchecked texels, which take at most the widest rule). The texels
