@@ -339,15 +339,16 @@ fn rings(
             edges.clear();
             edges.push(0.0);
             edges.extend(cdf_edges.iter().copied().filter(|&e| e <= u_end));
-            let mut tail = 1.0 - TAIL_START;
-            while tail >= 1.0 - TAIL_END {
-                if 1.0 - tail < u_end && (!log_tail || tail == 1.0 - TAIL_START) {
-                    edges.push(1.0 - tail);
+            if log_tail {
+                edges.extend([TAIL_START, TAIL_END].into_iter().filter(|&e| e < u_end));
+            } else {
+                let mut tail = 1.0 - TAIL_START;
+                while tail >= 1.0 - TAIL_END {
+                    if 1.0 - tail < u_end {
+                        edges.push(1.0 - tail);
+                    }
+                    tail *= 0.125;
                 }
-                tail *= 0.125;
-            }
-            if log_tail && TAIL_END < u_end {
-                edges.push(TAIL_END);
             }
             edges.sort_by(|a, b| a.total_cmp(b));
             edges.dedup();
