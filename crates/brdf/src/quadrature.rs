@@ -448,9 +448,10 @@ fn rings(
 /// default GGX DFG table took 1.6× the evaluations for the same tolerance. A V-cavity lobe
 /// keeps n/8 (n/4 with two panels or fewer): its kinks add panels, and with the higher floors
 /// (and the larger share of a row's budget an unchecked texel then needs,
-/// `lut::texel::LobeRules::unchecked_share`) its f32 default table ran out of budget on a third of its
-/// rows (estimates up to 5.6e-4 against 1e-5). Doubling n doubles every
-/// panel, so the error estimate compares like with like.
+/// `lut::texel::LobeRules::unchecked_share`) its f32 default table ran out of budget on a
+/// third of its rows (estimates up to 5.6e-4 against 1e-5). Doubling n doubles every panel,
+/// so the error estimate compares like with like. Panels of the log tail take
+/// [`log_tail_nodes`] instead.
 fn panel_nodes(n: usize, len: f64, total: f64, panels: usize, tail: bool, v_cavity: bool) -> usize {
     let share = (n as f64 * len / total.max(1e-300)).ceil() as usize;
     let floor = if panels <= 2 {

@@ -443,11 +443,13 @@ const INTEGRATION: &str = "Gauss-Legendre product rule over the half vector thro
      32, 48, 64, ... until the texel's estimate meets the tolerance (or the rule is fixed by \
      `nodes`); checked are the texels at most 1/32 apart in mu from mu = 1 (for a smooth \
      microfacet lobe 1/16, and at most pi/32 apart in theta_o), the first and every one below \
-     mu = 0.05 (all of a row of at most 63); the texels between take the row's widest rule \
-     (the largest of its checked texels' in each dimension; for a smooth microfacet lobe the \
-     largest of the two nearest checked texels' on each side)";
+     mu = 0.05 (all of a row of at most 63; every texel at a fixed rule); the texels between \
+     take the row's widest rule (the largest of its checked texels' in each dimension; for a \
+     smooth microfacet lobe the largest of the two nearest checked texels' on each side); the \
+     radial rule in panels of u, GGX's tail (1 - u from 1/8 to 7.5e-9) one panel in \
+     ln(1 - u), the other distributions' tails nine panels graded geometrically in 1 - u";
 const ERROR_ESTIMATE: &str = "per checked texel and stored channel, 2 |I(n', m) - I(n, m)| + \
-     4 |I(n, m') - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), n' = 2n and \
+     3 |I(n, m') - I(n, m)|, I(n, m) the value given (n radial, m azimuthal nodes), n' = 2n and \
      m' = 2m (for a smooth microfacet lobe the next rung of 16, 24, 32, 48, ...), plus 2e-5 \
      times the integral of |f| with the f32 `fast` evaluation; the largest over a row's texels \
      and over the table; of the values before rounding to the dtype (which adds at most half \
@@ -1205,5 +1207,23 @@ pub fn weak_white_furnace(
     Estimate {
         value: e.value.map(|v| v * k),
         error: e.error.map(|v| v * k),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::texel::{AZIMUTHAL_FACTOR, FAST_RELATIVE_ERROR, RADIAL_FACTOR};
+
+    /// The description of the estimate that every table reports names the factors the code
+    /// uses (session 16 changed the azimuthal one, and the text had kept the old).
+    #[test]
+    fn error_estimate_text_names_the_factors() {
+        for part in [
+            format!("{RADIAL_FACTOR} |I(n', m) - I(n, m)|"),
+            format!("{AZIMUTHAL_FACTOR} |I(n, m') - I(n, m)|"),
+            format!("plus {FAST_RELATIVE_ERROR:e} times"),
+        ] {
+            assert!(super::ERROR_ESTIMATE.contains(&part), "missing {part:?}");
+        }
     }
 }

@@ -10,8 +10,8 @@
 //! doubles, so each difference is close to that dimension's error of R: the estimate is tight,
 //! and the factors cover what the doubled rules still miss. A smooth microfacet lobe checks
 //! against the next rungs of its ladder instead ([`check_rules`]). A tolerance refines the
-//! dimension whose difference is larger (GGX lobes need radial nodes, V-cavity shadowing azimuthal ones), so
-//! each texel gets the shape of rule its integrand asks for.
+//! dimension whose difference is larger (GGX lobes need radial nodes, V-cavity shadowing
+//! azimuthal ones), so each texel gets the shape of rule its integrand asks for.
 
 use crate::evaluate::above_horizon;
 use crate::geometry::COS_MIN;
@@ -591,8 +591,8 @@ pub type RowLobe<'a, 'b> = (&'a LobeEval<'b>, &'a (dyn Fn([f64; 2]) -> [f64; 2] 
 
 /// Under a tolerance (a fixed rule checks every texel, [`row_lobes`]), along a row, the texels
 /// at most 1/[`CHECKS_PER_ROW`] apart in μ (counted from the last, μ = 1; for a smooth
-/// microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel
-/// below [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
+/// microfacet lobe [`MICROFACET_CHECKS`]), the first, and every texel below
+/// [`DENSE_BELOW_MU`] pick their rules with their own estimates (the ladder and its two
 /// checks, three to five times a rule's work); the texels between take the row's widest rule
 /// (the largest of its checked texels' in each dimension; for a smooth microfacet lobe that of
 /// its nearest checked texels, [`CheckSpacing::rule_from`]), without checks of their own, and
@@ -696,14 +696,13 @@ fn between_texel(
 /// Each lobe at every texel of a row (views `wos`). At a fixed rule every texel checks it.
 /// Under a tolerance the checked texels ([`CHECKS_PER_ROW`]) pick their rules, and their work
 /// is at most `wos.len()` · `plan.budget`: every lobe of every checked texel first climbs with
-/// half of it divided by
-/// the lobes (in order from the last, each from its neighbour's rule, [`next_start`]); then
-/// those that have not converged start again, in parallel, each with an equal share of what
-/// is left (shared with the unchecked texels, which take at most the widest rule). The texels
-/// between are then computed at the row's widest rule or their checked neighbours'
-/// ([`CheckSpacing::rule_from`], [`between_texel`]). Every
-/// pass is deterministic, so a band of rows gives the same values as the whole table. None
-/// once `cancel` is raised.
+/// half of it divided by the lobes (in order from the last, each from its neighbour's rule,
+/// [`next_start`]); then those that have not converged start again, in parallel, each with an
+/// equal share of what is left (shared with the unchecked texels, which take at most the
+/// widest rule). The texels between are then computed at the row's widest rule or their
+/// checked neighbours' ([`CheckSpacing::rule_from`], [`between_texel`]). Every pass is
+/// deterministic, so a band of rows gives the same values as the whole table. None once
+/// `cancel` is raised.
 pub fn row_lobes(
     lobes: &[RowLobe<'_, '_>],
     wos: &[DVec3],
@@ -730,7 +729,6 @@ pub fn row_lobes(
     // The checked texels of each lobe, by index (None: not checked).
     let mut out: Vec<Vec<Option<TexelLobe>>> = Vec::with_capacity(lobes.len());
     for (lobe, rules) in lobe_rules.iter().enumerate() {
-        let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         if plan.tolerance.is_none() {
             // A fixed rule checks itself at every texel: its error jumps between neighbouring
             // μ as the horizon panels' node counts step (`cook_torrance` GGX at 32 × 16 near
@@ -745,6 +743,7 @@ pub fn row_lobes(
             continue;
         }
         let checked_at = checked_texels(wos, rules.spacing);
+        let mut texels: Vec<Option<TexelLobe>> = vec![None; wos.len()];
         // Along the row from its last texel (μ = 1: no horizon cuts, the easiest integrand)
         // to its first (grazing): each texel starts from the rule its neighbour converged at
         // (neighbouring μ need similar rules), which skips most of the climb, and rules
@@ -811,9 +810,9 @@ pub fn row_lobes(
 /// The second pass of [`row_lobes`] under a tolerance: the checked texels that have not
 /// converged start again from where they stopped, in parallel, each with an equal share of
 /// what the first pass left of the row's budget. Every unchecked texel counts as its lobe's
-/// [`LobeRules::unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes at most the row's
-/// widest rule, whose work is at most that part of what the texel that reached it was
-/// allowed.
+/// [`LobeRules::unchecked_share`] of a share (`unchecked_shares`, per lobe): it takes at most
+/// the row's widest rule, whose work is at most that part of what the texel that reached it
+/// was allowed.
 fn second_pass<S>(
     out: &mut [Vec<Option<TexelLobe>>],
     wos: &[DVec3],
