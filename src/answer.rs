@@ -5,7 +5,6 @@ use axum::body::{Body, Bytes};
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use std::borrow::Cow;
-use std::fmt::Write;
 use std::time::Instant;
 use tokio::sync::OwnedSemaphorePermit;
 
@@ -18,7 +17,7 @@ pub type HeaderText = Cow<'static, str>;
 pub struct Encoded {
     pub body: Bytes,
     pub content_type: &'static str,
-    pub headers: Vec<(&'static str, HeaderText)>,
+    pub headers: Vec<(HeaderName, HeaderText)>,
     pub eval_ms: f64,
     pub encode_ms: f64,
     /// Values in the table, for the metrics.
@@ -75,7 +74,7 @@ impl IntoResponse for Encoded {
                 Cow::Owned(text) => HeaderValue::try_from(text),
             }
             .unwrap_or_else(|_| HeaderValue::from_static("invalid"));
-            h.insert(HeaderName::from_static(name), value);
+            h.insert(name, value);
         }
         resp
     }
@@ -83,25 +82,32 @@ impl IntoResponse for Encoded {
 
 /// `eval;dur=…, encode;dur=…` in milliseconds with three decimals (W3C Server Timing).
 pub fn server_timing(eval_ms: f64, encode_ms: f64) -> HeaderValue {
-    let mut text = String::with_capacity(48);
-    text.push_str("eval;dur=");
+    let mut text = Vec::with_capacity(48);
+    text.extend_from_slice(b"eval;dur=");
     push_millis(&mut text, eval_ms);
-    text.push_str(", encode;dur=");
+    text.extend_from_slice(b", encode;dur=");
     push_millis(&mut text, encode_ms);
-    HeaderValue::try_from(text).unwrap_or_else(|_| HeaderValue::from_static("invalid"))
+    HeaderValue::from_maybe_shared(Bytes::from(text))
+        .unwrap_or_else(|_| HeaderValue::from_static("invalid"))
 }
 
 /// `ms` with three decimals, as `{:.3}` writes it, from whole microseconds in integer
 /// arithmetic (the float formatter's exact mode costs more than the rest of the header).
-fn push_millis(out: &mut String, ms: f64) {
+fn push_millis(out: &mut Vec<u8>, ms: f64) {
     let micros = (ms * 1e3).round();
-    // Writing into a String cannot fail.
-    let _ = if (0.0..1e15).contains(&micros) {
+    if (0.0..1e15).contains(&micros) {
         let micros = micros as u64;
-        write!(out, "{}.{:03}", micros / 1000, micros % 1000)
+        crate::encode::json::push_u64(out, micros / 1000);
+        let frac = micros % 1000;
+        out.extend_from_slice(&[
+            b'.',
+            b'0' + (frac / 100) as u8,
+            b'0' + (frac / 10 % 10) as u8,
+            b'0' + (frac % 10) as u8,
+        ]);
     } else {
-        write!(out, "{ms:.3}")
-    };
+        out.extend_from_slice(format!("{ms:.3}").as_bytes());
+    }
 }
 
 /// A header value from text the server wrote (never from raw client input).
@@ -126,9 +132,9 @@ mod tests {
             0.0, 0.000_4, 0.007_273, 0.023_003, 1.0, 9.999_6, 12.345_6, 999.999_7, 1234.5,
             30_000.0, 8.1e7,
         ] {
-            let mut text = String::new();
+            let mut text = Vec::new();
             push_millis(&mut text, ms);
-            assert_eq!(text, format!("{ms:.3}"), "{ms}");
+            assert_eq!(text, format!("{ms:.3}").as_bytes(), "{ms}");
         }
         let value = server_timing(0.007_273, 12.345_6);
         assert_eq!(value, "eval;dur=0.007, encode;dur=12.346");

@@ -7,7 +7,7 @@
 use crate::answer::{header_value, Encoded, HeaderText, SERVER_TIMING};
 use crate::format::Format;
 use axum::body::Bytes;
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use quick_cache::sync::Cache;
 use quick_cache::{OptionsBuilder, Weighter};
@@ -127,7 +127,7 @@ fn write_canonical(v: &serde_json::Value, out: &mut String) {
 struct Stored {
     body: Bytes,
     content_type: &'static str,
-    headers: Arc<Vec<(&'static str, HeaderText)>>,
+    headers: Arc<Vec<(HeaderName, HeaderText)>>,
     values: u64,
 }
 
@@ -137,7 +137,11 @@ struct ByBytes;
 impl Weighter<AnswerKey, Stored> for ByBytes {
     fn weight(&self, _key: &AnswerKey, v: &Stored) -> u64 {
         // The body, its headers and the entry itself.
-        let headers: usize = v.headers.iter().map(|(n, s)| n.len() + s.len() + 32).sum();
+        let headers: usize = v
+            .headers
+            .iter()
+            .map(|(n, s)| n.as_str().len() + s.len() + 32)
+            .sum();
         (v.body.len() + headers + 128) as u64
     }
 }
@@ -205,7 +209,7 @@ impl AnswerCache {
         let mut resp = encoded.into_response();
         let h = resp.headers_mut();
         name(h, key);
-        h.insert("x-cache", HeaderValue::from_static("hit"));
+        h.insert(header_name!("x-cache"), HeaderValue::from_static("hit"));
         h.insert(
             SERVER_TIMING,
             HeaderValue::from_static("eval;dur=0.000, encode;dur=0.000, cache;desc=\"hit\""),
@@ -240,7 +244,7 @@ impl AnswerCache {
         name(resp.headers_mut(), &key);
         if cached {
             resp.headers_mut()
-                .insert("x-cache", HeaderValue::from_static("miss"));
+                .insert(header_name!("x-cache"), HeaderValue::from_static("miss"));
         }
         resp
     }

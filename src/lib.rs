@@ -2,6 +2,14 @@
 //! through one extractor ([`extract`]), the core validates and computes, the encoders
 //! ([`encode`]) write the answer; one module per endpoint ([`routes`]).
 
+/// A header name checked and made at compile time, so that an answer's metadata headers cost
+/// no name parsing per request. Defined before the modules that use it.
+macro_rules! header_name {
+    ($name:literal) => {
+        const { axum::http::HeaderName::from_static($name) }
+    };
+}
+
 pub mod access_log;
 pub mod answer;
 pub mod app;

@@ -6,6 +6,7 @@
 //! multiple of 64 bytes, so a whole number of elements), handed to the body without a copy.
 
 pub mod exr;
+pub mod json;
 pub mod merl;
 pub mod npy;
 

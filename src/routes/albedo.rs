@@ -14,6 +14,7 @@ use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::HeaderMap;
+use axum::http::HeaderName;
 use axum::response::{IntoResponse, Response};
 use axum::Extension;
 use brdf::albedo::{AlbedoRequest, AlbedoTable};
@@ -150,7 +151,7 @@ fn encode_albedo(
             let npy = format == Format::Npy;
             if npy {
                 headers.push((
-                    "content-disposition",
+                    header_name!("content-disposition"),
                     format!("attachment; filename=\"{}_albedo.npy\"", table.model).into(),
                 ));
             }
@@ -169,7 +170,7 @@ fn encode_albedo(
 
 /// The metadata of albedo answers as headers (the per-point lists stay out: clients limit
 /// header line lengths).
-fn albedo_headers(table: &AlbedoTable, descr: &'static str) -> Vec<(&'static str, HeaderText)> {
+fn albedo_headers(table: &AlbedoTable, descr: &'static str) -> Vec<(HeaderName, HeaderText)> {
     let mut meta = serde_json::to_value(table).unwrap_or_default();
     if let Some(o) = meta.as_object_mut() {
         for k in ["values", "errors", "theta_o", "phi_o"] {
@@ -177,18 +178,30 @@ fn albedo_headers(table: &AlbedoTable, descr: &'static str) -> Vec<(&'static str
         }
     }
     vec![
-        ("x-model", table.model.into()),
-        ("x-shape", encode::join(&table.shape).into()),
-        ("x-dtype", descr.into()),
-        ("x-channels", "r,g,b".into()),
-        ("x-components", table.components.join(",").into()),
-        ("x-precision", table.precision.to_string().into()),
+        (header_name!("x-model"), table.model.into()),
+        (header_name!("x-shape"), encode::join(&table.shape).into()),
+        (header_name!("x-dtype"), descr.into()),
+        (header_name!("x-channels"), "r,g,b".into()),
         (
-            "x-rule",
+            header_name!("x-components"),
+            table.components.join(",").into(),
+        ),
+        (
+            header_name!("x-precision"),
+            table.precision.to_string().into(),
+        ),
+        (
+            header_name!("x-rule"),
             format!("{}x{}", table.rule.radial, table.rule.azimuthal).into(),
         ),
-        ("x-max-error", format!("{:e}", table.max_error).into()),
-        ("x-converged", table.converged.to_string().into()),
-        ("x-albedo-metadata", meta.to_string().into()),
+        (
+            header_name!("x-max-error"),
+            format!("{:e}", table.max_error).into(),
+        ),
+        (
+            header_name!("x-converged"),
+            table.converged.to_string().into(),
+        ),
+        (header_name!("x-albedo-metadata"), meta.to_string().into()),
     ]
 }

@@ -10,6 +10,7 @@
 
 use crate::answer::{ms_since, Encoded, HeaderText, JSON_BYTES_PER_NUMBER, METADATA_BYTES};
 use crate::buffers::{BufferPool, PooledBytes};
+use crate::encode::json::{self, json_key};
 use crate::encode::{self, merl, npy, JsonValues, TableElement};
 use crate::extract::{Endpoint, TableRequest};
 use crate::format::Format;
@@ -18,12 +19,11 @@ use crate::problem::{FieldError, Problem};
 use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
+use axum::http::HeaderName;
 use axum::response::{IntoResponse, Response};
 use brdf::EvaluateRequest;
-use brdf::{Components, Directions, DirectionsInput, Dtype, EvalError, EvaluateJob};
-use serde::ser::SerializeStruct;
+use brdf::{Components, Directions, DirectionsInput, Dtype, EvalError, EvaluateJob, ParamValue};
 use serde::Serialize;
-use std::cell::Cell;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -231,16 +231,6 @@ pub(super) fn eval_buffer<E: TableElement>(
     Ok(buf)
 }
 
-/// The resolved parameters (every one, defaults included) as the JSON answer echoes them,
-/// serialised in place (the same text as [`params_json`], without building a `Value`).
-struct ParamsJson<'a>(&'a brdf::Params);
-
-impl Serialize for ParamsJson<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_map(self.0.iter())
-    }
-}
-
 /// The resolved parameters as a `Value`, for the log line of a refused table.
 fn params_json(job: &EvaluateJob) -> serde_json::Value {
     serde_json::Value::Object(
@@ -260,15 +250,6 @@ pub(super) fn table_shape(job: &EvaluateJob) -> Vec<usize> {
     let mut shape = job.directions.shape();
     shape.push(3);
     shape
-}
-
-/// The components' names, as the JSON answer lists them.
-struct ComponentNames(Components);
-
-impl Serialize for ComponentNames {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.iter().map(|c| c.name()))
-    }
 }
 
 /// The components' names joined by commas (one name is not copied).
@@ -299,22 +280,34 @@ pub(super) fn describe(
     job: &EvaluateJob,
     shape: &[usize],
     dtype: &'static str,
-) -> Vec<(&'static str, HeaderText)> {
+) -> Vec<(HeaderName, HeaderText)> {
     // Room for the pushes of every format, so the list is never regrown.
     let mut h = Vec::with_capacity(12);
     h.extend([
-        ("x-model", job.model.into()),
-        ("x-precision", job.options.precision.name().into()),
-        ("x-components", components_text(job.components)),
-        ("x-cosine-weighted", bool_text(job.options.cosine_weighted)),
-        ("x-reciprocal", bool_text(job.brdf.reciprocal())),
-        ("x-directions", job.kind.into()),
-        ("x-shape", encode::join(shape).into()),
-        ("x-channels", "r,g,b".into()),
-        ("x-dtype", dtype.into()),
+        (header_name!("x-model"), job.model.into()),
+        (
+            header_name!("x-precision"),
+            job.options.precision.name().into(),
+        ),
+        (
+            header_name!("x-components"),
+            components_text(job.components),
+        ),
+        (
+            header_name!("x-cosine-weighted"),
+            bool_text(job.options.cosine_weighted),
+        ),
+        (
+            header_name!("x-reciprocal"),
+            bool_text(job.brdf.reciprocal()),
+        ),
+        (header_name!("x-directions"), job.kind.into()),
+        (header_name!("x-shape"), encode::join(shape).into()),
+        (header_name!("x-channels"), "r,g,b".into()),
+        (header_name!("x-dtype"), dtype.into()),
     ]);
     if is_merl(job) {
-        h.push(("x-sampling", "bin_lower_edge".into()));
+        h.push((header_name!("x-sampling"), "bin_lower_edge".into()));
     }
     h
 }
@@ -342,7 +335,7 @@ fn binary_answer<E: TableElement>(
     let mut headers = describe(&job, &shape, dtype.descr());
     if format == Format::Npy {
         headers.push((
-            "content-disposition",
+            header_name!("content-disposition"),
             format!("attachment; filename=\"{}.npy\"", job.model).into(),
         ));
     }
@@ -369,9 +362,9 @@ fn merl_answer(
     let values = buf.len() as u64;
     buffers.give(buf);
     let mut headers = describe(&job, &table_shape(&job), Dtype::F64.descr());
-    headers.push(("x-merl-scale", merl::SCALE_HEADER.into()));
+    headers.push((header_name!("x-merl-scale"), merl::SCALE_HEADER.into()));
     headers.push((
-        "content-disposition",
+        header_name!("content-disposition"),
         format!("attachment; filename=\"{}.binary\"", job.model).into(),
     ));
     Ok(Encoded {
@@ -384,105 +377,70 @@ fn merl_answer(
     })
 }
 
-/// The JSON answer's `timing`: `encode_ms` is an [`EncodeClock`] in a whole answer, the sum
-/// over the pieces in a streamed one.
-#[derive(Serialize)]
-pub(super) struct Timing<T: Serialize> {
-    pub eval_ms: f64,
-    pub encode_ms: T,
-}
-
-/// Measures the encoding time at the moment it is written, after `values`.
-struct EncodeClock {
-    start: Instant,
-    measured: Cell<f64>,
-}
-
-impl Serialize for EncodeClock {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let v = ms_since(self.start);
-        self.measured.set(v);
-        s.serialize_f64(v)
-    }
+/// The JSON answer's `timing`, `{"eval_ms":…,"encode_ms":…}`.
+pub(super) fn push_timing(out: &mut Vec<u8>, eval_ms: f64, encode_ms: f64) {
+    json_key!(out, "{", "eval_ms");
+    json::push_f64(out, eval_ms);
+    json_key!(out, ",", "encode_ms");
+    json::push_f64(out, encode_ms);
+    out.push(b'}');
 }
 
 /// Everything of a JSON answer before `values`.
 pub(super) struct JsonMeta<'a> {
-    model: &'a str,
-    precision: &'a str,
-    components: ComponentNames,
-    cosine_weighted: bool,
-    reciprocal: bool,
-    params: ParamsJson<'a>,
-    directions: &'a str,
-    /// MERL layout only.
-    sampling: Option<&'a str>,
+    job: &'a EvaluateJob,
     shape: Vec<usize>,
-    channels: [&'a str; 3],
-    dtype: &'a str,
-}
-
-/// Fields of the metadata (at most).
-const META_FIELDS: usize = 11;
-
-impl Serialize for JsonMeta<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut m = s.serialize_struct("JsonMeta", META_FIELDS)?;
-        self.fields(&mut m)?;
-        m.end()
-    }
+    dtype: &'static str,
 }
 
 impl JsonMeta<'_> {
-    /// Writes the metadata's fields into an answer's object (in place of `#[serde(flatten)]`,
-    /// which goes through serde's generic map machinery).
-    fn fields<M: SerializeStruct>(&self, m: &mut M) -> Result<(), M::Error> {
-        m.serialize_field("model", self.model)?;
-        m.serialize_field("precision", self.precision)?;
-        m.serialize_field("components", &self.components)?;
-        m.serialize_field("cosine_weighted", &self.cosine_weighted)?;
-        m.serialize_field("reciprocal", &self.reciprocal)?;
-        m.serialize_field("params", &self.params)?;
-        m.serialize_field("directions", self.directions)?;
-        if let Some(sampling) = self.sampling {
-            m.serialize_field("sampling", sampling)?;
-        }
-        m.serialize_field("shape", &self.shape)?;
-        m.serialize_field("channels", &self.channels)?;
-        m.serialize_field("dtype", self.dtype)
-    }
-
     pub(super) fn of(job: &EvaluateJob, dtype: Dtype) -> JsonMeta<'_> {
         JsonMeta {
-            model: job.model,
-            precision: job.options.precision.name(),
-            components: ComponentNames(job.components),
-            cosine_weighted: job.options.cosine_weighted,
-            reciprocal: job.brdf.reciprocal(),
-            params: ParamsJson(&job.params),
-            directions: job.kind,
-            sampling: is_merl(job).then_some("bin_lower_edge"),
+            job,
             shape: table_shape(job),
-            channels: ["r", "g", "b"],
             dtype: dtype.name(),
         }
     }
-}
 
-/// The JSON answer: the metadata, then `values`, then `timing` (measured up to the end).
-struct JsonAnswer<'a, V: Serialize> {
-    meta: JsonMeta<'a>,
-    values: V,
-    timing: Timing<&'a EncodeClock>,
-}
-
-impl<V: Serialize> Serialize for JsonAnswer<'_, V> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut m = s.serialize_struct("JsonAnswer", META_FIELDS + 2)?;
-        self.meta.fields(&mut m)?;
-        m.serialize_field("values", &self.values)?;
-        m.serialize_field("timing", &self.timing)?;
-        m.end()
+    /// Writes the answer's object up to its metadata, without the closing brace:
+    /// `{"model":…,"dtype":…` (then come `values` and `timing`).
+    pub(super) fn write_open(&self, out: &mut Vec<u8>) {
+        let job = self.job;
+        json_key!(out, "{", "model");
+        json::push_str(out, job.model);
+        json_key!(out, ",", "precision");
+        json::push_str(out, job.options.precision.name());
+        json_key!(out, ",", "components");
+        json::push_array(out, job.components.iter(), |o, c| {
+            json::push_str(o, c.name())
+        });
+        json_key!(out, ",", "cosine_weighted");
+        json::push_bool(out, job.options.cosine_weighted);
+        json_key!(out, ",", "reciprocal");
+        json::push_bool(out, job.brdf.reciprocal());
+        json_key!(out, ",", "params");
+        out.push(b'{');
+        for (k, (name, value)) in job.params.iter().enumerate() {
+            json::push_key(out, name, k == 0);
+            match value {
+                ParamValue::Scalar(x) => json::push_f64(out, *x),
+                ParamValue::Rgb(rgb) => json::push_array(out, rgb.iter().copied(), json::push_f64),
+                ParamValue::Enum(name) => json::push_str(out, name),
+            }
+        }
+        out.push(b'}');
+        json_key!(out, ",", "directions");
+        json::push_str(out, job.kind);
+        if is_merl(job) {
+            json_key!(out, ",", "sampling");
+            json::push_str(out, "bin_lower_edge");
+        }
+        json_key!(out, ",", "shape");
+        json::push_array(out, self.shape.iter(), |o, &n| json::push_u64(o, n as u64));
+        json_key!(out, ",", "channels");
+        out.extend_from_slice(br#"["r","g","b"]"#);
+        json_key!(out, ",", "dtype");
+        json::push_str(out, self.dtype);
     }
 }
 
@@ -498,23 +456,20 @@ where
     let t0 = Instant::now();
     let buf = eval_buffer::<E>(&job, 0..job.directions.len(), 0, buffers, cancel)?;
     let eval_ms = ms_since(t0);
-    let clock = EncodeClock {
-        start: Instant::now(),
-        measured: Cell::new(0.0),
-    };
+    let encode_start = Instant::now();
     let meta = JsonMeta::of(&job, E::DTYPE);
     let headers = describe(&job, &meta.shape, E::DTYPE.descr());
-    let answer = JsonAnswer {
-        meta,
-        values: JsonValues(&buf),
-        timing: Timing {
-            eval_ms,
-            encode_ms: &clock,
-        },
-    };
     // About 20 bytes per value.
     let mut out = Vec::with_capacity(512 + 20 * buf.len());
-    serde_json::to_writer(&mut out, &answer).map_err(|e| encode::failed(&e.to_string()))?;
+    meta.write_open(&mut out);
+    out.extend_from_slice(b",\"values\":");
+    serde_json::to_writer(&mut out, &JsonValues(&buf))
+        .map_err(|e| encode::failed(&e.to_string()))?;
+    out.extend_from_slice(b",\"timing\":");
+    // Measured as it is written, after the values.
+    let encode_ms = ms_since(encode_start);
+    push_timing(&mut out, eval_ms, encode_ms);
+    out.push(b'}');
     let values = buf.len() as u64;
     buffers.give(buf);
     Ok(Encoded {
@@ -522,7 +477,7 @@ where
         content_type: Format::Json.media_type(),
         headers,
         eval_ms,
-        encode_ms: clock.measured.get(),
+        encode_ms,
         values,
     })
 }

@@ -8,7 +8,7 @@
 //! Of the memory budget, a streamed answer holds only its pieces in flight, so it may be
 //! larger than the budget (the work limit still bounds it).
 
-use super::evaluate::{admit, describe, eval_buffer, table_shape, JsonMeta, Timing};
+use super::evaluate::{admit, describe, eval_buffer, push_timing, table_shape, JsonMeta};
 use crate::answer::{header_value, METADATA_BYTES, SERVER_TIMING};
 use crate::buffers::{BufferPool, PooledBytes};
 use crate::encode::{self, npy, JsonValues, TableElement};
@@ -132,7 +132,7 @@ impl Start {
         let mut headers = describe(&job, &table_shape(&job), E::DTYPE.descr());
         if format == Format::Npy {
             headers.push((
-                "content-disposition",
+                header_name!("content-disposition"),
                 format!("attachment; filename=\"{}.npy\"", job.model).into(),
             ));
         }
@@ -147,7 +147,7 @@ impl Start {
         h.insert(SERVER_TIMING, HeaderValue::from_static("stream"));
         h.insert(X_STREAMED, HeaderValue::from_static("true"));
         for (name, value) in headers {
-            h.insert(HeaderName::from_static(name), header_value(&value));
+            h.insert(name, header_value(&value));
         }
         Ok(resp)
     }
@@ -313,26 +313,16 @@ where
 /// The JSON answer up to its `values`: the metadata object without its closing brace, then
 /// `,"values":` (the pieces bring the array).
 fn json_head(job: &EvaluateJob, dtype: Dtype) -> Result<Vec<u8>, Problem> {
-    let mut head = serde_json::to_vec(&JsonMeta::of(job, dtype))
-        .map_err(|e| Problem::internal(&format!("table encoding failed: {e}")))?;
-    if head.pop() != Some(b'}') {
-        return Err(Problem::internal(
-            "table encoding failed: metadata not an object",
-        ));
-    }
+    let mut head = Vec::with_capacity(512);
+    JsonMeta::of(job, dtype).write_open(&mut head);
     head.extend_from_slice(b",\"values\":");
     Ok(head)
 }
 
 /// The end of the JSON answer: the array closed, and `timing` over all the pieces.
 fn json_tail(totals: &Totals) -> Result<Bytes, Problem> {
-    let timing = Timing {
-        eval_ms: ms(&totals.eval_ns),
-        encode_ms: ms(&totals.encode_ns),
-    };
     let mut out = b"],\"timing\":".to_vec();
-    serde_json::to_writer(&mut out, &timing)
-        .map_err(|e| Problem::internal(&format!("table encoding failed: {e}")))?;
+    push_timing(&mut out, ms(&totals.eval_ns), ms(&totals.encode_ns));
     out.push(b'}');
     Ok(Bytes::from(out))
 }

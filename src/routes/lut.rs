@@ -14,6 +14,7 @@ use crate::state::SharedState;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::HeaderMap;
+use axum::http::HeaderName;
 use axum::response::Response;
 use axum::Extension;
 use brdf::lut::{LutError, LutRequest, LutTable};
@@ -139,7 +140,7 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
             let body =
                 exr::encode(&table, &lut_metadata(&table)).map_err(|e| encode::failed(&e))?;
             headers.push((
-                "content-disposition",
+                header_name!("content-disposition"),
                 format!("attachment; filename=\"{stem}.exr\"").into(),
             ));
             body
@@ -148,7 +149,7 @@ fn encode_lut(mut table: LutTable, format: Format, eval_ms: f64) -> Result<Encod
             let npy = format == Format::Npy;
             if npy {
                 headers.push((
-                    "content-disposition",
+                    header_name!("content-disposition"),
                     format!("attachment; filename=\"{stem}.npy\"").into(),
                 ));
             }
@@ -208,7 +209,7 @@ fn header_metadata(table: &LutTable) -> serde_json::Value {
 
 /// The metadata of binary table answers, as headers (all of it, per-row lists as far as they
 /// fit, in `x-lut-metadata`).
-fn lut_headers(table: &LutTable) -> Vec<(&'static str, HeaderText)> {
+fn lut_headers(table: &LutTable) -> Vec<(HeaderName, HeaderText)> {
     let rough = table.axes.iter().find(|a| a.name == "roughness");
     let meta = header_metadata(table);
     let text = |v: &serde_json::Value| match v {
@@ -216,40 +217,55 @@ fn lut_headers(table: &LutTable) -> Vec<(&'static str, HeaderText)> {
         other => other.to_string(),
     };
     let mut h = vec![
-        ("x-lut-kind", table.kind.name().into()),
-        ("x-model", table.model.into()),
-        ("x-shape", encode::join(&table.shape).into()),
-        ("x-dtype", table.dtype.descr().into()),
-        ("x-channels", table.channels.join(",").into()),
-        ("x-texel", text(&meta["axes"][0]["texel"]).into()),
+        (header_name!("x-lut-kind"), table.kind.name().into()),
+        (header_name!("x-model"), table.model.into()),
+        (header_name!("x-shape"), encode::join(&table.shape).into()),
+        (header_name!("x-dtype"), table.dtype.descr().into()),
+        (header_name!("x-channels"), table.channels.join(",").into()),
         (
-            "x-row-order",
+            header_name!("x-texel"),
+            text(&meta["axes"][0]["texel"]).into(),
+        ),
+        (
+            header_name!("x-row-order"),
             "row 0 = smallest roughness, first in memory"
                 .to_string()
                 .into(),
         ),
-        ("x-precision", table.precision.to_string().into()),
         (
-            "x-rule",
+            header_name!("x-precision"),
+            table.precision.to_string().into(),
+        ),
+        (
+            header_name!("x-rule"),
             format!("{}x{}", table.rule.radial, table.rule.azimuthal).into(),
         ),
-        ("x-max-error", format!("{:e}", table.max_error).into()),
+        (
+            header_name!("x-max-error"),
+            format!("{:e}", table.max_error).into(),
+        ),
     ];
     if let Some(r) = rough {
-        h.push(("x-roughness-param", r.param.unwrap_or("").into()));
+        h.push((
+            header_name!("x-roughness-param"),
+            r.param.unwrap_or("").into(),
+        ));
         let mapping = meta["axes"]
             .as_array()
             .and_then(|a| a.iter().find(|x| x["name"] == "roughness"))
             .map(|axis| text(&axis["mapping"]))
             .unwrap_or_else(|| "null".to_string());
-        h.push(("x-roughness-mapping", mapping.into()));
+        h.push((header_name!("x-roughness-mapping"), mapping.into()));
         if let Some(range) = r.param_range {
-            h.push(("x-roughness-range", encode::join(&range).into()));
+            h.push((
+                header_name!("x-roughness-range"),
+                encode::join(&range).into(),
+            ));
         }
     }
     if table.layout.is_some() {
-        h.push(("x-layout", text(&meta["layout"]).into()));
+        h.push((header_name!("x-layout"), text(&meta["layout"]).into()));
     }
-    h.push(("x-lut-metadata", meta.to_string().into()));
+    h.push((header_name!("x-lut-metadata"), meta.to_string().into()));
     h
 }

@@ -154,14 +154,23 @@ fn encode_answer(
 ) -> Result<Encoded, Failure> {
     let t1 = Instant::now();
     let mut headers = vec![
-        ("x-model", MEASURED.into()),
-        ("x-precision", "reference".into()),
-        ("x-cosine-weighted", a.cosine_weighted.to_string().into()),
-        ("x-directions", a.kind.into()),
-        ("x-shape", encode::join(&a.shape).into()),
-        ("x-channels", "r,g,b".into()),
-        ("x-interpolation", a.interpolation.name().into()),
-        ("x-unmeasured", a.unmeasured.len().to_string().into()),
+        (header_name!("x-model"), MEASURED.into()),
+        (header_name!("x-precision"), "reference".into()),
+        (
+            header_name!("x-cosine-weighted"),
+            a.cosine_weighted.to_string().into(),
+        ),
+        (header_name!("x-directions"), a.kind.into()),
+        (header_name!("x-shape"), encode::join(&a.shape).into()),
+        (header_name!("x-channels"), "r,g,b".into()),
+        (
+            header_name!("x-interpolation"),
+            a.interpolation.name().into(),
+        ),
+        (
+            header_name!("x-unmeasured"),
+            a.unmeasured.len().to_string().into(),
+        ),
     ];
     let values = a.values.len() as u64;
     let body = match format {
@@ -191,7 +200,10 @@ fn encode_answer(
                     encode_ms: ms_since(t1),
                 },
             };
-            headers.push(("x-dtype", dtype.unwrap_or(Dtype::F64).descr().into()));
+            headers.push((
+                header_name!("x-dtype"),
+                dtype.unwrap_or(Dtype::F64).descr().into(),
+            ));
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
@@ -200,11 +212,11 @@ fn encode_answer(
             for &i in &a.unmeasured {
                 v[3 * i..3 * i + 3].fill(-1.0);
             }
-            headers.push(("x-dtype", dtype.descr().into()));
+            headers.push((header_name!("x-dtype"), dtype.descr().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
-                    "content-disposition",
+                    header_name!("content-disposition"),
                     "attachment; filename=\"measured.npy\"".into(),
                 ));
             }

@@ -187,17 +187,20 @@ fn encode_answer(
     let max_error = errors.iter().fold(0.0f64, |m, e| m.max(*e));
     let max_share = shares.iter().fold(0.0f64, |m, e| m.max(*e));
     let mut headers = vec![
-        ("x-model", MEASURED.into()),
-        ("x-shape", encode::join(&meta.shape).into()),
-        ("x-channels", "r,g,b".into()),
-        ("x-precision", "reference".into()),
-        ("x-max-error", format!("{max_error:e}").into()),
-        ("x-max-unmeasured-share", format!("{max_share}").into()),
+        (header_name!("x-model"), MEASURED.into()),
+        (header_name!("x-shape"), encode::join(&meta.shape).into()),
+        (header_name!("x-channels"), "r,g,b".into()),
+        (header_name!("x-precision"), "reference".into()),
+        (header_name!("x-max-error"), format!("{max_error:e}").into()),
+        (
+            header_name!("x-max-unmeasured-share"),
+            format!("{max_share}").into(),
+        ),
     ];
     let count = values.len() as u64;
     let body = match format {
         Format::Json => {
-            headers.push(("x-dtype", Dtype::F64.descr().into()));
+            headers.push((header_name!("x-dtype"), Dtype::F64.descr().into()));
             let answer = JsonAnswer {
                 meta: &meta,
                 values,
@@ -213,11 +216,11 @@ fn encode_answer(
             serde_json::to_vec(&answer).map_err(|e| encode::failed(&e.to_string()))?
         }
         _ => {
-            headers.push(("x-dtype", dtype.descr().into()));
+            headers.push((header_name!("x-dtype"), dtype.descr().into()));
             let npy_file = format == Format::Npy;
             if npy_file {
                 headers.push((
-                    "content-disposition",
+                    header_name!("content-disposition"),
                     "attachment; filename=\"measured_albedo.npy\""
                         .to_string()
                         .into(),
