@@ -1,7 +1,7 @@
 //! The router and the layer every request passes through ([`crate::observe`]: request id,
 //! log line, metrics, problem bodies for bare error statuses, panic catcher).
 
-use crate::observe::ObserveLayer;
+use crate::observe::{ObserveLayer, RouteLabels};
 use crate::problem::Problem;
 use crate::routes::{albedo, evaluate, fit, lut, meta, plot};
 use crate::state::SharedState;
@@ -10,6 +10,7 @@ use axum::middleware;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, MethodRouter};
 use axum::Router;
+use tower::Layer;
 
 /// A route: method (lower case, as OpenAPI writes it), path template, handler.
 pub struct Route {
@@ -83,21 +84,29 @@ pub const ROUTES: &[Route] = &[
     },
 ];
 
-pub fn router(state: SharedState) -> Router {
+/// The service: the router inside [`Observe`].
+pub type App = <ObserveLayer as Layer<Router>>::Service;
+
+pub fn router(state: SharedState) -> App {
     let routes = ROUTES.iter().fold(Router::new(), |r, route| {
         r.route(route.path, (route.handler)())
     });
-    with_layers(routes, state)
+    with_layers(
+        routes,
+        state,
+        RouteLabels::new(ROUTES.iter().map(|r| r.path)),
+    )
 }
 
-/// The fallback and the layer every route gets (separate so that tests can wrap routes of
-/// their own, e.g. one that panics).
+/// The fallback, the token check and [`Observe`] around it all (separate so that tests can
+/// wrap routes of their own, e.g. one that panics; `labels` are their templates).
 ///
 /// Each layer axum stacks costs every request a boxed clone of the service inside it and a
-/// boxed future, so there are few: [`ObserveLayer`] (request id, body limit, panic catcher,
-/// problem bodies for bare errors, metrics, log line) and the token check only when tokens
-/// are configured (they are fixed before the router is built).
-fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
+/// boxed future, so there are few: the token check only when tokens are configured (they
+/// are fixed before the router is built), and [`Observe`] (request id, body limit, panic
+/// catcher, problem bodies for bare errors, metrics, log line) around the router, not
+/// stacked on each route.
+fn with_layers(routes: Router<SharedState>, state: SharedState, labels: RouteLabels) -> App {
     let routes = routes.fallback(not_found);
     let routes = if state.config.auth_tokens.is_empty() {
         routes
@@ -107,9 +116,7 @@ fn with_layers(routes: Router<SharedState>, state: SharedState) -> Router {
             crate::auth::require_token,
         ))
     };
-    routes
-        .layer(ObserveLayer::new(state.clone()))
-        .with_state(state)
+    ObserveLayer::new(state.clone(), labels).layer(routes.with_state(state))
 }
 
 async fn not_found() -> Response {
@@ -133,7 +140,11 @@ mod tests {
             panic!("deliberate")
         }
         let state = AppState::new(Config::default());
-        let app = with_layers(Router::new().route("/boom", get(boom)), state.clone());
+        let app = with_layers(
+            Router::new().route("/boom", get(boom)),
+            state.clone(),
+            RouteLabels::new(["/boom"]),
+        );
         let rt = tokio::runtime::Builder::new_current_thread()
             .build()
             .unwrap();

@@ -286,7 +286,13 @@ fn check_content_type(headers: &HeaderMap, uploads: bool) -> Result<(), Problem>
 pub fn parse_json_body<T: DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
     // A body that parses needs no path tracking: only a refused one is parsed again, with
     // the tracker, for the pointer of its error (the same deserializer, so the same verdict).
-    if let Ok(value) = serde_json::from_slice(body) {
+    // Text checked as UTF-8 once is parsed as a `str`, which spares serde_json checking
+    // every string of it again; any other body is parsed (and refused) as bytes.
+    let parsed = match std::str::from_utf8(body) {
+        Ok(text) => serde_json::from_str(text),
+        Err(_) => serde_json::from_slice(body),
+    };
+    if let Ok(value) = parsed {
         return Ok(value);
     }
     let mut de = serde_json::Deserializer::from_slice(body);

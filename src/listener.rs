@@ -3,8 +3,9 @@
 //! write timeout (a client that stops reading loses the connection); on shutdown, connections
 //! are told to close after their current request and get a bounded grace period.
 
+use crate::app::App;
 use crate::state::SharedState;
-use axum::Router;
+use axum::body::Body;
 use hyper::body::Incoming;
 use hyper::server::conn::http1;
 use hyper_util::rt::{TokioIo, TokioTimer};
@@ -29,7 +30,7 @@ pub enum Ended {
 /// Serves `app` on `listener` until `shutdown` completes, then drains for at most `grace`.
 pub async fn serve(
     listener: TcpListener,
-    app: Router,
+    app: App,
     st: SharedState,
     shutdown: impl Future<Output = ()>,
     grace: Duration,
@@ -72,7 +73,7 @@ pub async fn serve(
             let app = app.clone();
             let busy = Busy::enter(busy.clone());
             async move {
-                let resp = app.oneshot(req).await;
+                let resp = app.oneshot(req.map(Body::new)).await;
                 drop(busy);
                 resp
             }

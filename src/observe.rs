@@ -1,14 +1,16 @@
-//! The layer every route gets, in one piece: the request id, the body limit, the panic
-//! catcher, problem bodies for bare error statuses, the metrics and the log line of every
-//! request. Written as one tower service rather than stacked `from_fn` / `map_response` /
-//! catch-panic layers because each layer axum stacks costs every request a boxed clone of
-//! the service inside it and a boxed future; this one costs one boxed future.
+//! The service around the router, in one piece: the request id, the panic catcher, problem
+//! bodies for bare error statuses, the metrics and the log line of every request. Written as one tower service rather than stacked `from_fn` / `map_response` /
+//! catch-panic layers, and wrapped around the whole router rather than given to each route
+//! (`Router::layer`), because each layer axum stacks costs every request a boxed clone of
+//! the service inside it and a boxed future; this one costs one boxed future. Outside the
+//! router there is no `MatchedPath`, so the route label comes from the route templates
+//! ([`RouteLabels`]).
 
 use crate::access_log::Line;
 use crate::problem::{Problem, PROBLEM_JSON};
 use crate::state::SharedState;
 use axum::body::{Body, HttpBody};
-use axum::extract::{DefaultBodyLimit, MatchedPath, Request};
+use axum::extract::Request;
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use futures_util::FutureExt;
@@ -17,31 +19,88 @@ use std::convert::Infallible;
 use std::future::Future;
 use std::panic::AssertUnwindSafe;
 use std::pin::Pin;
+use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Instant;
 use tower::{Layer, Service};
 
 pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
-/// Wraps a route in [`Observe`] (with the body limit of `--max-body-bytes` inside).
+/// The route templates a request's path is labelled with in the metrics and the log
+/// (`/v1/models/{name}`, not the path itself, so unknown paths cannot grow the registry). A
+/// `{…}` segment matches one non-empty segment, as in the router.
+#[derive(Clone)]
+pub struct RouteLabels(Arc<[&'static str]>);
+
+impl RouteLabels {
+    pub fn new(templates: impl IntoIterator<Item = &'static str>) -> RouteLabels {
+        RouteLabels(templates.into_iter().collect())
+    }
+
+    /// The template `path` matches, or `unmatched`.
+    pub fn of(&self, path: &str) -> &'static str {
+        self.0
+            .iter()
+            .copied()
+            .find(|t| template_matches(t, path))
+            .unwrap_or("unmatched")
+    }
+}
+
+/// Byte by byte, without splitting (every request is matched against every template until
+/// one fits).
+fn template_matches(template: &str, path: &str) -> bool {
+    let (t, p) = (template.as_bytes(), path.as_bytes());
+    let (mut i, mut j) = (0, 0);
+    while i < t.len() {
+        if t[i] == b'{' {
+            let Some(close) = t[i..].iter().position(|&b| b == b'}') else {
+                return false;
+            };
+            i += close + 1;
+            let segment = p[j..]
+                .iter()
+                .position(|&b| b == b'/')
+                .unwrap_or(p.len() - j);
+            if segment == 0 {
+                return false;
+            }
+            j += segment;
+        } else {
+            if p.get(j) != Some(&t[i]) {
+                return false;
+            }
+            i += 1;
+            j += 1;
+        }
+    }
+    j == p.len()
+}
+
+/// Wraps the router in [`Observe`]. Bodies are read only by the table extractor
+/// ([`crate::extract`]), under `--max-body-bytes` and `--max-upload-bytes`, so there is no
+/// `DefaultBodyLimit` here (it would cost every request an extension for extractors that no
+/// route uses).
 #[derive(Clone)]
 pub struct ObserveLayer {
     st: SharedState,
+    labels: RouteLabels,
 }
 
 impl ObserveLayer {
-    pub fn new(st: SharedState) -> ObserveLayer {
-        ObserveLayer { st }
+    pub fn new(st: SharedState, labels: RouteLabels) -> ObserveLayer {
+        ObserveLayer { st, labels }
     }
 }
 
 impl<S> Layer<S> for ObserveLayer {
-    type Service = Observe<<DefaultBodyLimit as Layer<S>>::Service>;
+    type Service = Observe<S>;
 
     fn layer(&self, inner: S) -> Self::Service {
         Observe {
             st: self.st.clone(),
-            inner: DefaultBodyLimit::max(self.st.config.max_body_bytes).layer(inner),
+            labels: self.labels.clone(),
+            inner,
         }
     }
 }
@@ -49,6 +108,7 @@ impl<S> Layer<S> for ObserveLayer {
 #[derive(Clone)]
 pub struct Observe<S> {
     st: SharedState,
+    labels: RouteLabels,
     inner: S,
 }
 
@@ -76,9 +136,7 @@ where
             .filter(|v| v.to_str().is_ok_and(is_clean_request_id))
             .cloned();
         let id = client_id.unwrap_or_else(|| st.next_request_id());
-        // Only matched route templates become labels, so unknown paths cannot grow the
-        // registry (shared, not copied).
-        let matched = req.extensions().get::<MatchedPath>().cloned();
+        let route = self.labels.of(req.uri().path());
         let method = req.method().clone();
         let uri = req.uri().clone();
         // A panic while the route makes its future is caught as well as one in the future.
@@ -93,7 +151,6 @@ where
                 Err(panic) => panic_to_problem(panic),
             };
             let mut resp = problem_for_bare_errors(resp).await;
-            let route = matched.as_ref().map_or("unmatched", MatchedPath::as_str);
             let status = resp.status().as_u16();
             let latency = start.elapsed().as_secs_f64();
             let bytes = resp.body().size_hint().exact().unwrap_or(0);
@@ -128,7 +185,7 @@ fn panic_to_problem(err: Box<dyn Any + Send + 'static>) -> Response {
 }
 
 /// Gives a problem body to any error status that a layer or axum itself produced bare
-/// (405 from the method router, 413 from the body limit, ...), keeping its headers.
+/// (405 from the method router, ...), keeping its headers.
 async fn problem_for_bare_errors(resp: Response) -> Response {
     let status = resp.status();
     if !(status.is_client_error() || status.is_server_error()) {
@@ -166,4 +223,31 @@ fn is_clean_request_id(id: &str) -> bool {
         && id
             .bytes()
             .all(|b| b.is_ascii_alphanumeric() || b"-_.:".contains(&b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Paths get the template the router would match them with, and nothing else.
+    #[test]
+    fn paths_are_labelled_with_their_route_template() {
+        let labels = RouteLabels::new(["/v1/models", "/v1/models/{name}", "/v1/evaluate", "/"]);
+        for (path, label) in [
+            ("/v1/models", "/v1/models"),
+            ("/v1/models/lambert", "/v1/models/{name}"),
+            ("/v1/models/no%20such", "/v1/models/{name}"),
+            ("/v1/evaluate", "/v1/evaluate"),
+            ("/", "/"),
+            ("/v1/models/", "unmatched"),
+            ("/v1/models/a/b", "unmatched"),
+            ("/v1/evaluate/", "unmatched"),
+            ("/v1/evaluatex", "unmatched"),
+            ("//v1/evaluate", "unmatched"),
+            ("/v2/evaluate", "unmatched"),
+            ("", "unmatched"),
+        ] {
+            assert_eq!(labels.of(path), label, "{path:?}");
+        }
+    }
 }

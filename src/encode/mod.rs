@@ -86,6 +86,19 @@ pub fn failed(what: &str) -> Failure {
     Failure::Problem(Problem::internal(&format!("table encoding failed: {what}")))
 }
 
+/// `1,3` from a list of counts (a table's shape), without the formatter.
+pub fn join_counts(counts: &[usize]) -> String {
+    let mut text = Vec::with_capacity(8 * counts.len());
+    for (k, &n) in counts.iter().enumerate() {
+        if k > 0 {
+            text.push(b',');
+        }
+        json::push_u64(&mut text, n as u64);
+    }
+    // Digits and commas only.
+    String::from_utf8(text).unwrap_or_default()
+}
+
 /// `a,b,c` from a list.
 pub fn join<T: std::fmt::Display>(v: &[T]) -> String {
     use std::fmt::Write;
@@ -120,5 +133,12 @@ mod tests {
         }
         assert!(all_finite::<f64>(&[]));
         assert!(!all_finite(&[f16::from_f32(1.0), f16::INFINITY]));
+    }
+
+    #[test]
+    fn counts_are_joined_as_the_formatter_joins_them() {
+        for shape in [&[][..], &[3], &[1, 3], &[90, 90, 180, 3], &[usize::MAX, 0]] {
+            assert_eq!(join_counts(shape), join(shape));
+        }
     }
 }

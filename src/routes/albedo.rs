@@ -179,7 +179,10 @@ fn albedo_headers(table: &AlbedoTable, descr: &'static str) -> Vec<(HeaderName, 
     }
     vec![
         (header_name!("x-model"), table.model.into()),
-        (header_name!("x-shape"), encode::join(&table.shape).into()),
+        (
+            header_name!("x-shape"),
+            encode::join_counts(&table.shape).into(),
+        ),
         (header_name!("x-dtype"), descr.into()),
         (header_name!("x-channels"), "r,g,b".into()),
         (

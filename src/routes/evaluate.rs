@@ -302,7 +302,7 @@ pub(super) fn describe(
             bool_text(job.brdf.reciprocal()),
         ),
         (header_name!("x-directions"), job.kind.into()),
-        (header_name!("x-shape"), encode::join(shape).into()),
+        (header_name!("x-shape"), encode::join_counts(shape).into()),
         (header_name!("x-channels"), "r,g,b".into()),
         (header_name!("x-dtype"), dtype.into()),
     ]);

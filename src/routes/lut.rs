@@ -219,7 +219,10 @@ fn lut_headers(table: &LutTable) -> Vec<(HeaderName, HeaderText)> {
     let mut h = vec![
         (header_name!("x-lut-kind"), table.kind.name().into()),
         (header_name!("x-model"), table.model.into()),
-        (header_name!("x-shape"), encode::join(&table.shape).into()),
+        (
+            header_name!("x-shape"),
+            encode::join_counts(&table.shape).into(),
+        ),
         (header_name!("x-dtype"), table.dtype.descr().into()),
         (header_name!("x-channels"), table.channels.join(",").into()),
         (
