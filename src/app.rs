@@ -112,11 +112,11 @@ fn with_layers(routes: Router<SharedState>, state: SharedState, labels: RouteLab
         routes
     } else {
         routes.layer(middleware::from_fn_with_state(
-            state.clone(),
+            state,
             crate::auth::require_token,
         ))
     };
-    ObserveLayer::new(state.clone(), labels).layer(routes.with_state(state))
+    ObserveLayer::new(state, labels).layer(routes.with_state(state))
 }
 
 async fn not_found() -> Response {
@@ -142,7 +142,7 @@ mod tests {
         let state = AppState::new(Config::default());
         let app = with_layers(
             Router::new().route("/boom", get(boom)),
-            state.clone(),
+            state,
             RouteLabels::new(["/boom"]),
         );
         let rt = tokio::runtime::Builder::new_current_thread()

@@ -4,31 +4,61 @@
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// Upper bounds (seconds) of the request latency histogram.
 pub const LATENCY_BUCKETS: [f64; 14] = [
     0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0, 30.0,
 ];
 
-#[derive(Default)]
-struct Histogram {
-    counts: [u64; LATENCY_BUCKETS.len()],
-    count: u64,
-    sum: f64,
-}
+/// Statuses counted per route: every status code HTTP defines (100–599).
+const STATUSES: std::ops::Range<u16> = 100..600;
 
-/// One route's figures: answers by status, and the latency histogram.
-#[derive(Default)]
+/// One route's figures, updated without a lock: answers by status, and the latency
+/// histogram with each request counted in its own bucket only (the cumulative counts of
+/// the exposition format are summed when rendered).
 struct RouteStats {
-    by_status: BTreeMap<u16, u64>,
-    latency: Histogram,
+    by_status: Box<[AtomicU64]>,
+    /// The last bucket is past every bound.
+    buckets: [AtomicU64; LATENCY_BUCKETS.len() + 1],
+    sum_nanos: AtomicU64,
 }
 
+impl Default for RouteStats {
+    fn default() -> Self {
+        RouteStats {
+            by_status: STATUSES.map(|_| AtomicU64::new(0)).collect(),
+            buckets: Default::default(),
+            sum_nanos: AtomicU64::new(0),
+        }
+    }
+}
+
+impl RouteStats {
+    fn record(&self, status: u16, seconds: f64) {
+        let k = status.clamp(STATUSES.start, STATUSES.end - 1) - STATUSES.start;
+        self.by_status[k as usize].fetch_add(1, Ordering::Relaxed);
+        let bucket = LATENCY_BUCKETS
+            .iter()
+            .position(|le| seconds <= *le)
+            .unwrap_or(LATENCY_BUCKETS.len());
+        self.buckets[bucket].fetch_add(1, Ordering::Relaxed);
+        self.sum_nanos
+            .fetch_add((seconds * 1e9) as u64, Ordering::Relaxed);
+    }
+
+    fn count(&self) -> u64 {
+        self.buckets.iter().map(|b| b.load(Ordering::Relaxed)).sum()
+    }
+}
+
+/// The request figures are kept by route template. The routes the server knows are given
+/// up front and updated without a lock (every request records one, from both runtime
+/// threads); any other label (a test's own route) is added on first use, under a lock.
 #[derive(Default)]
 pub struct Metrics {
-    /// By route template; looked up by `&str`, so a known route costs no allocation.
-    routes: Mutex<BTreeMap<String, RouteStats>>,
+    known: Vec<(&'static str, Arc<RouteStats>)>,
+    others: Mutex<BTreeMap<String, Arc<RouteStats>>>,
     /// Values computed (pairs × 3 channels).
     pub evaluations: AtomicU64,
     /// Values of `/v1/albedo` and `/v1/lut` answers (table entries).
@@ -49,26 +79,42 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// A registry whose `routes` need no lock.
+    pub fn new(routes: impl IntoIterator<Item = &'static str>) -> Metrics {
+        Metrics {
+            known: routes.into_iter().map(|r| (r, Arc::default())).collect(),
+            ..Metrics::default()
+        }
+    }
+
     /// Records one finished request.
     pub fn observe(&self, route: &str, status: u16, seconds: f64, bytes: u64) {
-        if let Ok(mut m) = self.routes.lock() {
-            if !m.contains_key(route) {
-                m.insert(route.to_string(), RouteStats::default());
-            }
-            let Some(stats) = m.get_mut(route) else {
-                return;
-            };
-            *stats.by_status.entry(status).or_insert(0) += 1;
-            let h = &mut stats.latency;
-            for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
-                if seconds <= *le {
-                    h.counts[i] += 1;
+        match self.known.iter().find(|(r, _)| *r == route) {
+            Some((_, stats)) => stats.record(status, seconds),
+            None => {
+                let stats = self.others.lock().ok().map(|mut m| {
+                    m.entry(route.to_string())
+                        .or_insert_with(Default::default)
+                        .clone()
+                });
+                if let Some(stats) = stats {
+                    stats.record(status, seconds);
                 }
             }
-            h.count += 1;
-            h.sum += seconds;
         }
         self.bytes_sent.fetch_add(bytes, Ordering::Relaxed);
+    }
+
+    /// Every route that has answered, by name.
+    fn routes(&self) -> Vec<(String, Arc<RouteStats>)> {
+        let mut all: BTreeMap<String, Arc<RouteStats>> =
+            self.others.lock().map(|m| m.clone()).unwrap_or_default();
+        for (route, stats) in &self.known {
+            if stats.count() > 0 {
+                all.insert(route.to_string(), stats.clone());
+            }
+        }
+        all.into_iter().collect()
     }
 
     /// The text exposition format.
@@ -78,9 +124,11 @@ impl Metrics {
             "# HELP reflectance_http_requests_total HTTP requests answered, by route and status.\n\
              # TYPE reflectance_http_requests_total counter\n",
         );
-        if let Ok(m) = self.routes.lock() {
-            for (route, stats) in m.iter() {
-                for (status, n) in &stats.by_status {
+        let routes = self.routes();
+        for (route, stats) in &routes {
+            for (status, n) in STATUSES.zip(stats.by_status.iter()) {
+                let n = n.load(Ordering::Relaxed);
+                if n > 0 {
                     let _ = writeln!(
                         out,
                         "reflectance_http_requests_total{{route=\"{}\",status=\"{status}\"}} {n}",
@@ -93,24 +141,24 @@ impl Metrics {
             "# HELP reflectance_http_request_duration_seconds Time from request to response head.\n\
              # TYPE reflectance_http_request_duration_seconds histogram\n",
         );
-        if let Ok(m) = self.routes.lock() {
-            for (route, stats) in m.iter() {
-                let (r, h) = (label(route), &stats.latency);
-                for (i, le) in LATENCY_BUCKETS.iter().enumerate() {
-                    let _ = writeln!(
-                        out,
-                        "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"{le}\"}} {}",
-                        h.counts[i]
-                    );
-                }
+        for (route, stats) in &routes {
+            let r = label(route);
+            let mut cumulative = 0;
+            for (le, n) in LATENCY_BUCKETS.iter().zip(&stats.buckets) {
+                cumulative += n.load(Ordering::Relaxed);
                 let _ = writeln!(
                     out,
-                    "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"+Inf\"}} {}\n\
-                     reflectance_http_request_duration_seconds_sum{{route=\"{r}\"}} {}\n\
-                     reflectance_http_request_duration_seconds_count{{route=\"{r}\"}} {}",
-                    h.count, h.sum, h.count
+                    "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"{le}\"}} {cumulative}"
                 );
             }
+            let count = stats.count();
+            let sum = stats.sum_nanos.load(Ordering::Relaxed) as f64 / 1e9;
+            let _ = writeln!(
+                out,
+                "reflectance_http_request_duration_seconds_bucket{{route=\"{r}\",le=\"+Inf\"}} {count}\n\
+                 reflectance_http_request_duration_seconds_sum{{route=\"{r}\"}} {sum}\n\
+                 reflectance_http_request_duration_seconds_count{{route=\"{r}\"}} {count}"
+            );
         }
         let counters = [
             (
@@ -170,4 +218,43 @@ fn label(s: &str) -> String {
     s.replace('\\', "\\\\")
         .replace('"', "\\\"")
         .replace('\n', "\\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A known route (no lock) and an unknown one render the same way: counts by status,
+    /// cumulative buckets, sum and count; routes that never answered are left out.
+    #[test]
+    fn known_and_other_routes_render_their_figures() {
+        let m = Metrics::new(["/v1/evaluate", "/v1/lut"]);
+        m.observe("/v1/evaluate", 200, 0.0003, 10);
+        m.observe("/v1/evaluate", 200, 0.02, 10);
+        m.observe("/v1/evaluate", 422, 40.0, 5);
+        m.observe("/boom", 500, 0.001, 0);
+        let text = m.render();
+        for line in [
+            r#"reflectance_http_requests_total{route="/boom",status="500"} 1"#,
+            r#"reflectance_http_requests_total{route="/v1/evaluate",status="200"} 2"#,
+            r#"reflectance_http_requests_total{route="/v1/evaluate",status="422"} 1"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/v1/evaluate",le="0.0005"} 1"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/v1/evaluate",le="0.01"} 1"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/v1/evaluate",le="0.025"} 2"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/v1/evaluate",le="30"} 2"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/v1/evaluate",le="+Inf"} 3"#,
+            r#"reflectance_http_request_duration_seconds_sum{route="/v1/evaluate"} 40.0203"#,
+            r#"reflectance_http_request_duration_seconds_count{route="/v1/evaluate"} 3"#,
+            r#"reflectance_http_request_duration_seconds_bucket{route="/boom",le="0.001"} 1"#,
+            "reflectance_response_bytes_total 25",
+        ] {
+            assert!(
+                text.lines().any(|l| l == line),
+                "missing {line:?} in\n{text}"
+            );
+        }
+        assert!(!text.contains("route=\"/v1/lut\""), "{text}");
+        // Sorted by route, as the registry always listed them.
+        assert!(text.find("route=\"/boom\"") < text.find("route=\"/v1/evaluate\""));
+    }
 }

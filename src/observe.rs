@@ -26,6 +26,9 @@ use tower::{Layer, Service};
 
 pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
+/// The label of a path no route matches.
+pub const UNMATCHED: &str = "unmatched";
+
 /// The route templates a request's path is labelled with in the metrics and the log
 /// (`/v1/models/{name}`, not the path itself, so unknown paths cannot grow the registry). A
 /// `{…}` segment matches one non-empty segment, as in the router.
@@ -43,7 +46,7 @@ impl RouteLabels {
             .iter()
             .copied()
             .find(|t| template_matches(t, path))
-            .unwrap_or("unmatched")
+            .unwrap_or(UNMATCHED)
     }
 }
 
@@ -98,7 +101,7 @@ impl<S> Layer<S> for ObserveLayer {
 
     fn layer(&self, inner: S) -> Self::Service {
         Observe {
-            st: self.st.clone(),
+            st: self.st,
             labels: self.labels.clone(),
             inner,
         }
@@ -129,7 +132,7 @@ where
     /// adding a header there regrows the request's header map.
     fn call(&mut self, req: Request) -> Self::Future {
         let start = Instant::now();
-        let st = self.st.clone();
+        let st = self.st;
         let client_id = req
             .headers()
             .get(REQUEST_ID)

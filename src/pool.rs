@@ -169,7 +169,7 @@ where
     let cancel = Arc::new(AtomicBool::new(false));
     let _cancel_on_drop = CancelOnDrop(cancel.clone());
     let cancel_task = cancel.clone();
-    let st_task = st.clone();
+    let st_task = *st;
     let handle = tokio::task::spawn_blocking(move || {
         let _permit = permit;
         st_task.metrics.in_flight.fetch_add(1, Ordering::Relaxed);

@@ -97,9 +97,9 @@ async fn serve(mut config: Config) -> ExitCode {
             return ExitCode::FAILURE;
         }
     }
-    let app = router(state.clone());
+    let app = router(state);
     let drain_delay = Duration::from_millis(config.drain_delay_ms);
-    let st = state.clone();
+    let st = state;
     let shutdown = async move {
         shutdown_signal().await;
         st.draining.store(true, Ordering::Relaxed);

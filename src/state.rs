@@ -33,15 +33,24 @@ pub struct AppState {
     next_id: AtomicU64,
 }
 
-pub type SharedState = Arc<AppState>;
+/// The state lives as long as the process (it is made once, at start), so handlers share it
+/// by reference: copying a `&'static` costs nothing, where every clone and drop of an `Arc`
+/// was an atomic update of one counter that both runtime threads kept taking from each
+/// other's cache, several times per request.
+pub type SharedState = &'static AppState;
 
 impl AppState {
     pub fn new(config: Config) -> SharedState {
         let slots = Arc::new(Semaphore::new(config.concurrency()));
         let units = (config.memory_budget_bytes / MEMORY_UNIT).min(Semaphore::MAX_PERMITS as u64);
-        Arc::new(AppState {
+        Box::leak(Box::new(AppState {
             memory: Arc::new(Semaphore::new(units as usize)),
-            metrics: Metrics::default(),
+            metrics: Metrics::new(
+                crate::app::ROUTES
+                    .iter()
+                    .map(|r| r.path)
+                    .chain([crate::observe::UNMATCHED]),
+            ),
             cache: AnswerCache::new(config.cache_bytes),
             buffers: Arc::new(BufferPool::new(config.buffer_pool_bytes)),
             slots,
@@ -49,7 +58,7 @@ impl AppState {
             connections: Connections::new(config.max_connections),
             next_id: AtomicU64::new(1),
             config,
-        })
+        }))
     }
 
     pub fn deadline(&self) -> Duration {

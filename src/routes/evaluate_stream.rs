@@ -69,7 +69,7 @@ pub async fn evaluate(
     let memory = pool::reserve_memory(st, in_flight, "/directions").map_err(|p| p.timed(0.0))?;
     let job = Arc::new(admit(st, format, req).map_err(|p| p.timed(0.0))?);
     let start = Start {
-        st: st.clone(),
+        st: *st,
         job,
         format,
         piece_pairs,
@@ -116,7 +116,7 @@ impl Start {
             lead.len() as u64 + (3 * job.directions.len() * std::mem::size_of::<E>()) as u64
         });
         let mut pieces = TablePieces::<E> {
-            st: st.clone(),
+            st,
             job: job.clone(),
             format,
             piece_pairs,
@@ -192,12 +192,8 @@ where
         let end = (self.next_pair + self.piece_pairs).min(self.job.directions.len());
         let pairs = self.next_pair..end;
         self.next_pair = end;
-        let (st, job, format, totals) = (
-            self.st.clone(),
-            self.job.clone(),
-            self.format,
-            self.totals.clone(),
-        );
+        let (st, job, format, totals) =
+            (self.st, self.job.clone(), self.format, self.totals.clone());
         let left = st
             .deadline()
             .saturating_sub(Duration::from_nanos(totals.busy_ns.load(Ordering::Relaxed)));
