@@ -69,7 +69,7 @@ pub async fn evaluate(
     let memory = pool::reserve_memory(st, in_flight, "/directions").map_err(|p| p.timed(0.0))?;
     let job = Arc::new(admit(st, format, req).map_err(|p| p.timed(0.0))?);
     let start = Start {
-        st: *st,
+        st,
         job,
         format,
         piece_pairs,

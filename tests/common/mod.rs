@@ -34,7 +34,7 @@ pub trait Http {
 
 /// The router in process, configured by the same flags as the binary.
 pub struct App {
-    router: axum::Router,
+    router: reflectance::app::App,
     runtime: tokio::runtime::Runtime,
 }
 
