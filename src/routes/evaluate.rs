@@ -481,3 +481,74 @@ where
         values,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(body: serde_json::Value) -> EvaluateJob {
+        let req: EvaluateRequest = serde_json::from_value(body).unwrap();
+        req.validate().map_err(|e| format!("{e:?}")).unwrap()
+    }
+
+    /// The metadata written directly is the text serde_json writes for the same fields, in
+    /// the same order (`preserve_order`): scalar, colour and named parameters, one or more
+    /// components, the MERL layout's `sampling`, each dtype.
+    #[test]
+    fn metadata_is_what_serde_json_writes() {
+        let cases = [
+            (
+                serde_json::json!({"model": "lambert", "params": {"albedo": [0.2, 0.4, 0.6]},
+                    "directions": {"pairs": {"wi": [[0, 0, 1]], "wo": [[0.6, 0, 0.8]]}}}),
+                Dtype::F64,
+            ),
+            (
+                serde_json::json!({"model": "cook_torrance",
+                    "params": {"distribution": "beckmann", "roughness": 0.25},
+                    "directions": {"merl": {}}, "precision": "fast",
+                    "cosine_weighted": true, "components": ["specular"]}),
+                Dtype::F32,
+            ),
+            (
+                serde_json::json!({"model": "guo_retro",
+                    "directions": {"rusinkiewicz": {"theta_h": {"values": [0.1]},
+                        "theta_d": {"values": [0.2]}, "phi_d": {"start": 0, "stop": 1, "count": 3}}}}),
+                Dtype::F16,
+            ),
+        ];
+        for (body, dtype) in cases {
+            let job = job(body);
+            let mut text = Vec::new();
+            JsonMeta::of(&job, dtype).write_open(&mut text);
+            text.push(b'}');
+            let mut expected = serde_json::json!({
+                "model": job.model,
+                "precision": job.options.precision.name(),
+                "components": job.components.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "cosine_weighted": job.options.cosine_weighted,
+                "reciprocal": job.brdf.reciprocal(),
+                "params": params_json(&job),
+                "directions": job.kind,
+            });
+            let fields = expected.as_object_mut().unwrap();
+            if is_merl(&job) {
+                fields.insert("sampling".into(), "bin_lower_edge".into());
+            }
+            fields.insert("shape".into(), serde_json::json!(table_shape(&job)));
+            fields.insert("channels".into(), serde_json::json!(["r", "g", "b"]));
+            fields.insert("dtype".into(), dtype.name().into());
+            assert_eq!(String::from_utf8(text).unwrap(), expected.to_string());
+        }
+    }
+
+    /// `timing` as serde_json writes the pair.
+    #[test]
+    fn timing_is_what_serde_json_writes() {
+        let mut text = Vec::new();
+        push_timing(&mut text, 0.009678, 12.5);
+        assert_eq!(
+            String::from_utf8(text).unwrap(),
+            serde_json::json!({"eval_ms": 0.009678, "encode_ms": 12.5}).to_string()
+        );
+    }
+}
