@@ -84,7 +84,7 @@ pub const ROUTES: &[Route] = &[
     },
 ];
 
-/// The service: the router inside [`Observe`].
+/// The service: the router inside [`Observe`](crate::observe::Observe).
 pub type App = <ObserveLayer as Layer<Router>>::Service;
 
 pub fn router(state: SharedState) -> App {
@@ -98,12 +98,13 @@ pub fn router(state: SharedState) -> App {
     )
 }
 
-/// The fallback, the token check and [`Observe`] around it all (separate so that tests can
-/// wrap routes of their own, e.g. one that panics; `labels` are their templates).
+/// The fallback, the token check and [`ObserveLayer`]'s service around it all (separate so
+/// that tests can wrap routes of their own, e.g. one that panics; `labels` are their
+/// templates).
 ///
 /// Each layer axum stacks costs every request a boxed clone of the service inside it and a
 /// boxed future, so there are few: the token check only when tokens are configured (they
-/// are fixed before the router is built), and [`Observe`] (request id, body limit, panic
+/// are fixed before the router is built), and the observe service (request id, panic
 /// catcher, problem bodies for bare errors, metrics, log line) around the router, not
 /// stacked on each route.
 fn with_layers(routes: Router<SharedState>, state: SharedState, labels: RouteLabels) -> App {

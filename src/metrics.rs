@@ -11,8 +11,9 @@ pub const LATENCY_BUCKETS: [f64; 14] = [
     0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0, 30.0,
 ];
 
-/// Statuses counted per route: every status code HTTP defines (100–599).
-const STATUSES: std::ops::Range<u16> = 100..600;
+/// Statuses counted per route: every code a status line can carry (100–999, as the `http`
+/// crate allows).
+const STATUSES: std::ops::Range<u16> = 100..1000;
 
 /// One route's figures, updated without a lock: answers by status, and the latency
 /// histogram with each request counted in its own bucket only (the cumulative counts of

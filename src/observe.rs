@@ -1,10 +1,10 @@
 //! The service around the router, in one piece: the request id, the panic catcher, problem
-//! bodies for bare error statuses, the metrics and the log line of every request. Written as one tower service rather than stacked `from_fn` / `map_response` /
-//! catch-panic layers, and wrapped around the whole router rather than given to each route
-//! (`Router::layer`), because each layer axum stacks costs every request a boxed clone of
-//! the service inside it and a boxed future; this one costs one boxed future. Outside the
-//! router there is no `MatchedPath`, so the route label comes from the route templates
-//! ([`RouteLabels`]).
+//! bodies for bare error statuses, the metrics and the log line of every request. Written
+//! as one tower service rather than stacked `from_fn` / `map_response` / catch-panic layers,
+//! and wrapped around the whole router rather than given to each route (`Router::layer`),
+//! because each layer axum stacks costs every request a boxed clone of the service inside it
+//! and a boxed future; this one costs one boxed future. Outside the router there is no
+//! `MatchedPath`, so the route label comes from the route templates ([`RouteLabels`]).
 
 use crate::access_log::Line;
 use crate::problem::{Problem, PROBLEM_JSON};

@@ -33,13 +33,14 @@ pub struct AppState {
     next_id: AtomicU64,
 }
 
-/// The state lives as long as the process (it is made once, at start), so handlers share it
-/// by reference: copying a `&'static` costs nothing, where every clone and drop of an `Arc`
-/// was an atomic update of one counter that both runtime threads kept taking from each
-/// other's cache, several times per request.
+/// The state lives as long as the process, so handlers share it by reference: copying a
+/// `&'static` costs nothing, where each clone and drop of an `Arc` is an atomic update of a
+/// counter that both runtime threads write (several per request).
 pub type SharedState = &'static AppState;
 
 impl AppState {
+    /// Made once per process (the server, a command of the CLI; a test makes one per app)
+    /// and never freed: it lives until the process ends.
     pub fn new(config: Config) -> SharedState {
         let slots = Arc::new(Semaphore::new(config.concurrency()));
         let units = (config.memory_budget_bytes / MEMORY_UNIT).min(Semaphore::MAX_PERMITS as u64);
