@@ -83,7 +83,7 @@ fn template_matches(template: &str, path: &str) -> bool {
 /// Wraps the router in [`Observe`]. Bodies are read only by the table extractor
 /// ([`crate::extract`]), under `--max-body-bytes` and `--max-upload-bytes`, so there is no
 /// `DefaultBodyLimit` here (it would cost every request an extension for extractors that no
-/// route uses).
+/// route uses; a route that took axum's `Bytes` or `Json` would get axum's 2 MB default).
 #[derive(Clone)]
 pub struct ObserveLayer {
     st: SharedState,
