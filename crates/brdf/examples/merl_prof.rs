@@ -7,6 +7,10 @@
 //! With `fresh` as a fourth argument the model is prepared again for every table, as the
 //! server does per request (so what a model builds per request is in the time).
 //!
+//! `PAUSE_MS=200` sleeps that long before each table, as a server idles between requests;
+//! the median, fastest and slowest table are printed as well (`bench/README.md`, "One unit
+//! of code": on this machine a second thread joins a table late after a pause).
+//!
 //! Run: `cargo run --release -p brdf --example merl_prof -- [case|MODEL] [ROUNDS] [THREADS] [fresh]`.
 
 use brdf::directions::Directions;
@@ -57,9 +61,16 @@ fn main() {
         .build()
         .expect("a thread pool");
     let cancel = AtomicBool::new(false);
-    let start = Instant::now();
+    let pause_ms: u64 = std::env::var("PAUSE_MS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let mut tables_ms = Vec::with_capacity(rounds);
+    let mut busy = std::time::Duration::ZERO;
     pool.install(|| {
         for _ in 0..rounds {
+            std::thread::sleep(std::time::Duration::from_millis(pause_ms));
+            let table_start = Instant::now();
             if fresh {
                 brdf = prepare();
             }
@@ -71,8 +82,18 @@ fn main() {
                 &cancel,
             )
             .expect("the table evaluates");
+            let took = table_start.elapsed();
+            busy += took;
+            tables_ms.push(1e3 * took.as_secs_f64());
         }
     });
-    let per_table = start.elapsed().as_secs_f64() / rounds.max(1) as f64;
+    let per_table = busy.as_secs_f64() / rounds.max(1) as f64;
     println!("{name}: {:.2} ms per table", 1e3 * per_table);
+    tables_ms.sort_by(f64::total_cmp);
+    if let (Some(fastest), Some(slowest)) = (tables_ms.first(), tables_ms.last()) {
+        println!(
+            "median {:.2} ms, fastest {fastest:.2}, slowest {slowest:.2}",
+            tables_ms[tables_ms.len() / 2]
+        );
+    }
 }
