@@ -7,6 +7,7 @@
 //! the line goes through `tracing` as before.
 
 use crate::config::LogFormat;
+use crate::encode::push_uint;
 use crate::log_writer::BatchWriter;
 use std::cell::Cell;
 use std::io::Write;
@@ -116,19 +117,6 @@ impl Line<'_> {
 
 fn json_str(out: &mut Vec<u8>, s: &str) {
     let _ = serde_json::to_writer(&mut *out, s);
-}
-
-/// `n` in decimal, zero-padded to at least `width` digits (the formatter's machinery costs
-/// more than the digits).
-fn push_uint(out: &mut Vec<u8>, mut n: u64, width: usize) {
-    let mut digits = [b'0'; 20];
-    let mut at = digits.len();
-    while n > 0 || digits.len() - at < width {
-        at -= 1;
-        digits[at] = b'0' + (n % 10) as u8;
-        n /= 10;
-    }
-    out.extend_from_slice(&digits[at..]);
 }
 
 /// RFC 3339 in UTC with microseconds, as `tracing_subscriber`'s default timer writes it. The

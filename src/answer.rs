@@ -1,6 +1,7 @@
 //! A finished table answer of `/v1/evaluate`, `/v1/albedo` or `/v1/lut`, and the
 //! `Server-Timing` header every such answer carries.
 
+use crate::encode::push_uint;
 use axum::body::{Body, Bytes};
 use axum::http::{header, HeaderName, HeaderValue};
 use axum::response::{IntoResponse, Response};
@@ -97,14 +98,9 @@ fn push_millis(out: &mut Vec<u8>, ms: f64) {
     let micros = (ms * 1e3).round();
     if (0.0..1e15).contains(&micros) {
         let micros = micros as u64;
-        crate::encode::json::push_u64(out, micros / 1000);
-        let frac = micros % 1000;
-        out.extend_from_slice(&[
-            b'.',
-            b'0' + (frac / 100) as u8,
-            b'0' + (frac / 10 % 10) as u8,
-            b'0' + (frac % 10) as u8,
-        ]);
+        push_uint(out, micros / 1000, 1);
+        out.push(b'.');
+        push_uint(out, micros % 1000, 3);
     } else {
         out.extend_from_slice(format!("{ms:.3}").as_bytes());
     }

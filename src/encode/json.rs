@@ -41,18 +41,7 @@ pub fn push_f64(out: &mut Vec<u8>, x: f64) {
 
 /// Appends an integer.
 pub fn push_u64(out: &mut Vec<u8>, n: u64) {
-    let mut digits = [0u8; 20];
-    let mut k = digits.len();
-    let mut n = n;
-    loop {
-        k -= 1;
-        digits[k] = b'0' + (n % 10) as u8;
-        n /= 10;
-        if n == 0 {
-            break;
-        }
-    }
-    out.extend_from_slice(&digits[k..]);
+    super::push_uint(out, n, 1);
 }
 
 /// Appends `true` or `false`.

@@ -86,6 +86,19 @@ pub fn failed(what: &str) -> Failure {
     Failure::Problem(Problem::internal(&format!("table encoding failed: {what}")))
 }
 
+/// `n` in decimal, zero-padded to at least `width` digits (the formatter's machinery costs
+/// more than the digits).
+pub fn push_uint(out: &mut Vec<u8>, mut n: u64, width: usize) {
+    let mut digits = [b'0'; 20];
+    let mut at = digits.len();
+    while n > 0 || digits.len() - at < width {
+        at -= 1;
+        digits[at] = b'0' + (n % 10) as u8;
+        n /= 10;
+    }
+    out.extend_from_slice(&digits[at..]);
+}
+
 /// `1,3` from a list of counts (a table's shape), without the formatter.
 pub fn join_counts(counts: &[usize]) -> String {
     let mut text = Vec::with_capacity(8 * counts.len());
@@ -93,7 +106,7 @@ pub fn join_counts(counts: &[usize]) -> String {
         if k > 0 {
             text.push(b',');
         }
-        json::push_u64(&mut text, n as u64);
+        push_uint(&mut text, n as u64, 1);
     }
     // Digits and commas only.
     String::from_utf8(text).unwrap_or_default()
