@@ -107,10 +107,9 @@ impl Start {
         let started = Instant::now();
         let lead = match format {
             Format::Json => json_head(&job, E::DTYPE),
-            Format::Npy => Ok(npy::preamble(E::DTYPE, &table_shape(&job))),
-            _ => Ok(Vec::new()),
-        }
-        .map_err(|p| p.timed(0.0))?;
+            Format::Npy => npy::preamble(E::DTYPE, &table_shape(&job)),
+            _ => Vec::new(),
+        };
         // The binary lengths are known exactly: they become `Content-Length`.
         let length = (format != Format::Json).then(|| {
             lead.len() as u64 + (3 * job.directions.len() * std::mem::size_of::<E>()) as u64
@@ -233,7 +232,7 @@ where
         if !self.tail_sent {
             // Asked for only once the last piece is sent, so the totals are complete.
             self.tail_sent = true;
-            return Some(Box::pin(std::future::ready(json_tail(&self.totals))));
+            return Some(Box::pin(std::future::ready(Ok(json_tail(&self.totals)))));
         }
         None
     }
@@ -308,19 +307,19 @@ where
 
 /// The JSON answer up to its `values`: the metadata object without its closing brace, then
 /// `,"values":` (the pieces bring the array).
-fn json_head(job: &EvaluateJob, dtype: Dtype) -> Result<Vec<u8>, Problem> {
+fn json_head(job: &EvaluateJob, dtype: Dtype) -> Vec<u8> {
     let mut head = Vec::with_capacity(512);
     JsonMeta::of(job, dtype).write_open(&mut head);
     head.extend_from_slice(b",\"values\":");
-    Ok(head)
+    head
 }
 
 /// The end of the JSON answer: the array closed, and `timing` over all the pieces.
-fn json_tail(totals: &Totals) -> Result<Bytes, Problem> {
+fn json_tail(totals: &Totals) -> Bytes {
     let mut out = b"],\"timing\":".to_vec();
     push_timing(&mut out, ms(&totals.eval_ns), ms(&totals.encode_ns));
     out.push(b'}');
-    Ok(Bytes::from(out))
+    Bytes::from(out)
 }
 
 #[cfg(test)]

@@ -66,7 +66,6 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
     let mut tables_ms = Vec::with_capacity(rounds);
-    let mut busy = std::time::Duration::ZERO;
     pool.install(|| {
         for _ in 0..rounds {
             std::thread::sleep(std::time::Duration::from_millis(pause_ms));
@@ -82,13 +81,11 @@ fn main() {
                 &cancel,
             )
             .expect("the table evaluates");
-            let took = table_start.elapsed();
-            busy += took;
-            tables_ms.push(1e3 * took.as_secs_f64());
+            tables_ms.push(1e3 * table_start.elapsed().as_secs_f64());
         }
     });
-    let per_table = busy.as_secs_f64() / rounds.max(1) as f64;
-    println!("{name}: {:.2} ms per table", 1e3 * per_table);
+    let per_table_ms = tables_ms.iter().sum::<f64>() / rounds.max(1) as f64;
+    println!("{name}: {per_table_ms:.2} ms per table");
     tables_ms.sort_by(f64::total_cmp);
     if let (Some(fastest), Some(slowest)) = (tables_ms.first(), tables_ms.last()) {
         println!(
